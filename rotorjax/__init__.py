@@ -1,5 +1,39 @@
-"""rotorjax: rotors on active magnetic bearings with Adaptive Disturbance Rejection, in JAX."""
+"""rotorjax: rotors on active magnetic bearings with Adaptive Disturbance Rejection, in JAX.
+
+Float64 is switched on at import (see :mod:`rotorjax._config`).
+"""
 
 from . import _config  # noqa: F401  (float64 on)
+from . import scenarios
+from .amb import MU0, AMBCoil, amb_force, linear_force, linearise
+from .analysis import (
+    OnsetResult,
+    SPRReport,
+    closed_loop_matrices,
+    eigenvalues,
+    max_real_part,
+    onset_speeds,
+    spr_check,
+    transmission_zeros,
+)
+from .controllers import (
+    ADR,
+    ADRState,
+    AbstractController,
+    NoControl,
+    Parallel,
+    StateFeedback,
+    mirror_design,
+    mirror_unstable_poles,
+    phi_d,
+    place_poles,
+)
+from .loop import ClosedLoop
+from .metrics import AMPLITUDE_FLOOR, GROWTH_TOL, Metrics, compute_metrics
+from .models import MODELS, ModelSpec, Preset, get_model
+from .params import get_param, parameter_names, set_params
+from .plants import AbstractPlant, JeffcottPlant, ParamSpec
+from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate
+from .sweep import grid_points, sweep
 
 __version__ = "0.1.0"

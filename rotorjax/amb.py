@@ -1,0 +1,127 @@
+"""Active magnetic bearing physics (thesis Chapter 3, Eq. 3.1-3.10).
+
+One radial axis of a bearing is a pair of opposed electromagnets with bias
+current ``IB`` and control current ``ic`` (Eq. 3.2). Its linearisation about the
+centre gives the position stiffness ``Kx`` (Eq. 3.4-3.6) and the current
+stiffness ``Ki`` (Eq. 3.7-3.9), so that ``F = Kx x + Ki ic`` (Eq. 3.10).
+
+The factor-4 question (decided here, see also the README)
+---------------------------------------------------------
+Eq. 3.2 is printed as ``F = mu0 Ag N^2 [(IB+ic)^2/(d-x)^2 - (IB-ic)^2/(d+x)^2]``
+and its derivatives at the centre are then, correctly, Eq. 3.6
+``Kx = 4 mu0 Ag N^2 IB^2/d^3`` and Eq. 3.9 ``Ki = 4 mu0 Ag N^2 IB/d^2``.
+Every listing, however, computes ``Kx = Ag N^2 IB^2 mu0/d^3`` (5508.1 N/m) and
+``Ki = Ag N^2 IB mu0/d^2`` (11.02 N/A), and Table 5.2 prints those numbers.
+
+We follow the listings and Table 5.2, and put the factor where the magnetic
+circuit puts it: a horseshoe magnet whose flux crosses two air gaps of length
+``s`` in series has ``B = mu0 N i/(2 s)`` and pulls with
+``2 * B^2 Ag/(2 mu0) = mu0 Ag N^2 i^2/(4 s^2)`` (Ag the area of one pole face,
+N the turns of the whole magnet). So the default force law is Eq. 3.2 with the
+prefactor ``mu0 Ag N^2 / 4``, whose derivatives are exactly the listings'
+Kx and Ki, and every published simulation number stays reproducible. The
+printed prefactor (Eq. 3.2 as typeset, four times stiffer) is kept reachable
+as ``AMBCoil(..., convention="eq3.2")``.
+
+Table 5.2 prints ``Ag = 3.28e-4 m^2`` while the listings use ``3.22e-4``; the
+default here is the listings' value (it gives the 5508.1 N/m that Table 5.2
+itself prints).
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from ._validate import check_positive
+
+MU0 = 4e-7 * math.pi
+"""Vacuum permeability used by the thesis listings, H/m."""
+
+_CONVENTIONS = {"listings": 0.25, "eq3.2": 1.0}
+
+
+class AMBCoil(eqx.Module):
+    """Coil and gap data of one radial AMB axis (two opposed magnets).
+
+    Parameters
+    ----------
+    N : float
+        Number of turns of one magnet, dimensionless (thesis: 330).
+    Ag : float
+        Pole-face area, m^2 (listings: 3.22e-4; Table 5.2 prints 3.28e-4).
+    d : float
+        Nominal air gap, m (2e-3).
+    IB : float
+        Bias current, A (1.0).
+    mu0 : float
+        Permeability, H/m.
+    convention : str
+        ``"listings"`` (default, prefactor mu0 Ag N^2/4, the Kx, Ki of every
+        listing and Table 5.2) or ``"eq3.2"`` (prefactor as printed, 4x stiffer).
+    """
+
+    N: float = 330.0
+    Ag: float = 3.22e-4
+    d: float = 2.0e-3
+    IB: float = 1.0
+    mu0: float = MU0
+    convention: str = eqx.field(static=True, default="listings")
+
+    def __check_init__(self):
+        for name in ("N", "Ag", "d", "mu0"):
+            check_positive(f"AMBCoil.{name}", getattr(self, name))
+        check_positive("AMBCoil.IB", self.IB, allow_zero=True)
+        if self.convention not in _CONVENTIONS:
+            raise ValueError(
+                f"AMBCoil.convention must be one of {sorted(_CONVENTIONS)}, got {self.convention!r}"
+            )
+
+    @property
+    def force_constant(self):
+        """Prefactor k of Eq. 3.2, N m^2/A^2: ``F = k [(IB+ic)^2/(d-x)^2 - ...]``."""
+        return _CONVENTIONS[self.convention] * self.mu0 * self.Ag * self.N**2
+
+
+def amb_force(coil: AMBCoil, x, ic):
+    """Nonlinear net force of two opposed magnets, Eq. 3.2.
+
+    Parameters
+    ----------
+    coil : AMBCoil
+    x : array_like
+        Rotor displacement towards the first magnet, m. Must satisfy |x| < d.
+    ic : array_like
+        Control current, A (added to the bias of the first magnet, subtracted
+        from the second).
+
+    Returns
+    -------
+    Force along x, N (same shape as the broadcast of x and ic). Positive x
+    increases the force (the open-loop negative stiffness of an AMB).
+    """
+    k = coil.force_constant
+    return k * ((coil.IB + ic) ** 2 / (coil.d - x) ** 2 - (coil.IB - ic) ** 2 / (coil.d + x) ** 2)
+
+
+def linearise(coil: AMBCoil):
+    """Position and current stiffness at the centre, Eq. 3.4-3.9.
+
+    Returns
+    -------
+    (Kx, Ki) : Kx in N/m, Ki in N/A. With the default ``"listings"`` convention
+    ``Kx = mu0 Ag N^2 IB^2/d^3`` and ``Ki = mu0 Ag N^2 IB/d^2``; with
+    ``"eq3.2"`` both are four times larger (Eq. 3.6, 3.9 as printed). These are
+    the exact derivatives of :func:`amb_force` at ``x = ic = 0`` in either case.
+    """
+    k = coil.force_constant
+    Kx = 4.0 * k * coil.IB**2 / coil.d**3
+    Ki = 4.0 * k * coil.IB / coil.d**2
+    return jnp.asarray(Kx), jnp.asarray(Ki)
+
+
+def linear_force(Kx, Ki, x, ic):
+    """Linear AMB force law, Eq. 3.10 / 5.6: ``F = Kx x + Ki ic`` (N)."""
+    return Kx * x + Ki * ic

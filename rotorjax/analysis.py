@@ -1,0 +1,206 @@
+"""Linear analysis of the non-adaptive closed loop (eigenvalues, onset speeds, SPR/ASPR).
+
+- :func:`eigenvalues` / :func:`max_real_part`: eigenvalues of ``A(Omega) - B K``
+  for a batch of speeds, vmapped (one batched LAPACK call).
+- :func:`onset_speeds`: speeds where the largest real part crosses zero,
+  bracketed on a grid and refined by Brent's method to ``1e-8`` relative.
+  For the Jeffcott rotor they equal ``omega_n (1 + ce/ci)`` (Section 5.1).
+- :func:`spr_check`: the sufficient ASPR conditions of Section 4 (Eq. 4.29,
+  4.30 and [74]): ``C B`` positive definite and no zeros of ``(A, B, C)`` in
+  the closed right half plane (Eq. 5.20, jeff1_ver.m).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .loop import ClosedLoop
+
+
+def _check_speeds(omegas):
+    w = np.asarray(omegas, dtype=float).reshape(-1)
+    if w.size == 0:
+        raise ValueError("the speed grid is empty")
+    if not np.all(np.isfinite(w)):
+        raise ValueError("the speed grid contains NaN or inf")
+    if w.size > 1 and np.any(np.diff(w) <= 0):
+        raise ValueError("the speed grid must be strictly ascending")
+    return w
+
+
+def _at_speed(loop: ClosedLoop, omega):
+    return eqx.tree_at(lambda l: l.plant.omega, loop, omega)
+
+
+def _matrix_fn(loop):
+    def f(omega):
+        return _at_speed(loop, omega).linear_matrix()
+
+    return f
+
+
+def closed_loop_matrices(loop: ClosedLoop, omegas):
+    """``A(Omega) - B K`` for each speed: array ``(len(omegas), n, n)``."""
+    w = _check_speeds(omegas)
+    return jax.vmap(_matrix_fn(loop))(jnp.asarray(w))
+
+
+@eqx.filter_jit
+def _eig_batch(loop, w):
+    mats = jax.vmap(_matrix_fn(loop))(w)
+    return jnp.linalg.eigvals(mats)
+
+
+def eigenvalues(loop: ClosedLoop, omegas):
+    """Eigenvalues of the non-adaptive loop per speed, complex array ``(len(omegas), n)`` (1/s)."""
+    w = _check_speeds(omegas)
+    return np.asarray(_eig_batch(loop, jnp.asarray(w)))
+
+
+def max_real_part(loop: ClosedLoop, omegas):
+    """Largest real part of the loop's eigenvalues per speed, ``(len(omegas),)`` (1/s)."""
+    return eigenvalues(loop, omegas).real.max(axis=1)
+
+
+def _brent(f, a, b, fa, fb, rtol, max_evals):
+    """Brent's root finder on [a, b] with f(a) f(b) < 0. Returns (root, evaluations)."""
+    evals = 0
+    c, fc = a, fa
+    d = e = b - a
+    for _ in range(max_evals):
+        if fb * fc > 0:
+            c, fc = a, fa
+            d = e = b - a
+        if abs(fc) < abs(fb):
+            a, b, c = b, c, b
+            fa, fb, fc = fb, fc, fb
+        tol = 2.0 * np.finfo(float).eps * abs(b) + 0.5 * rtol * abs(b)
+        m = 0.5 * (c - b)
+        if abs(m) <= tol or fb == 0.0:
+            return b, evals
+        if abs(e) >= tol and abs(fa) > abs(fb):
+            s = fb / fa
+            if a == c:
+                p, q = 2.0 * m * s, 1.0 - s
+            else:
+                q, r = fa / fc, fb / fc
+                p = s * (2.0 * m * q * (q - r) - (b - a) * (r - 1.0))
+                q = (q - 1.0) * (r - 1.0) * (s - 1.0)
+            if p > 0:
+                q = -q
+            p = abs(p)
+            if 2.0 * p < min(3.0 * m * q - abs(tol * q), abs(e * q)):
+                e, d = d, p / q
+            else:
+                d = e = m
+        else:
+            d = e = m
+        a, fa = b, fb
+        b = b + (d if abs(d) > tol else (tol if m > 0 else -tol))
+        fb = f(b)
+        evals += 1
+    return b, evals
+
+
+@dataclass(frozen=True)
+class OnsetResult:
+    """Onset speeds and how they were found.
+
+    ``speeds``: ascending speeds (rad/s) where max real part crosses zero;
+    ``directions``: +1 where the loop becomes unstable with rising speed, -1 where it
+    recovers; ``evaluations``: eigen-evaluations spent in refinement, per crossing.
+    """
+
+    speeds: tuple[float, ...]
+    directions: tuple[int, ...]
+    evaluations: tuple[int, ...]
+
+
+def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 100) -> OnsetResult:
+    """Speeds where the non-adaptive loop changes stability, refined to ``rtol`` relative.
+
+    Parameters
+    ----------
+    loop : the loop to analyse (its ``plant.omega`` is replaced by each speed).
+    omegas : ascending speed grid used to bracket the crossings, rad/s.
+    rtol : relative tolerance on each speed.
+    max_evals : eigen-evaluations allowed per crossing.
+
+    A crossing between two grid points is found; two crossings between the same
+    pair of grid points are not (use a finer grid).
+    """
+    w = _check_speeds(omegas)
+    g = max_real_part(loop, w)
+    f_one = eqx.filter_jit(lambda l, om: jnp.max(jnp.real(jnp.linalg.eigvals(_at_speed(l, om).linear_matrix()))))
+
+    def f(om):
+        return float(f_one(loop, jnp.asarray(om, dtype=float)))
+
+    speeds, dirs, evals = [], [], []
+    for i in range(len(w) - 1):
+        if g[i] == 0.0:
+            speeds.append(float(w[i]))
+            dirs.append(int(np.sign(g[i + 1])) or 1)
+            evals.append(0)
+        elif g[i] * g[i + 1] < 0:
+            root, k = _brent(f, w[i], w[i + 1], g[i], g[i + 1], rtol, max_evals)
+            speeds.append(float(root))
+            dirs.append(1 if g[i + 1] > 0 else -1)
+            evals.append(k)
+    return OnsetResult(tuple(speeds), tuple(dirs), tuple(evals))
+
+
+@dataclass(frozen=True)
+class SPRReport:
+    """Sufficient ASPR conditions for the triple (A, B, C) (Section 4, [74]).
+
+    ``CB``: the product C B; ``CB_positive_definite``: its symmetric part is
+    positive definite; ``zeros``: transmission zeros of (A, B, C, 0);
+    ``minimum_phase``: all zeros have negative real part; ``aspr``: both hold.
+    """
+
+    CB: np.ndarray
+    CB_positive_definite: bool
+    zeros: np.ndarray
+    minimum_phase: bool
+
+    @property
+    def aspr(self) -> bool:
+        return self.CB_positive_definite and self.minimum_phase
+
+
+def transmission_zeros(A, B, C) -> np.ndarray:
+    """Transmission zeros of the square system ``(A, B, C, 0)`` with ``C B`` invertible.
+
+    They are the eigenvalues of the zero dynamics ``N^T (I - B (CB)^-1 C) A N``,
+    with ``N`` an orthonormal basis of ``ker C`` (n - m zeros).
+    """
+    A, B, C = (np.asarray(M, dtype=float) for M in (A, B, C))
+    CB = C @ B
+    if CB.shape[0] != CB.shape[1]:
+        raise ValueError(f"transmission_zeros needs a square system, C B has shape {CB.shape}")
+    if np.linalg.matrix_rank(CB) < CB.shape[0]:
+        raise ValueError("transmission_zeros: C B is singular (relative degree > 1); zeros need the pencil form")
+    _, s, vh = np.linalg.svd(C)
+    N = vh[len(s[s > 1e-12 * s[0]]) :].T
+    P = np.eye(A.shape[0]) - B @ np.linalg.solve(CB, C)
+    return np.linalg.eigvals(N.T @ P @ A @ N)
+
+
+def spr_check(A, B, C) -> SPRReport:
+    """Check ``C B > 0`` and the zeros of ``(A, B, C)`` (Eq. 5.20; jeff1_ver.m)."""
+    A, B, C = (np.asarray(M, dtype=float) for M in (A, B, C))
+    CB = C @ B
+    sym = 0.5 * (CB + CB.T)
+    pd = bool(CB.shape[0] == CB.shape[1] and np.all(np.linalg.eigvalsh(sym) > 0))
+    try:
+        z = transmission_zeros(A, B, C)
+    except ValueError:
+        z = np.array([], dtype=complex)
+        return SPRReport(CB, pd, z, False)
+    return SPRReport(CB, pd, z, bool(np.all(z.real < 0)))

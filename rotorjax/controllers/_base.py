@@ -1,0 +1,89 @@
+"""The controller interface: a law that can be stepped in continuous or discrete time.
+
+A controller has an internal state (a pytree, possibly empty), an output law
+and a rate law, all pure functions of ``(t, state, x, plant)``:
+
+- ``init_state(plant)`` -> controller state at t = 0;
+- ``output(t, state, x, plant)`` -> plant input ``u``, shape ``(plant.n_inputs,)``;
+- ``rates(t, state, x, plant)`` -> d(state)/dt, same structure as ``state``.
+
+The continuous closed loop integrates ``rates``; a sampled-data loop (see
+ROADMAP) takes Euler steps ``state + h * rates``. ``x`` is the true plant
+state; a controller that must not see all of it (observer-based ADR) reads
+only the plant's measured outputs from it.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+
+
+class AbstractController(eqx.Module):
+    """Abstract controller acting on a plant through ``plant.n_inputs`` inputs."""
+
+    @abc.abstractmethod
+    def init_state(self, plant):
+        """Controller state at t = 0 (a pytree of arrays; a zero-size array for none)."""
+
+    @abc.abstractmethod
+    def output(self, t, state, x, plant):
+        """Plant input u at time t, shape ``(plant.n_inputs,)``."""
+
+    @abc.abstractmethod
+    def rates(self, t, state, x, plant):
+        """Time derivative of the controller state (same pytree structure)."""
+
+    def feedback_matrix(self, plant):
+        """Linear static part: ``u = -K x`` gives ``K`` (n_inputs, n_states), or None.
+
+        Used by linear analysis of the non-adaptive loop (``A - B K``).
+        """
+        return None
+
+
+class NoControl(AbstractController):
+    """No additional control: ``u = 0`` (the plant's own levitation loop only)."""
+
+    def init_state(self, plant):
+        return jnp.zeros((0,))
+
+    def output(self, t, state, x, plant):
+        return jnp.zeros(plant.n_inputs, dtype=jnp.result_type(x))
+
+    def rates(self, t, state, x, plant):
+        return jnp.zeros((0,))
+
+    def feedback_matrix(self, plant):
+        return jnp.zeros((plant.n_inputs, plant.n_states))
+
+
+class Parallel(AbstractController):
+    """Sum of several controllers' outputs, e.g. fixed-gain ``KF`` plus ADR (Eq. 4.27).
+
+    The state is the tuple of the members' states.
+    """
+
+    members: tuple[AbstractController, ...]
+
+    def __check_init__(self):
+        if len(self.members) == 0:
+            raise ValueError("Parallel needs at least one controller")
+
+    def init_state(self, plant):
+        return tuple(c.init_state(plant) for c in self.members)
+
+    def output(self, t, state, x, plant):
+        outs = [c.output(t, s, x, plant) for c, s in zip(self.members, state)]
+        return sum(outs[1:], outs[0])
+
+    def rates(self, t, state, x, plant):
+        return tuple(c.rates(t, s, x, plant) for c, s in zip(self.members, state))
+
+    def feedback_matrix(self, plant):
+        Ks = [c.feedback_matrix(plant) for c in self.members]
+        if any(K is None for K in Ks):
+            return None
+        return sum(Ks[1:], Ks[0])

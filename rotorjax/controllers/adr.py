@@ -1,0 +1,148 @@
+"""Adaptive Disturbance Rejection (Fuentes & Balas; thesis Chapter 4 and Eq. 5.12-5.19).
+
+With a zero reference model (Eq. 4.19) the ADR law reduces to
+
+    u     = Gp eyG + Hp phi_d                         (Eq. 4.20, 5.12)
+    eyG   = CG q,         eyH = CH q                  (Eq. 5.13, 5.16)
+    dGp/dt = -eyG eyG^T dG                            (Eq. 4.17, 4.23, 5.14)
+    dHp/dt = -eyH phi_d^T dH                          (Eq. 4.18, 4.24, 5.17)
+    phi_d = [sin(w t), cos(w t), 1]^T                 (Eq. 4.25, 5.19)
+
+``dG`` (p x p) and ``dH`` (nd x nd) are positive (semi)definite weights, given as
+scalars (times identity) or matrices; 0 switches that law off. Each law has its
+own activation time: before it, its gain is frozen at its initial value (zero).
+
+phi_d with nd terms (nd odd) follows the listings (jeff1.m, Flex_Damp.m): the
+(nd-1)/2 frequencies ``w_n = w (1 - (n-1)/(nd-1))``, n = 1..(nd-1)/2, each as a
+sin/cos pair, then the constant 1. For nd = 3 this is Eq. 5.19 exactly. (The
+listings put all cosines before all sines; that only permutes the columns of
+Hp and changes nothing in the closed loop.) ``w`` is the plant's synchronous
+frequency (Omega, or 2 pi Omega in the listings' reading).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jax.core import Tracer
+from jaxtyping import Array, Float
+
+from .._validate import check_finite, check_positive
+from ._base import AbstractController
+
+
+class ADRState(eqx.Module):
+    """Adaptive gains: ``Gp`` (n_inputs, p_G) and ``Hp`` (n_inputs, nd)."""
+
+    Gp: Float[Array, "m pg"]
+    Hp: Float[Array, "m nd"]
+
+
+def phi_d(t, w, nd: int):
+    """Disturbance basis of Eq. 5.19 generalised to ``nd`` (odd) terms, shape ``(nd,)``.
+
+    ``t`` in s, ``w`` in rad/s. Order: ``[sin(w1 t), cos(w1 t), sin(w2 t), cos(w2 t), ..., 1]``.
+    """
+    k = (nd - 1) // 2
+    if k == 0:
+        return jnp.ones((1,), dtype=jnp.result_type(t, w, float))
+    n = jnp.arange(k)
+    freqs = w * (1.0 - n / (nd - 1))
+    arg = freqs * t
+    pairs = jnp.stack([jnp.sin(arg), jnp.cos(arg)], axis=-1).reshape(-1)
+    return jnp.concatenate([pairs, jnp.ones((1,), dtype=pairs.dtype)])
+
+
+def _check_weight(name, value, size):
+    if isinstance(value, Tracer):
+        return
+    arr = np.asarray(value, dtype=float)
+    check_finite(name, arr)
+    if arr.ndim == 0:
+        check_positive(name, arr, allow_zero=True)
+        return
+    if arr.shape != (size, size):
+        raise ValueError(f"{name} must be a scalar or a {size}x{size} matrix, got shape {arr.shape}")
+    if not np.allclose(arr, arr.T, rtol=1e-10, atol=0.0):
+        raise ValueError(f"{name} must be symmetric")
+    if np.min(np.linalg.eigvalsh(arr)) < -1e-12 * max(1.0, np.max(np.abs(arr))):
+        raise ValueError(f"{name} must be positive semidefinite")
+
+
+def _weighted(weight, left, right):
+    """``left right^T weight`` for a scalar or matrix weight (outer product times weight)."""
+    outer = jnp.outer(left, right)
+    if jnp.ndim(weight) == 0:
+        return outer * weight
+    return outer @ weight
+
+
+class ADR(AbstractController):
+    """ADR controller with separate output matrices for the two laws.
+
+    Parameters
+    ----------
+    CG : (p_G, n_states) array. Pseudo-output driving Gp (Eq. 5.13); p_G must
+        equal the plant's number of inputs (Gp is square, Eq. 4.17).
+    CH : (p_H, n_states) array. Output driving Hp (Eq. 5.16); p_H = n_inputs.
+    dG : scalar or (p_G, p_G). Adaptation weight of Gp (Delta_G), units
+        (input units)/(output units)^2/s; 0 switches Gp off.
+    dH : scalar or (nd, nd). Adaptation weight of Hp (Delta_H); 0 switches Hp off.
+    nd : odd int, number of terms of phi_d (default 3).
+    t_on_G, t_on_H : activation times of the two laws, s (default 0).
+    """
+
+    CG: Float[Array, "pg n"]
+    CH: Float[Array, "ph n"]
+    dG: Float[Array, "..."] = 0.0
+    dH: Float[Array, "..."] = 0.0
+    nd: int = eqx.field(static=True, default=3)
+    t_on_G: Float[Array, ""] = 0.0
+    t_on_H: Float[Array, ""] = 0.0
+
+    def __check_init__(self):
+        if not isinstance(self.nd, int) or self.nd < 1 or self.nd % 2 == 0:
+            raise ValueError(f"ADR.nd must be an odd positive integer, got {self.nd!r}")
+        for name in ("CG", "CH"):
+            c = getattr(self, name)
+            if jnp.ndim(c) != 2:
+                raise ValueError(f"ADR.{name} must be a 2-d matrix, got shape {jnp.shape(c)}")
+            check_finite(f"ADR.{name}", c)
+        _check_weight("ADR.dG", self.dG, jnp.shape(self.CG)[0])
+        _check_weight("ADR.dH", self.dH, self.nd)
+        check_finite("ADR.t_on_G", self.t_on_G)
+        check_finite("ADR.t_on_H", self.t_on_H)
+
+    def _check_plant(self, plant):
+        for name in ("CG", "CH"):
+            rows, cols = jnp.shape(getattr(self, name))
+            if rows != plant.n_inputs or cols != plant.n_states:
+                raise ValueError(
+                    f"ADR.{name} must have shape ({plant.n_inputs}, {plant.n_states}) for this plant,"
+                    f" got ({rows}, {cols})"
+                )
+
+    def init_state(self, plant):
+        self._check_plant(plant)
+        m = plant.n_inputs
+        return ADRState(Gp=jnp.zeros((m, jnp.shape(self.CG)[0])), Hp=jnp.zeros((m, self.nd)))
+
+    def output(self, t, state, x, plant):
+        eyG = self.CG @ x
+        phi = phi_d(t, plant.synchronous_frequency, self.nd)
+        return state.Gp @ eyG + state.Hp @ phi
+
+    def rates(self, t, state, x, plant):
+        eyG = self.CG @ x
+        eyH = self.CH @ x
+        phi = phi_d(t, plant.synchronous_frequency, self.nd)
+        onG = jnp.where(t >= self.t_on_G, 1.0, 0.0)
+        onH = jnp.where(t >= self.t_on_H, 1.0, 0.0)
+        dGp = -onG * _weighted(self.dG, eyG, eyG)
+        dHp = -onH * _weighted(self.dH, eyH, phi)
+        return ADRState(Gp=dGp, Hp=dHp)
+
+    def feedback_matrix(self, plant):
+        """ADR with frozen zero gains adds nothing to the linear loop."""
+        return jnp.zeros((plant.n_inputs, plant.n_states))

@@ -1,0 +1,68 @@
+"""The closed loop: plant + controller as ONE augmented vector field.
+
+State ``y = (x, c)``: ``x`` the plant state (n_states,), ``c`` the controller's
+state pytree (for ADR: Gp, Hp; for observer-based ADR also the observer state).
+
+    u      = controller.output(t, c, x, plant)
+    dx/dt  = plant.free_dynamics(t, x, u) + plant.forcing(t)
+    dc/dt  = controller.rates(t, c, x, plant)
+
+This is the augmented ODE the design card asks for; :func:`rotorjax.simulate`
+integrates it with diffrax, and ``jax.vmap`` over the loop's array fields runs
+grids of speeds and gains in one compiled program.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from .controllers._base import AbstractController, NoControl
+from .plants._base import AbstractPlant
+
+
+class ClosedLoop(eqx.Module):
+    """A plant and the controller acting on it.
+
+    Parameters
+    ----------
+    plant : AbstractPlant
+    controller : AbstractController (default :class:`NoControl`, the plant's levitation loop alone).
+    """
+
+    plant: AbstractPlant
+    controller: AbstractController = NoControl()
+
+    def __check_init__(self):
+        if not isinstance(self.plant, AbstractPlant):
+            raise TypeError(f"ClosedLoop.plant must be a plant, got {type(self.plant).__name__}")
+        if not isinstance(self.controller, AbstractController):
+            raise TypeError(f"ClosedLoop.controller must be a controller, got {type(self.controller).__name__}")
+
+    def initial_state(self, x0):
+        """Augmented initial state ``(x0, controller.init_state(plant))``."""
+        x0 = jnp.asarray(x0, dtype=float)
+        if x0.shape != (self.plant.n_states,):
+            raise ValueError(f"initial plant state must have shape ({self.plant.n_states},), got {x0.shape}")
+        return (x0, self.controller.init_state(self.plant))
+
+    def vector_field(self, t, y, args=None):
+        """d/dt of the augmented state ``(x, c)``; signature fits ``diffrax.ODETerm``."""
+        x, c = y
+        u = self.controller.output(t, c, x, self.plant)
+        dx = self.plant.vector_field(t, x, u)
+        dc = self.controller.rates(t, c, x, self.plant)
+        return (dx, dc)
+
+    def linear_matrix(self):
+        """State matrix of the non-adaptive loop, ``A - B K`` (n_states, n_states).
+
+        ``K`` is the controller's static feedback (zero for ADR with zero
+        initial gains, which is the thesis' "ADR off" loop). Raises if the
+        controller has no static linear part.
+        """
+        A, B = self.plant.linearise()
+        K = self.controller.feedback_matrix(self.plant)
+        if K is None:
+            raise ValueError(f"{type(self.controller).__name__} has no static linear feedback to analyse")
+        return A - B @ K

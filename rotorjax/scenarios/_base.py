@@ -1,0 +1,68 @@
+"""Named scenarios of Chapter 6: plant settings, controller, and the thesis' statement."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..controllers import NoControl, Parallel
+from ..loop import ClosedLoop
+from ..models import get_model
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One figure of Chapter 6.
+
+    Attributes
+    ----------
+    name : ``"fig6.3"`` etc.; model : model name.
+    statement : what the thesis says of it (caption and text).
+    thesis_verdict : ``"stable"`` or ``"unstable"`` as the thesis reports.
+    claim : optional extra claim on the synchronous response:
+        ``"sync_reduced"`` (ADR reduces it below the loop without ADR) or
+        ``"sync_persistent"`` (not suppressed: at least half the forced response of the loop).
+    params : plant parameter overrides (e.g. omega, u, ci).
+    controller : ``"none"``, ``"adr"`` or ``"fixed"``.
+    dG, dH, t_on_G, t_on_H : ADR settings (thesis units of the model).
+    design : plant overrides of the fixed-gain design point (default: ``params``).
+    t_end : s. notes : our remarks (choices where the thesis is ambiguous).
+    """
+
+    name: str
+    model: str
+    statement: str
+    thesis_verdict: str
+    params: dict = field(default_factory=dict)
+    controller: str = "none"
+    dG: float = 0.0
+    dH: float = 0.0
+    t_on_G: float = 0.0
+    t_on_H: float = 0.0
+    design: dict | None = None
+    claim: str | None = None
+    t_end: float = 5.0
+    notes: str = ""
+
+    def build(self, preset: str | None = None, overrides: dict | None = None) -> ClosedLoop:
+        """The scenario's closed loop under a preset, with optional plant overrides."""
+        spec = get_model(self.model)
+        plant = spec.make_plant(preset, {**self.params, **(overrides or {})})
+        if self.controller == "none":
+            controller = NoControl()
+        elif self.controller == "adr":
+            controller = spec.make_adr(self.dG, self.dH, self.t_on_G, self.t_on_H)
+        elif self.controller == "fixed":
+            design = self.params if self.design is None else self.design
+            design_plant = spec.make_plant(preset, design)
+            fixed = spec.make_fixed_gain(design_plant)
+            controller = Parallel((fixed, spec.make_adr(0.0, 0.0)))
+        else:
+            raise ValueError(f"scenario {self.name}: unknown controller {self.controller!r}")
+        return ClosedLoop(plant, controller)
+
+    def reference_loop(self, preset: str | None = None) -> ClosedLoop:
+        """The same plant without ADR (fixed gain kept): the baseline for ``claim`` checks."""
+        spec = get_model(self.model)
+        if self.controller == "fixed":
+            return self.build(preset)
+        return ClosedLoop(spec.make_plant(preset, self.params), NoControl())

@@ -1,0 +1,60 @@
+"""Jeffcott-rotor scenarios, Figures 6.1-6.7 (Omega = 50 rad/s, ci = 60 N s/m, m = 10 kg).
+
+Choices where the thesis is ambiguous:
+
+- Fig. 6.4: jeff1.m updates Hp only for t > 1 s (``if(t1>1)``); we use
+  ``t_on_H = 1`` as the listing does.
+- Fig. 6.6 ("increased ci"): jeff_fixed.m designs K at ci = 60 and then runs the
+  plant with ``ci = 10``. We follow the listing (ci = 10). Our eigen-analysis of
+  the mirrored design: unstable for ci = 10 (max real part +3.7 1/s) and for
+  ci = 200 (+1.5 1/s), stable for ci = 120, so the caption's "increased" would
+  need more than twice the design value.
+"""
+
+from ._base import Scenario
+
+_BASE = {"omega": 50.0, "ci": 60.0}
+
+SCENARIOS = (
+    Scenario(
+        "fig6.1", "jeffcott",
+        "Omega=50 rad/s, u=0, dG=0, dH=0: the uncontrolled response grows unstable at supercritical speed "
+        "with internal damping.",
+        "unstable", params={**_BASE, "u": 0.0},
+    ),
+    Scenario(
+        "fig6.2", "jeffcott",
+        "Omega=50 rad/s, u=0.005, dG=0, dH=0: internal damping and imbalance drive the system unstable even faster.",
+        "unstable", params={**_BASE, "u": 0.005},
+    ),
+    Scenario(
+        "fig6.3", "jeffcott",
+        "Omega=50 rad/s, u=0, dG=5000, dH=0: the stabilising part of ADR (Gp) drives the response stable.",
+        "stable", params={**_BASE, "u": 0.0}, controller="adr", dG=5000.0,
+    ),
+    Scenario(
+        "fig6.4", "jeffcott",
+        "Omega=50 rad/s, u=0.005, dG=5000, dH=500: stable; Gp deals with the instability and Hp reduces the "
+        "synchronous vibration.",
+        "stable", params={**_BASE, "u": 0.005}, controller="adr", dG=5000.0, dH=500.0, t_on_H=1.0,
+        claim="sync_reduced", notes="Hp active from t = 1 s as in jeff1.m.",
+    ),
+    Scenario(
+        "fig6.5", "jeffcott",
+        "Fixed gain, Omega=50 rad/s, u=0, at the design point: stable.",
+        "stable", params={**_BASE, "u": 0.0}, controller="fixed",
+    ),
+    Scenario(
+        "fig6.6", "jeffcott",
+        "Fixed gain, changed (caption: increased) ci, Omega=50 rad/s, u=0: the fixed gain cannot stabilise it.",
+        "unstable", params={**_BASE, "u": 0.0, "ci": 10.0}, controller="fixed", design={**_BASE},
+        notes="Run at ci = 10 as jeff_fixed.m does (design at ci = 60).",
+    ),
+    Scenario(
+        "fig6.7", "jeffcott",
+        "Fixed gain, Omega=50 rad/s, u=0.005: the synchronous vibration is not suppressed.",
+        "stable", params={**_BASE, "u": 0.005}, controller="fixed", claim="sync_persistent",
+        notes="The thesis shows a persistent (bounded) synchronous response; verdict 'stable' with the claim "
+        "that the synchronous amplitude stays at least half of the forced response.",
+    ),
+)
