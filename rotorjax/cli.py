@@ -1,0 +1,360 @@
+"""Command-line interface ``rotorjax``. It parses, calls the Python API and prints; no physics here.
+
+Every error a user can cause ends in one line ``rotorjax: error: ...`` on
+stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ValueError(message)
+
+
+def _float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def parse_range(text: str, what: str = "--omega") -> np.ndarray:
+    """``START:STOP:N`` -> N points from START to STOP (ascending); a single number -> one point."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 1:
+            values = np.array([float(parts[0])])
+        elif len(parts) == 3:
+            start, stop = float(parts[0]), float(parts[1])
+            n = int(parts[2])
+            if n < 1:
+                raise ValueError(f"{what} {text}: empty grid (N must be >= 1)")
+            if n > 1 and not stop > start:
+                raise ValueError(f"{what} {text}: reversed or empty range (STOP must be > START)")
+            values = np.linspace(start, stop, n)
+        else:
+            raise ValueError(f"{what} must be a number or START:STOP:N, got {text!r}")
+    except ValueError as exc:
+        if str(exc).startswith(what):
+            raise
+        raise ValueError(f"{what} must be a number or START:STOP:N, got {text!r}") from None
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"{what} {text}: values must be finite")
+    return values
+
+
+def parse_sets(items) -> dict:
+    """``["m=10", "ci=60"]`` -> ``{"m": 10.0, "ci": 60.0}``."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--set expects NAME=VALUE, got {item!r}")
+        name, _, value = item.partition("=")
+        name = name.strip()
+        try:
+            v = float(value)
+        except ValueError:
+            raise ValueError(f"--set {name}: not a number: {value!r}") from None
+        if not math.isfinite(v):
+            raise ValueError(f"--set {name}: must be finite, got {value!r}")
+        out[name] = v
+    return out
+
+
+def _emit(args, payload: dict, text: str) -> None:
+    if getattr(args, "json", False):
+        print(json.dumps(payload, indent=2))
+    else:
+        print(text)
+
+
+# ---- commands -------------------------------------------------------------------------
+def cmd_params(args) -> int:
+    from .models import get_model
+
+    spec = get_model(args.model)
+    preset = spec.presets[spec.default_preset]
+    rows = []
+    for p in spec.plant_cls.PARAMETERS:
+        default = preset.overrides.get(p.name, p.default)
+        rows.append({"name": p.name, "unit": p.unit, "default": default, "meaning": p.meaning})
+    presets = {name: pr.description for name, pr in spec.presets.items()}
+    text = [f"{spec.name}: {spec.description}", f"default preset: {spec.default_preset}", ""]
+    text.append(f"{'name':<12} {'unit':<8} {'default':>14}  meaning")
+    for r in rows:
+        text.append(f"{r['name']:<12} {r['unit']:<8} {r['default']:>14.6g}  {r['meaning']}")
+    text.append("")
+    text.append("presets:")
+    for name, desc in presets.items():
+        text.append(f"  {name}: {desc}")
+    _emit(args, {"model": spec.name, "parameters": rows, "presets": presets}, "\n".join(text))
+    return 0
+
+
+def _build_loop(args):
+    from . import scenarios
+    from .controllers import NoControl, Parallel
+    from .loop import ClosedLoop
+    from .models import get_model
+
+    spec = get_model(args.model)
+    overrides = parse_sets(args.set)
+    if args.omega is not None:
+        overrides["omega"] = args.omega
+    if args.imbalance is not None:
+        overrides["u"] = args.imbalance
+    scenario = None
+    if args.scenario:
+        scenario = scenarios.get(args.scenario)
+        if scenario.model != spec.name:
+            raise ValueError(f"scenario {scenario.name} belongs to model {scenario.model}, not {spec.name}")
+    if scenario is not None:
+        loop = scenario.build(args.preset, overrides)
+        dG = scenario.dG if args.dG is None else args.dG
+        dH = scenario.dH if args.dH is None else args.dH
+        t_on_G = scenario.t_on_G if args.t_on_G is None else args.t_on_G
+        t_on_H = scenario.t_on_H if args.t_on_H is None else args.t_on_H
+        controller = scenario.controller
+    else:
+        loop = ClosedLoop(spec.make_plant(args.preset, overrides))
+        dG, dH = args.dG or 0.0, args.dH or 0.0
+        t_on_G, t_on_H = args.t_on_G or 0.0, args.t_on_H or 0.0
+        controller = args.controller or "adr"
+    if args.controller is not None:
+        controller = args.controller
+    plant = loop.plant
+    adr = spec.make_adr(dG, dH, t_on_G, t_on_H)
+    if controller == "fixed":
+        design = scenario.design if (scenario is not None and scenario.design is not None) else None
+        design_plant = spec.make_plant(args.preset, {**(scenario.params if scenario else {}), **(design or {})}) if design else plant
+        ctrl = Parallel((spec.make_fixed_gain(design_plant), adr))
+    elif controller == "none":
+        ctrl = NoControl()
+    else:
+        ctrl = adr
+    return spec, scenario, ClosedLoop(plant, ctrl), {"dG": dG, "dH": dH, "t_on_G": t_on_G, "t_on_H": t_on_H, "controller": controller}
+
+
+def _x0(args, plant):
+    from .simulate import default_initial_state
+
+    x0 = np.asarray(default_initial_state(plant))
+    if args.x0:
+        parts = args.x0.split(",")
+        if len(parts) != 2:
+            raise ValueError(f"--x0 expects X,Y in metres, got {args.x0!r}")
+        try:
+            xy = [float(p) for p in parts]
+        except ValueError:
+            raise ValueError(f"--x0 expects X,Y in metres, got {args.x0!r}") from None
+        if not all(math.isfinite(v) for v in xy):
+            raise ValueError(f"--x0 values must be finite, got {args.x0!r}")
+        x0[:] = 0.0
+        x0[:2] = xy
+    return x0
+
+
+def cmd_simulate(args) -> int:
+    import jax
+
+    from .simulate import SolverSettings, simulate
+
+    spec, scenario, loop, ctrl_info = _build_loop(args)
+    t_end = args.t_end if args.t_end is not None else (scenario.t_end if scenario else 5.0)
+    if not t_end > 0:
+        raise ValueError(f"--t-end must be > 0, got {t_end}")
+    x0 = _x0(args, loop.plant)
+    settings = SolverSettings(stop_at_clearance=not args.no_stop)
+    result = jax.jit(simulate, static_argnums=(2, 3))(loop, x0, float(t_end), settings)
+    if not bool(result.success):
+        raise RuntimeError("the solver did not finish (max_steps reached); try a shorter --t-end")
+    metrics = result.metrics.as_dict()
+    plant_values = {p.name: float(getattr(loop.plant, p.name)) for p in type(loop.plant).PARAMETERS}
+    payload = {
+        "model": spec.name,
+        "preset": args.preset or spec.default_preset,
+        "scenario": scenario.name if scenario else None,
+        "parameters": plant_values,
+        "controller": ctrl_info,
+        "t_end": t_end,
+        "x0": [float(v) for v in x0],
+        "stopped_at_clearance": bool(result.stopped),
+        "solver_steps": int(result.steps),
+        **metrics,
+    }
+    if scenario is not None:
+        payload["thesis_statement"] = scenario.statement
+        payload["thesis_verdict"] = scenario.thesis_verdict
+        payload["agrees_with_thesis"] = metrics["verdict"] == scenario.thesis_verdict
+    lines = [f"{spec.name} ({payload['preset']})" + (f", scenario {scenario.name}" if scenario else "")]
+    lines.append(f"  Omega = {plant_values['omega']:g} rad/s, u = {plant_values.get('u', 0):g}, "
+                 f"dG = {ctrl_info['dG']:g}, dH = {ctrl_info['dH']:g}, controller = {ctrl_info['controller']}")
+    for key in ("max_displacement", "final_amplitude", "sync_amplitude"):
+        lines.append(f"  {key:<18} {metrics[key] * 1e3:12.6g} mm")
+    lines.append(f"  {'growth_rate':<18} {metrics['growth_rate']:12.6g} 1/s")
+    lines.append(f"  {'verdict':<18} {metrics['verdict']}" + (" (reached the air gap)" if result.stopped else ""))
+    if scenario is not None:
+        lines.append(f"  thesis: {scenario.thesis_verdict} -- {scenario.statement}")
+    _emit(args, payload, "\n".join(lines))
+    if args.plot:
+        from .plotting import plot_time_series
+
+        title = (f"{scenario.name}: " if scenario else "") + (
+            f"{spec.name}, Omega={plant_values['omega']:g} rad/s, u={plant_values.get('u', 0):g}, "
+            f"dG={ctrl_info['dG']:g}, dH={ctrl_info['dH']:g} ({payload['preset']})"
+        )
+        plot_time_series(result, title, args.plot, float(loop.plant.clearance))
+    return 0
+
+
+def cmd_stability(args) -> int:
+    from .analysis import max_real_part, onset_speeds
+    from .loop import ClosedLoop
+    from .models import get_model
+
+    spec = get_model(args.model)
+    omegas = parse_range(args.omega)
+    plant = spec.make_plant(args.preset, parse_sets(args.set))
+    loop = ClosedLoop(plant)
+    mr = max_real_part(loop, omegas)
+    onset = onset_speeds(loop, omegas) if len(omegas) > 1 else None
+    speeds = list(onset.speeds) if onset else []
+    payload = {
+        "model": spec.name,
+        "preset": args.preset or spec.default_preset,
+        "omega": [float(w) for w in omegas],
+        "max_real": [float(v) for v in mr],
+        "onset_speeds": speeds,
+        "onset_directions": list(onset.directions) if onset else [],
+    }
+    lines = [f"{spec.name} ({payload['preset']}): max real part of the non-adaptive loop"]
+    for w, v in zip(omegas, mr):
+        lines.append(f"  Omega = {w:10.4f} rad/s   max Re = {v: .6g} 1/s")
+    lines.append("onset speeds (rad/s): " + (", ".join(f"{s:.10g}" for s in speeds) if speeds else "none in range"))
+    _emit(args, payload, "\n".join(lines))
+    if args.plot:
+        from .plotting import plot_stability
+
+        plot_stability(omegas, mr, speeds, f"{spec.name} ({payload['preset']})", args.plot)
+    return 0
+
+
+def cmd_spr(args) -> int:
+    from .analysis import spr_check
+    from .models import get_model
+
+    spec = get_model(args.model)
+    overrides = parse_sets(args.set)
+    if args.omega is not None:
+        overrides["omega"] = args.omega
+    plant = spec.make_plant(args.preset, overrides)
+    A, B = plant.linearise()
+    out = {}
+    for name, C in (("CG", spec.CG), ("CH", spec.CH)):
+        rep = spr_check(np.asarray(A), np.asarray(B), C)
+        out[name] = {
+            "CB": rep.CB.tolist(),
+            "CB_positive_definite": rep.CB_positive_definite,
+            "zeros": [[float(z.real), float(z.imag)] for z in rep.zeros],
+            "minimum_phase": rep.minimum_phase,
+            "aspr": rep.aspr,
+        }
+    lines = []
+    for name, r in out.items():
+        zs = ", ".join(f"{a:.6g}{b:+.6g}j" for a, b in r["zeros"])
+        lines.append(f"{name}: C B = {r['CB']}, positive definite: {r['CB_positive_definite']}; zeros: {zs}; "
+                     f"minimum phase: {r['minimum_phase']}")
+    _emit(args, {"model": spec.name, "omega": float(plant.omega), **out}, "\n".join(lines))
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    from . import scenarios
+
+    items = [scenarios.get(n) for n in scenarios.names(args.model)]
+    payload = [{"name": s.name, "model": s.model, "thesis_verdict": s.thesis_verdict, "statement": s.statement}
+               for s in items]
+    _emit(args, {"scenarios": payload}, "\n".join(f"{s.name:<8} {s.model:<10} {s.thesis_verdict:<9} {s.statement}" for s in items))
+    return 0
+
+
+# ---- parser -----------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="rotorjax", description="Rotors on active magnetic bearings with Adaptive Disturbance Rejection.")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+
+    def common(sp, model=True):
+        if model:
+            sp.add_argument("model", help="model name (jeffcott)")
+        sp.add_argument("--preset", help="named parameter set (see `rotorjax params MODEL`)")
+        sp.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a plant parameter (SI units)")
+        sp.add_argument("--json", action="store_true", help="print JSON")
+
+    sp = sub.add_parser("params", help="list a model's parameters")
+    sp.add_argument("model")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_params)
+
+    sp = sub.add_parser("simulate", help="simulate one scenario")
+    common(sp)
+    sp.add_argument("--scenario", help="named scenario, e.g. fig6.3")
+    sp.add_argument("--omega", type=_float, help="rotor speed, rad/s")
+    sp.add_argument("--dG", type=_float, help="Gp adaptation weight (0: off)")
+    sp.add_argument("--dH", type=_float, help="Hp adaptation weight (0: off)")
+    sp.add_argument("--t-on-G", dest="t_on_G", type=_float, help="Gp activation time, s")
+    sp.add_argument("--t-on-H", dest="t_on_H", type=_float, help="Hp activation time, s")
+    sp.add_argument("--imbalance", type=_float, help="static imbalance u (model units; jeffcott: eccentricity, m)")
+    sp.add_argument("--t-end", dest="t_end", type=_float, help="end time, s (default 5)")
+    sp.add_argument("--x0", help="initial displacement X,Y in m (default 0.5e-3,-1.2e-3)")
+    sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
+    sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
+    sp.add_argument("--plot", metavar="FILE", help="write a PNG of the displacements")
+    sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("stability", help="eigenvalues of the non-adaptive loop over speed")
+    common(sp)
+    sp.add_argument("--omega", required=True, help="START:STOP:N, rad/s")
+    sp.add_argument("--plot", metavar="FILE", help="write a PNG of max real part vs speed")
+    sp.set_defaults(func=cmd_stability)
+
+    sp = sub.add_parser("spr", help="ASPR conditions: C B and the zeros of (A, B, CG) and (A, B, CH)")
+    common(sp)
+    sp.add_argument("--omega", type=_float, help="rotor speed, rad/s")
+    sp.set_defaults(func=cmd_spr)
+
+    sp = sub.add_parser("scenarios", help="list the named Chapter 6 scenarios")
+    sp.add_argument("model", nargs="?")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_scenarios)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return EXIT_USAGE
+        return args.func(args)
+    except (ValueError, TypeError, FileNotFoundError, RuntimeError, OSError) as exc:
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"rotorjax: error: {msg}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""Figures (matplotlib, Agg backend). Plots never recompute physics: they draw results."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_time_series(result, title: str, path: str, clearance: float | None = None) -> None:
+    """Displacements in mm over time, thesis style (air gap as the axis limit).
+
+    ``result``: a single-run :class:`rotorjax.SimulationResult`; ``clearance`` in m.
+    """
+    plt = _pyplot()
+    ts = np.asarray(result.ts)
+    valid = np.asarray(result.valid)
+    disp = np.asarray(result.displacements) * 1e3
+    fig, ax = plt.subplots(figsize=(7, 4))
+    styles = ["b-", "r-", "g-", "m-", "c-", "k-"]
+    for i, label in enumerate(result.labels):
+        ax.plot(ts[valid], disp[valid, i], styles[i % len(styles)], lw=0.9, label=label)
+    if clearance is not None:
+        gap = clearance * 1e3
+        ax.set_ylim(-gap, gap)
+    if bool(np.asarray(result.stopped)):
+        t_stop = float(np.asarray(result.metrics.t_final))
+        ax.axvline(t_stop, color="k", ls=":", lw=0.8)
+        ax.text(t_stop, 0, " reached the air gap", fontsize=8, va="center")
+    ax.set_xlim(ts[0], ts[-1])
+    ax.set_xlabel("Simulation time [s]")
+    ax.set_ylabel("Displacement [mm]")
+    ax.set_title(title, fontsize=10)
+    ax.legend(loc="upper right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_stability(omegas, max_real, onsets, title: str, path: str) -> None:
+    """Largest real part of the closed-loop eigenvalues over speed, onsets marked."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(omegas, max_real, "b-", lw=1.2)
+    ax.axhline(0.0, color="k", lw=0.6)
+    for w in onsets:
+        ax.axvline(w, color="r", ls="--", lw=0.8)
+        ax.text(w, ax.get_ylim()[1] * 0.9, f" {w:.3f} rad/s", color="r", fontsize=8)
+    ax.set_xlabel("Rotor speed Omega [rad/s]")
+    ax.set_ylabel("max Re(eigenvalue) [1/s]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
