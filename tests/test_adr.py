@@ -1,0 +1,105 @@
+"""ADR law (Eq. 5.12-5.19): against an independent scipy solve_ivp and finite differences."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import rotorjax
+from rotorjax import ADR, ClosedLoop, JeffcottPlant, phi_d
+
+C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
+
+
+def numpy_adr_rhs(p, dG, dH, t_on_H):
+    """Eq. 5.3-5.19 written out with numpy (independent of rotorjax's modules)."""
+    A = np.array([
+        [0, 0, 1, 0], [0, 0, 0, 1],
+        [(p.Kx + p.Ki * p.Kp) / p.m, -p.omega * p.ci / p.m, (p.Ki * p.Kd - p.ci) / p.m, 0],
+        [p.omega * p.ci / p.m, (p.Kx + p.Ki * p.Kp) / p.m, 0, (p.Ki * p.Kd - p.ci) / p.m]])
+    B = np.array([[0, 0], [0, 0], [1, 0], [0, 1.0]])
+    w = p.omega
+
+    def rhs(t, s):
+        q, Gp, Hp = s[:4], s[4:8].reshape(2, 2), s[8:].reshape(2, 3)
+        phi = np.array([np.sin(w * t), np.cos(w * t), 1.0])
+        ey = C @ q
+        u = Gp @ ey + Hp @ phi
+        imb = w**2 * p.u * np.array([0, 0, np.cos(w * t), np.sin(w * t)])
+        dq = A @ q + B @ u + imb
+        dGp = -np.outer(ey, ey) * dG
+        dHp = -np.outer(ey, phi) * dH * (t >= t_on_H)
+        return np.concatenate([dq, dGp.ravel(), dHp.ravel()])
+
+    return rhs
+
+
+@pytest.mark.parametrize("u,dG,dH,t_on_H", [(0.0, 5000.0, 0.0, 0.0), (2e-4, 5000.0, 500.0, 0.5)])
+def test_adaptive_run_vs_scipy(sim, u, dG, dH, t_on_H):
+    p = JeffcottPlant(u=u)
+    loop = ClosedLoop(p, ADR(CG=C, CH=C, dG=dG, dH=dH, t_on_H=t_on_H))
+    x0 = np.array([0.5e-3, -1.2e-3, 0, 0])
+    r = sim(loop, x0, 3.0, rotorjax.SolverSettings())
+    t_eval = np.asarray(r.ts)[::50]
+    ref = solve_ivp(numpy_adr_rhs(p, dG, dH, t_on_H), (0, 3.0), np.concatenate([x0, np.zeros(10)]),
+                    method="DOP853", rtol=1e-11, atol=1e-14, t_eval=t_eval, max_step=0.01)
+    scale = np.max(np.abs(ref.y[:2]))
+    # tolerance: 1e-6 of the displacement scale (both solvers at rtol <= 1e-8)
+    np.testing.assert_allclose(np.asarray(r.states)[::50, :2], ref.y[:2].T, atol=1e-6 * scale)
+    np.testing.assert_allclose(np.asarray(r.controller_states.Gp)[::50].reshape(-1, 4), ref.y[4:8].T,
+                               atol=1e-6 * np.max(np.abs(ref.y[4:8])))
+
+
+def test_phi_d_matches_eq_5_19_and_listing():
+    t, w = 0.37, 50.0
+    np.testing.assert_allclose(phi_d(t, w, 3), [np.sin(w * t), np.cos(w * t), 1.0], rtol=1e-15)
+    # jeff1.m: frequencies wd - (n-1) wd/(nd-1), n = 1..(nd-1)/2
+    nd = 7
+    f = [w - n * w / (nd - 1) for n in range(3)]
+    expected = [v for fr in f for v in (np.sin(fr * t), np.cos(fr * t))] + [1.0]
+    np.testing.assert_allclose(phi_d(t, w, nd), expected, rtol=1e-14)
+
+
+def test_zero_weights_equal_no_control(sim):
+    p = JeffcottPlant(omega=30.0, u=1e-5)
+    a = sim(ClosedLoop(p, ADR(CG=C, CH=C)), None, 1.0, rotorjax.SolverSettings())
+    b = sim(ClosedLoop(p), None, 1.0, rotorjax.SolverSettings())
+    # Same equations; only the step sequence differs (the Gp/Hp states enter the error norm).
+    np.testing.assert_allclose(a.states, b.states, rtol=0, atol=1e-7 * 1.2e-3)
+
+
+def test_matrix_weights_equal_scalar_weights(sim):
+    p = JeffcottPlant()
+    a = sim(ClosedLoop(p, ADR(CG=C, CH=C, dG=5000.0)), None, 1.0, rotorjax.SolverSettings())
+    b = sim(ClosedLoop(p, ADR(CG=C, CH=C, dG=5000.0 * jnp.eye(2))), None, 1.0, rotorjax.SolverSettings())
+    np.testing.assert_allclose(a.states, b.states, rtol=1e-12, atol=1e-16)
+
+
+def test_grad_final_amplitude_wrt_dG_vs_central_difference():
+    p = JeffcottPlant()
+
+    def f(dG):
+        loop = ClosedLoop(p, ADR(CG=C, CH=C, dG=dG))
+        return rotorjax.simulate(loop, None, 2.0).metrics.final_amplitude
+
+    f = jax.jit(f)
+    dG = 5000.0
+    g = float(jax.grad(f)(dG))
+    h = 1.0
+    fd = (float(f(dG + h)) - float(f(dG - h))) / (2 * h)
+    assert g != 0.0
+    assert abs(g - fd) <= 1e-4 * abs(fd)
+
+
+@pytest.mark.parametrize("kwargs", [dict(dG=-1.0), dict(dH=np.nan), dict(nd=4), dict(dG=np.array([[1.0, 2.0], [0.0, 1.0]])),
+                                    dict(dG=np.array([[-1.0, 0.0], [0.0, 1.0]])), dict(dH=np.eye(2))])
+def test_bad_adr_input(kwargs):
+    with pytest.raises(ValueError):
+        ADR(CG=C, CH=C, **kwargs)
+
+
+def test_adr_shape_mismatch_with_plant():
+    loop = ClosedLoop(JeffcottPlant(), ADR(CG=np.ones((2, 3)), CH=np.ones((2, 3))))
+    with pytest.raises(ValueError, match="shape"):
+        rotorjax.simulate(loop)

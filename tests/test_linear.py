@@ -1,0 +1,108 @@
+"""Linear analysis of the Jeffcott loop against numpy, closed forms and the matrix exponential."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import rotorjax
+from rotorjax import ClosedLoop, JeffcottPlant
+
+
+def eq_5_10(m, ci, Kx, Ki, Kp, Kd, w):
+    """Eq. 5.10 typed in from the thesis (independent of the plant's vector field)."""
+    return np.array([
+        [0, 0, 1, 0],
+        [0, 0, 0, 1],
+        [(Kx + Ki * Kp) / m, -w * ci / m, (Ki * Kd - ci) / m, 0],
+        [w * ci / m, (Kx + Ki * Kp) / m, 0, (Ki * Kd - ci) / m],
+    ])
+
+
+def test_linearisation_is_eq_5_10_and_5_11():
+    p = JeffcottPlant(m=7.0, ci=33.0, omega=71.0)
+    A, B = p.linearise()
+    np.testing.assert_allclose(A, eq_5_10(7.0, 33.0, p.Kx, p.Ki, p.Kp, p.Kd, 71.0), rtol=1e-14)
+    np.testing.assert_array_equal(B, [[0, 0], [0, 0], [1, 0], [0, 1]])
+
+
+def test_eigenvalues_vs_numpy():
+    p = JeffcottPlant()
+    w = np.linspace(0, 150, 31)
+    ev = rotorjax.eigenvalues(ClosedLoop(p), w)
+    for k, om in enumerate(w):
+        ref = np.linalg.eigvals(eq_5_10(p.m, p.ci, p.Kx, p.Ki, p.Kp, p.Kd, om))
+        np.testing.assert_allclose(np.sort_complex(ev[k]), np.sort_complex(ref), rtol=1e-10, atol=1e-10)
+
+
+def test_onset_speed_matches_closed_form_random_parameters():
+    rng = np.random.default_rng(1)
+    for _ in range(12):
+        m = rng.uniform(1, 50)
+        ci = rng.uniform(5, 200)
+        Kp = rng.uniform(-3000, -600)
+        Kd = rng.uniform(-20, -1)
+        p = JeffcottPlant(m=m, ci=ci, Kp=Kp, Kd=Kd)
+        wn = np.sqrt(-(p.Kx + p.Ki * Kp) / m)
+        closed = wn * (1 + (-p.Ki * Kd) / ci)
+        res = rotorjax.onset_speeds(ClosedLoop(p), np.linspace(0.0, 3 * closed, 25))
+        assert len(res.speeds) == 1 and res.directions == (1,)
+        assert abs(res.speeds[0] - closed) <= 1e-8 * closed
+        assert max(res.evaluations) < 60
+
+
+def test_spr_jeffcott_cgb_and_zeros():
+    p = JeffcottPlant()
+    A, B = p.linearise()
+    C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
+    rep = rotorjax.spr_check(A, B, C)
+    np.testing.assert_allclose(rep.CB, np.eye(2))  # Eq. 5.20
+    # zero dynamics of x + x' = 0: two zeros at -1 (closed form)
+    np.testing.assert_allclose(np.sort(rep.zeros.real), [-1, -1], atol=1e-12)
+    assert rep.aspr
+
+
+def test_transmission_zeros_vs_scipy_pencil():
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(5, 5))
+    B = rng.normal(size=(5, 2))
+    C = rng.normal(size=(2, 5))
+    z = rotorjax.transmission_zeros(A, B, C)
+    n, m = 5, 2
+    M = np.block([[A, B], [C, np.zeros((m, m))]])
+    N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n)), np.zeros((m, m))]])
+    w = scipy.linalg.eigvals(M, N)
+    w = w[np.isfinite(w)]
+    np.testing.assert_allclose(np.sort_complex(z), np.sort_complex(w), rtol=1e-8)
+
+
+def test_free_response_vs_matrix_exponential(sim):
+    p = JeffcottPlant(omega=30.0)  # subcritical, stable
+    loop = ClosedLoop(p)
+    x0 = np.array([0.5e-3, -1.2e-3, 0.0, 0.0])
+    r = sim(loop, x0, 2.0, rotorjax.SolverSettings())
+    A = eq_5_10(p.m, p.ci, p.Kx, p.Ki, p.Kp, p.Kd, 30.0)
+    ts = np.asarray(r.ts)[::200]
+    ref = np.stack([scipy.linalg.expm(A * t) @ x0 for t in ts])
+    err = np.max(np.abs(np.asarray(r.states)[::200] - ref))
+    assert err < 1e-9 * np.max(np.abs(x0)) * 1e3  # < 1e-6 relative; observed ~1e-10
+
+
+def test_forced_response_vs_closed_form(sim):
+    w, u = 30.0, 1e-5
+    p = JeffcottPlant(omega=w, u=u)
+    A = eq_5_10(p.m, p.ci, p.Kx, p.Ki, p.Kp, p.Kd, w)
+    # particular solution of x' = A x + Re(f e^{i w t}), f = w^2 u [0, 0, 1, -i]
+    f = w**2 * u * np.array([0, 0, 1, -1j])
+    xp = np.linalg.solve(1j * w * np.eye(4) - A, f)
+    x0 = np.zeros(4)
+    r = sim(ClosedLoop(p), x0, 2.0, rotorjax.SolverSettings())
+    ts = np.asarray(r.ts)[::100]
+    ref = np.stack([(scipy.linalg.expm(A * t) @ (x0 - xp.real)) + (xp * np.exp(1j * w * t)).real for t in ts])
+    np.testing.assert_allclose(np.asarray(r.states)[::100], ref, atol=1e-9 * np.max(np.abs(ref)) * 10 + 1e-15)
+
+
+def test_bad_speed_grids():
+    loop = ClosedLoop(JeffcottPlant())
+    for bad in ([], [3.0, 1.0], [0.0, np.nan]):
+        with pytest.raises(ValueError):
+            rotorjax.max_real_part(loop, bad)
