@@ -151,7 +151,7 @@ def _build_loop(args):
 def _x0(args, plant):
     from .simulate import default_initial_state
 
-    x0 = np.asarray(default_initial_state(plant))
+    x0 = np.array(default_initial_state(plant), dtype=float)
     if args.x0:
         parts = args.x0.split(",")
         if len(parts) != 2:

@@ -110,10 +110,17 @@ def cowper_shear_coefficient(poisson, diameter_ratio=0.0):
     return 6.0 * (1.0 + nu) * a / ((7.0 + 6.0 * nu) * a + (20.0 + 12.0 * nu) * m2)
 
 
+def _mat(rows):
+    """Stack a nested list of (broadcastable) entries into ``(..., 4, 4)``."""
+    flat = jnp.broadcast_arrays(*[jnp.asarray(e, dtype=float) for r in rows for e in r])
+    out = jnp.stack(flat, axis=-1)
+    return out.reshape(out.shape[:-1] + (4, 4))
+
+
 def _stiffness(L, EI, phi):
     L2 = L * L
-    c = EI / ((1.0 + phi) * L**3)
-    return c * jnp.array(
+    c = (EI / ((1.0 + phi) * L**3))[..., None, None]
+    return c * _mat(
         [
             [12.0, 6.0 * L, -12.0, 6.0 * L],
             [6.0 * L, (4.0 + phi) * L2, -6.0 * L, (2.0 - phi) * L2],
@@ -131,8 +138,8 @@ def _translational_mass(L, rhoA, phi):
     m4 = -(13.0 / 420.0 + 3.0 * phi / 40.0 + p2 / 24.0) * L
     m5 = (1.0 / 105.0 + phi / 60.0 + p2 / 120.0) * L * L
     m6 = -(1.0 / 140.0 + phi / 60.0 + p2 / 120.0) * L * L
-    c = rhoA * L / (1.0 + phi) ** 2
-    return c * jnp.array(
+    c = (rhoA * L / (1.0 + phi) ** 2)[..., None, None]
+    return c * _mat(
         [
             [m1, m2, m3, m4],
             [m2, m5, -m4, m6],
@@ -149,8 +156,8 @@ def _rotational_integral(L, phi):
     r2 = (1.0 / 10.0 - phi / 2.0) * L
     r3 = (2.0 / 15.0 + phi / 6.0 + p2 / 3.0) * L * L
     r4 = (-1.0 / 30.0 - phi / 6.0 + p2 / 6.0) * L * L
-    c = 1.0 / (L * (1.0 + phi) ** 2)
-    return c * jnp.array(
+    c = (1.0 / (L * (1.0 + phi) ** 2))[..., None, None]
+    return c * _mat(
         [
             [r1, r2, -r1, r2],
             [r2, r3, -r2, r4],
@@ -164,6 +171,9 @@ def planar_element_matrices(
     length, E, G, rho, area, second_moment, shear_coefficient, beam="timoshenko"
 ):
     """Planar stiffness, mass and polar-rotary matrices of one beam element.
+
+    All parameters may be arrays of a common shape ``(...)`` (one entry per
+    element); the matrices then have shape ``(..., 4, 4)``.
 
     Parameters
     ----------
@@ -184,29 +194,35 @@ def planar_element_matrices(
 
     Returns
     -------
-    K : (4, 4) array
+    K : (..., 4, 4) array
         Bending stiffness, DOF ``[w1, theta1, w2, theta2]``.
-    M : (4, 4) array
+    M : (..., 4, 4) array
         Consistent mass (translational, plus rotary inertia ``rho I`` unless
         Euler-Bernoulli).
-    R : (4, 4) array
+    R : (..., 4, 4) array
         Polar rotary-inertia matrix ``int rho Ip N_theta^T N_theta dz`` with
         ``Ip = 2 I``; the element's gyroscopic matrix is built from it (zero
         for Euler-Bernoulli).
     """
     beam = check_beam(beam)
-    L = jnp.asarray(length)
-    EI = jnp.asarray(E) * jnp.asarray(second_moment)
+    L, E, G, rho, area, second_moment, shear_coefficient = jnp.broadcast_arrays(
+        *(
+            jnp.asarray(v, dtype=float)
+            for v in (length, E, G, rho, area, second_moment, shear_coefficient)
+        )
+    )
+    EI = E * second_moment
     if beam == "timoshenko":
-        phi = 12.0 * EI / (jnp.asarray(shear_coefficient) * G * area * L * L)
+        phi = 12.0 * EI / (shear_coefficient * G * area * L * L)
     else:
         phi = jnp.zeros_like(L)
     K = _stiffness(L, EI, phi)
     M = _translational_mass(L, rho * area, phi)
     if beam == "euler-bernoulli":
-        R = jnp.zeros((4, 4))
+        R = jnp.zeros_like(M)
     else:
         rot = _rotational_integral(L, phi)
-        M = M + rho * second_moment * rot
-        R = 2.0 * rho * second_moment * rot
+        c = (rho * second_moment)[..., None, None]
+        M = M + c * rot
+        R = 2.0 * c * rot
     return K, M, R

@@ -26,6 +26,8 @@ class Scenario:
     dG, dH, t_on_G, t_on_H : ADR settings (thesis units of the model).
     design : plant overrides of the fixed-gain design point (default: ``params``).
     t_end : s. notes : our remarks (choices where the thesis is ambiguous).
+    disagreements : ``{preset: explanation}`` for presets under which our verdict
+        differs from the thesis' (documented, with numbers, in the README).
     """
 
     name: str
@@ -42,6 +44,13 @@ class Scenario:
     claim: str | None = None
     t_end: float = 5.0
     notes: str = ""
+    disagreements: dict = field(default_factory=dict)
+
+    def expected_verdict(self, preset: str) -> str:
+        """The verdict we expect under ``preset``: the thesis' unless a disagreement is documented."""
+        if preset in self.disagreements:
+            return "stable" if self.thesis_verdict == "unstable" else "unstable"
+        return self.thesis_verdict
 
     def build(self, preset: str | None = None, overrides: dict | None = None) -> ClosedLoop:
         """The scenario's closed loop under a preset, with optional plant overrides."""

@@ -4,6 +4,12 @@ Choices where the thesis is ambiguous:
 
 - Fig. 6.4: jeff1.m updates Hp only for t > 1 s (``if(t1>1)``); we use
   ``t_on_H = 1`` as the listing does.
+- Imbalance size: under the ``thesis`` preset (force m Omega^2 u at Omega) u = 0.005 m
+  is a 5 mm eccentricity, larger than the 2 mm air gap; starting from the default
+  initial state the imbalance pushes the rotor into the gap within about 0.02 s,
+  before any adaptation acts. Figures 6.4 and 6.7 therefore do not reproduce under
+  ``thesis``; they do under ``thesis_code`` (forcing at 2 pi Omega, far above
+  resonance, where the same u gives about 0.13 mm).
 - Fig. 6.6 ("increased ci"): jeff_fixed.m designs K at ci = 60 and then runs the
   plant with ``ci = 10``. We follow the listing (ci = 10). Our eigen-analysis of
   the mirrored design: unstable for ci = 10 (max real part +3.7 1/s) and for
@@ -38,6 +44,7 @@ SCENARIOS = (
         "synchronous vibration.",
         "stable", params={**_BASE, "u": 0.005}, controller="adr", dG=5000.0, dH=500.0, t_on_H=1.0,
         claim="sync_reduced", notes="Hp active from t = 1 s as in jeff1.m.",
+        disagreements={"thesis": "u = 5 mm eccentricity at Omega drives the rotor into the 2 mm gap at t = 0.017 s"},
     ),
     Scenario(
         "fig6.5", "jeffcott",
@@ -54,6 +61,7 @@ SCENARIOS = (
         "fig6.7", "jeffcott",
         "Fixed gain, Omega=50 rad/s, u=0.005: the synchronous vibration is not suppressed.",
         "stable", params={**_BASE, "u": 0.005}, controller="fixed", claim="sync_persistent",
+        disagreements={"thesis": "u = 5 mm eccentricity at Omega drives the rotor into the 2 mm gap at t = 0.017 s"},
         notes="The thesis shows a persistent (bounded) synchronous response; verdict 'stable' with the claim "
         "that the synchronous amplitude stays at least half of the forced response.",
     ),

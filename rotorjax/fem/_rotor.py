@@ -1,0 +1,571 @@
+"""Rotor description (shaft sections, disks, bearings) and matrix assembly.
+
+Coordinates and sign convention
+-------------------------------
+The shaft axis is ``z`` (node 0 at the left end, ``z = 0``), the rotor spins at
+``Omega`` (rad/s) about ``+z``, and ``x``, ``y`` are the lateral axes
+(right-handed ``x, y, z``). Each node has 4 degrees of freedom, ordered
+
+    ``q[4*i : 4*i + 4] = [x_i, y_i, rx_i, ry_i]``
+
+with ``x, y`` displacements (m) and ``rx, ry`` small right-handed rotations
+(rad) about the ``x`` and ``y`` axes. Hence the slopes of the deflected axis are
+``dx/dz = +ry`` and ``dy/dz = -rx``. A rigid tilt about ``y`` by ``beta`` is
+``x = beta z, ry = beta``; a rigid tilt about ``x`` by ``alpha`` is
+``y = -alpha z, rx = alpha``.
+
+The equations of motion of the assembled model are
+
+    ``M q'' + (C + Omega G) q' + K q = f``
+
+with ``M, K`` symmetric, ``C`` the (symmetric) bearing damping and ``G``
+skew-symmetric. For a disk of polar inertia ``Ip`` at node ``i`` the
+gyroscopic rows read ``Id rx'' + Omega Ip ry' = Mx`` and
+``Id ry'' - Omega Ip rx' = My``.
+
+Planar (one-plane) matrices use 2 DOF per node, ``[w_i, theta_i]`` with
+``theta = dw/dz``: the ``x``-plane is ``(w, theta) = (x, ry)``, the
+``y``-plane is ``(w, theta) = (y, -rx)``. Both planes share the same mass and
+beam stiffness; bearings add ``kxx, cxx`` to the ``x``-plane and ``kyy, cyy``
+to the ``y``-plane.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Optional, Union
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._elements import check_beam, circular_section, cowper_shear_coefficient, planar_element_matrices
+
+__all__ = [
+    "Bearing",
+    "Disk",
+    "Material",
+    "Rotor",
+    "RotorMatrices",
+    "ShaftSection",
+    "DOF_NAMES",
+]
+
+#: Per-node DOF names, in order.
+DOF_NAMES = ("x", "y", "rx", "ry")
+
+Scalar = Union[float, jax.Array]
+
+
+# ---------------------------------------------------------------- validation
+def _concrete(value) -> Optional[float]:
+    """``float(value)`` if concrete, ``None`` for tracers (checks skipped)."""
+    if isinstance(value, jax.core.Tracer):
+        return None
+    try:
+        arr = np.asarray(value)
+    except Exception:  # pragma: no cover - exotic objects
+        return None
+    if arr.shape != ():
+        raise ValueError(f"must be a scalar, got shape {arr.shape}")
+    if arr.dtype.kind not in "fiu" or arr.dtype == bool:
+        raise ValueError(f"must be a number, got {value!r}")
+    return float(arr)
+
+
+def _check(name: str, value, *, positive=False, nonneg=False, optional=False):
+    if value is None:
+        if optional:
+            return
+        raise ValueError(f"{name} is required")
+    if isinstance(value, bool) or isinstance(value, str):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    try:
+        v = _concrete(value)
+    except ValueError as err:
+        raise ValueError(f"{name} {err}") from None
+    if v is None:
+        return
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    if positive and not v > 0:
+        raise ValueError(f"{name} must be > 0, got {v!r}")
+    if nonneg and not v >= 0:
+        raise ValueError(f"{name} must be >= 0, got {v!r}")
+
+
+def _check_int(name: str, value, minimum: int):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+
+
+def _is_zero(value) -> bool:
+    """True only for a concrete value equal to 0 (tracers count as nonzero)."""
+    v = _concrete(value)
+    return v is not None and v == 0.0
+
+
+# ---------------------------------------------------------------- components
+class Material(eqx.Module):
+    """Isotropic linear-elastic material.
+
+    Parameters
+    ----------
+    E : float
+        Young's modulus, Pa (> 0).
+    G : float
+        Shear modulus, Pa (> 0). Poisson's ratio is ``E / (2 G) - 1``.
+    rho : float
+        Density, kg/m^3 (>= 0; 0 gives massless beams).
+    """
+
+    E: Scalar
+    G: Scalar
+    rho: Scalar
+
+    def __check_init__(self):
+        _check("E", self.E, positive=True)
+        _check("G", self.G, positive=True)
+        _check("rho", self.rho, nonneg=True)
+
+    @property
+    def poisson(self):
+        """Poisson's ratio ``E / (2 G) - 1``."""
+        return self.E / (2.0 * self.G) - 1.0
+
+
+#: Structural steel as in the thesis' ANSYS listing (E = 200 GPa, G = 80 GPa).
+STEEL = Material(E=2.0e11, G=8.0e10, rho=7800.0)
+
+
+class ShaftSection(eqx.Module):
+    """A uniform shaft section, split into ``n_elements`` equal beam elements.
+
+    Parameters
+    ----------
+    length : float
+        Section length, m (> 0).
+    outer_diameter : float
+        m (> 0).
+    inner_diameter : float, default 0
+        m, ``0 <= inner < outer``.
+    n_elements : int, default 1
+        Number of equal beam elements (static).
+    material : Material or None
+        ``None`` uses the rotor's default material.
+    area, second_moment : float or None
+        Optional overrides of the cross-section area (m^2) and diametral second
+        moment of area (m^4) computed from the diameters (e.g. the ANSYS real
+        constants of the thesis shaft). The polar moment is always ``2 I``.
+    shear_coefficient : float or None
+        Timoshenko shear coefficient; default Cowper's hollow-circle value.
+    """
+
+    length: Scalar
+    outer_diameter: Scalar
+    inner_diameter: Scalar = 0.0
+    n_elements: int = eqx.field(default=1, static=True)
+    material: Optional[Material] = None
+    area: Optional[Scalar] = None
+    second_moment: Optional[Scalar] = None
+    shear_coefficient: Optional[Scalar] = None
+
+    def __check_init__(self):
+        _check("length", self.length, positive=True)
+        _check("outer_diameter", self.outer_diameter, positive=True)
+        _check("inner_diameter", self.inner_diameter, nonneg=True)
+        do, di = _concrete(self.outer_diameter), _concrete(self.inner_diameter)
+        if do is not None and di is not None and not di < do:
+            raise ValueError(
+                f"inner_diameter must be < outer_diameter ({do!r}), got {di!r}"
+            )
+        _check_int("n_elements", self.n_elements, 1)
+        if self.material is not None and not isinstance(self.material, Material):
+            raise ValueError(f"material must be a Material, got {self.material!r}")
+        _check("area", self.area, positive=True, optional=True)
+        _check("second_moment", self.second_moment, positive=True, optional=True)
+        _check("shear_coefficient", self.shear_coefficient, positive=True, optional=True)
+
+    def section_properties(self, material: Material):
+        """Return ``(A, I, kappa)`` in m^2, m^4 and 1 for this section."""
+        A, I = circular_section(self.outer_diameter, self.inner_diameter)
+        if self.area is not None:
+            A = jnp.asarray(self.area)
+        if self.second_moment is not None:
+            I = jnp.asarray(self.second_moment)
+        if self.shear_coefficient is not None:
+            kappa = jnp.asarray(self.shear_coefficient)
+        else:
+            kappa = cowper_shear_coefficient(
+                material.poisson, self.inner_diameter / self.outer_diameter
+            )
+        return A, I, kappa
+
+
+class Disk(eqx.Module):
+    """A rigid disk or point mass lumped at a node.
+
+    Parameters
+    ----------
+    node : int
+        Node index (0-based, static).
+    mass : float
+        kg (>= 0), acts on ``x`` and ``y``.
+    Ip : float, default 0
+        Polar moment of inertia about the spin axis, kg m^2 (gyroscopic).
+    Id : float, default 0
+        Diametral moment of inertia, kg m^2 (acts on ``rx`` and ``ry``).
+    name : str
+        Optional label (static).
+    """
+
+    node: int = eqx.field(static=True)
+    mass: Scalar
+    Ip: Scalar = 0.0
+    Id: Scalar = 0.0
+    name: str = eqx.field(default="", static=True)
+
+    def __check_init__(self):
+        _check_int("node", self.node, 0)
+        _check("mass", self.mass, nonneg=True)
+        _check("Ip", self.Ip, nonneg=True)
+        _check("Id", self.Id, nonneg=True)
+
+
+class Bearing(eqx.Module):
+    """A linear bearing/support at a node (translational stiffness and damping).
+
+    Parameters
+    ----------
+    node : int
+        Node index (0-based, static).
+    kxx, kyy : float
+        Direct stiffness in ``x`` and ``y``, N/m (finite; may be negative,
+        e.g. the open-loop stiffness of a magnetic bearing).
+    cxx, cyy : float, default 0
+        Direct damping, N s/m.
+    name : str
+        Optional label (static).
+    """
+
+    node: int = eqx.field(static=True)
+    kxx: Scalar
+    kyy: Scalar
+    cxx: Scalar = 0.0
+    cyy: Scalar = 0.0
+    name: str = eqx.field(default="", static=True)
+
+    def __check_init__(self):
+        _check_int("node", self.node, 0)
+        for f in ("kxx", "kyy", "cxx", "cyy"):
+            _check(f, getattr(self, f))
+
+
+class RotorMatrices(eqx.Module):
+    """Global lateral matrices, DOF order ``[x, y, rx, ry]`` per node.
+
+    ``M q'' + (C + Omega G) q' + K q = f``; all arrays ``(4 n, 4 n)``.
+    """
+
+    M: jax.Array
+    K: jax.Array
+    C: jax.Array
+    G: jax.Array
+
+
+class Rotor(eqx.Module):
+    """A rotor: consecutive shaft sections (left to right), disks, bearings.
+
+    Parameters
+    ----------
+    sections : sequence of ShaftSection
+        Node 0 is the left end; a section of ``n_elements`` elements adds
+        ``n_elements`` nodes.
+    material : Material or None
+        Default material of sections whose ``material`` is ``None``.
+    disks : sequence of Disk
+        Lumped masses/inertias (also used for point masses).
+    bearings : sequence of Bearing
+        Supports. With none the rotor is free-free.
+    beam : str, default "timoshenko"
+        Beam theory, see :data:`rotorjax.fem.BEAM_THEORIES` (static).
+    name : str
+        Label (static).
+    node_names : sequence of str or None
+        Optional node labels (e.g. ANSYS node numbers), one per node.
+    """
+
+    sections: tuple = eqx.field(converter=tuple)
+    material: Optional[Material] = None
+    disks: tuple = eqx.field(default=(), converter=tuple)
+    bearings: tuple = eqx.field(default=(), converter=tuple)
+    beam: str = eqx.field(default="timoshenko", static=True, converter=check_beam)
+    name: str = eqx.field(default="rotor", static=True)
+    node_names: Optional[tuple] = eqx.field(
+        default=None,
+        static=True,
+        converter=lambda v: None if v is None else tuple(str(s) for s in v),
+    )
+
+    def __check_init__(self):
+        if len(self.sections) == 0:
+            raise ValueError("rotor needs at least one shaft section")
+        if self.material is not None and not isinstance(self.material, Material):
+            raise ValueError(f"material must be a Material, got {self.material!r}")
+        for i, s in enumerate(self.sections):
+            if not isinstance(s, ShaftSection):
+                raise ValueError(f"shaft[{i}] must be a ShaftSection, got {s!r}")
+            if s.material is None and self.material is None:
+                raise ValueError(
+                    f"shaft[{i}] has no material and the rotor has no default material"
+                )
+        n = self.n_nodes
+        for kind, items, cls in (("disk", self.disks, Disk), ("bearing", self.bearings, Bearing)):
+            for i, d in enumerate(items):
+                if not isinstance(d, cls):
+                    raise ValueError(f"{kind}[{i}] must be a {cls.__name__}, got {d!r}")
+                if d.node >= n:
+                    raise ValueError(
+                        f"{kind}[{i}].node = {d.node} is out of range 0..{n - 1}"
+                    )
+        if self.node_names is not None:
+            if len(self.node_names) != n:
+                raise ValueError(
+                    f"node_names has {len(self.node_names)} entries, rotor has {n} nodes"
+                )
+            if len(set(self.node_names)) != n:
+                raise ValueError("node_names must be unique")
+
+    # ------------------------------------------------------------ topology
+    @property
+    def n_elements(self) -> int:
+        """Total number of beam elements."""
+        return sum(s.n_elements for s in self.sections)
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes (``n_elements + 1``)."""
+        return self.n_elements + 1
+
+    @property
+    def n_dof(self) -> int:
+        """Number of lateral DOF, ``4 * n_nodes``."""
+        return 4 * self.n_nodes
+
+    def names(self) -> tuple:
+        """Node labels (``node_names`` or ``"0", "1", ...``)."""
+        if self.node_names is not None:
+            return self.node_names
+        return tuple(str(i) for i in range(self.n_nodes))
+
+    def node_index(self, node: Union[int, str]) -> int:
+        """0-based index of a node given by index (int) or name (str)."""
+        if isinstance(node, str):
+            names = self.names()
+            if node not in names:
+                raise ValueError(f"no node named {node!r}")
+            return names.index(node)
+        _check_int("node", node, 0)
+        if node >= self.n_nodes:
+            raise ValueError(f"node = {node} is out of range 0..{self.n_nodes - 1}")
+        return int(node)
+
+    def dof(self, node: Union[int, str], which: str) -> int:
+        """Global DOF index of ``which`` in ``("x", "y", "rx", "ry")`` at a node."""
+        if which not in DOF_NAMES:
+            raise ValueError(f"which must be one of {DOF_NAMES}, got {which!r}")
+        return 4 * self.node_index(node) + DOF_NAMES.index(which)
+
+    def node_positions(self) -> jax.Array:
+        """Axial node coordinates ``z`` (m), shape ``(n_nodes,)``."""
+        return _positions(
+            tuple(s.length / s.n_elements for s in self.sections),
+            tuple(s.n_elements for s in self.sections),
+        )
+
+    def with_beam(self, beam: str) -> "Rotor":
+        """Copy of this rotor using another beam theory."""
+        return dataclasses.replace(self, beam=check_beam(beam))
+
+    def _section_material(self, s: ShaftSection) -> Material:
+        return s.material if s.material is not None else self.material
+
+    def total_mass(self):
+        """Total mass (shaft plus disks), kg."""
+        m = 0.0
+        for s in self.sections:
+            A, _, _ = s.section_properties(self._section_material(s))
+            m = m + self._section_material(s).rho * A * s.length
+        for d in self.disks:
+            m = m + d.mass
+        return m
+
+    # ------------------------------------------------------------ assembly
+    def _assembly_inputs(self):
+        """Per-section and lumped parameters (pytrees of scalars) for assembly."""
+        cols = [[] for _ in range(7)]
+        for s in self.sections:
+            mat = self._section_material(s)
+            A, I, kappa = s.section_properties(mat)
+            vals = (s.length / s.n_elements, mat.E, mat.G, mat.rho, A, I, kappa)
+            for c, v in zip(cols, vals):
+                c.append(v)
+        sec = tuple(tuple(c) for c in cols)
+        disks = tuple((d.mass, d.Id, d.Ip) for d in self.disks)
+        static = dict(
+            repeats=tuple(s.n_elements for s in self.sections),
+            beam=self.beam,
+            disk_nodes=tuple(d.node for d in self.disks),
+        )
+        return sec, disks, static
+
+    def planar_matrices(self, plane: str = "x", supports: bool = True):
+        """Planar matrices, DOF ``[w_i, theta_i]`` per node (``theta = dw/dz``).
+
+        Parameters
+        ----------
+        plane : {"x", "y"}
+            Which bearing coefficients to use (``kxx, cxx`` or ``kyy, cyy``).
+            Mass, beam stiffness and ``R`` are the same in both planes.
+        supports : bool
+            Include bearing stiffness and damping (False: free-free).
+
+        Returns
+        -------
+        M, K, C, R : (2 n, 2 n) arrays
+            Mass, stiffness, damping and polar rotary-inertia matrix. ``R``
+            holds ``Ip`` of the disks and ``rho Ip`` of the shaft; the lateral
+            gyroscopic matrix is ``G = Px^T R Py - Py^T R Px`` where ``Px q =
+            [x, ry]`` and ``Py q = [y, -rx]`` per node.
+        """
+        if plane not in ("x", "y"):
+            raise ValueError(f"plane must be 'x' or 'y', got {plane!r}")
+        sec, disks, static = self._assembly_inputs()
+        brg = self.bearings if supports else ()
+        kc = tuple((b.kxx, b.cxx) if plane == "x" else (b.kyy, b.cyy) for b in brg)
+        return _assemble_planar(
+            sec, disks, kc, bearing_nodes=tuple(b.node for b in brg), **static
+        )
+
+    def matrices(self, supports: bool = True) -> RotorMatrices:
+        """Global lateral matrices ``M, K, C, G``, each ``(4 n, 4 n)``.
+
+        DOF order ``[x, y, rx, ry]`` per node, see the module docstring.
+        """
+        Mx, Kx, Cx, R = self.planar_matrices("x", supports)
+        _, Ky, Cy, _ = self.planar_matrices("y", supports)
+        M, K, C, G = _lateral(Mx, Kx, Ky, Cx, Cy, R)
+        return RotorMatrices(M=M, K=K, C=C, G=G)
+
+    def massless_dofs(self) -> np.ndarray:
+        """Planar DOF indices (``[w_i, theta_i]`` numbering) that carry no mass.
+
+        Decided from the description (a traced density counts as nonzero): a
+        translation is massless when no adjacent element has density and no
+        disk at the node has mass; a rotation additionally needs no disk ``Id``
+        and (unless Euler-Bernoulli with zero density) no adjacent shaft mass.
+        """
+        n = self.n_nodes
+        has_w = np.zeros(n, bool)
+        has_t = np.zeros(n, bool)
+        e = 0
+        for s in self.sections:
+            dense = not _is_zero(self._section_material(s).rho)
+            for _ in range(s.n_elements):
+                if dense:
+                    has_w[e] = has_w[e + 1] = True
+                    has_t[e] = has_t[e + 1] = True
+                e += 1
+        for d in self.disks:
+            if not _is_zero(d.mass):
+                has_w[d.node] = True
+            if not _is_zero(d.Id):
+                has_t[d.node] = True
+        flags = np.stack([~has_w, ~has_t], axis=1).ravel()
+        return np.nonzero(flags)[0]
+
+    def is_isotropic(self) -> bool:
+        """True when every bearing has ``kxx == kyy`` and ``cxx == cyy``."""
+        for b in self.bearings:
+            for a, c in ((b.kxx, b.kyy), (b.cxx, b.cyy)):
+                if a is c:
+                    continue
+                va, vc = _concrete(a), _concrete(c)
+                if va is None or vc is None or va != vc:
+                    return False
+        return True
+
+
+@functools.partial(
+    jax.jit, static_argnames=("repeats", "beam", "disk_nodes", "bearing_nodes")
+)
+def _assemble_planar(sec, disks, kc, *, repeats, beam, disk_nodes, bearing_nodes):
+    n_el = sum(repeats)
+    n = n_el + 1
+    rep = np.asarray(repeats)
+    params = [
+        jnp.repeat(jnp.stack([jnp.asarray(v, dtype=float) for v in col]), rep, total_repeat_length=n_el)
+        for col in sec
+    ]
+    Ke, Me, Re = planar_element_matrices(*params, beam)
+    idx = 2 * np.arange(n_el)[:, None] + np.arange(4)[None, :]
+    rows, cols = idx[:, :, None], idx[:, None, :]
+    z = jnp.zeros((2 * n, 2 * n))
+    K = z.at[rows, cols].add(Ke)
+    M = z.at[rows, cols].add(Me)
+    R = z.at[rows, cols].add(Re)
+    C = z
+    if disk_nodes:
+        dn = np.asarray(disk_nodes)
+        d = jnp.stack([jnp.stack([jnp.asarray(v, dtype=float) for v in row]) for row in disks])
+        M = M.at[2 * dn, 2 * dn].add(d[:, 0]).at[2 * dn + 1, 2 * dn + 1].add(d[:, 1])
+        R = R.at[2 * dn + 1, 2 * dn + 1].add(d[:, 2])
+    if bearing_nodes:
+        bn = np.asarray(bearing_nodes)
+        b = jnp.stack([jnp.stack([jnp.asarray(v, dtype=float) for v in row]) for row in kc])
+        K = K.at[2 * bn, 2 * bn].add(b[:, 0])
+        C = C.at[2 * bn, 2 * bn].add(b[:, 1])
+    return M, K, C, R
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _positions(lengths, repeats):
+    n_el = sum(repeats)
+    le = jnp.repeat(
+        jnp.stack([jnp.asarray(v, dtype=float) for v in lengths]),
+        np.asarray(repeats),
+        total_repeat_length=n_el,
+    )
+    return jnp.concatenate([jnp.zeros(1), jnp.cumsum(le)])
+
+
+@jax.jit
+def _lateral(Mx, Kx, Ky, Cx, Cy, R):
+    n = Mx.shape[0] // 2
+    ix, iy, sy = _plane_maps(n)
+    S = sy[:, None] * sy[None, :]
+    z = jnp.zeros((4 * n, 4 * n))
+
+    def place(A, B):
+        return z.at[ix[:, None], ix[None, :]].set(A).at[iy[:, None], iy[None, :]].set(B * S)
+
+    Gxy = z.at[ix[:, None], iy[None, :]].set(R * sy[None, :])
+    return place(Mx, Mx), place(Kx, Ky), place(Cx, Cy), Gxy - Gxy.T
+
+
+def _plane_maps(n: int):
+    """Index maps planar -> lateral: x-plane ``[x, ry]``, y-plane ``[y, rx]``.
+
+    Returns ``ix, iy`` (length ``2 n`` lateral indices) and the sign vector
+    ``sy`` with ``theta_y = sy * rx`` (i.e. ``[1, -1, 1, -1, ...]``).
+    """
+    base = 4 * np.arange(n)
+    ix = np.stack([base + 0, base + 3], axis=1).ravel()
+    iy = np.stack([base + 1, base + 2], axis=1).ravel()
+    sy = np.tile(np.array([1.0, -1.0]), n)
+    return ix, iy, sy

@@ -1,0 +1,71 @@
+"""The command line, run in-process (rotorjax.cli.main) as a user would call it."""
+
+import json
+
+import numpy as np
+import pytest
+
+import rotorjax
+from rotorjax.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_params_json(capsys):
+    code, out, _ = run(capsys, "params", "jeffcott", "--json")
+    assert code == 0
+    names = {p["name"] for p in json.loads(out)["parameters"]}
+    assert {"m", "ci", "Kx", "Ki", "Kp", "Kd"} <= names
+
+
+def test_simulate_scenario_json_and_plot(capsys, tmp_path):
+    png = tmp_path / "f.png"
+    code, out, _ = run(capsys, "simulate", "jeffcott", "--scenario", "fig6.3", "--json", "--plot", str(png))
+    assert code == 0
+    d = json.loads(out)
+    for key in ("max_displacement", "final_amplitude", "sync_amplitude", "growth_rate", "verdict"):
+        assert key in d
+    assert d["verdict"] == "stable" and d["agrees_with_thesis"]
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_simulate_options(capsys):
+    code, out, _ = run(capsys, "simulate", "jeffcott", "--omega", "30", "--dG", "0", "--t-end", "1",
+                       "--x0", "1e-4,0", "--set", "ci=20", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert d["parameters"]["omega"] == 30 and d["parameters"]["ci"] == 20 and d["x0"][:2] == [1e-4, 0]
+    assert d["verdict"] == "stable"
+
+
+def test_stability_json_matches_closed_form(capsys):
+    code, out, _ = run(capsys, "stability", "jeffcott", "--omega", "0:200:21", "--set", "ci=30", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert len(d["omega"]) == len(d["max_real"]) == 21
+    closed = float(rotorjax.JeffcottPlant(ci=30.0).onset_speed_closed_form())
+    assert len(d["onset_speeds"]) == 1 and abs(d["onset_speeds"][0] - closed) < 1e-8 * closed
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["simulate", "jeffcott", "--set", "m=-1"], "m must be > 0"),
+    (["simulate", "jeffcott", "--set", "m=nan"], "finite"),
+    (["simulate", "jeffcott", "--set", "zz=1"], "unknown parameter 'zz'"),
+    (["simulate", "jeffcott", "--scenario", "fig0"], "unknown scenario"),
+    (["simulate", "nomodel"], "unknown model"),
+    (["stability", "jeffcott", "--omega", "100:0:5"], "reversed"),
+    (["stability", "jeffcott", "--omega", "0:100:0"], "empty"),
+    (["stability", "jeffcott", "--omega", "abc"], "START:STOP:N"),
+    (["simulate", "jeffcott", "--x0", "1,2,3"], "--x0"),
+    (["simulate", "jeffcott", "--t-end", "-1"], "t-end"),
+    (["simulate", "jeffcott", "--preset", "nope"], "unknown preset"),
+])
+def test_bad_input_one_line_error(capsys, argv, needle):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rotorjax: error:") and needle in lines[0], err
