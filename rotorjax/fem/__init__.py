@@ -1,3 +1,70 @@
-from ._elements import *  # noqa
-from ._rotor import *  # noqa
-from ._modal import *  # noqa
+"""Rotor finite-element builder: beams, disks, bearings, modal analysis.
+
+DOF ordering: 4 per node, ``[x, y, rx, ry]`` (displacements in m, right-handed
+small rotations about ``x`` and ``y`` in rad; shaft axis ``z``, spin ``Omega``
+about ``+z``; slopes ``dx/dz = ry``, ``dy/dz = -rx``). Equations of motion
+``M q'' + (C + Omega G) q' + K q = f``. See :mod:`rotorjax.fem._rotor`.
+"""
+
+from ._command import modes_command
+from ._elements import (
+    BEAM_THEORIES,
+    check_beam,
+    circular_section,
+    cowper_shear_coefficient,
+    planar_element_matrices,
+)
+from ._modal import (
+    CampbellDiagram,
+    ComplexModes,
+    PlanarModes,
+    campbell,
+    complex_modes,
+    free_free_modes,
+    generalized_eigh,
+    planar_modes,
+    whirl_ratio,
+)
+from ._rotor import DOF_NAMES, STEEL, Bearing, Disk, Material, Rotor, RotorMatrices, ShaftSection
+from ._thesis_shaft import (
+    THESIS_NODES,
+    THESIS_TABLE_5_3_FLEXIBLE,
+    ansys_node_index,
+    thesis_shaft,
+)
+from ._toml import load_rotor, rotor_from_dict, rotor_to_dict, rotor_to_toml, save_rotor
+
+__all__ = [
+    "BEAM_THEORIES",
+    "Bearing",
+    "CampbellDiagram",
+    "ComplexModes",
+    "DOF_NAMES",
+    "Disk",
+    "Material",
+    "PlanarModes",
+    "Rotor",
+    "RotorMatrices",
+    "STEEL",
+    "ShaftSection",
+    "THESIS_NODES",
+    "THESIS_TABLE_5_3_FLEXIBLE",
+    "ansys_node_index",
+    "campbell",
+    "check_beam",
+    "circular_section",
+    "complex_modes",
+    "cowper_shear_coefficient",
+    "free_free_modes",
+    "generalized_eigh",
+    "load_rotor",
+    "modes_command",
+    "planar_element_matrices",
+    "planar_modes",
+    "rotor_from_dict",
+    "rotor_to_dict",
+    "rotor_to_toml",
+    "save_rotor",
+    "thesis_shaft",
+    "whirl_ratio",
+]

@@ -484,6 +484,7 @@ def complex_modes(
     whirl = ["rigid" if rigid[k] else names[int(code[k])] for k in range(s.size)]
     with np.errstate(invalid="ignore", divide="ignore"):
         zeta = np.where(mag > 0, -s.real / np.where(mag > 0, mag, 1.0), np.nan)
+    zeta = np.where(np.abs(zeta) < 1e-12, 0.0, zeta)  # round-off of undamped modes
     return ComplexModes(
         speed=speed,
         eigenvalues=s,

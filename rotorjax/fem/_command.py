@@ -1,0 +1,82 @@
+"""Back end of the ``rotorjax modes`` command."""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+from ._elements import check_beam
+from ._modal import complex_modes
+from ._thesis_shaft import thesis_shaft
+from ._toml import load_rotor
+
+__all__ = ["modes_command"]
+
+
+def modes_command(
+    rotor_file: Optional[str] = None,
+    speed: float = 0.0,
+    beam: Optional[str] = None,
+    n: int = 8,
+) -> dict:
+    """Natural frequencies and whirl of a rotor at one spin speed.
+
+    Parameters
+    ----------
+    rotor_file : str or None
+        TOML rotor description; ``None`` uses the thesis shaft
+        (:func:`thesis_shaft`).
+    speed : float
+        Spin speed ``Omega``, rad/s.
+    beam : str or None
+        ``"timoshenko"``, ``"euler-bernoulli"`` or ``"rayleigh"``; ``None``
+        keeps the rotor's own (thesis shaft: Euler-Bernoulli, TOML: its ``beam``
+        key, default Timoshenko).
+    n : int
+        Number of (non-rigid) natural frequencies to report.
+
+    Returns
+    -------
+    dict
+        JSON-serialisable:
+
+        * ``"natural_frequencies_rad_s"``: the lowest ``n`` damped natural
+          frequencies ``|Im s|`` (rad/s), ascending; at ``speed = 0`` each
+          whirl pair of an isotropic rotor is listed twice (backward, forward);
+        * ``"whirl"``: ``"forward"``, ``"backward"`` or ``"planar"`` per entry;
+        * ``"damping_ratios"``: per entry;
+        * ``"rigid_body_modes"``: frequencies of the modes with
+          ``|s| < 1e-6 max |s|`` (zero-frequency rigid-body motion of a
+          free-free rotor, two per plane), left out of the list above;
+        * ``"beam"``, ``"rotor"`` (name), ``"rotor_file"``, ``"speed_rad_s"``,
+          ``"boundary"`` (``"free-free"`` or ``"bearings"``), ``"n_nodes"``.
+        The analysis is free-free unless the rotor has bearings.
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    speed = float(speed)
+    if not math.isfinite(speed):
+        raise ValueError(f"speed must be finite, got {speed!r}")
+    if rotor_file is None:
+        rotor = thesis_shaft(check_beam(beam) if beam is not None else "euler-bernoulli")
+    else:
+        rotor = load_rotor(rotor_file)
+        if beam is not None:
+            rotor = rotor.with_beam(beam)
+    cm = complex_modes(rotor, speed)
+    keep = np.nonzero(~cm.rigid)[0][: int(n)]
+    rigid = np.nonzero(cm.rigid)[0]
+    return {
+        "rotor": rotor.name,
+        "rotor_file": None if rotor_file is None else str(rotor_file),
+        "beam": rotor.beam,
+        "speed_rad_s": speed,
+        "boundary": "bearings" if rotor.bearings else "free-free",
+        "n_nodes": rotor.n_nodes,
+        "natural_frequencies_rad_s": [float(cm.frequencies[k]) for k in keep],
+        "whirl": [cm.whirl[k] for k in keep],
+        "damping_ratios": [float(cm.damping_ratios[k]) for k in keep],
+        "rigid_body_modes": [float(cm.frequencies[k]) for k in rigid],
+    }
