@@ -281,6 +281,25 @@ def cmd_spr(args) -> int:
     return 0
 
 
+def cmd_modes(args) -> int:
+    from .fem import modes_command
+
+    if args.rotor is not None:
+        import os
+
+        if not os.path.isfile(args.rotor):
+            raise FileNotFoundError(f"rotor file not found: {args.rotor}")
+    if args.n < 1:
+        raise ValueError(f"--n must be >= 1, got {args.n}")
+    out = modes_command(args.rotor, args.speed, args.beam, args.n)
+    lines = [f"rotor: {out.get('rotor')}, beam: {out.get('beam')}, speed: {args.speed:g} rad/s"]
+    whirl = out.get("whirl", [None] * len(out["natural_frequencies_rad_s"]))
+    for i, (w, wh) in enumerate(zip(out["natural_frequencies_rad_s"], whirl)):
+        lines.append(f"  {i + 1:3d}  {w:14.6f} rad/s  {w / (2 * math.pi):12.5f} Hz  {wh or ''}")
+    _emit(args, out, "\n".join(lines))
+    return 0
+
+
 def cmd_scenarios(args) -> int:
     from . import scenarios
 
@@ -334,6 +353,14 @@ def build_parser() -> argparse.ArgumentParser:
     common(sp)
     sp.add_argument("--omega", type=_float, help="rotor speed, rad/s")
     sp.set_defaults(func=cmd_spr)
+
+    sp = sub.add_parser("modes", help="lowest lateral natural frequencies of an FE rotor (rad/s)")
+    sp.add_argument("--rotor", metavar="FILE.toml", help="rotor description (default: the thesis shaft)")
+    sp.add_argument("--speed", type=_float, default=0.0, help="spin speed, rad/s")
+    sp.add_argument("--beam", choices=["timoshenko", "euler-bernoulli"], help="beam theory")
+    sp.add_argument("--n", type=int, default=8, help="number of frequencies")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_modes)
 
     sp = sub.add_parser("scenarios", help="list the named Chapter 6 scenarios")
     sp.add_argument("model", nargs="?")

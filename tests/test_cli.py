@@ -69,3 +69,17 @@ def test_bad_input_one_line_error(capsys, argv, needle):
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rotorjax: error:") and needle in lines[0], err
+
+
+def test_modes_json(capsys):
+    code, out, _ = run(capsys, "modes", "--json")
+    assert code == 0
+    w = json.loads(out)["natural_frequencies_rad_s"]
+    assert w == sorted(w) and len(w) >= 4
+    # Table 5.3 of the thesis: first flexible free-free mode 95.6 rad/s (listed twice at speed 0)
+    assert abs(w[0] - 95.6) < 0.005 * 95.6 and abs(w[1] - w[0]) < 1e-6 * w[0]
+
+
+def test_modes_missing_file(capsys):
+    code, _, err = run(capsys, "modes", "--rotor", "/no/such/rotor.toml")
+    assert code == 2 and "not found" in err and len(err.strip().splitlines()) == 1
