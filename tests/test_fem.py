@@ -8,7 +8,6 @@ import json
 import math
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -286,6 +285,15 @@ def test_anisotropic_bearings_planar_at_rest_and_whirl_at_speed():
     assert set(cm.whirl[:6]) == {"planar"}
     cm2 = complex_modes(r, 2000.0)
     assert {"forward", "backward"} <= set(cm2.whirl[:6])
+    # reference: the complex-coordinate (isotropic) formulation. A 1e-9 anisotropy
+    # sends the same rotor through the real state-space path; both must agree.
+    iso = Rotor(r.sections, material=STEEL, disks=r.disks,
+                bearings=[Bearing(0, 1e6, 1e6), Bearing(8, 1e6, 1e6)])
+    near = Rotor(r.sections, material=STEEL, disks=r.disks,
+                 bearings=[Bearing(0, 1e6, 1e6 * (1 + 1e-9)), Bearing(8, 1e6, 1e6)])
+    a, b = complex_modes(iso, 2000.0), complex_modes(near, 2000.0)
+    assert np.allclose(a.frequencies[:8], b.frequencies[:8], rtol=1e-7)
+    assert a.whirl[:8] == b.whirl[:8]
 
 
 # ------------------------------------------------------------ modes, gradients

@@ -5,8 +5,10 @@ containing the shaft axis ``z``, with the element degrees of freedom ordered
 
     ``[w1, theta1, w2, theta2]``
 
-where ``w`` is the lateral displacement (m) and ``theta = dw/dz`` the slope
-(rad) of the neutral axis, positive when ``w`` grows with ``z``. The lateral
+where ``w`` is the lateral displacement (m) and ``theta`` the rotation (rad)
+of the cross-section, positive in the sense of the slope ``dw/dz`` (without
+shear deformation ``theta = dw/dz``; Timoshenko: ``dw/dz = theta + gamma``
+with the shear strain ``gamma``). The lateral
 (two-plane, 4 DOF per node) matrices of :mod:`rotorjax.fem._rotor` are
 assembled from these planar blocks.
 

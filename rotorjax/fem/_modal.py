@@ -3,8 +3,8 @@
 Real modes
 ----------
 :func:`planar_modes` solves ``K v = omega^2 M v`` in one bending plane (DOF
-``[w_i, theta_i]``, ``theta = dw/dz``) by Cholesky reduction and
-:func:`jax.numpy.linalg.eigh`. Mode shapes are mass-normalised,
+``[w_i, theta_i]``, ``theta`` the section rotation, ``dw/dz`` without shear)
+by Cholesky reduction and :func:`jax.numpy.linalg.eigh`. Mode shapes are mass-normalised,
 ``V^T M V = I``. Because the ``x``- and ``y``-plane problems of a rotor without
 cross-coupled bearings are independent, the lateral (4 DOF per node) real modes
 are the union of the two planar sets; solving per plane avoids the exact double
@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.linalg import solve_triangular
 
-from ._rotor import Rotor, _concrete, _is_zero, _plane_maps
+from ._rotor import Rotor, _is_zero, _plane_maps
 
 __all__ = [
     "CampbellDiagram",
@@ -155,7 +155,9 @@ class PlanarModes(eqx.Module):
     phi : (n_nodes, nm) array
         Displacement mode shapes ``phi[node, mode]`` (m per sqrt(kg) modal unit).
     psi : (n_nodes, nm) array
-        Rotation (slope ``dw/dz``) mode shapes ``psi[node, mode]``, rad.
+        Rotation mode shapes ``psi[node, mode]`` (cross-section rotation in the
+        sense of the slope ``dw/dz``, equal to it without shear; ANSYS ``ROTZ``
+        for the thesis shaft), rad per modal unit.
     shapes : (2 n_nodes, nm) array
         Full planar vectors ``[w_0, theta_0, w_1, ...]``; ``shapes.T @ M @
         shapes = I``.

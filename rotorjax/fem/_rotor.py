@@ -9,8 +9,9 @@ The shaft axis is ``z`` (node 0 at the left end, ``z = 0``), the rotor spins at
     ``q[4*i : 4*i + 4] = [x_i, y_i, rx_i, ry_i]``
 
 with ``x, y`` displacements (m) and ``rx, ry`` small right-handed rotations
-(rad) about the ``x`` and ``y`` axes. Hence the slopes of the deflected axis are
-``dx/dz = +ry`` and ``dy/dz = -rx``. A rigid tilt about ``y`` by ``beta`` is
+(rad) of the cross-section about the ``x`` and ``y`` axes. Hence, without shear
+deformation, the slopes of the deflected axis are ``dx/dz = +ry`` and
+``dy/dz = -rx``. A rigid tilt about ``y`` by ``beta`` is
 ``x = beta z, ry = beta``; a rigid tilt about ``x`` by ``alpha`` is
 ``y = -alpha z, rx = alpha``.
 
@@ -24,8 +25,8 @@ gyroscopic rows read ``Id rx'' + Omega Ip ry' = Mx`` and
 ``Id ry'' - Omega Ip rx' = My``.
 
 Planar (one-plane) matrices use 2 DOF per node, ``[w_i, theta_i]`` with
-``theta = dw/dz``: the ``x``-plane is ``(w, theta) = (x, ry)``, the
-``y``-plane is ``(w, theta) = (y, -rx)``. Both planes share the same mass and
+``theta`` the section rotation in the sense of ``dw/dz``: the ``x``-plane is
+``(w, theta) = (x, ry)``, the ``y``-plane is ``(w, theta) = (y, -rx)``. Both planes share the same mass and
 beam stiffness; bearings add ``kxx, cxx`` to the ``x``-plane and ``kyy, cyy``
 to the ``y``-plane.
 """
@@ -425,7 +426,7 @@ class Rotor(eqx.Module):
         return sec, disks, static
 
     def planar_matrices(self, plane: str = "x", supports: bool = True):
-        """Planar matrices, DOF ``[w_i, theta_i]`` per node (``theta = dw/dz``).
+        """Planar matrices, DOF ``[w_i, theta_i]`` per node (``theta`` ~ ``dw/dz``).
 
         Parameters
         ----------

@@ -29,7 +29,7 @@ rigid-body modes at 0 (translation and tilt, per plane) and
 beam theory            1st     2nd     3rd     4th     5th      6th
 =====================  ======  ======  ======  ======  =======  =======
 Euler-Bernoulli        95.70   233.89  500.55  915.25  1304.05  1729.69
-Timoshenko             95.70   233.87  500.45  914.93  1303.34  1728.13
+Timoshenko             95.70   233.84  500.34  914.63  1302.69  1726.74
 =====================  ======  ======  ======  ======  =======  =======
 
 (Timoshenko with Cowper's coefficient of a solid section, kappa = 0.882 for
