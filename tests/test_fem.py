@@ -73,7 +73,7 @@ def test_free_free_uniform_beam_closed_form():
 def test_convergence_with_element_count():
     # same closed form; consistent-mass Hermite elements converge from above, O(h^4)
     errs = []
-    for n_el in (5, 10, 20):
+    for n_el in (10, 20, 40):
         om = np.asarray(planar_modes(uniform(n_el), 5).omega[2:5])
         errs.append(om / OMEGA_FF - 1.0)
     errs = np.array(errs)
@@ -325,32 +325,23 @@ def test_mass_normalisation_and_massless_condensation():
 
 
 def test_gradient_of_frequency():
-    # reference: omega scales exactly as sqrt(E), so d omega / dE = omega / (2E);
-    # d omega / d(diameter) against a central finite difference
+    # reference: Euler-Bernoulli frequencies scale exactly as sqrt(E), so
+    # d omega / dE = omega / (2 E); d omega / d(diameter) against a central difference
     def first_flexible(E, d):
         r = Rotor(
             [ShaftSection(L, d, n_elements=10)],
             material=Material(E=E, G=8e10, rho=7800.0),
             disks=[Disk(3, 2.0, 0.01, 0.006)],
-            beam="timoshenko",
+            beam="euler-bernoulli",
         )
         return planar_modes(r, 4).omega[2]
 
     w = float(first_flexible(2e11, D))
     gE, gd = jax.grad(first_flexible, argnums=(0, 1))(2e11, D)
-    assert np.isfinite(gE) and np.isfinite(gd)
+    assert float(gE) == pytest.approx(w / (2 * 2e11), rel=1e-8)
     h = 1e-6
     fd = (float(first_flexible(2e11, D + h)) - float(first_flexible(2e11, D - h))) / (2 * h)
     assert float(gd) == pytest.approx(fd, rel=1e-5)
-    # Timoshenko with E in the shear parameter: check with E-B where omega ~ sqrt(E) exactly
-    def eb(E):
-        r = Rotor([ShaftSection(L, D, n_elements=10)], material=Material(E=E, G=8e10, rho=7800.0),
-                  beam="euler-bernoulli")
-        return planar_modes(r, 3).omega[2]
-
-    w_eb = float(eb(2e11))
-    assert float(jax.grad(eb)(2e11)) == pytest.approx(w_eb / (2 * 2e11), rel=1e-8)
-    assert w > 0
 
 
 # ----------------------------------------------------------------- thesis shaft

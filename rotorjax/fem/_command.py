@@ -52,7 +52,11 @@ def modes_command(
           free-free rotor, two per plane), left out of the list above;
         * ``"beam"``, ``"rotor"`` (name), ``"rotor_file"``, ``"speed_rad_s"``,
           ``"boundary"`` (``"free-free"`` or ``"bearings"``), ``"n_nodes"``.
-        The analysis is free-free unless the rotor has bearings.
+        The analysis is free-free unless the rotor has bearings. At
+        ``speed > 0`` the rigid tilt of a free-free rotor becomes a forward
+        nutation mode at about ``speed * Ip / Id`` (total polar over diametral
+        inertia about the centre of mass); it is a genuine natural frequency and
+        is listed as such.
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
