@@ -106,9 +106,8 @@ def cmd_params(args) -> int:
 
 def _build_loop(args):
     from . import scenarios
-    from .controllers import NoControl, Parallel
-    from .loop import ClosedLoop
     from .models import get_model
+    from .scenarios import Scenario
 
     spec = get_model(args.model)
     overrides = parse_sets(args.set)
@@ -116,42 +115,29 @@ def _build_loop(args):
         overrides["omega"] = args.omega
     if args.imbalance is not None:
         overrides["u"] = args.imbalance
-    scenario = None
     if args.scenario:
         scenario = scenarios.get(args.scenario)
         if scenario.model != spec.name:
             raise ValueError(f"scenario {scenario.name} belongs to model {scenario.model}, not {spec.name}")
-    if scenario is not None:
-        loop = scenario.build(args.preset, overrides)
-        dG = scenario.dG if args.dG is None else args.dG
-        dH = scenario.dH if args.dH is None else args.dH
-        t_on_G = scenario.t_on_G if args.t_on_G is None else args.t_on_G
-        t_on_H = scenario.t_on_H if args.t_on_H is None else args.t_on_H
-        controller = scenario.controller
+        base = scenario
     else:
-        loop = ClosedLoop(spec.make_plant(args.preset, overrides))
-        dG, dH = args.dG or 0.0, args.dH or 0.0
-        t_on_G, t_on_H = args.t_on_G or 0.0, args.t_on_H or 0.0
-        controller = args.controller or "adr"
-    if args.controller is not None:
-        controller = args.controller
-    plant = loop.plant
-    adr = spec.make_adr(dG, dH, t_on_G, t_on_H)
-    if controller == "fixed":
-        design = scenario.design if (scenario is not None and scenario.design is not None) else None
-        design_plant = spec.make_plant(args.preset, {**(scenario.params if scenario else {}), **(design or {})}) if design else plant
-        ctrl = Parallel((spec.make_fixed_gain(design_plant), adr))
-    elif controller == "none":
-        ctrl = NoControl()
-    else:
-        ctrl = adr
-    return spec, scenario, ClosedLoop(plant, ctrl), {"dG": dG, "dH": dH, "t_on_G": t_on_G, "t_on_H": t_on_H, "controller": controller}
+        scenario = None
+        base = Scenario(name="custom", model=spec.name, statement="", thesis_verdict="", controller="adr")
+    kind = args.controller or base.controller
+    settings = {
+        "dG": base.dG if args.dG is None else args.dG,
+        "dH": base.dH if args.dH is None else args.dH,
+        "t_on_G": base.t_on_G if args.t_on_G is None else args.t_on_G,
+        "t_on_H": base.t_on_H if args.t_on_H is None else args.t_on_H,
+    }
+    loop = base.build(args.preset, overrides, controller=kind, **settings)
+    return spec, scenario, loop, {**settings, "controller": kind}
 
 
 def _x0(args, plant):
-    from .simulate import default_initial_state
+    from .models import get_model
 
-    x0 = np.array(default_initial_state(plant), dtype=float)
+    x0 = np.array(get_model(args.model).default_x0(plant), dtype=float)
     if args.x0:
         parts = args.x0.split(",")
         if len(parts) != 2:
@@ -263,7 +249,7 @@ def cmd_spr(args) -> int:
     plant = spec.make_plant(args.preset, overrides)
     A, B = plant.linearise()
     out = {}
-    for name, C in (("CG", spec.CG), ("CH", spec.CH)):
+    for name, C in spec.spr_outputs(spec.check_preset(args.preset), plant).items():
         rep = spr_check(np.asarray(A), np.asarray(B), C)
         out[name] = {
             "CB": rep.CB.tolist(),

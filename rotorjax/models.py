@@ -47,20 +47,31 @@ class ModelSpec:
         return tuple(p.name for p in self.plant_cls.PARAMETERS)
 
     def make_plant(self, preset: str | None = None, overrides: dict | None = None) -> AbstractPlant:
-        """Plant of this model with a preset and ``{name: value}`` overrides (validated)."""
-        preset = preset or self.default_preset
-        if preset not in self.presets:
-            raise ValueError(f"unknown preset {preset!r} for model {self.name}; known: {', '.join(self.presets)}")
+        """Plant of this model with a preset and ``{name: value}`` overrides (validated).
+
+        Scalar values are converted to float; array values (modal data of FE
+        plants) are passed through unchanged.
+        """
+        preset = self.check_preset(preset)
         values = dict(self.presets[preset].overrides)
         for name, value in (overrides or {}).items():
             if name not in self.parameter_names():
                 known = ", ".join(self.parameter_names())
                 raise ValueError(f"unknown parameter {name!r} for model {self.name}; known: {known}")
             values[name] = value
-        return self.plant_cls(**{k: float(v) for k, v in values.items()})
+        return self.plant_cls(**{k: _scalar_or_array(v) for k, v in values.items()})
 
-    def make_adr(self, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd: int | None = None) -> ADR:
-        """The thesis' ADR for this model with weights ``dG``, ``dH`` and activation times (s)."""
+    def check_preset(self, preset: str | None) -> str:
+        """``preset`` or the default one; ValueError naming the known presets if unknown."""
+        preset = preset or self.default_preset
+        if preset not in self.presets:
+            raise ValueError(f"unknown preset {preset!r} for model {self.name}; known: {', '.join(self.presets)}")
+        return preset
+
+    def make_adr(self, preset, plant, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd: int | None = None):
+        """The thesis' ADR for this model with weights ``dG``, ``dH`` (thesis units) and
+        activation times (s). Models whose ADR needs more (an observer, preset-dependent
+        gain scalings) override this method."""
         return ADR(
             CG=jnp.asarray(self.CG),
             CH=jnp.asarray(self.CH),
@@ -71,10 +82,43 @@ class ModelSpec:
             t_on_H=float(t_on_H),
         )
 
-    def make_fixed_gain(self, design_plant: AbstractPlant) -> StateFeedback:
+    def make_fixed_gain(self, preset, design_plant: AbstractPlant):
         """Fixed-gain baseline designed on ``design_plant`` by mirroring its unstable poles."""
         A, B = design_plant.linearise()
         return StateFeedback(K=jnp.asarray(mirror_design(np.asarray(A), np.asarray(B))))
+
+    def make_controller(
+        self, kind: str, preset, plant, *, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, design_plant=None
+    ):
+        """Controller of kind ``"none"``, ``"adr"`` or ``"fixed"`` (fixed gain designed on
+        ``design_plant``, default ``plant``, plus ADR with the given weights)."""
+        from .controllers import NoControl, Parallel
+
+        if kind == "none":
+            return NoControl()
+        adr = self.make_adr(preset, plant, dG, dH, t_on_G, t_on_H)
+        if kind == "adr":
+            return adr
+        if kind == "fixed":
+            fixed = self.make_fixed_gain(preset, plant if design_plant is None else design_plant)
+            return Parallel((fixed, adr))
+        raise ValueError(f"unknown controller {kind!r}; known: none, adr, fixed")
+
+    def spr_outputs(self, preset, plant) -> dict:
+        """The output matrices whose ASPR conditions ``rotorjax spr`` checks: ``{name: C}``."""
+        return {"CG": np.asarray(self.CG), "CH": np.asarray(self.CH)}
+
+    def default_x0(self, plant):
+        """Default plant initial state (see :func:`rotorjax.simulate.default_initial_state`)."""
+        from .simulate import default_initial_state
+
+        return default_initial_state(plant)
+
+
+def _scalar_or_array(v):
+    if np.ndim(v) == 0 and not hasattr(v, "aval"):
+        return float(v)
+    return v
 
 
 _C_JEFF = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]])

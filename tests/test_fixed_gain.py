@@ -41,7 +41,7 @@ def test_jeffcott_fixed_gain_design_point():
     p = JeffcottPlant()
     A, B = p.linearise()
     spec = rotorjax.get_model("jeffcott")
-    fb = spec.make_fixed_gain(p)
+    fb = spec.make_fixed_gain("thesis", p)
     ev = np.linalg.eigvals(np.asarray(A) - np.asarray(B) @ np.asarray(fb.K))
     target = mirror_unstable_poles(np.linalg.eigvals(np.asarray(A)))
     np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(target), atol=1e-8)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..controllers import NoControl, Parallel
 from ..loop import ClosedLoop
 from ..models import get_model
 
@@ -52,26 +51,39 @@ class Scenario:
             return "stable" if self.thesis_verdict == "unstable" else "unstable"
         return self.thesis_verdict
 
-    def build(self, preset: str | None = None, overrides: dict | None = None) -> ClosedLoop:
-        """The scenario's closed loop under a preset, with optional plant overrides."""
+    def build(
+        self,
+        preset: str | None = None,
+        overrides: dict | None = None,
+        *,
+        controller: str | None = None,
+        dG: float | None = None,
+        dH: float | None = None,
+        t_on_G: float | None = None,
+        t_on_H: float | None = None,
+    ) -> ClosedLoop:
+        """The scenario's closed loop under a preset, with optional plant overrides and
+        controller settings replacing the scenario's (``None``: keep the scenario's)."""
         spec = get_model(self.model)
         plant = spec.make_plant(preset, {**self.params, **(overrides or {})})
-        if self.controller == "none":
-            controller = NoControl()
-        elif self.controller == "adr":
-            controller = spec.make_adr(self.dG, self.dH, self.t_on_G, self.t_on_H)
-        elif self.controller == "fixed":
-            design = self.params if self.design is None else self.design
-            design_plant = spec.make_plant(preset, design)
-            fixed = spec.make_fixed_gain(design_plant)
-            controller = Parallel((fixed, spec.make_adr(0.0, 0.0)))
-        else:
-            raise ValueError(f"scenario {self.name}: unknown controller {self.controller!r}")
-        return ClosedLoop(plant, controller)
+        kind = self.controller if controller is None else controller
+        design_plant = None
+        if kind == "fixed" and self.design is not None:
+            design_plant = spec.make_plant(preset, {**self.params, **self.design})
+        ctrl = spec.make_controller(
+            kind,
+            spec.check_preset(preset),
+            plant,
+            dG=self.dG if dG is None else dG,
+            dH=self.dH if dH is None else dH,
+            t_on_G=self.t_on_G if t_on_G is None else t_on_G,
+            t_on_H=self.t_on_H if t_on_H is None else t_on_H,
+            design_plant=design_plant,
+        )
+        return ClosedLoop(plant, ctrl)
 
     def reference_loop(self, preset: str | None = None) -> ClosedLoop:
         """The same plant without ADR (fixed gain kept): the baseline for ``claim`` checks."""
-        spec = get_model(self.model)
         if self.controller == "fixed":
-            return self.build(preset)
-        return ClosedLoop(spec.make_plant(preset, self.params), NoControl())
+            return self.build(preset, dG=0.0, dH=0.0)
+        return self.build(preset, controller="none")
