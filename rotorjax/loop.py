@@ -40,11 +40,11 @@ class ClosedLoop(eqx.Module):
             raise TypeError(f"ClosedLoop.controller must be a controller, got {type(self.controller).__name__}")
 
     def initial_state(self, x0):
-        """Augmented initial state ``(x0, controller.init_state(plant))``."""
+        """Augmented initial state ``(x0, controller.init_state_from(plant, x0))``."""
         x0 = jnp.asarray(x0, dtype=float)
         if x0.shape != (self.plant.n_states,):
             raise ValueError(f"initial plant state must have shape ({self.plant.n_states},), got {x0.shape}")
-        return (x0, self.controller.init_state(self.plant))
+        return (x0, self.controller.init_state_from(self.plant, x0))
 
     def vector_field(self, t, y, args=None):
         """d/dt of the augmented state ``(x, c)``; signature fits ``diffrax.ODETerm``."""

@@ -22,10 +22,14 @@ def _adr_getter(loop: ClosedLoop):
     c = loop.controller
     if isinstance(c, ADR):
         return lambda l: l.controller
+    if isinstance(getattr(c, "adr", None), ADR):  # a wrapper such as ObservedADR
+        return lambda l: l.controller.adr
     if isinstance(c, Parallel):
         for i, member in enumerate(c.members):
             if isinstance(member, ADR):
                 return lambda l, i=i: l.controller.members[i]
+            if isinstance(getattr(member, "adr", None), ADR):
+                return lambda l, i=i: l.controller.members[i].adr
     return None
 
 

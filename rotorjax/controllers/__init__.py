@@ -1,11 +1,19 @@
 """Controllers acting on a plant: ADR, fixed-gain state feedback, combinators."""
 
 from ._base import AbstractController, NoControl, Parallel
-from .adr import ADR, ADRState, phi_d
+from .adr import ADR, AbstractGuard, ADRState, Projection, SigmaModification, phi_d
+from .observer import ObservedADR, ObservedADRState, ReducedOrderObserver, printed_observer
 from .fixed_gain import StateFeedback, mirror_design, mirror_unstable_poles, place_poles
 
 __all__ = [
     "ADR",
+    "AbstractGuard",
+    "ObservedADR",
+    "ObservedADRState",
+    "Projection",
+    "ReducedOrderObserver",
+    "SigmaModification",
+    "printed_observer",
     "ADRState",
     "AbstractController",
     "NoControl",

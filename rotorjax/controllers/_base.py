@@ -28,6 +28,14 @@ class AbstractController(eqx.Module):
     def init_state(self, plant):
         """Controller state at t = 0 (a pytree of arrays; a zero-size array for none)."""
 
+    def init_state_from(self, plant, x0):
+        """Controller state at t = 0 given the plant's initial state ``x0`` (n_states,).
+
+        Default: :meth:`init_state` (``x0`` unused). Observers override it to start
+        from the measured outputs ``C x0``.
+        """
+        return self.init_state(plant)
+
     @abc.abstractmethod
     def output(self, t, state, x, plant):
         """Plant input u at time t, shape ``(plant.n_inputs,)``."""
@@ -74,6 +82,9 @@ class Parallel(AbstractController):
 
     def init_state(self, plant):
         return tuple(c.init_state(plant) for c in self.members)
+
+    def init_state_from(self, plant, x0):
+        return tuple(c.init_state_from(plant, x0) for c in self.members)
 
     def output(self, t, state, x, plant):
         outs = [c.output(t, s, x, plant) for c, s in zip(self.members, state)]

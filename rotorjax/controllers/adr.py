@@ -32,6 +32,70 @@ from .._validate import check_finite, check_positive
 from ._base import AbstractController
 
 
+class AbstractGuard(eqx.Module):
+    """Robust modification of the adaptation rates (off unless given to :class:`ADR`).
+
+    ``apply(state, dGp, dHp)`` returns the modified ``(dGp, dHp)``; ``state`` is the
+    current :class:`ADRState`. Plain adaptive laws (Eq. 4.17/4.18) let Gp drift
+    under persistent excitation that they cannot cancel (Ioannou & Sun,
+    *Robust Adaptive Control*, Ch. 8); a guard bounds the gains.
+    """
+
+    def apply(self, state, dGp, dHp):
+        raise NotImplementedError
+
+
+class SigmaModification(AbstractGuard):
+    """Leakage (sigma-modification): ``dGp/dt = -eyG eyG^T dG - sigma_G Gp``, likewise Hp.
+
+    Parameters
+    ----------
+    sigma_G, sigma_H : leakage rates, 1/s (>= 0; 0 leaves that law unchanged).
+    """
+
+    sigma_G: Float[Array, ""] = 0.0
+    sigma_H: Float[Array, ""] = 0.0
+
+    def __check_init__(self):
+        check_positive("SigmaModification.sigma_G", self.sigma_G, allow_zero=True)
+        check_positive("SigmaModification.sigma_H", self.sigma_H, allow_zero=True)
+
+    def apply(self, state, dGp, dHp):
+        return dGp - self.sigma_G * state.Gp, dHp - self.sigma_H * state.Hp
+
+
+def _project(gain, rate, bound):
+    """Remove the outward component of ``rate`` when ``||gain||_F >= bound`` (continuous projection)."""
+    norm2 = jnp.sum(gain * gain)
+    outward = jnp.sum(gain * rate)
+    active = (norm2 >= bound**2) & (outward > 0)
+    return jnp.where(active, rate - outward / jnp.maximum(norm2, 1e-300) * gain, rate)
+
+
+class Projection(AbstractGuard):
+    """Projection of Gp and Hp onto Frobenius-norm balls ``||Gp|| <= G_max``, ``||Hp|| <= H_max``.
+
+    On the boundary the outward component of the rate is removed, so the gain
+    slides along the ball (parameter projection, Ioannou & Sun Sec. 4.4).
+
+    Parameters
+    ----------
+    G_max, H_max : bounds in the gains' units (A/m for the hub's Gp); ``inf`` leaves a law unbounded.
+    """
+
+    G_max: Float[Array, ""] = float("inf")
+    H_max: Float[Array, ""] = float("inf")
+
+    def __check_init__(self):
+        for name in ("G_max", "H_max"):
+            v = getattr(self, name)
+            if not isinstance(v, Tracer) and not float(np.asarray(v)) > 0:
+                raise ValueError(f"Projection.{name} must be > 0, got {float(np.asarray(v))!r}")
+
+    def apply(self, state, dGp, dHp):
+        return _project(state.Gp, dGp, self.G_max), _project(state.Hp, dHp, self.H_max)
+
+
 class ADRState(eqx.Module):
     """Adaptive gains: ``Gp`` (n_inputs, p_G) and ``Hp`` (n_inputs, nd)."""
 
@@ -91,6 +155,9 @@ class ADR(AbstractController):
     dH : scalar or (nd, nd). Adaptation weight of Hp (Delta_H); 0 switches Hp off.
     nd : odd int, number of terms of phi_d (default 3).
     t_on_G, t_on_H : activation times of the two laws, s (default 0).
+    guard : optional :class:`AbstractGuard` (:class:`SigmaModification`,
+        :class:`Projection`) applied to the rates of the active laws; ``None``
+        (default) is the plain law of Eq. 4.17/4.18.
     """
 
     CG: Float[Array, "pg n"]
@@ -100,6 +167,7 @@ class ADR(AbstractController):
     nd: int = eqx.field(static=True, default=3)
     t_on_G: Float[Array, ""] = 0.0
     t_on_H: Float[Array, ""] = 0.0
+    guard: AbstractGuard | None = None
 
     def __check_init__(self):
         if not isinstance(self.nd, int) or self.nd < 1 or self.nd % 2 == 0:
@@ -113,6 +181,8 @@ class ADR(AbstractController):
         _check_weight("ADR.dH", self.dH, self.nd)
         check_finite("ADR.t_on_G", self.t_on_G)
         check_finite("ADR.t_on_H", self.t_on_H)
+        if self.guard is not None and not isinstance(self.guard, AbstractGuard):
+            raise ValueError(f"ADR.guard must be a SigmaModification, Projection or None, got {type(self.guard).__name__}")
 
     def _check_plant(self, plant):
         for name in ("CG", "CH"):
@@ -141,6 +211,10 @@ class ADR(AbstractController):
         onH = jnp.where(t >= self.t_on_H, 1.0, 0.0)
         dGp = -onG * _weighted(self.dG, eyG, eyG)
         dHp = -onH * _weighted(self.dH, eyH, phi)
+        if self.guard is not None:
+            gG, gH = self.guard.apply(state, dGp, dHp)
+            dGp = jnp.where(onG > 0, gG, dGp)
+            dHp = jnp.where(onH > 0, gH, dHp)
         return ADRState(Gp=dGp, Hp=dHp)
 
     def feedback_matrix(self, plant):

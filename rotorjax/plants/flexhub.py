@@ -1,0 +1,223 @@
+"""Rigid shaft on two AMBs carrying a rim on a flexible hub (Section 5.2, Eq. 5.21-5.49).
+
+Coordinates (fixed frame, m): shaft ``xS, yS``, rim ``xR, yR``; state
+``q = (xS, yS, xR, yR, xS', yS', xR', yR')`` (Eq. 5.47/5.48 ordering, m and m/s).
+
+Hub. The hub stiffness acts between rim and shaft (Eq. 5.22, 5.28-5.31); its
+damping acts in the frame rotating with the rotor (Eq. 5.23), which, expressed
+in the fixed frame (Eq. 5.25/5.26), gives the force on the rim
+
+    f_R = -R(t)^T diag(cHX, cHY) R(t) (d' + Omega J d),   d = r_R - r_S,
+    R(t) = [[cos Omega t, sin Omega t], [-sin Omega t, cos Omega t]],  J = [[0, 1], [-1, 0]],
+
+and ``-f_R`` on the shaft: Eq. 5.32-5.36 (the general anisotropic hub,
+time-periodic coefficients at 2 Omega; ``form="anisotropic"``). With
+``cHX = cHY = cH`` and ``kHX = kHY = kH`` this reduces to the isotropic
+Eq. 5.37-5.40 (``form="isotropic"``, the model the thesis simulates), whose
+cross-coupled ``Omega cH`` terms destabilise the rotor at supercritical speed
+(Figure 5.5). Anisotropy is given as half-differences:
+``kHX = kH + dkH``, ``kHY = kH - dkH``, ``cHX = cH + dcH``, ``cHY = cH - dcH``.
+
+Bearings. Two identical AMBs (rigid shaft, imbalance at midspan), each with
+the linear force law of Eq. 3.1/5.44 in the sign convention of Eq. 5.6/5.7 and
+5.45: force on the shaft ``Kx xS + Ki i`` per bearing (``Kx > 0`` is the
+negative stiffness of an AMB), PD levitation current ``ic = Kp xS + Kd xS'``.
+
+Controller input. ``u`` (shape (2,), A) is the ADR command current, entering as
+the thesis' input matrix Eq. 5.49, ``B = [0; -2 Ki/mS I; 0]``: coil current
+``i = ic - u``. flexhub10.m computes ``i_cx = PD + Gp e + Hp phi`` and applies
+``-2 (Kd x + Kc i_cx)`` (its own force sign), which is exactly this input
+matrix. With it, Eq. 5.63 holds as printed: ``Cx B = 2 Ki/mS I = 92.57 I``.
+
+Imbalance (Eq. 5.41/5.42): force ``u_scale u Omega^2 (cos, sin)(w_s t + phase)``
+on the shaft, ``u`` in kg m, ``w_s = freq_factor Omega``. The thesis preset:
+``u_scale = 1``, ``freq_factor = 1`` (Eq. 5.41 swaps sin/cos against Eq. 5.5;
+only a phase). flexhub10.m adds ``w^2 imb cos(2 pi wd t)`` to the force of each
+of the two bearings and applies it with the bearings' sign: ``u_scale = 2``,
+``freq_factor = 2 pi``, ``phase = pi``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jax.core import Tracer
+from jaxtyping import Array, Float
+
+from .._validate import check_finite, check_positive
+from ._base import AbstractPlant
+from ._params import ParamSpec
+
+_KX = 3.22e-4 * 330.0**2 * 1.0**2 * 4e-7 * math.pi / 2.0e-3**3
+_KI = 3.22e-4 * 330.0**2 * 1.0 * 4e-7 * math.pi / 2.0e-3**2
+
+_FORMS = ("isotropic", "anisotropic")
+
+
+class FlexHubPlant(AbstractPlant):
+    """Shaft + rim on a flexible hub, two PD-levitated linear AMBs (Eq. 5.21-5.49).
+
+    All numeric fields are floats or 0-d arrays (vmappable), SI units.
+
+    Parameters
+    ----------
+    mS : shaft mass, kg (Table 5.2: 0.238).
+    mR : rim mass, kg (0.567).
+    kH : hub stiffness, N/m (2000). dkH : half-difference kHX - kH, N/m (0).
+    cH : hub (internal, rotating) damping, N s/m (4.84). dcH : half-difference cHX - cH, N s/m (0).
+    Kx : AMB position stiffness per bearing, N/m (5508.1; Eq. 5.44 sign).
+    Ki : AMB current stiffness per bearing, N/A (11.02).
+    Kp : PD gain, A/m (-1000). Kd : PD gain, A s/m (-5) (Eq. 5.45).
+    omega : rotor speed Omega, rad/s (80).
+    u : static imbalance, kg m (0; Eq. 5.41).
+    u_scale : imbalance force multiplier, 1 (Eq. 5.41) or 2 (flexhub10.m).
+    phase : imbalance phase, rad (0).
+    freq_factor : imbalance and phi_d frequency / Omega: 1 (Eq. 5.41) or 2 pi (listings).
+    clearance : air gap for the verdict, m (2e-3).
+    form : ``"isotropic"`` (Eq. 5.37-5.40; requires dkH = dcH = 0) or
+        ``"anisotropic"`` (Eq. 5.32-5.36, time-periodic). Static.
+    """
+
+    mS: Float[Array, ""] = 0.238
+    mR: Float[Array, ""] = 0.567
+    kH: Float[Array, ""] = 2000.0
+    cH: Float[Array, ""] = 4.84
+    dkH: Float[Array, ""] = 0.0
+    dcH: Float[Array, ""] = 0.0
+    Kx: Float[Array, ""] = _KX
+    Ki: Float[Array, ""] = _KI
+    Kp: Float[Array, ""] = -1000.0
+    Kd: Float[Array, ""] = -5.0
+    omega: Float[Array, ""] = 80.0
+    u: Float[Array, ""] = 0.0
+    u_scale: Float[Array, ""] = 1.0
+    phase: Float[Array, ""] = 0.0
+    freq_factor: Float[Array, ""] = 1.0
+    clearance: Float[Array, ""] = 2.0e-3
+    form: str = eqx.field(static=True, default="isotropic")
+
+    n_states: ClassVar[int] = 8
+    n_inputs: ClassVar[int] = 2
+    displacement_labels: ClassVar[tuple[str, ...]] = ("shaft X", "shaft Y", "rim X", "rim Y")
+    PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = (
+        ParamSpec("mS", "kg", 0.238, "shaft mass (Table 5.2)", "positive"),
+        ParamSpec("mR", "kg", 0.567, "rim mass (Table 5.2)", "positive"),
+        ParamSpec("kH", "N/m", 2000.0, "hub stiffness (mean of kHX, kHY)", "positive"),
+        ParamSpec("cH", "N s/m", 4.84, "hub internal (rotating) damping (mean of cHX, cHY)", "nonnegative"),
+        ParamSpec("dkH", "N/m", 0.0, "hub stiffness anisotropy: kHX = kH + dkH, kHY = kH - dkH (form=anisotropic)"),
+        ParamSpec("dcH", "N s/m", 0.0, "hub damping anisotropy: cHX = cH + dcH, cHY = cH - dcH (form=anisotropic)"),
+        ParamSpec("Kx", "N/m", _KX, "AMB position stiffness per bearing (Eq. 5.44 sign, Table 5.2)"),
+        ParamSpec("Ki", "N/A", _KI, "AMB current stiffness per bearing (Table 5.2)", "positive"),
+        ParamSpec("Kp", "A/m", -1000.0, "PD levitation proportional gain (Eq. 5.45)"),
+        ParamSpec("Kd", "A s/m", -5.0, "PD levitation derivative gain (Eq. 5.45)"),
+        ParamSpec("omega", "rad/s", 80.0, "rotor speed Omega", "nonnegative"),
+        ParamSpec("u", "kg m", 0.0, "static imbalance (force u_scale u Omega^2, Eq. 5.41)", "nonnegative"),
+        ParamSpec("u_scale", "-", 1.0, "imbalance force multiplier (2 in flexhub10.m: added to both bearings)",
+                  "nonnegative"),
+        ParamSpec("phase", "rad", 0.0, "imbalance phase angle"),
+        ParamSpec("freq_factor", "-", 1.0, "imbalance/phi_d frequency over Omega (2 pi in the listings)", "positive"),
+        ParamSpec("clearance", "m", 2.0e-3, "bearing clearance (air gap) for the verdict", "positive"),
+    )
+
+    def __check_init__(self):
+        if self.form not in _FORMS:
+            raise ValueError(f"flexhub form must be one of {', '.join(_FORMS)}, got {self.form!r}")
+        for spec in self.PARAMETERS:
+            value = getattr(self, spec.name)
+            if spec.constraint == "positive":
+                check_positive(f"flexhub parameter {spec.name}", value)
+            elif spec.constraint == "nonnegative":
+                check_positive(f"flexhub parameter {spec.name}", value, allow_zero=True)
+            else:
+                check_finite(f"flexhub parameter {spec.name}", value)
+        if self.form == "isotropic":
+            for name in ("dkH", "dcH"):
+                v = getattr(self, name)
+                if not isinstance(v, Tracer) and float(np.asarray(v)) != 0.0:
+                    raise ValueError(f"flexhub parameter {name} != 0 needs form='anisotropic' (Eq. 5.32-5.36)")
+
+    # ---- pieces ---------------------------------------------------------------
+    def pd_current(self, x):
+        """PD levitation current ``ic = Kp xS + Kd xS'`` (Eq. 5.45), shape (2,), A."""
+        return self.Kp * x[0:2] + self.Kd * x[4:6]
+
+    def bearing_force(self, x, u):
+        """Total force of the two AMBs on the shaft, ``2 (Kx r_S + Ki (ic - u))``, shape (2,), N."""
+        i = self.pd_current(x) - u
+        return 2.0 * (self.Kx * x[0:2] + self.Ki * i)
+
+    def hub_force_on_rim(self, t, x):
+        """Hub spring + damper force on the rim (fixed frame), shape (2,), N.
+
+        Isotropic: Eq. 5.39/5.40. Anisotropic: Eq. 5.30/5.31 with Q3, Q4 of Eq. 5.35/5.36.
+        """
+        d = x[2:4] - x[0:2]
+        dv = x[6:8] - x[4:6]
+        w = self.omega
+        jd = jnp.stack([d[1], -d[0]])  # J d
+        if self.form == "isotropic":
+            return -self.kH * d - self.cH * (dv + w * jd)
+        c, s = jnp.cos(w * t), jnp.sin(w * t)
+        cX, cY = self.cH + self.dcH, self.cH - self.dcH
+        kX, kY = self.kH + self.dkH, self.kH - self.dkH
+        D = jnp.array([[cX * c**2 + cY * s**2, (cX - cY) * s * c], [(cX - cY) * s * c, cX * s**2 + cY * c**2]])
+        return -jnp.stack([kX * d[0], kY * d[1]]) - D @ (dv + w * jd)
+
+    # ---- AbstractPlant ----------------------------------------------------------
+    def free_dynamics(self, t, x, u):
+        """Eq. 5.37-5.40 (or 5.28-5.36) with Eq. 5.44/5.45 and the input of Eq. 5.49."""
+        fR = self.hub_force_on_rim(t, x)
+        aS = (self.bearing_force(x, u) - fR) / self.mS
+        aR = fR / self.mR
+        return jnp.concatenate([x[4:8], aS, aR])
+
+    def forcing(self, t):
+        """Imbalance acceleration of the shaft, Eq. 5.41/5.42 divided by mS, shape (8,), m/s^2."""
+        arg = self.synchronous_frequency * t + self.phase
+        amp = self.u_scale * self.u * self.omega**2 / self.mS
+        z = jnp.zeros_like(arg)
+        return jnp.stack([z, z, z, z, amp * jnp.cos(arg), amp * jnp.sin(arg), z, z])
+
+    def displacements(self, x):
+        """``(xS, yS, xR, yR)``, m."""
+        return x[0:4]
+
+    @property
+    def synchronous_frequency(self):
+        return self.freq_factor * self.omega
+
+    # ---- outputs used by the observer and the ADR ---------------------------------
+    @staticmethod
+    def measured_output_matrix():
+        """``C`` of Eq. 5.50: shaft positions and velocities, shape (4, 8)."""
+        C = np.zeros((4, 8))
+        C[0, 0] = C[1, 1] = C[2, 4] = C[3, 5] = 1.0
+        return C
+
+    def levitation_command(self, x):
+        """The PD current in input units (``B`` of Eq. 5.49), ``-ic``, shape (2,), A.
+
+        flexhub10.m feeds its observer the whole coil current, PD part included;
+        in input units that is ``u + levitation_command(x)``.
+        """
+        return -self.pd_current(x)
+
+    @staticmethod
+    def state_guess(y):
+        """State with the rim at the shaft's position and velocity, from ``y = (xS, yS, xS', yS')``, (8,)."""
+        return jnp.concatenate([y[0:2], y[0:2], y[2:4], y[2:4]])
+
+    # ---- closed forms used by tests and docs -------------------------------------
+    @property
+    def bearing_stiffness(self):
+        """Net levitation stiffness of both bearings, ``-2 (Kx + Ki Kp)``, N/m."""
+        return -2.0 * (self.Kx + self.Ki * self.Kp)
+
+    @property
+    def bearing_damping(self):
+        """Levitation damping of both bearings, ``-2 Ki Kd``, N s/m."""
+        return -2.0 * self.Ki * self.Kd
