@@ -149,6 +149,14 @@ JEFFCOTT = ModelSpec(
 
 MODELS = {"jeffcott": JEFFCOTT}
 
+from ._flexhub_model import FLEXHUB  # noqa: E402  (needs ModelSpec above)
+
+MODELS["flexhub"] = FLEXHUB
+
+from ._models_flexshaft import FLEXSHAFT  # noqa: E402  (needs ModelSpec above)
+
+MODELS["flexshaft"] = FLEXSHAFT
+
 
 def get_model(name: str) -> ModelSpec:
     """The registered model called ``name`` (ValueError naming the known ones otherwise)."""

@@ -2,6 +2,8 @@
 
 from ._base import AbstractPlant
 from ._params import ParamSpec
+from .flexhub import FlexHubPlant
+from .flexshaft import FlexShaftPlant
 from .jeffcott import JeffcottPlant
 
-__all__ = ["AbstractPlant", "JeffcottPlant", "ParamSpec"]
+__all__ = ["AbstractPlant", "FlexHubPlant", "FlexShaftPlant", "JeffcottPlant", "ParamSpec"]

@@ -1,9 +1,13 @@
 """Named Chapter 6 scenarios: ``get("fig6.3")``, ``names(model)``."""
 
 from ._base import Scenario
+from .flexhub import SCENARIOS as _FLEXHUB
+from .flexshaft import SCENARIOS as _FLEXSHAFT
 from .jeffcott import SCENARIOS as _JEFFCOTT
 
 _ALL = {s.name: s for s in _JEFFCOTT}
+_ALL.update({s.name: s for s in _FLEXHUB})
+_ALL.update({s.name: s for s in _FLEXSHAFT})
 
 
 def get(name: str) -> Scenario:

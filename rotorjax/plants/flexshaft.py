@@ -1,0 +1,507 @@
+"""Flexible shaft on two radial AMBs: modal model with amplifiers (Section 5.3).
+
+Equations of motion (Eq. 5.76, 5.77, 5.82, 5.94; Model.m, flex_ode.m), in the
+``nm`` free-free (or supported) mass-normalised modes of an FE rotor, the same
+shapes in both planes::
+
+    qx'' = -Lambda qx - CI qx' + Omega CI qy + Omega Gamma qy' + Phi_b^T Fx + f_imb,x
+    qy'' = -Lambda qy - CI qy' - Omega CI qx - Omega Gamma qx' + Phi_b^T Fy + f_imb,y
+
+with ``Lambda = diag(omega_i^2)``, ``CI = zeta diag(omega_i)`` (Eq. 5.82), the
+modal gyroscopic matrix ``Gamma = psi^T diag(Ip) psi`` (Model.m, ``gamm``) and
+``Phi_b`` the displacement shapes at the two bearing nodes (Eq. 5.94). Each AMB
+axis is a differential pair of coils with the force of Eq. 5.72-5.75
+(``mu0 Ag N^2 (I1^2/(d - x)^2 - I2^2/(d + x)^2)``), linearised at the bias
+current ``IB``::
+
+    F = Kx x_b + Ki z,     Kx = 4 mu0 Ag N^2 IB^2 / d^3,   Ki = 2 mu0 Ag N^2 / d^2
+
+where ``z = IB i1 - IB i2`` (A^2) is the current state of Eq. 5.85 (Model.m's
+``lKx`` summed over the two coils of an axis, and ``lKi``). The coil/amplifier
+law of Eq. 5.86-5.93, ``di/dt = (kA v - i) a(gap)``, linearised at the bias
+point (where ``kA v_B = I_B``, so the gap dependence of the bandwidth drops
+out), gives for each axis::
+
+    z' = (2 IB u - z) / tau
+
+with ``u`` the commanded control current (A; ``kA v`` of Eq. 5.86), in the
+order ``(x1, y1, x2, y2)`` (bearing 1 = ``nb1``, Model.m's column order).
+
+State (Eq. 5.85, Model.m's order): ``x = (qx[nm], qy[nm], qx'[nm], qy'[nm], z[4])``,
+``4 nm + 4`` states (modal coordinates in m sqrt(kg), their rates, A^2).
+
+Input: ``u`` (4,), control currents in A, from the ADR / fixed-gain controller.
+With ``levitation = 1`` the plant contains the listings' levitation feedback
+``u_total = u - KF x`` (Flex_Damp.m: ``ac1 = ac - b1 Kc``), the way the
+Jeffcott plant contains its PD loop; ``KF`` is designed by
+:func:`levitation_gain` (mirrored poles of the model without internal damping,
+current columns zeroed).
+
+Imbalance (Eq. 5.68, 5.69, Flex_Damp.m): point imbalances ``u_j`` (kg m) at
+nodes with shapes ``phi_j``, phases ``p_j``, give the modal forces
+``sum_j phi_j u_j Omega^2 (cos, s sin)(w_s t + p_j)``, with ``w_s =
+freq_factor Omega`` and ``s = imbalance_sense``.
+
+Decisions where the thesis disagrees with itself (docs/flexshaft_notes.md)
+-------------------------------------------------------------------------
+* Sign conventions. Eq. 5.76/5.77 (and Model.m's ``damp``, ``stiffcc``) are
+  self-consistent: both the gyroscopic and the circulatory internal-damping
+  terms are those of a shaft spinning from ``+y`` to ``+x`` (a spin about
+  ``-z``). The FE builder's modal equations (spin about ``+z``,
+  ``qx'' + Omega gamma qy' + ...``) are the same equations with ``Omega ->
+  -Omega``, i.e. with ``x`` and ``y`` swapped; we keep the thesis' signs and use
+  the FE ``gamma`` (a symmetric matrix, the same in both conventions). The
+  imbalance of Eq. 5.68/5.69 (``cos`` in x, ``sin`` in y, as in Flex_Damp.m)
+  turns from ``+x`` to ``+y``: *against* that spin. ``imbalance_sense = +1``
+  keeps Eq. 5.68/5.69 as printed and run; ``-1`` makes the imbalance turn with
+  the spin (physically consistent).
+* AMB forces on the modes: Eq. 5.66/5.94 project the bearing forces on all
+  modes (``phi^T F``); Model.m puts the AMB stiffness and current forces on
+  the rigid-body modes only (``for i=1:2 %...for rigid body modes only``).
+  ``amb_flexible = 1`` is the text, ``0`` the listing.
+* Amplifier time constant: Table 5.3 gives ``tau = 2.53e-5 s`` =
+  ``1/(2 pi (h2 + h1 d))`` (the listing's ``lk2``; Eq. 5.86 as printed,
+  ``h1 - h2 (d - y)``, would be 2.87e6 1/s); Model.m uses the pole
+  ``kA lk2 = 17777 1/s`` (``rk3 = rka*rk2``), i.e. ``tau = 5.63e-5 s``.
+* Bias current: Table 5.3 prints ``IB = 0.5 A``; Model.m uses ``lib = lvb*lka
+  = 0.5 V * 0.45 A/V = 0.225 A`` (Eq. 5.80/5.81: ``IB = kA VB``). We use
+  0.225 A (the 0.5 is the bias voltage). Ag: Table 3.23e-4, Model.m 3.2258e-4.
+* Velocities: the listings feed the ADR numerically differentiated sensor
+  positions; this plant is continuous and integrates true velocities (as
+  flex_ode.m does). The sampled-data mode (ROADMAP) is where the finite
+  differences belong.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar, Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._validate import check_finite, check_positive
+from ._base import AbstractPlant
+from ._params import ParamSpec
+
+MU0 = 4e-7 * math.pi
+"""Permeability of air, H/m."""
+
+# Model.m values (Table 5.3 in brackets where it differs).
+AG_LISTING = 3.2258e-4  # face area, m^2 (Table: 3.23e-4)
+N_TURNS = 160.0  # turns per leg
+GAP = 1.25e-3  # nominal air gap d, m
+KA = 0.45  # amplifier gain, A/V
+IB_LISTING = 0.5 * KA  # bias current, A (Table: 0.5)
+H1 = 2.87e6  # amplifier bandwidth constant, Hz/m
+H2 = 2700.0  # amplifier bandwidth constant, Hz
+TAU_TABLE = 1.0 / (2.0 * math.pi * (H2 + H1 * GAP))  # 2.5313e-5 s (Table 5.3: 2.53e-5)
+TAU_LISTING = TAU_TABLE / KA  # 5.6251e-5 s: Model.m's pole rk3 = rka*rk2 = 17777 1/s
+
+_SIGN_PARAMETERS = ("imbalance_sense",)  # must be +1 or -1
+_UNIT_PARAMETERS = ("amb_flexible", "levitation")  # must lie in [0, 1]
+
+
+def amb_stiffness(Ag, N, d, IB):
+    """Linearised AMB axis of Eq. 5.72 at bias ``IB``: ``(Kx, Ki)``.
+
+    Parameters
+    ----------
+    Ag : pole face area, m^2. N : turns per leg. d : nominal air gap, m. IB : bias current, A.
+
+    Returns
+    -------
+    Kx : ``4 mu0 Ag N^2 IB^2 / d^3``, N/m (negative spring, destabilising).
+    Ki : ``2 mu0 Ag N^2 / d^2``, N/A^2 (force per unit current state ``z = IB i1 - IB i2``).
+
+    These are Model.m's ``lKx(1)+lKx(2)`` and ``lKi`` without the mode shape.
+    """
+    k = MU0 * Ag * N**2
+    return 4.0 * k * IB**2 / d**3, 2.0 * k / d**2
+
+
+def _sign_patterns(listing: bool):
+    """4 x 2 sign patterns (x part, y part) of the pseudo-output CG, Eq. 5.102 / Flex_Damp.m.
+
+    Returns ``(S1, S2)``: ``S1`` multiplies ``Omega omega_flex`` on the modal positions,
+    ``S2`` multiplies ``omega_flex`` on the modal velocities.
+    """
+    if listing:  # Flex_Damp.m cx1
+        S1 = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
+    else:  # Eq. 5.102 as printed
+        S1 = np.array([[1, -1], [-1, -1], [-1, 1], [1, 1]], dtype=float)
+    S2 = np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]], dtype=float)  # both: cx2
+    return S1, S2
+
+
+class FlexShaftPlant(AbstractPlant):
+    """Flexible shaft with internal damping on two linearised AMBs with amplifiers (Section 5.3).
+
+    Build it with :meth:`from_rotor` (any :class:`rotorjax.fem.Rotor`) or
+    :func:`rotorjax.models.get_model("flexshaft").make_plant`; the constructor
+    takes the modal data directly.
+
+    Array fields (modal data, ``nm`` modes)
+    ---------------------------------------
+    frequencies : (nm,) natural frequencies omega_i, rad/s (rigid modes 0; Table 5.3 / FE).
+    gamma : (nm, nm) modal gyroscopic matrix ``psi^T Ip psi``, kg m^2 per modal unit^2.
+    phi_bearing : (2, nm) displacement shapes at the bearing nodes (nb1, nb2), m per modal unit.
+    phi_sensor : (2, nm) displacement shapes at the sensor nodes (np1, np2).
+    phi_imbalance : (k, nm) displacement shapes at the imbalance nodes.
+    imbalance_u : (k,) imbalance magnitudes, kg m; entry 0 is replaced by the scalar ``u``.
+    imbalance_phase : (k,) phases, rad; entry 0 is replaced by the scalar ``phase``.
+    modal_damping : (nm, nm) passive (bearing) damping ``shapes^T C shapes``, 1/s (0 free-free).
+    KF : (4, 4 nm + 4) levitation state feedback (A per state unit), see :func:`levitation_gain`.
+    n_rigid : int (static), number of leading rigid-body modes (2 free-free).
+
+    Scalar fields (``PARAMETERS``; defaults are the ``fe`` preset's)
+    ---------------------------------------------------------------
+    omega (rad/s), zeta (-), u (kg m), phase (rad), freq_factor, imbalance_sense,
+    Ag (m^2), N (turns), d (m), IB (A), tau (s), amb_flexible, levitation, clearance (m).
+    """
+
+    frequencies: Float[Array, " nm"] = eqx.field(kw_only=True)
+    gamma: Float[Array, "nm nm"] = eqx.field(kw_only=True)
+    phi_bearing: Float[Array, "2 nm"] = eqx.field(kw_only=True)
+    phi_sensor: Float[Array, "2 nm"] = eqx.field(kw_only=True)
+    phi_imbalance: Float[Array, "k nm"] = eqx.field(kw_only=True)
+    imbalance_u: Float[Array, " k"] = eqx.field(kw_only=True)
+    imbalance_phase: Float[Array, " k"] = eqx.field(kw_only=True)
+    modal_damping: Float[Array, "nm nm"] = eqx.field(kw_only=True)
+    KF: Float[Array, "4 n"] = eqx.field(kw_only=True)
+    omega: Float[Array, ""] = 150.0
+    zeta: Float[Array, ""] = 0.0
+    u: Float[Array, ""] = 0.0
+    phase: Float[Array, ""] = 0.0
+    freq_factor: Float[Array, ""] = 1.0
+    imbalance_sense: Float[Array, ""] = 1.0
+    Ag: Float[Array, ""] = AG_LISTING
+    N: Float[Array, ""] = N_TURNS
+    d: Float[Array, ""] = GAP
+    IB: Float[Array, ""] = IB_LISTING
+    tau: Float[Array, ""] = TAU_TABLE
+    amb_flexible: Float[Array, ""] = 1.0
+    levitation: Float[Array, ""] = 1.0
+    clearance: Float[Array, ""] = GAP
+    n_rigid: int = eqx.field(static=True, default=2)
+
+    n_inputs: ClassVar[int] = 4
+    displacement_labels: ClassVar[tuple[str, ...]] = ("x_p1", "x_p2", "y_p1", "y_p2")
+    PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = (
+        ParamSpec("omega", "rad/s", 150.0, "rotor speed Omega", "nonnegative"),
+        ParamSpec("zeta", "-", 0.0, "internal damping ratio, CI = zeta diag(omega_i) (Eq. 5.82)", "nonnegative"),
+        ParamSpec("u", "kg m", 0.0, "magnitude of the first imbalance (Eq. 5.68/5.69, Flex_Damp.m imm)",
+                  "nonnegative"),
+        ParamSpec("phase", "rad", 0.0, "phase of the first imbalance"),
+        ParamSpec("freq_factor", "-", 1.0, "imbalance/phi_d frequency over Omega (2 pi in the listings)",
+                  "positive"),
+        ParamSpec("imbalance_sense", "-", 1.0, "+1: imbalance as Eq. 5.68/5.69 (x to y, against the "
+                  "modelled spin); -1: turning with the spin"),
+        ParamSpec("Ag", "m^2", AG_LISTING, "AMB pole face area (Model.m; Table 5.3: 3.23e-4)", "positive"),
+        ParamSpec("N", "-", N_TURNS, "AMB turns per leg (Table 5.3)", "positive"),
+        ParamSpec("d", "m", GAP, "AMB nominal air gap (Table 5.3)", "positive"),
+        ParamSpec("IB", "A", IB_LISTING, "AMB bias current (Model.m: 0.5 V * kA = 0.225 A)", "positive"),
+        ParamSpec("tau", "s", TAU_TABLE, "amplifier/coil time constant (Table 5.3: 2.53e-5; Model.m: 5.63e-5)",
+                  "positive"),
+        ParamSpec("amb_flexible", "-", 1.0, "1: AMB forces on all modes (Eq. 5.66); 0: rigid-body modes only "
+                  "(Model.m)"),
+        ParamSpec("levitation", "-", 1.0, "1: levitation feedback KF inside the plant (Flex_Damp.m); 0: bare"),
+        ParamSpec("clearance", "m", GAP, "air gap for the verdict (Table 5.3 d)", "positive"),
+    )
+
+    def __check_init__(self):
+        for spec in self.PARAMETERS:
+            value = getattr(self, spec.name)
+            name = f"flexshaft parameter {spec.name}"
+            if spec.constraint == "positive":
+                check_positive(name, value)
+            elif spec.constraint == "nonnegative":
+                check_positive(name, value, allow_zero=True)
+            else:
+                check_finite(name, value)
+                if not isinstance(value, jax.core.Tracer):
+                    v = float(np.asarray(value))
+                    if spec.name in _SIGN_PARAMETERS and v not in (-1.0, 1.0):
+                        raise ValueError(f"{name} must be +1 or -1, got {v!r}")
+                    if spec.name in _UNIT_PARAMETERS and not 0.0 <= v <= 1.0:
+                        raise ValueError(f"{name} must be in [0, 1], got {v!r}")
+        nm = jnp.shape(self.frequencies)[0] if jnp.ndim(self.frequencies) == 1 else -1
+        if nm < 1:
+            raise ValueError(f"flexshaft frequencies must be a 1-d array, got shape {jnp.shape(self.frequencies)}")
+        shapes = {
+            "gamma": (nm, nm),
+            "phi_bearing": (2, nm),
+            "phi_sensor": (2, nm),
+            "modal_damping": (nm, nm),
+            "KF": (4, 4 * nm + 4),
+        }
+        for name, shape in shapes.items():
+            got = tuple(jnp.shape(getattr(self, name)))
+            if got != shape:
+                raise ValueError(f"flexshaft {name} must have shape {shape}, got {got}")
+        k = jnp.shape(self.imbalance_u)
+        if jnp.ndim(self.phi_imbalance) != 2 or jnp.shape(self.phi_imbalance)[1] != nm or len(k) != 1 \
+                or jnp.shape(self.phi_imbalance)[0] != k[0] or jnp.shape(self.imbalance_phase) != k or k[0] < 1:
+            raise ValueError(
+                "flexshaft imbalances: phi_imbalance must be (k, nm), imbalance_u and imbalance_phase (k,), k >= 1"
+            )
+        for name in ("frequencies", "gamma", "phi_bearing", "phi_sensor", "phi_imbalance", "imbalance_phase",
+                     "modal_damping", "KF"):
+            check_finite(f"flexshaft {name}", getattr(self, name))
+        check_positive("flexshaft frequencies", self.frequencies, allow_zero=True)
+        check_positive("flexshaft imbalance_u", self.imbalance_u, allow_zero=True)
+        if not isinstance(self.n_rigid, int) or not 0 <= self.n_rigid <= nm:
+            raise ValueError(f"flexshaft n_rigid must be an integer in 0..{nm}, got {self.n_rigid!r}")
+
+    # ---- sizes ------------------------------------------------------------------
+    @property
+    def n_modes(self) -> int:
+        """Number of modes ``nm`` per plane."""
+        return int(jnp.shape(self.frequencies)[0])
+
+    @property
+    def n_states(self) -> int:
+        """``4 nm + 4`` (Eq. 5.85): positions, velocities (x, y), four current states."""
+        return 4 * self.n_modes + 4
+
+    # ---- derived constants ----------------------------------------------------------
+    @property
+    def Kx(self):
+        """AMB position stiffness per axis, N/m (:func:`amb_stiffness`)."""
+        return amb_stiffness(self.Ag, self.N, self.d, self.IB)[0]
+
+    @property
+    def Ki(self):
+        """AMB force per unit current state z, N/A^2 (:func:`amb_stiffness`)."""
+        return amb_stiffness(self.Ag, self.N, self.d, self.IB)[1]
+
+    def amb_shapes(self):
+        """Bearing shapes seen by the AMB forces, (2, nm): flexible columns times ``amb_flexible``."""
+        mask = jnp.where(jnp.arange(self.n_modes) < self.n_rigid, 1.0, self.amb_flexible)
+        return self.phi_bearing * mask[None, :]
+
+    def internal_damping(self):
+        """``CI = zeta diag(omega_i)`` (Eq. 5.82), (nm, nm), 1/s."""
+        return jnp.diag(self.zeta * self.frequencies)
+
+    # ---- vector field -----------------------------------------------------------------
+    def free_dynamics(self, t, x, u):
+        """Eq. 5.76/5.77 with the linearised AMBs and amplifiers (Eq. 5.85-5.93), written out."""
+        nm = self.n_modes
+        qx, qy = x[:nm], x[nm:2 * nm]
+        vx, vy = x[2 * nm:3 * nm], x[3 * nm:4 * nm]
+        z = x[4 * nm:]
+        lam = self.frequencies**2
+        ci = self.zeta * self.frequencies
+        W = self.amb_shapes()  # (2, nm)
+        Kx, Ki = self.Kx, self.Ki
+        # bearing forces (N): axis order z = (x1, y1, x2, y2)
+        fx = Kx * (W @ qx) + Ki * jnp.stack([z[0], z[2]])
+        fy = Kx * (W @ qy) + Ki * jnp.stack([z[1], z[3]])
+        D = self.modal_damping
+        ax = (-lam * qx - ci * vx + self.omega * ci * qy + self.omega * (self.gamma @ vy) - D @ vx + W.T @ fx)
+        ay = (-lam * qy - ci * vy - self.omega * ci * qx - self.omega * (self.gamma @ vx) - D @ vy + W.T @ fy)
+        u_total = u - self.levitation * (self.KF @ x)
+        dz = (2.0 * self.IB * u_total - z) / self.tau
+        return jnp.concatenate([vx, vy, ax, ay, dz])
+
+    def imbalance_magnitudes(self):
+        """(k,) imbalance magnitudes, kg m (entry 0 is ``u``)."""
+        return jnp.asarray(self.imbalance_u, dtype=float).at[0].set(self.u)
+
+    def imbalance_phases(self):
+        """(k,) imbalance phases, rad (entry 0 is ``phase``)."""
+        return jnp.asarray(self.imbalance_phase, dtype=float).at[0].set(self.phase)
+
+    def forcing(self, t):
+        """Modal imbalance forces, Eq. 5.68/5.69 projected as Eq. 5.66/5.67 (Flex_Damp.m ``imbx, imby``)."""
+        nm = self.n_modes
+        arg = self.synchronous_frequency * t + self.imbalance_phases()
+        amp = self.imbalance_magnitudes() * self.omega**2
+        fx = self.phi_imbalance.T @ (amp * jnp.cos(arg))
+        fy = self.phi_imbalance.T @ (amp * jnp.sin(arg)) * self.imbalance_sense
+        zero = jnp.zeros(2 * nm, dtype=fx.dtype)
+        return jnp.concatenate([zero, fx, fy, jnp.zeros(4, dtype=fx.dtype)])
+
+    def sensor_matrix(self):
+        """``C`` with the sensor positions ``(x_p1, y_p1, x_p2, y_p2)`` (Model.m ``cprox``), (4, n)."""
+        nm = self.n_modes
+        C = jnp.zeros((4, self.n_states))
+        C = C.at[0, :nm].set(self.phi_sensor[0]).at[1, nm:2 * nm].set(self.phi_sensor[0])
+        C = C.at[2, :nm].set(self.phi_sensor[1]).at[3, nm:2 * nm].set(self.phi_sensor[1])
+        return C
+
+    def bearing_matrix(self):
+        """``C`` with the bearing positions ``(x_b1, y_b1, x_b2, y_b2)`` (Eq. 5.94, Model.m ``cbear``), (4, n)."""
+        nm = self.n_modes
+        P = self.phi_bearing
+        C = jnp.zeros((4, self.n_states))
+        C = C.at[0, :nm].set(P[0]).at[1, nm:2 * nm].set(P[0])
+        C = C.at[2, :nm].set(P[1]).at[3, nm:2 * nm].set(P[1])
+        return C
+
+    def displacements(self, x):
+        """Sensor displacements ``(x_p1, x_p2, y_p1, y_p2)`` (Eq. 5.95), m (the thesis' legend order)."""
+        nm = self.n_modes
+        qx, qy = x[:nm], x[nm:2 * nm]
+        px = self.phi_sensor @ qx
+        py = self.phi_sensor @ qy
+        return jnp.stack([px[0], px[1], py[0], py[1]])
+
+    @property
+    def synchronous_frequency(self):
+        return self.freq_factor * self.omega
+
+    # ---- pseudo-outputs of the ADR (Eq. 5.102, 5.103) --------------------------------
+    def CG(self, reading: str = "text", current_weight=0.0):
+        """Pseudo-output of Gp, (4, n): ``zeta [Omega S1 (x) omega_f, S2 (x) omega_f, c I]`` (Eq. 5.102).
+
+        Parameters
+        ----------
+        reading : ``"text"`` (Eq. 5.102 as printed) or ``"listing"`` (Flex_Damp.m ``cx``: the
+            y-position signs of rows 1-4 flipped). The sign patterns multiply every flexible mode
+            (columns ``n_rigid..nm``); for the thesis' nm = 4 this is exactly the printed matrix.
+        current_weight : ``c``, weight of the current states (0 in Eq. 5.102 and Flex_Damp.m;
+            1/400 in Flex_Damp20_ver.m, where ``cx = zeta [w cx1, cx2, eye(4)/400]``).
+        """
+        if reading not in ("text", "listing"):
+            raise ValueError(f"CG reading must be 'text' or 'listing', got {reading!r}")
+        S1, S2 = _sign_patterns(reading == "listing")
+        nm = self.n_modes
+        flex = jnp.where(jnp.arange(nm) >= self.n_rigid, self.frequencies, 0.0)
+        pos = jnp.concatenate([jnp.outer(S1[:, 0], flex), jnp.outer(S1[:, 1], flex)], axis=1)
+        vel = jnp.concatenate([jnp.outer(S2[:, 0], flex), jnp.outer(S2[:, 1], flex)], axis=1)
+        cur = current_weight * jnp.eye(4)
+        return self.zeta * jnp.concatenate([self.omega * pos, vel, cur], axis=1)
+
+    def CH(self):
+        """Output of Hp (Eq. 5.103, Flex_Damp.m ``cvprox``): sensor positions plus velocities, (4, n)."""
+        nm = self.n_modes
+        C = self.sensor_matrix()
+        return C.at[:, 2 * nm:4 * nm].set(C[:, :2 * nm])
+
+    # ---- construction ---------------------------------------------------------------------
+    @classmethod
+    def from_rotor(
+        cls,
+        rotor,
+        bearing_nodes: Sequence,
+        sensor_nodes: Sequence,
+        imbalances: Sequence = (),
+        n_modes: int = 4,
+        frequencies=None,
+        design: bool = True,
+        **params,
+    ) -> "FlexShaftPlant":
+        """Modal AMB plant of any FE rotor (:mod:`rotorjax.fem`).
+
+        Parameters
+        ----------
+        rotor : :class:`rotorjax.fem.Rotor`. Its own bearings (if any) act as passive supports
+            in the modes and in ``modal_damping``; with none the modes are free-free (Section 5.3).
+            It must be isotropic (same shapes in x and y).
+        bearing_nodes : (nb1, nb2), node indices or names of the two AMBs.
+        sensor_nodes : (np1, np2), node indices or names of the position sensors.
+        imbalances : sequence of ``(node, u [kg m], phase [rad])``; default one zero imbalance
+            at the node midway between the bearings.
+        n_modes : int, modes per plane (default 4: two rigid, two flexible for the thesis shaft).
+        frequencies : optional (n_modes,) override of the natural frequencies (rad/s), e.g.
+            Table 5.3's (0, 0, 39.6, 95.6); shapes and gamma stay the FE ones.
+        design : design the levitation feedback ``KF`` now (:func:`levitation_gain`);
+            otherwise ``KF = 0``.
+        **params : scalar parameters (``PARAMETERS``), e.g. ``omega=150.0, zeta=0.01``.
+        """
+        from ..fem import planar_modes
+
+        if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
+            raise ValueError(f"n_modes must be a positive integer, got {n_modes!r}")
+        if len(bearing_nodes) != 2 or len(sensor_nodes) != 2:
+            raise ValueError("bearing_nodes and sensor_nodes must each name exactly two nodes")
+        if not rotor.is_isotropic():
+            raise ValueError("the flexible-shaft plant needs an isotropic rotor (kxx == kyy, cxx == cyy)")
+        idx_b = [rotor.node_index(n) for n in bearing_nodes]
+        idx_p = [rotor.node_index(n) for n in sensor_nodes]
+        if idx_b[0] == idx_b[1]:
+            raise ValueError("the two AMBs must be at different nodes")
+        n_dof = 2 * rotor.n_nodes - len(rotor.massless_dofs())
+        if n_modes > n_dof:
+            raise ValueError(f"n_modes = {n_modes} exceeds the {n_dof} modes of this rotor")
+        modes = planar_modes(rotor, n_modes, plane="x", supports=True)
+        if not imbalances:
+            imbalances = (((idx_b[0] + idx_b[1]) // 2, 0.0, 0.0),)
+        phi_imb, imb_u, imb_ph = [], [], []
+        for item in imbalances:
+            if len(item) != 3:
+                raise ValueError(f"an imbalance is (node, u [kg m], phase [rad]), got {item!r}")
+            node, mag, ph = item
+            phi_imb.append(np.asarray(modes.phi)[rotor.node_index(node)])
+            imb_u.append(float(mag))
+            imb_ph.append(float(ph))
+        freqs = np.asarray(modes.omega, dtype=float)
+        if frequencies is not None:
+            freqs = np.asarray(frequencies, dtype=float).reshape(-1)
+            if freqs.shape != (n_modes,):
+                raise ValueError(f"frequencies must have {n_modes} entries, got {freqs.shape[0]}")
+        if np.any(freqs < 0):
+            raise ValueError("negative natural frequencies (statically unstable supports) are not supported")
+        _, _, C, _ = rotor.planar_matrices("x", True)
+        shapes = np.asarray(modes.shapes)
+        damping = shapes.T @ np.asarray(C) @ shapes
+        phi = np.asarray(modes.phi)
+        u0 = params.pop("u", imb_u[0])
+        ph0 = params.pop("phase", imb_ph[0])
+        plant = cls(
+            frequencies=jnp.asarray(freqs),
+            gamma=jnp.asarray(modes.gamma),
+            phi_bearing=jnp.asarray(phi[idx_b]),
+            phi_sensor=jnp.asarray(phi[idx_p]),
+            phi_imbalance=jnp.asarray(np.stack(phi_imb)),
+            imbalance_u=jnp.asarray(imb_u),
+            imbalance_phase=jnp.asarray(imb_ph),
+            modal_damping=jnp.asarray(damping),
+            KF=jnp.zeros((4, 4 * n_modes + 4)),
+            n_rigid=int(modes.n_rigid),
+            u=float(u0),
+            phase=float(ph0),
+            **{k: float(v) for k, v in params.items()},
+        )
+        return with_levitation(plant) if design else plant
+
+    # ---- linear models used by the designs ---------------------------------------------
+    def bare_matrices(self, zeta=None):
+        """``(A, B)`` of the plant without levitation feedback (Eq. 5.97/5.98; 5.99/5.100), numpy.
+
+        ``zeta = 0`` gives Model.m's ``a1`` (no internal damping), ``zeta = self.zeta``
+        (default) its ``ac``.
+        """
+        p = eqx.tree_at(lambda q: q.levitation, self, 0.0)
+        if zeta is not None:
+            p = eqx.tree_at(lambda q: q.zeta, p, float(zeta))
+        A, B = p.linearise()
+        return np.asarray(A), np.asarray(B)
+
+
+def levitation_gain(plant: FlexShaftPlant, zero_currents: bool = True) -> np.ndarray:
+    """Flex_Damp.m's levitation feedback ``KF`` (Eq. 5.101), (4, 4 nm + 4).
+
+    The eigenvalues of the model without internal damping (``a1``, Eq. 5.97) are
+    mirrored into the left half plane (real parts below 1e-5 1/s set to zero) and
+    placed with :func:`rotorjax.controllers.mirror_design` (KNV, as MATLAB's
+    ``place``) on ``(a1, b1)``; then the current-state columns are zeroed
+    (``Kc(1:4, 4nm+1:4nm+4) = 0``). Designed at ``plant.omega``.
+    """
+    from ..controllers import mirror_design
+
+    A, B = plant.bare_matrices(zeta=0.0)
+    K = mirror_design(A, B)
+    if zero_currents:
+        K[:, 4 * plant.n_modes:] = 0.0
+    return K
+
+
+def with_levitation(plant: FlexShaftPlant) -> FlexShaftPlant:
+    """``plant`` with ``KF`` designed at its own speed by :func:`levitation_gain`."""
+    return eqx.tree_at(lambda p: p.KF, plant, jnp.asarray(levitation_gain(plant)))
