@@ -14,6 +14,11 @@ and ``W = 0.5 s``.
 - ``sync_amplitude``: for each displacement signal, least-squares fit of
   ``a sin(w t) + b cos(w t) + c`` over ``(T - 2W, T]`` (the last second),
   w the synchronous frequency; the largest ``hypot(a, b)``, m.
+- ``settling_time``: the last sample time at which r exceeds the settling
+  band ``SETTLE_FRACTION * r(0)`` (5 % of the initial displacement; of the
+  clearance when the run starts at rest), s; 0 if it never does.
+  ``settled``: the run is stable and r stayed inside the band over the final
+  window (``settling_time <= T - W``).
 - ``verdict``: **unstable** when ``max_displacement >= clearance`` (the rotor
   touches the air gap), or when the envelope still grows over the final
   second: ``growth_rate > GROWTH_TOL`` while ``final_amplitude > AMPLITUDE_FLOOR``.
@@ -22,6 +27,16 @@ and ``W = 0.5 s``.
   AMPLITUDE_FLOOR = 1e-9 m (motion below a nanometre is rest).
 
 The verdict depends only on the run itself, never on the grid it is part of.
+
+Two ways to get them: :func:`compute_metrics` from saved samples (the diffrax
+path), and :class:`MetricsAccumulator`, updated sample by sample inside a
+fixed-step run (:mod:`rotorjax.etd`) so that a sweep never stores time series.
+The accumulator keeps the envelope maximum and the least-squares normal
+equations per bin of ``BIN = 0.05 s`` in a ring of ``2 W / BIN = 20`` bins.
+For a run that reaches ``t_end`` the windows are whole bins and both ways give
+the same numbers; for a run stopped at the clearance (verdict unstable either
+way) the accumulator's windows end at the stop sample's bin, i.e. they are
+rounded to 0.05 s.
 """
 
 from __future__ import annotations
@@ -36,6 +51,12 @@ GROWTH_TOL = 0.1
 """Envelope growth rate above which a run is called unstable, 1/s."""
 AMPLITUDE_FLOOR = 1e-9
 """Displacement below which a run is at rest, m."""
+SETTLE_FRACTION = 0.05
+"""Settling band as a fraction of the initial displacement (of the clearance from rest)."""
+BIN = 0.05
+"""Bin of the streaming accumulator, s (WINDOW is a whole number of bins)."""
+_BINS_PER_WINDOW = int(round(WINDOW / BIN))
+_N_BINS = 2 * _BINS_PER_WINDOW
 
 
 class Metrics(eqx.Module):
@@ -47,6 +68,8 @@ class Metrics(eqx.Module):
     growth_rate: Float[Array, "..."]
     unstable: Bool[Array, "..."]
     t_final: Float[Array, "..."]
+    settling_time: Float[Array, "..."]
+    settled: Bool[Array, "..."]
 
     @property
     def verdict(self):
@@ -66,8 +89,40 @@ class Metrics(eqx.Module):
             "sync_amplitude": float(self.sync_amplitude),
             "growth_rate": float(self.growth_rate),
             "t_final": float(self.t_final),
+            "settling_time": float(self.settling_time),
+            "settled": bool(self.settled),
             "verdict": self.verdict,
         }
+
+
+def _band(r0, clearance):
+    return SETTLE_FRACTION * jnp.where(r0 > AMPLITUDE_FLOOR, r0, clearance)
+
+
+def _basis(sync_freq, t):
+    return jnp.stack([jnp.sin(sync_freq * t), jnp.cos(sync_freq * t), jnp.ones_like(t)], axis=-1)
+
+
+def _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling_time, r_last, band) -> Metrics:
+    tiny = 1e-300
+    growth = jnp.where(
+        (e1 > 0) & (e2 > 0), jnp.log(jnp.maximum(e2, tiny) / jnp.maximum(e1, tiny)) / WINDOW, 0.0
+    )
+    coef = jnp.linalg.solve(normal + 1e-30 * jnp.eye(3), rhs)  # (3, k)
+    sync = jnp.max(jnp.hypot(coef[0], coef[1]))
+    # A zero synchronous frequency makes sin == 0: the fit is then meaningless.
+    sync = jnp.where(sync_freq > 0, sync, 0.0)
+    unstable = (max_disp >= clearance) | ((growth > GROWTH_TOL) & (e2 > AMPLITUDE_FLOOR))
+    return Metrics(
+        max_displacement=max_disp,
+        final_amplitude=e2,
+        sync_amplitude=sync,
+        growth_rate=growth,
+        unstable=unstable,
+        t_final=T,
+        settling_time=settling_time,
+        settled=(~unstable) & (settling_time <= T - WINDOW),
+    )
 
 
 def compute_metrics(ts, disp, valid, sync_freq, clearance) -> Metrics:
@@ -88,28 +143,103 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance) -> Metrics:
     prev = valid & (ts > T - 2 * WINDOW) & (ts <= T - WINDOW)
     e2 = jnp.max(jnp.where(last, r, 0.0))
     e1 = jnp.max(jnp.where(prev, r, 0.0))
-    tiny = 1e-300
-    growth = jnp.where(
-        (e1 > 0) & (e2 > 0), jnp.log(jnp.maximum(e2, tiny) / jnp.maximum(e1, tiny)) / WINDOW, 0.0
-    )
     max_disp = jnp.max(r)
 
     fit = valid & (ts > T - 2 * WINDOW)
     w = fit.astype(disp.dtype)
-    basis = jnp.stack([jnp.sin(sync_freq * ts), jnp.cos(sync_freq * ts), jnp.ones_like(ts)], axis=1)
-    normal = (basis * w[:, None]).T @ basis + 1e-30 * jnp.eye(3)
+    basis = _basis(sync_freq, ts)
+    normal = (basis * w[:, None]).T @ basis
     rhs = (basis * w[:, None]).T @ disp
-    coef = jnp.linalg.solve(normal, rhs)  # (3, k)
-    sync = jnp.max(jnp.hypot(coef[0], coef[1]))
-    # A zero synchronous frequency makes sin == 0: the fit is then meaningless.
-    sync = jnp.where(sync_freq > 0, sync, 0.0)
 
-    unstable = (max_disp >= clearance) | ((growth > GROWTH_TOL) & (e2 > AMPLITUDE_FLOOR))
-    return Metrics(
-        max_displacement=max_disp,
-        final_amplitude=e2,
-        sync_amplitude=sync,
-        growth_rate=growth,
-        unstable=unstable,
-        t_final=T,
-    )
+    band = _band(r[0], clearance)
+    exceed = valid & (r > band)
+    settling = jnp.max(jnp.where(exceed, ts, 0.0))
+    r_last = jnp.max(jnp.where(valid & (ts == T), r, 0.0))
+    return _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling, r_last, band)
+
+
+class MetricsAccumulator(eqx.Module):
+    """Streaming form of :func:`compute_metrics` for fixed-step runs (samples at ``k dt``).
+
+    Memory: a ring of 20 bins of 0.05 s, each with the envelope max and the
+    3 x 3 + 3 x k least-squares sums; O(k) numbers, independent of the run length.
+    Use :meth:`start` with the first sample, :meth:`update` per sample, :meth:`finish`.
+    """
+
+    steps_per_bin: int = eqx.field(static=True)
+    dt: float = eqx.field(static=True)
+    sync_freq: Float[Array, ""]
+    r_max: Float[Array, ""]
+    band: Float[Array, ""]
+    last_exceed: Float[Array, ""]
+    r_last: Float[Array, ""]
+    k_last: Array
+    bin_id: Array
+    bin_max: Float[Array, " nb"]
+    bin_normal: Float[Array, "nb 3 3"]
+    bin_rhs: Float[Array, "nb 3 k"]
+
+    @classmethod
+    def start(cls, disp0, steps_per_bin: int, dt: float, sync_freq=0.0, clearance=1.0):
+        """Accumulator holding the sample at t = 0 (``disp0`` (k,), m)."""
+        k = disp0.shape[0]
+        z = jnp.zeros((), dtype=disp0.dtype)
+        acc = cls(
+            steps_per_bin=int(steps_per_bin),
+            dt=float(dt),
+            sync_freq=jnp.asarray(sync_freq, dtype=disp0.dtype),
+            r_max=z,
+            band=_band(jnp.max(jnp.abs(disp0)), clearance),
+            last_exceed=z,
+            r_last=z,
+            k_last=jnp.asarray(0),
+            bin_id=jnp.full((_N_BINS,), -1),
+            bin_max=jnp.zeros((_N_BINS,), dtype=disp0.dtype),
+            bin_normal=jnp.zeros((_N_BINS, 3, 3), dtype=disp0.dtype),
+            bin_rhs=jnp.zeros((_N_BINS, 3, k), dtype=disp0.dtype),
+        )
+        return acc.update(jnp.asarray(0), disp0)
+
+    def update(self, k, disp):
+        """Add the sample ``disp`` (k,) at time ``k dt``."""
+        t = k * self.dt
+        r = jnp.max(jnp.abs(disp))
+        b = jnp.maximum(k - 1, 0) // self.steps_per_bin
+        slot = b % _N_BINS
+        fresh = self.bin_id[slot] != b
+        phi = _basis(self.sync_freq, t)
+        old_max = jnp.where(fresh, 0.0, self.bin_max[slot])
+        old_normal = jnp.where(fresh, 0.0, self.bin_normal[slot])
+        old_rhs = jnp.where(fresh, 0.0, self.bin_rhs[slot])
+        return eqx.tree_at(
+            lambda a: (a.r_max, a.last_exceed, a.r_last, a.k_last, a.bin_id, a.bin_max, a.bin_normal, a.bin_rhs),
+            self,
+            (
+                jnp.maximum(self.r_max, r),
+                jnp.where(r > self.band, t, self.last_exceed),
+                r,
+                jnp.asarray(k),
+                self.bin_id.at[slot].set(b),
+                self.bin_max.at[slot].set(jnp.maximum(old_max, r)),
+                self.bin_normal.at[slot].set(old_normal + jnp.outer(phi, phi)),
+                self.bin_rhs.at[slot].set(old_rhs + jnp.outer(phi, disp)),
+            ),
+        )
+
+    def finish(self, sync_freq=None, clearance=None) -> Metrics:
+        """The :class:`Metrics` of the samples added so far (``clearance`` in m)."""
+        del sync_freq  # fixed at start
+        T = self.k_last * self.dt
+        bT = jnp.maximum(self.k_last - 1, 0) // self.steps_per_bin
+        ids = self.bin_id
+        ok = ids >= 0
+        last = ok & (ids > bT - _BINS_PER_WINDOW) & (ids <= bT)
+        prev = ok & (ids > bT - 2 * _BINS_PER_WINDOW) & (ids <= bT - _BINS_PER_WINDOW)
+        fit = last | prev
+        e2 = jnp.max(jnp.where(last, self.bin_max, 0.0))
+        e1 = jnp.max(jnp.where(prev, self.bin_max, 0.0))
+        normal = jnp.sum(jnp.where(fit[:, None, None], self.bin_normal, 0.0), axis=0)
+        rhs = jnp.sum(jnp.where(fit[:, None, None], self.bin_rhs, 0.0), axis=0)
+        return _assemble(
+            self.r_max, e1, e2, normal, rhs, self.sync_freq, clearance, T, self.last_exceed, self.r_last, self.band
+        )

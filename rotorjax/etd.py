@@ -1,0 +1,243 @@
+"""Fixed-step exponential integration of the augmented ODE, metrics accumulated on the way.
+
+Why a second integrator
+-----------------------
+The adaptive diffrax path (:func:`rotorjax.simulate` with :class:`SolverSettings`)
+is the accurate reference, but its step size is set by the fastest pole of the
+loop: the flexible shaft's amplifier/coil poles near -1.8e4 1/s force ~70,000
+explicit steps per 5 s (SOLVER_NOTES), and under ``vmap`` a batch runs as long
+as its slowest member. Sweeps over thousands of grid points need a scheme whose
+step is set by the *signals* (the rotor speed, the adaptation), not by the
+stiffest pole.
+
+The scheme (ETDRK4, Cox & Matthews, J. Comput. Phys. 176, 2002)
+--------------------------------------------------------------
+Split the plant part of the augmented state ``y = (x, c)`` into its linear part
+``L`` and the rest,
+
+    dx/dt = L x + N_x(t, x, c),      dc/dt = N_c(t, x, c),
+
+with ``L = A - B K`` the non-adaptive loop (:meth:`ClosedLoop.linear_matrix`;
+the plant's ``A`` when the controller has no static part) and ``N`` whatever
+the vector field adds to it (ADR output, imbalance forcing, any nonlinearity;
+``N = f - L x`` exactly, so nothing is approximated in the split). With
+``Z = L h`` and the phi-functions ``phi_k(Z)`` (all from ONE matrix exponential
+of a 4n x 4n block matrix, computed once per grid point), a step of size ``h``
+is
+
+    a  = e^{Z/2} x_n + h/2 phi_1(Z/2) N(t_n, x_n)
+    b  = e^{Z/2} x_n + h/2 phi_1(Z/2) N(t_n + h/2, a)
+    c  = e^{Z/2} a   + h/2 phi_1(Z/2) (2 N(t_n + h/2, b) - N(t_n, x_n))
+    x_{n+1} = e^Z x_n + h [f_1 N_n + f_2 (N_a + N_b) + f_3 N_c],
+    f_1 = phi_1 - 3 phi_2 + 4 phi_3,  f_2 = 2 phi_2 - 4 phi_3,  f_3 = -phi_2 + 4 phi_3.
+
+The linear part, stiff or not, is propagated exactly; the controller states
+(for which ``L = 0``) get exactly the classical RK4 step (the formulas reduce to
+it). Stage times sit 1e-9 h inside the step, so activation times that are
+whole multiples of ``dt`` (all scenarios') switch exactly between steps. The step is fixed (default 0.5 ms, the 2 kHz sampling of the metrics) and
+must resolve the synchronous frequency and the adaptation; tests compare the
+results with tight adaptive diffrax solutions.
+
+Memory
+------
+The forward-only path (:func:`run`) keeps per run only the state, the
+controller state and a :class:`rotorjax.metrics.MetricsAccumulator`
+(O(states) numbers, independent of ``t_end``); a run that reaches the
+clearance is frozen there (its verdict is known) and a batch stops as soon as
+all its members are done. ``save_series=True`` also returns the sampled
+displacements (for plots, gradients through ``lax.scan``).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import jax.scipy.linalg as jsl
+from jaxtyping import Array, Bool, Float
+
+from ._validate import check_finite, check_positive
+from .metrics import BIN, Metrics, MetricsAccumulator
+
+
+class ETDRK4(eqx.Module):
+    """Settings of the fixed-step exponential integrator (see module docstring).
+
+    Parameters
+    ----------
+    dt : step = sample interval, s (default 5e-4). Must divide the metrics' bin
+        of :data:`rotorjax.metrics.BIN` = 0.05 s into a whole number of steps.
+    stop_at_clearance : freeze a run once a displacement reaches the clearance.
+    check_every : steps between the batch's "all runs finished?" checks.
+    """
+
+    dt: float = eqx.field(static=True, default=5e-4)
+    stop_at_clearance: bool = eqx.field(static=True, default=True)
+    check_every: int = eqx.field(static=True, default=100)
+
+    def __check_init__(self):
+        check_positive("ETDRK4.dt", self.dt)
+        ratio = BIN / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ValueError(f"ETDRK4.dt must divide {BIN} s into whole steps, got dt = {self.dt}")
+        if int(self.check_every) < 1:
+            raise ValueError(f"ETDRK4.check_every must be >= 1, got {self.check_every}")
+
+    @property
+    def steps_per_bin(self) -> int:
+        return int(round(BIN / self.dt))
+
+
+class ETDResult(eqx.Module):
+    """Outcome of :func:`run` (leading batch axes under ``vmap``).
+
+    Attributes
+    ----------
+    metrics : :class:`rotorjax.Metrics` (accumulated during the run).
+    final_state : (n_states,) plant state at ``t_final`` (the stop state of a stopped run).
+    final_controller_state : controller state pytree at ``t_final``.
+    stopped : bool, the run reached the clearance and was frozen there.
+    steps : int, steps taken.
+    displacements : (N + 1, k) sampled displacements at ``k dt`` (only with
+        ``save_series=True``, else None; held at the stop value after a stop).
+    """
+
+    metrics: Metrics
+    final_state: Float[Array, "... n"]
+    final_controller_state: object
+    stopped: Bool[Array, "..."]
+    steps: Array
+    displacements: Float[Array, "... N k"] | None = None
+
+
+def phi_functions(Z):
+    """``(e^Z, phi_1(Z), phi_2(Z), phi_3(Z))`` of a square matrix ``Z`` (n, n).
+
+    ``phi_k(Z) = sum_j Z^j / (j + k)!``; all four are blocks of the first block
+    row of ``expm([[Z, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]])``.
+    """
+    n = Z.shape[0]
+    eye = jnp.eye(n, dtype=Z.dtype)
+    zero = jnp.zeros((n, n), dtype=Z.dtype)
+    M = jnp.block(
+        [[Z, eye, zero, zero], [zero, zero, eye, zero], [zero, zero, zero, eye], [zero, zero, zero, zero]]
+    )
+    E = jsl.expm(M)
+    return E[:n, :n], E[:n, n : 2 * n], E[:n, 2 * n : 3 * n], E[:n, 3 * n :]
+
+
+def _linear_part(loop):
+    K = loop.controller.feedback_matrix(loop.plant)
+    A, B = loop.plant.linearise()
+    return A if K is None else A - B @ K
+
+
+def _make_step(loop, L, h):
+    E, p1, p2, p3 = phi_functions(L * h)
+    Eh, p1h, _, _ = phi_functions(L * (h / 2))
+    F1 = p1 - 3.0 * p2 + 4.0 * p3
+    F2 = 2.0 * p2 - 4.0 * p3
+    F3 = -p2 + 4.0 * p3
+    half = h / 2
+
+    def N(t, x, c):
+        dx, dc = loop.vector_field(t, (x, c))
+        return dx - L @ x, dc
+
+    def add(c, *terms):
+        return jax.tree.map(lambda a, *ds: a + sum(ds[1:], ds[0]), c, *terms)
+
+    def scale(s, tree):
+        return jax.tree.map(lambda a: s * a, tree)
+
+    # Stage times are pulled in by 1e-9 h from the step's ends, so that a switch
+    # at a step boundary (an ADR activation time t_on = k dt) is seen by all four
+    # stages of a step or by none; otherwise one stage would see the other side
+    # and the step would lose its order (O(dt) error; measured, see tests).
+    # The shift changes smooth terms by ~1e-9 h |dN/dt|.
+    eps = 1e-9 * h
+
+    def step(t, x, c):
+        nu_x, nu_c = N(t + eps, x, c)
+        a_x = Eh @ x + half * (p1h @ nu_x)
+        a_c = add(c, scale(half, nu_c))
+        na_x, na_c = N(t + half, a_x, a_c)
+        b_x = Eh @ x + half * (p1h @ na_x)
+        b_c = add(c, scale(half, na_c))
+        nb_x, nb_c = N(t + half, b_x, b_c)
+        c_x = Eh @ a_x + half * (p1h @ (2.0 * nb_x - nu_x))
+        c_c = add(c, scale(h, nb_c))
+        nc_x, nc_c = N(t + h - eps, c_x, c_c)
+        x1 = E @ x + h * (F1 @ nu_x + F2 @ (na_x + nb_x) + F3 @ nc_x)
+        c1 = add(c, scale(h / 6, nu_c), scale(h / 3, na_c), scale(h / 3, nb_c), scale(h / 6, nc_c))
+        return x1, c1
+
+    return step
+
+
+def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False) -> ETDResult:
+    """Integrate ``loop`` from ``x0`` over ``[0, t_end]`` with ETDRK4, metrics on the way.
+
+    Parameters
+    ----------
+    loop : :class:`rotorjax.ClosedLoop`.
+    x0 : (n_states,) plant initial state, SI units.
+    t_end : s, a whole number of steps ``settings.dt`` (static).
+    settings : :class:`ETDRK4`.
+    save_series : also return the sampled displacements (memory O(t_end / dt));
+        this path is a plain ``lax.scan`` and reverse-mode differentiable.
+
+    Returns
+    -------
+    :class:`ETDResult`. Pure and traceable: ``jax.vmap`` runs grids.
+    """
+    check_positive("t_end", t_end)
+    check_finite("initial state x0", x0)
+    h = float(settings.dt)
+    n_steps = int(round(float(t_end) / h))
+    if abs(n_steps * h - float(t_end)) > 1e-9 * float(t_end):
+        raise ValueError(f"t_end = {t_end} s is not a whole number of steps dt = {h} s")
+    plant = loop.plant
+    x, c = loop.initial_state(x0)
+    L = _linear_part(loop)
+    step = _make_step(loop, L, h)
+    disp0 = plant.displacements(x)
+    acc0 = MetricsAccumulator.start(disp0, settings.steps_per_bin, h, plant.synchronous_frequency, plant.clearance)
+    stop = settings.stop_at_clearance
+
+    def advance(carry):
+        k, x, c, acc, stopped = carry
+        x1, c1 = step(k * h, x, c)
+        d1 = plant.displacements(x1)
+        hit = jnp.max(jnp.abs(d1)) >= plant.clearance
+        active = (~stopped) & (k < n_steps)
+        keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(active, a, b), new, old)  # noqa: E731
+        acc1 = keep(acc.update(k + 1, d1), acc)
+        d_out = jnp.where(active, d1, plant.displacements(x))
+        x1, c1 = keep((x1, c1), (x, c))
+        k1 = jnp.where(active, k + 1, k)
+        stopped1 = stopped | (active & hit) if stop else stopped
+        return (k1, x1, c1, acc1, stopped1), d_out
+
+    carry0 = (jnp.asarray(0), x, c, acc0, jnp.asarray(False))
+    if save_series:
+        carry, ds = jax.lax.scan(lambda cr, _: advance(cr), carry0, None, length=n_steps)
+        k, x, c, acc, stopped = carry
+        series = jnp.concatenate([disp0[None], ds], axis=0)
+    else:
+        block = int(settings.check_every)
+
+        def body(cr):
+            cr, _ = jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=block)
+            return cr
+
+        def cond(cr):
+            k, _, _, _, stopped = cr
+            return (k < n_steps) & ~stopped
+
+        k, x, c, acc, stopped = jax.lax.while_loop(cond, body, carry0)
+        series = None
+    metrics = acc.finish(plant.synchronous_frequency, plant.clearance)
+    return ETDResult(
+        metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k, displacements=series
+    )
