@@ -34,6 +34,7 @@ from .models import MODELS, ModelSpec, Preset, get_model
 from .params import get_param, parameter_names, set_params
 from .plants import AbstractPlant, JeffcottPlant, ParamSpec
 from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate
-from .sweep import grid_points, sweep
+from .etd import ETDRK4, ETDResult
+from .sweep import grid_points, run_points, sweep
 
 __version__ = "0.1.0"

@@ -135,6 +135,10 @@ class FlexHubSpec(ModelSpec):
         )
         return ObservedADR(adr=adr, observer=opts.observer(), feed=opts.feed, z0=opts.z0, harmonic=opts.harmonic)
 
+    def adr_scale(self, name: str) -> float:
+        """Caption dG is in units of 1e6 (:data:`DG_UNIT`); dH as stored."""
+        return DG_UNIT if name == "dG" else 1.0
+
     def spr_outputs(self, preset, plant) -> dict:
         """``CG`` (estimated rim position), ``CH`` (shaft velocity, listing sign) and ``Cx``
         (flexhub11_ver.m, Eq. 5.63)."""

@@ -238,6 +238,133 @@ def cmd_stability(args) -> int:
     return 0
 
 
+def _progress_printer():
+    """Progress bar with ETA on stderr when it is a terminal (nothing otherwise)."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(done, total, elapsed):
+        frac = done / total
+        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r[{bar:<30}] {done}/{total} points  {elapsed:6.1f} s  ETA {eta:6.1f} s")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show
+
+
+def cmd_sweep(args) -> int:
+    from .etd import ETDRK4
+    from .params import parameter_names
+    from .sweep import sweep
+    from .sweep_io import METRIC_KEYS, run_sweep_to_disk
+
+    if args.resume and not args.out:
+        raise ValueError("--resume needs --out FILE.npz (the sweep to continue)")
+    spec, scenario, loop, ctrl_info = _build_loop(
+        argparse.Namespace(**{**vars(args), "omega": None, "imbalance": None, "dG": None, "dH": None})
+    )
+    grid = {"omega": parse_range(args.omega, "--omega")}
+    for opt, name in (("dG", "dG"), ("dH", "dH"), ("imbalance", "u")):
+        text = getattr(args, opt)
+        if text is not None:
+            values = parse_range(text, f"--{opt}")
+            if name in ("dG", "dH"):
+                if name not in parameter_names(loop):
+                    raise ValueError(f"--{opt}: the {ctrl_info['controller']} controller has no ADR weight {name}")
+                values = values * spec.adr_scale(name)
+            grid[name] = values
+    t_end = args.t_end if args.t_end is not None else (scenario.t_end if scenario else 5.0)
+    if not t_end > 0:
+        raise ValueError(f"--t-end must be > 0, got {t_end}")
+    settings = ETDRK4(dt=args.dt, stop_at_clearance=not args.no_stop)
+    x0 = _x0(args, loop.plant)
+    from . import __version__
+    import jax
+
+    meta = {
+        "model": spec.name,
+        "preset": args.preset or spec.default_preset,
+        "scenario": scenario.name if scenario else None,
+        "parameters": {p.name: float(getattr(loop.plant, p.name)) for p in type(loop.plant).PARAMETERS
+                       if np.ndim(getattr(loop.plant, p.name)) == 0},
+        "controller": ctrl_info,
+        "grid_units": {"omega": "rad/s", "dG": "thesis units (as simulate --dG)", "dH": "thesis units", "u": "model units"},
+        "rotorjax_version": __version__,
+        "jax_version": jax.__version__,
+    }
+    if args.save_series:
+        res = sweep(loop, grid, x0, t_end, settings, save_series=True)
+        arrays = {k: np.asarray(getattr(res.metrics, k)) for k in METRIC_KEYS}
+        arrays["stopped"] = np.asarray(res.stopped)
+        arrays["series_displacements"] = np.asarray(res.displacements)
+        for k, v in grid.items():
+            arrays[f"grid_{k}"] = np.asarray(v)
+        if args.out:
+            from .sweep_io import _atomic_json, _atomic_savez, sidecar_path
+
+            _atomic_savez(args.out, **arrays)
+            _atomic_json(sidecar_path(args.out), {**meta, "grid": {k: list(map(float, v)) for k, v in grid.items()},
+                                                  "t_end": t_end, "status": "complete", "series": True})
+    else:
+        import os
+        import tempfile
+
+        out = args.out
+        tmpdir = None
+        if out is None:
+            tmpdir = tempfile.mkdtemp(prefix="rotorjax-sweep-")
+            out = os.path.join(tmpdir, "sweep.npz")
+        arrays = run_sweep_to_disk(loop, grid, out, x0=x0, t_end=t_end, settings=settings, meta=meta,
+                                   chunk=args.chunk, resume=args.resume, progress=_progress_printer())
+        if tmpdir is not None:
+            import shutil
+
+            shutil.rmtree(tmpdir, ignore_errors=True)
+    # report in CLI units
+    grid_cli = {k: (v / spec.adr_scale(k) if k in ("dG", "dH") else v) for k, v in grid.items()}
+    unstable = np.asarray(arrays["unstable"]).astype(bool)
+    payload = {
+        **meta,
+        "grid": {k: [float(x) for x in v] for k, v in grid_cli.items()},
+        "shape": list(unstable.shape),
+        "t_end": t_end,
+        "verdict": np.where(unstable, "unstable", "stable").tolist(),
+        **{k: np.asarray(arrays[k]).tolist() for k in METRIC_KEYS if k not in ("unstable",)},
+        "out": args.out,
+    }
+    n_st = int((~unstable).sum())
+    lines = [f"{spec.name} ({payload['preset']}): {unstable.size} runs of {t_end:g} s, grid "
+             + " x ".join(f"{k}[{len(v)}]" for k, v in grid_cli.items()),
+             f"  stable: {n_st}, unstable: {unstable.size - n_st}"]
+    if unstable.size <= 50:
+        flatgrid, _ = __import__("rotorjax.sweep", fromlist=["grid_points"]).grid_points(grid_cli)
+        fm = np.asarray(arrays["final_amplitude"]).reshape(-1)
+        st = np.asarray(arrays["settling_time"]).reshape(-1)
+        for i, u in enumerate(unstable.reshape(-1)):
+            pt = ", ".join(f"{k}={flatgrid[k][i]:g}" for k in grid_cli)
+            lines.append(f"  {pt:<40} {'unstable' if u else 'stable':<9} final {fm[i] * 1e3:.4g} mm  settling {st[i]:.3g} s")
+    if args.out:
+        lines.append(f"  written: {args.out} (+ sidecar .json)")
+    _emit(args, payload, "\n".join(lines))
+    if args.plot:
+        from .analysis import onset_speeds
+        from .loop import ClosedLoop
+        from .plotting import plot_sweep
+
+        onset = None
+        try:
+            omegas = grid["omega"]
+            if len(omegas) > 1:
+                onset = onset_speeds(ClosedLoop(loop.plant), omegas).speeds
+        except ValueError:
+            onset = None
+        plot_sweep(grid_cli, arrays, onset, f"{spec.name} ({payload['preset']})", args.plot)
+    return 0
+
+
 def cmd_spr(args) -> int:
     from .analysis import spr_check
     from .models import get_model
@@ -328,6 +455,27 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
     sp.add_argument("--plot", metavar="FILE", help="write a PNG of the displacements")
     sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("sweep", help="adaptive closed loop over a grid of speeds, gains and imbalances")
+    common(sp)
+    sp.add_argument("--scenario", help="base scenario (its controller and parameters), e.g. fig6.4")
+    sp.add_argument("--omega", required=True, help="rotor speed(s), rad/s: VALUE or START:STOP:N")
+    sp.add_argument("--dG", help="Gp weight(s), thesis units: VALUE or START:STOP:N")
+    sp.add_argument("--dH", help="Hp weight(s): VALUE or START:STOP:N")
+    sp.add_argument("--imbalance", help="imbalance u (model units): VALUE or START:STOP:N")
+    sp.add_argument("--t-on-G", dest="t_on_G", type=_float, help="Gp activation time, s")
+    sp.add_argument("--t-on-H", dest="t_on_H", type=_float, help="Hp activation time, s")
+    sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
+    sp.add_argument("--t-end", dest="t_end", type=_float, help="end time, s (default 5)")
+    sp.add_argument("--x0", help="initial displacement X,Y in m")
+    sp.add_argument("--dt", type=_float, default=5e-4, help="ETDRK4 step = sample interval, s (default 5e-4)")
+    sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
+    sp.add_argument("--chunk", type=int, default=1000, help="grid points per compiled batch / file chunk")
+    sp.add_argument("--out", metavar="FILE.npz", help="write arrays (+ FILE.json sidecar), chunk by chunk")
+    sp.add_argument("--resume", action="store_true", help="continue an interrupted sweep into --out")
+    sp.add_argument("--save-series", action="store_true", help="also keep every run's displacement series")
+    sp.add_argument("--plot", metavar="FILE", help="PNG: verdict / final amplitude / settling maps")
+    sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("stability", help="eigenvalues of the non-adaptive loop over speed")
     common(sp)

@@ -43,8 +43,8 @@ Memory
 The forward-only path (:func:`run`) keeps per run only the state, the
 controller state and a :class:`rotorjax.metrics.MetricsAccumulator`
 (O(states) numbers, independent of ``t_end``); a run that reaches the
-clearance is frozen there (its verdict is known) and a batch stops as soon as
-all its members are done. ``save_series=True`` also returns the sampled
+clearance is frozen there (its verdict is known; state and metrics stop
+changing, so no inf or NaN appear). ``save_series=True`` also returns the sampled
 displacements (for plots, gradients through ``lax.scan``).
 """
 
@@ -53,9 +53,9 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import jax.scipy.linalg as jsl
 from jaxtyping import Array, Bool, Float
 
+from ._linalg import mv
 from ._validate import check_finite, check_positive
 from .metrics import BIN, Metrics, MetricsAccumulator
 
@@ -68,20 +68,16 @@ class ETDRK4(eqx.Module):
     dt : step = sample interval, s (default 5e-4). Must divide the metrics' bin
         of :data:`rotorjax.metrics.BIN` = 0.05 s into a whole number of steps.
     stop_at_clearance : freeze a run once a displacement reaches the clearance.
-    check_every : steps between the batch's "all runs finished?" checks.
     """
 
     dt: float = eqx.field(static=True, default=5e-4)
     stop_at_clearance: bool = eqx.field(static=True, default=True)
-    check_every: int = eqx.field(static=True, default=100)
 
     def __check_init__(self):
         check_positive("ETDRK4.dt", self.dt)
         ratio = BIN / self.dt
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise ValueError(f"ETDRK4.dt must divide {BIN} s into whole steps, got dt = {self.dt}")
-        if int(self.check_every) < 1:
-            raise ValueError(f"ETDRK4.check_every must be >= 1, got {self.check_every}")
 
     @property
     def steps_per_bin(self) -> int:
@@ -122,8 +118,31 @@ def phi_functions(Z):
     M = jnp.block(
         [[Z, eye, zero, zero], [zero, zero, eye, zero], [zero, zero, zero, eye], [zero, zero, zero, zero]]
     )
-    E = jsl.expm(M)
+    E = _expm_fixed(M)
     return E[:n, :n], E[:n, n : 2 * n], E[:n, 2 * n : 3 * n], E[:n, 3 * n :]
+
+
+def _expm_fixed(M, max_squarings: int = 24, degree: int = 16):
+    """Matrix exponential by scaling and squaring with a STATIC loop.
+
+    ``jax.scipy.linalg.expm`` picks its squarings with data-dependent control
+    flow; under ``vmap`` inside the long ``lax.scan`` that program deadlocked
+    XLA:CPU (jax 0.10.2, measured). Here ``s = ceil(log2 |M|_1)`` (clipped to
+    0..24) sets the scale ``M / 2^s``, a degree-16 Taylor polynomial (Horner)
+    approximates the exponential of the scaled matrix (norm <= 1: truncation
+    < 1e-14), and 24 masked squarings apply the first ``s`` of them. Checked
+    against scipy's expm in the tests.
+    """
+    norm = jnp.max(jnp.sum(jnp.abs(M), axis=0))
+    s = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(norm, 1e-300))), 0, max_squarings)
+    A = M / (2.0**s)
+    eye = jnp.eye(M.shape[0], dtype=M.dtype)
+    E = eye
+    for j in range(degree, 0, -1):
+        E = eye + (A @ E) / j
+    for i in range(max_squarings):
+        E = jnp.where(i < s, E @ E, E)
+    return E
 
 
 def _linear_part(loop):
@@ -142,7 +161,7 @@ def _make_step(loop, L, h):
 
     def N(t, x, c):
         dx, dc = loop.vector_field(t, (x, c))
-        return dx - L @ x, dc
+        return dx - mv(L, x), dc
 
     def add(c, *terms):
         return jax.tree.map(lambda a, *ds: a + sum(ds[1:], ds[0]), c, *terms)
@@ -159,16 +178,16 @@ def _make_step(loop, L, h):
 
     def step(t, x, c):
         nu_x, nu_c = N(t + eps, x, c)
-        a_x = Eh @ x + half * (p1h @ nu_x)
+        a_x = mv(Eh, x) + half * (mv(p1h, nu_x))
         a_c = add(c, scale(half, nu_c))
         na_x, na_c = N(t + half, a_x, a_c)
-        b_x = Eh @ x + half * (p1h @ na_x)
+        b_x = mv(Eh, x) + half * (mv(p1h, na_x))
         b_c = add(c, scale(half, na_c))
         nb_x, nb_c = N(t + half, b_x, b_c)
-        c_x = Eh @ a_x + half * (p1h @ (2.0 * nb_x - nu_x))
+        c_x = mv(Eh, a_x) + half * (mv(p1h, 2.0 * nb_x - nu_x))
         c_c = add(c, scale(h, nb_c))
         nc_x, nc_c = N(t + h - eps, c_x, c_c)
-        x1 = E @ x + h * (F1 @ nu_x + F2 @ (na_x + nb_x) + F3 @ nc_x)
+        x1 = mv(E, x) + h * (mv(F1, nu_x) + mv(F2, na_x + nb_x) + mv(F3, nc_x))
         c1 = add(c, scale(h / 6, nu_c), scale(h / 3, na_c), scale(h / 3, nb_c), scale(h / 6, nc_c))
         return x1, c1
 
@@ -207,7 +226,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
 
     def advance(carry):
         k, x, c, acc, stopped = carry
-        x1, c1 = step(k * h, x, c)
+        x1, c1 = step(k.astype(x.dtype) * h, x, c)
         d1 = plant.displacements(x1)
         hit = jnp.max(jnp.abs(d1)) >= plant.clearance
         active = (~stopped) & (k < n_steps)
@@ -222,22 +241,13 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     carry0 = (jnp.asarray(0), x, c, acc0, jnp.asarray(False))
     if save_series:
         carry, ds = jax.lax.scan(lambda cr, _: advance(cr), carry0, None, length=n_steps)
-        k, x, c, acc, stopped = carry
         series = jnp.concatenate([disp0[None], ds], axis=0)
     else:
-        block = int(settings.check_every)
-
-        def body(cr):
-            cr, _ = jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=block)
-            return cr
-
-        def cond(cr):
-            k, _, _, _, stopped = cr
-            return (k < n_steps) & ~stopped
-
-        k, x, c, acc, stopped = jax.lax.while_loop(cond, body, carry0)
+        # A plain scan: a run frozen at the clearance costs the same as a live one.
+        carry, _ = jax.lax.scan(lambda cr, _: (advance(cr)[0], None), carry0, None, length=n_steps)
         series = None
-    metrics = acc.finish(plant.synchronous_frequency, plant.clearance)
+    k, x, c, acc, stopped = carry
+    metrics = acc.finish(plant.clearance)
     return ETDResult(
         metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k, displacements=series
     )

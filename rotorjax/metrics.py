@@ -103,7 +103,7 @@ def _basis(sync_freq, t):
     return jnp.stack([jnp.sin(sync_freq * t), jnp.cos(sync_freq * t), jnp.ones_like(t)], axis=-1)
 
 
-def _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling_time, r_last, band) -> Metrics:
+def _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling_time, band) -> Metrics:
     tiny = 1e-300
     growth = jnp.where(
         (e1 > 0) & (e2 > 0), jnp.log(jnp.maximum(e2, tiny) / jnp.maximum(e1, tiny)) / WINDOW, 0.0
@@ -154,16 +154,20 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance) -> Metrics:
     band = _band(r[0], clearance)
     exceed = valid & (r > band)
     settling = jnp.max(jnp.where(exceed, ts, 0.0))
-    r_last = jnp.max(jnp.where(valid & (ts == T), r, 0.0))
-    return _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling, r_last, band)
+    return _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling, band)
 
 
 class MetricsAccumulator(eqx.Module):
     """Streaming form of :func:`compute_metrics` for fixed-step runs (samples at ``k dt``).
 
-    Memory: a ring of 20 bins of 0.05 s, each with the envelope max and the
-    3 x 3 + 3 x k least-squares sums; O(k) numbers, independent of the run length.
-    Use :meth:`start` with the first sample, :meth:`update` per sample, :meth:`finish`.
+    Memory: the last 20 bins of 0.05 s (slot 0 = the current bin, slot j = j
+    bins earlier), each with the envelope max and the 3 x 3 + 3 x k
+    least-squares sums; O(k) numbers, independent of the run length. Entering
+    a new bin shifts the slots by one (static slices only). Times are
+    formed as ``float(k) * dt`` with an explicit conversion: multiplying the
+    int64 counter by a Python float inside the vmapped scan deadlocked XLA:CPU
+    (jax 0.10.2) for some batch sizes. Use :meth:`start`
+    with the first sample, :meth:`update` per sample, :meth:`finish`.
     """
 
     steps_per_bin: int = eqx.field(static=True)
@@ -172,9 +176,8 @@ class MetricsAccumulator(eqx.Module):
     r_max: Float[Array, ""]
     band: Float[Array, ""]
     last_exceed: Float[Array, ""]
-    r_last: Float[Array, ""]
     k_last: Array
-    bin_id: Array
+    bin_now: Array
     bin_max: Float[Array, " nb"]
     bin_normal: Float[Array, "nb 3 3"]
     bin_rhs: Float[Array, "nb 3 k"]
@@ -191,9 +194,8 @@ class MetricsAccumulator(eqx.Module):
             r_max=z,
             band=_band(jnp.max(jnp.abs(disp0)), clearance),
             last_exceed=z,
-            r_last=z,
             k_last=jnp.asarray(0),
-            bin_id=jnp.full((_N_BINS,), -1),
+            bin_now=jnp.asarray(0),
             bin_max=jnp.zeros((_N_BINS,), dtype=disp0.dtype),
             bin_normal=jnp.zeros((_N_BINS, 3, 3), dtype=disp0.dtype),
             bin_rhs=jnp.zeros((_N_BINS, 3, k), dtype=disp0.dtype),
@@ -201,45 +203,42 @@ class MetricsAccumulator(eqx.Module):
         return acc.update(jnp.asarray(0), disp0)
 
     def update(self, k, disp):
-        """Add the sample ``disp`` (k,) at time ``k dt``."""
-        t = k * self.dt
+        """Add the sample ``disp`` (k,) at time ``k dt`` (k = previous k + 1, or 0 at start)."""
+        t = jnp.asarray(k).astype(disp.dtype) * self.dt
         r = jnp.max(jnp.abs(disp))
         b = jnp.maximum(k - 1, 0) // self.steps_per_bin
-        slot = b % _N_BINS
-        fresh = self.bin_id[slot] != b
+        fresh = b != self.bin_now
         phi = _basis(self.sync_freq, t)
-        old_max = jnp.where(fresh, 0.0, self.bin_max[slot])
-        old_normal = jnp.where(fresh, 0.0, self.bin_normal[slot])
-        old_rhs = jnp.where(fresh, 0.0, self.bin_rhs[slot])
+
+        def shift(arr, add, combine):
+            zero = jnp.zeros_like(arr[:1])
+            rolled = jnp.concatenate([zero, arr[:-1]])
+            arr = jnp.where(fresh, rolled, arr)
+            return jnp.concatenate([combine(arr[:1], add[None]), arr[1:]])
+
         return eqx.tree_at(
-            lambda a: (a.r_max, a.last_exceed, a.r_last, a.k_last, a.bin_id, a.bin_max, a.bin_normal, a.bin_rhs),
+            lambda a: (a.r_max, a.last_exceed, a.k_last, a.bin_now, a.bin_max, a.bin_normal, a.bin_rhs),
             self,
             (
                 jnp.maximum(self.r_max, r),
                 jnp.where(r > self.band, t, self.last_exceed),
-                r,
                 jnp.asarray(k),
-                self.bin_id.at[slot].set(b),
-                self.bin_max.at[slot].set(jnp.maximum(old_max, r)),
-                self.bin_normal.at[slot].set(old_normal + jnp.outer(phi, phi)),
-                self.bin_rhs.at[slot].set(old_rhs + jnp.outer(phi, disp)),
+                b,
+                shift(self.bin_max, r, jnp.maximum),
+                shift(self.bin_normal, jnp.outer(phi, phi), jnp.add),
+                shift(self.bin_rhs, jnp.outer(phi, disp), jnp.add),
             ),
         )
 
-    def finish(self, sync_freq=None, clearance=None) -> Metrics:
+    def finish(self, clearance) -> Metrics:
         """The :class:`Metrics` of the samples added so far (``clearance`` in m)."""
-        del sync_freq  # fixed at start
-        T = self.k_last * self.dt
-        bT = jnp.maximum(self.k_last - 1, 0) // self.steps_per_bin
-        ids = self.bin_id
-        ok = ids >= 0
-        last = ok & (ids > bT - _BINS_PER_WINDOW) & (ids <= bT)
-        prev = ok & (ids > bT - 2 * _BINS_PER_WINDOW) & (ids <= bT - _BINS_PER_WINDOW)
-        fit = last | prev
-        e2 = jnp.max(jnp.where(last, self.bin_max, 0.0))
-        e1 = jnp.max(jnp.where(prev, self.bin_max, 0.0))
-        normal = jnp.sum(jnp.where(fit[:, None, None], self.bin_normal, 0.0), axis=0)
-        rhs = jnp.sum(jnp.where(fit[:, None, None], self.bin_rhs, 0.0), axis=0)
+        T = self.k_last.astype(self.bin_max.dtype) * self.dt
+        exists = (self.bin_now - jnp.arange(_N_BINS)) >= 0
+        n = _BINS_PER_WINDOW
+        e2 = jnp.max(jnp.where(exists[:n], self.bin_max[:n], 0.0))
+        e1 = jnp.max(jnp.where(exists[n:], self.bin_max[n:], 0.0))
+        normal = jnp.sum(jnp.where(exists[:, None, None], self.bin_normal, 0.0), axis=0)
+        rhs = jnp.sum(jnp.where(exists[:, None, None], self.bin_rhs, 0.0), axis=0)
         return _assemble(
-            self.r_max, e1, e2, normal, rhs, self.sync_freq, clearance, T, self.last_exceed, self.r_last, self.band
+            self.r_max, e1, e2, normal, rhs, self.sync_freq, clearance, T, self.last_exceed, self.band
         )

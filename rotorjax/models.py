@@ -104,6 +104,11 @@ class ModelSpec:
             return Parallel((fixed, adr))
         raise ValueError(f"unknown controller {kind!r}; known: none, adr, fixed")
 
+    def adr_scale(self, name: str) -> float:
+        """Factor from the thesis/CLI units of ADR setting ``name`` (``dG``, ``dH``) to the
+        value stored on the controller (what :func:`rotorjax.set_params` sets). 1 by default."""
+        return 1.0
+
     def spr_outputs(self, preset, plant) -> dict:
         """The output matrices whose ASPR conditions ``rotorjax spr`` checks: ``{name: C}``."""
         return {"CG": np.asarray(self.CG), "CH": np.asarray(self.CH)}

@@ -61,3 +61,43 @@ def plot_stability(omegas, max_real, onsets, title: str, path: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def plot_sweep(grid: dict, arrays: dict, onset_speeds, title: str, path: str):
+    """Maps of a time-domain sweep: verdict, final amplitude (mm) and settling time (s).
+
+    ``grid``: ``{name: 1-d values}`` in CLI units, ``omega`` first; ``arrays``: the sweep's
+    metric arrays with the grid's shape. One axis: curves over Omega; two or more: maps over
+    (Omega, second axis) at the first index of any further axes. The linear onset speeds
+    (rad/s) are drawn as dashed lines.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(grid)
+    w = np.asarray(grid[names[0]])
+    unstable = np.asarray(arrays["unstable"]).astype(float)
+    final = np.asarray(arrays["final_amplitude"]) * 1e3
+    settle = np.asarray(arrays["settling_time"])
+    while unstable.ndim > 2:
+        unstable, final, settle = unstable[..., 0], final[..., 0], settle[..., 0]
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    panels = ((unstable, "verdict (1 = unstable)"), (final, "final amplitude, mm"), (settle, "settling time, s"))
+    for ax, (data, label) in zip(axes, panels):
+        if data.ndim == 1:
+            ax.plot(w, data, ".-")
+            ax.set_ylabel(label)
+        else:
+            second = np.asarray(grid[names[1]])
+            mesh = ax.pcolormesh(w, second, data.T, shading="auto")
+            fig.colorbar(mesh, ax=ax, label=label)
+            ax.set_ylabel(names[1])
+        for s in onset_speeds or []:
+            ax.axvline(s, color="k", ls="--", lw=1)
+        ax.set_xlabel("Omega, rad/s")
+    fig.suptitle(title + ("  (dashed: linear onset speed)" if onset_speeds else ""))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -28,6 +28,7 @@ import numpy as np
 from jax.core import Tracer
 from jaxtyping import Array, Float
 
+from .._linalg import mv
 from .._validate import check_finite, check_positive
 from ._base import AbstractController
 
@@ -199,13 +200,13 @@ class ADR(AbstractController):
         return ADRState(Gp=jnp.zeros((m, jnp.shape(self.CG)[0])), Hp=jnp.zeros((m, self.nd)))
 
     def output(self, t, state, x, plant):
-        eyG = self.CG @ x
+        eyG = mv(self.CG, x)
         phi = phi_d(t, plant.synchronous_frequency, self.nd)
-        return state.Gp @ eyG + state.Hp @ phi
+        return mv(state.Gp, eyG) + mv(state.Hp, phi)
 
     def rates(self, t, state, x, plant):
-        eyG = self.CG @ x
-        eyH = self.CH @ x
+        eyG = mv(self.CG, x)
+        eyH = mv(self.CH, x)
         phi = phi_d(t, plant.synchronous_frequency, self.nd)
         onG = jnp.where(t >= self.t_on_G, 1.0, 0.0)
         onH = jnp.where(t >= self.t_on_H, 1.0, 0.0)

@@ -14,6 +14,8 @@ from __future__ import annotations
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
+
+from .._linalg import mv
 from jaxtyping import Array, Float
 
 from .._validate import check_finite
@@ -38,7 +40,7 @@ class StateFeedback(AbstractController):
         return jnp.zeros((0,))
 
     def output(self, t, state, x, plant):
-        return -self.K @ x
+        return -mv(self.K, x)
 
     def rates(self, t, state, x, plant):
         return jnp.zeros((0,))
