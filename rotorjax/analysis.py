@@ -204,3 +204,47 @@ def spr_check(A, B, C) -> SPRReport:
         z = np.array([], dtype=complex)
         return SPRReport(CB, pd, z, False)
     return SPRReport(CB, pd, z, bool(np.all(z.real < 0)))
+
+
+def _critical_eig(A):
+    """Eigenvalue with the largest real part and its right/left eigenvectors (numpy)."""
+    lam, V = np.linalg.eig(A)
+    i = int(np.argmax(lam.real))
+    lamT, W = np.linalg.eig(A.conj().T)
+    j = int(np.argmin(np.abs(lamT.conj() - lam[i])))
+    return lam[i], V[:, i], W[:, j]
+
+
+def eigenvalue_derivative(loop: ClosedLoop, name: str, omega: float) -> complex:
+    """d(lambda_max)/d(parameter ``name``) of the non-adaptive loop at speed ``omega``.
+
+    First-order perturbation of a simple eigenvalue: ``dlambda = w^H (dA) v / (w^H v)``
+    with ``v``, ``w`` its right and left eigenvectors and ``dA`` the exact derivative
+    of ``A - B K`` (``jax.jacfwd`` through the plant). ``name``: ``"omega"`` or any
+    plant parameter of :func:`rotorjax.parameter_names`. Units: 1/s per unit of ``name``.
+    """
+    from .params import get_param, set_params
+
+    base = _at_speed(loop, jnp.asarray(float(omega)))
+    p0 = jnp.asarray(get_param(base, name), dtype=float)
+    A = np.asarray(base.linear_matrix())
+    lam, v, w = _critical_eig(A)
+    dA = np.asarray(jax.jacfwd(lambda p: set_params(base, {name: p}).linear_matrix())(p0))
+    return complex(w.conj() @ dA @ v / (w.conj() @ v))
+
+
+def onset_sensitivity(loop: ClosedLoop, name: str, onset_speed: float) -> float:
+    """d(onset speed)/d(parameter ``name``) by the implicit function theorem, rad/s per unit.
+
+    At the onset ``sigma(Omega*, p) = Re lambda_max = 0``, so
+    ``dOmega*/dp = -(d sigma/dp) / (d sigma/dOmega)`` with both derivatives from
+    :func:`eigenvalue_derivative`. Raises if ``name`` is ``omega`` or the crossing is
+    tangential (``d sigma/dOmega = 0``).
+    """
+    if name == "omega":
+        raise ValueError("onset_sensitivity: the parameter must not be omega itself")
+    ds_dp = eigenvalue_derivative(loop, name, onset_speed).real
+    ds_dw = eigenvalue_derivative(loop, "omega", onset_speed).real
+    if ds_dw == 0.0:
+        raise ValueError(f"onset at {onset_speed} rad/s is tangential (d sigma/d Omega = 0)")
+    return -ds_dp / ds_dw

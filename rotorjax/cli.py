@@ -202,39 +202,101 @@ def cmd_simulate(args) -> int:
             f"{spec.name}, Omega={plant_values['omega']:g} rad/s, u={plant_values.get('u', 0):g}, "
             f"dG={ctrl_info['dG']:g}, dH={ctrl_info['dH']:g} ({payload['preset']})"
         )
-        plot_time_series(result, title, args.plot, float(loop.plant.clearance))
+        plot_time_series(result, title, args.plot, float(loop.plant.clearance), type(loop.plant).plot_labels)
     return 0
 
 
 def cmd_stability(args) -> int:
-    from .analysis import max_real_part, onset_speeds
+    from .analysis import max_real_part, onset_sensitivity, onset_speeds
     from .loop import ClosedLoop
     from .models import get_model
+    from .params import set_params
 
     spec = get_model(args.model)
     omegas = parse_range(args.omega)
     plant = spec.make_plant(args.preset, parse_sets(args.set))
     loop = ClosedLoop(plant)
+    for name in args.sensitivity or []:
+        if name not in spec.parameter_names() or name == "omega":
+            raise ValueError(f"--sensitivity: unknown parameter {name!r} for model {spec.name}")
+    preset = args.preset or spec.default_preset
+    if args.vary:
+        name, sep, rng = args.vary.partition("=")
+        name = name.strip()
+        if not sep or name not in spec.parameter_names() or name == "omega":
+            raise ValueError(f"--vary expects NAME=START:STOP:M with a parameter of {spec.name}, got {args.vary!r}")
+        values = parse_range(rng, f"--vary {name}")
+        loops = [set_params(loop, {name: v}) for v in values]
+        for v in (values.min(), values.max()):
+            spec.make_plant(args.preset, {**parse_sets(args.set), name: v})  # validates
+        mr = np.stack([max_real_part(lp, omegas) for lp in loops], axis=1)  # (n_omega, M)
+        onsets = [list(onset_speeds(lp, omegas).speeds) if len(omegas) > 1 else [] for lp in loops]
+        payload = {"model": spec.name, "preset": preset, "omega": omegas.tolist(),
+                   "vary": {"name": name, "values": values.tolist()},
+                   "max_real": mr.tolist(), "onset_speeds": onsets}
+        lines = [f"{spec.name} ({preset}): onset speeds over {name}"]
+        for v, o in zip(values, onsets):
+            lines.append(f"  {name} = {v:12.6g}   onset (rad/s): " + (", ".join(f"{s:.10g}" for s in o) or "none in range"))
+        _emit(args, payload, "\n".join(lines))
+        if args.out:
+            np.savez(args.out, omega=omegas, **{name: values}, max_real=mr)
+        if args.plot:
+            from .plotting import plot_stability_map
+
+            plot_stability_map(omegas, values, mr, onsets, name, f"{spec.name} ({preset})", args.plot)
+        return 0
     mr = max_real_part(loop, omegas)
     onset = onset_speeds(loop, omegas) if len(omegas) > 1 else None
     speeds = list(onset.speeds) if onset else []
+    sens = {name: [onset_sensitivity(loop, name, s) for s in speeds] for name in args.sensitivity or []}
     payload = {
         "model": spec.name,
-        "preset": args.preset or spec.default_preset,
+        "preset": preset,
         "omega": [float(w) for w in omegas],
         "max_real": [float(v) for v in mr],
         "onset_speeds": speeds,
         "onset_directions": list(onset.directions) if onset else [],
+        "onset_sensitivity": sens,
     }
-    lines = [f"{spec.name} ({payload['preset']}): max real part of the non-adaptive loop"]
+    lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop"]
     for w, v in zip(omegas, mr):
         lines.append(f"  Omega = {w:10.4f} rad/s   max Re = {v: .6g} 1/s")
     lines.append("onset speeds (rad/s): " + (", ".join(f"{s:.10g}" for s in speeds) if speeds else "none in range"))
+    for name, vals in sens.items():
+        lines.append(f"d(onset)/d({name}): " + ", ".join(f"{v:.6g}" for v in vals))
     _emit(args, payload, "\n".join(lines))
+    if args.out:
+        np.savez(args.out, omega=omegas, max_real=mr, onset_speeds=np.asarray(speeds))
     if args.plot:
         from .plotting import plot_stability
 
-        plot_stability(omegas, mr, speeds, f"{spec.name} ({payload['preset']})", args.plot)
+        plot_stability(omegas, mr, speeds, f"{spec.name} ({preset})", args.plot)
+    return 0
+
+
+def cmd_campbell(args) -> int:
+    import os
+
+    from .fem import campbell, load_rotor, thesis_shaft
+
+    if args.rotor is not None and not os.path.isfile(args.rotor):
+        raise FileNotFoundError(f"rotor file not found: {args.rotor}")
+    if args.n < 1:
+        raise ValueError(f"--n must be >= 1, got {args.n}")
+    speeds = parse_range(args.speed, "--speed")
+    rotor = load_rotor(args.rotor) if args.rotor else thesis_shaft()
+    cd = campbell(rotor, speeds, n_modes=args.n)
+    payload = {"rotor": args.rotor or "thesis shaft", "speeds_rad_s": speeds.tolist(),
+               "frequencies_rad_s": np.where(np.isnan(cd.frequencies), None, cd.frequencies).tolist(),
+               "whirl": cd.whirl.tolist()}
+    lines = [f"Campbell diagram, {payload['rotor']}: natural frequencies (rad/s) per speed"]
+    for i, w in enumerate(speeds):
+        lines.append(f"  {w:10.3f}: " + "  ".join(f"{f:9.3f}{(wh or ' ')[0]}" for f, wh in zip(cd.frequencies[i], cd.whirl[i])))
+    _emit(args, payload, "\n".join(lines))
+    if args.plot:
+        from .plotting import plot_campbell
+
+        plot_campbell(cd, payload["rotor"], args.plot)
     return 0
 
 
@@ -480,8 +542,20 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("stability", help="eigenvalues of the non-adaptive loop over speed")
     common(sp)
     sp.add_argument("--omega", required=True, help="START:STOP:N, rad/s")
-    sp.add_argument("--plot", metavar="FILE", help="write a PNG of max real part vs speed")
+    sp.add_argument("--vary", metavar="NAME=START:STOP:M", help="second axis: a plant parameter (heat map + onset curve)")
+    sp.add_argument("--sensitivity", action="append", metavar="NAME",
+                    help="d(onset speed)/d(NAME) by the implicit function theorem (repeatable)")
+    sp.add_argument("--out", metavar="FILE.npz", help="write the arrays")
+    sp.add_argument("--plot", metavar="FILE", help="write a PNG of max real part vs speed (or the map)")
     sp.set_defaults(func=cmd_stability)
+
+    sp = sub.add_parser("campbell", help="Campbell diagram of an FE rotor (natural frequencies vs spin speed)")
+    sp.add_argument("--rotor", metavar="FILE.toml", help="rotor description (default: the thesis shaft)")
+    sp.add_argument("--speed", required=True, help="spin speeds START:STOP:N, rad/s")
+    sp.add_argument("--n", type=int, default=8, help="modes per speed")
+    sp.add_argument("--json", action="store_true")
+    sp.add_argument("--plot", metavar="FILE")
+    sp.set_defaults(func=cmd_campbell)
 
     sp = sub.add_parser("spr", help="ASPR conditions: C B and the zeros of (A, B, CG) and (A, B, CH)")
     common(sp)

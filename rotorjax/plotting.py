@@ -14,10 +14,12 @@ def _pyplot():
     return plt
 
 
-def plot_time_series(result, title: str, path: str, clearance: float | None = None) -> None:
+def plot_time_series(result, title: str, path: str, clearance: float | None = None, labels=None) -> None:
     """Displacements in mm over time, thesis style (air gap as the axis limit).
 
-    ``result``: a single-run :class:`rotorjax.SimulationResult`; ``clearance`` in m.
+    ``result``: a single-run :class:`rotorjax.SimulationResult`; ``clearance`` in m;
+    ``labels``: the displacement signals to draw (default all; the plants'
+    ``plot_labels`` give the thesis' legends, e.g. shaft X and rim X for the hub).
     """
     plt = _pyplot()
     ts = np.asarray(result.ts)
@@ -26,6 +28,8 @@ def plot_time_series(result, title: str, path: str, clearance: float | None = No
     fig, ax = plt.subplots(figsize=(7, 4))
     styles = ["b-", "r-", "g-", "m-", "c-", "k-"]
     for i, label in enumerate(result.labels):
+        if labels is not None and label not in labels:
+            continue
         ax.plot(ts[valid], disp[valid, i], styles[i % len(styles)], lw=0.9, label=label)
     if clearance is not None:
         gap = clearance * 1e3
@@ -98,6 +102,45 @@ def plot_sweep(grid: dict, arrays: dict, onset_speeds, title: str, path: str):
             ax.axvline(s, color="k", ls="--", lw=1)
         ax.set_xlabel("Omega, rad/s")
     fig.suptitle(title + ("  (dashed: linear onset speed)" if onset_speeds else ""))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_stability_map(omegas, values, max_real, onsets, name: str, title: str, path: str):
+    """Heat map of the max real part (1/s) over (Omega, ``name``) with the onset curve."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    mr = np.asarray(max_real)
+    lim = float(np.max(np.abs(mr))) or 1.0
+    mesh = ax.pcolormesh(omegas, values, mr.T, shading="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
+    fig.colorbar(mesh, ax=ax, label="max real part, 1/s")
+    pts = [(s, v) for v, o in zip(values, onsets) for s in o]
+    if pts:
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "k.-", lw=1, label="onset speed")
+        ax.legend(loc="best", fontsize=8)
+    ax.set_xlabel("Omega, rad/s")
+    ax.set_ylabel(name)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_campbell(cd, title: str, path: str):
+    """Campbell diagram: natural frequencies (rad/s) vs spin speed, forward/backward marked."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    s = np.asarray(cd.speeds)
+    for i in range(cd.frequencies.shape[1]):
+        for whirl, style in (("forward", "r."), ("backward", "b."), ("planar", "k.")):
+            mask = cd.whirl[:, i] == whirl
+            ax.plot(s[mask], cd.frequencies[mask, i], style, ms=3, label=whirl if i == 0 else None)
+    ax.plot(s, s, "k--", lw=0.8, label="1x")
+    ax.set_xlabel("spin speed, rad/s")
+    ax.set_ylabel("natural frequency, rad/s")
+    ax.set_title(f"Campbell diagram: {title}", fontsize=10)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -42,6 +42,8 @@ class AbstractPlant(eqx.Module):
     n_states: ClassVar[int]
     n_inputs: ClassVar[int]
     displacement_labels: ClassVar[tuple[str, ...]]
+    plot_labels: ClassVar[tuple[str, ...] | None] = None
+    """Signals the thesis' figures show (default: all ``displacement_labels``)."""
 
     @abc.abstractmethod
     def free_dynamics(self, t, x, u) -> Float[Array, " n_states"]:

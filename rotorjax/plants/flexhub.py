@@ -103,6 +103,7 @@ class FlexHubPlant(AbstractPlant):
     n_states: ClassVar[int] = 8
     n_inputs: ClassVar[int] = 2
     displacement_labels: ClassVar[tuple[str, ...]] = ("shaft X", "shaft Y", "rim X", "rim Y")
+    plot_labels: ClassVar[tuple[str, ...]] = ("shaft X", "rim X")  # Figures 6.8-6.20
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = (
         ParamSpec("mS", "kg", 0.238, "shaft mass (Table 5.2)", "positive"),
         ParamSpec("mR", "kg", 0.567, "rim mass (Table 5.2)", "positive"),
