@@ -201,7 +201,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     ----------
     loop : :class:`rotorjax.ClosedLoop`.
     x0 : (n_states,) plant initial state, SI units.
-    t_end : s, a whole number of steps ``settings.dt`` (static).
+    t_end : s, a whole multiple of the metrics' bin 0.05 s (static).
     settings : :class:`ETDRK4`.
     save_series : also return the sampled displacements (memory O(t_end / dt));
         this path is a plain ``lax.scan`` and reverse-mode differentiable.
@@ -214,8 +214,8 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     check_finite("initial state x0", x0)
     h = float(settings.dt)
     n_steps = int(round(float(t_end) / h))
-    if abs(n_steps * h - float(t_end)) > 1e-9 * float(t_end):
-        raise ValueError(f"t_end = {t_end} s is not a whole number of steps dt = {h} s")
+    if abs(n_steps * h - float(t_end)) > 1e-9 * float(t_end) or n_steps % settings.steps_per_bin:
+        raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s for ETDRK4 (the metrics' bins)")
     plant = loop.plant
     x, c = loop.initial_state(x0)
     L = _linear_part(loop)
@@ -239,14 +239,18 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
         return (k1, x1, c1, acc1, stopped1), d_out
 
     carry0 = (jnp.asarray(0), x, c, acc0, jnp.asarray(False))
-    if save_series:
-        carry, ds = jax.lax.scan(lambda cr, _: advance(cr), carry0, None, length=n_steps)
-        series = jnp.concatenate([disp0[None], ds], axis=0)
-    else:
-        # A plain scan: a run frozen at the clearance costs the same as a live one.
-        carry, _ = jax.lax.scan(lambda cr, _: (advance(cr)[0], None), carry0, None, length=n_steps)
-        series = None
+    spb = settings.steps_per_bin
+
+    def one_bin(cr, _):
+        # steps_per_bin steps touching only the current bin, then one shift of the history
+        cr, ds = jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
+        k, x, c, acc, stopped = cr
+        return (k, x, c, acc.close_bin(), stopped), (ds if save_series else None)
+
+    # A plain scan: a run frozen at the clearance costs the same as a live one.
+    carry, ds = jax.lax.scan(one_bin, carry0, None, length=n_steps // spb)
     k, x, c, acc, stopped = carry
+    series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0) if save_series else None
     metrics = acc.finish(plant.clearance)
     return ETDResult(
         metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k, displacements=series

@@ -160,14 +160,15 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance) -> Metrics:
 class MetricsAccumulator(eqx.Module):
     """Streaming form of :func:`compute_metrics` for fixed-step runs (samples at ``k dt``).
 
-    Memory: the last 20 bins of 0.05 s (slot 0 = the current bin, slot j = j
-    bins earlier), each with the envelope max and the 3 x 3 + 3 x k
-    least-squares sums; O(k) numbers, independent of the run length. Entering
-    a new bin shifts the slots by one (static slices only). Times are
-    formed as ``float(k) * dt`` with an explicit conversion: multiplying the
-    int64 counter by a Python float inside the vmapped scan deadlocked XLA:CPU
-    (jax 0.10.2) for some batch sizes. Use :meth:`start`
-    with the first sample, :meth:`update` per sample, :meth:`finish`.
+    Memory: the current bin's sums plus the last 20 closed bins of 0.05 s (slot
+    0 = the most recent), each with the envelope max and the 3 x 3 + 3 x k
+    least-squares sums; O(k) numbers, independent of the run length.
+    :meth:`update` per sample touches only the current bin; :meth:`close_bin`
+    (once per bin, from the integrator's outer loop) shifts it into the
+    history, static slices only. Times are formed as ``float(k) * dt`` with an
+    explicit conversion: multiplying the int64 counter by a Python float
+    inside the vmapped scan deadlocked XLA:CPU (jax 0.10.2) for some batch
+    sizes. Use :meth:`start`, :meth:`update`, :meth:`close_bin`, :meth:`finish`.
     """
 
     steps_per_bin: int = eqx.field(static=True)
@@ -177,14 +178,18 @@ class MetricsAccumulator(eqx.Module):
     band: Float[Array, ""]
     last_exceed: Float[Array, ""]
     k_last: Array
-    bin_now: Array
+    n_closed: Array
+    cur_count: Array
+    cur_max: Float[Array, ""]
+    cur_normal: Float[Array, "3 3"]
+    cur_rhs: Float[Array, "3 k"]
     bin_max: Float[Array, " nb"]
     bin_normal: Float[Array, "nb 3 3"]
     bin_rhs: Float[Array, "nb 3 k"]
 
     @classmethod
     def start(cls, disp0, steps_per_bin: int, dt: float, sync_freq=0.0, clearance=1.0):
-        """Accumulator holding the sample at t = 0 (``disp0`` (k,), m)."""
+        """Accumulator holding the sample at t = 0 (``disp0`` (k,), m), counted in bin 0."""
         k = disp0.shape[0]
         z = jnp.zeros((), dtype=disp0.dtype)
         acc = cls(
@@ -195,7 +200,11 @@ class MetricsAccumulator(eqx.Module):
             band=_band(jnp.max(jnp.abs(disp0)), clearance),
             last_exceed=z,
             k_last=jnp.asarray(0),
-            bin_now=jnp.asarray(0),
+            n_closed=jnp.asarray(0),
+            cur_count=jnp.asarray(0),
+            cur_max=z,
+            cur_normal=jnp.zeros((3, 3), dtype=disp0.dtype),
+            cur_rhs=jnp.zeros((3, k), dtype=disp0.dtype),
             bin_max=jnp.zeros((_N_BINS,), dtype=disp0.dtype),
             bin_normal=jnp.zeros((_N_BINS, 3, 3), dtype=disp0.dtype),
             bin_rhs=jnp.zeros((_N_BINS, 3, k), dtype=disp0.dtype),
@@ -203,42 +212,55 @@ class MetricsAccumulator(eqx.Module):
         return acc.update(jnp.asarray(0), disp0)
 
     def update(self, k, disp):
-        """Add the sample ``disp`` (k,) at time ``k dt`` (k = previous k + 1, or 0 at start)."""
+        """Add the sample ``disp`` (k,) at time ``k dt`` to the current bin."""
         t = jnp.asarray(k).astype(disp.dtype) * self.dt
         r = jnp.max(jnp.abs(disp))
-        b = jnp.maximum(k - 1, 0) // self.steps_per_bin
-        fresh = b != self.bin_now
         phi = _basis(self.sync_freq, t)
-
-        def shift(arr, add, combine):
-            zero = jnp.zeros_like(arr[:1])
-            rolled = jnp.concatenate([zero, arr[:-1]])
-            arr = jnp.where(fresh, rolled, arr)
-            return jnp.concatenate([combine(arr[:1], add[None]), arr[1:]])
-
         return eqx.tree_at(
-            lambda a: (a.r_max, a.last_exceed, a.k_last, a.bin_now, a.bin_max, a.bin_normal, a.bin_rhs),
+            lambda a: (a.r_max, a.last_exceed, a.k_last, a.cur_count, a.cur_max, a.cur_normal, a.cur_rhs),
             self,
             (
                 jnp.maximum(self.r_max, r),
                 jnp.where(r > self.band, t, self.last_exceed),
                 jnp.asarray(k),
-                b,
-                shift(self.bin_max, r, jnp.maximum),
-                shift(self.bin_normal, jnp.outer(phi, phi), jnp.add),
-                shift(self.bin_rhs, jnp.outer(phi, disp), jnp.add),
+                self.cur_count + 1,
+                jnp.maximum(self.cur_max, r),
+                self.cur_normal + jnp.outer(phi, phi),
+                self.cur_rhs + jnp.outer(phi, disp),
+            ),
+        )
+
+    def close_bin(self):
+        """Shift the current bin into the history (a no-op if it received no sample)."""
+        has = self.cur_count > 0
+
+        def push(hist, cur):
+            pushed = jnp.concatenate([cur[None], hist[:-1]])
+            return jnp.where(has, pushed, hist)
+
+        return eqx.tree_at(
+            lambda a: (a.n_closed, a.cur_count, a.cur_max, a.cur_normal, a.cur_rhs, a.bin_max, a.bin_normal, a.bin_rhs),
+            self,
+            (
+                self.n_closed + has.astype(self.n_closed.dtype),
+                jnp.zeros_like(self.cur_count),
+                jnp.zeros_like(self.cur_max),
+                jnp.zeros_like(self.cur_normal),
+                jnp.zeros_like(self.cur_rhs),
+                push(self.bin_max, self.cur_max),
+                push(self.bin_normal, self.cur_normal),
+                push(self.bin_rhs, self.cur_rhs),
             ),
         )
 
     def finish(self, clearance) -> Metrics:
         """The :class:`Metrics` of the samples added so far (``clearance`` in m)."""
-        T = self.k_last.astype(self.bin_max.dtype) * self.dt
-        exists = (self.bin_now - jnp.arange(_N_BINS)) >= 0
+        acc = self.close_bin()
+        T = acc.k_last.astype(acc.bin_max.dtype) * acc.dt
+        exists = jnp.arange(_N_BINS) < acc.n_closed
         n = _BINS_PER_WINDOW
-        e2 = jnp.max(jnp.where(exists[:n], self.bin_max[:n], 0.0))
-        e1 = jnp.max(jnp.where(exists[n:], self.bin_max[n:], 0.0))
-        normal = jnp.sum(jnp.where(exists[:, None, None], self.bin_normal, 0.0), axis=0)
-        rhs = jnp.sum(jnp.where(exists[:, None, None], self.bin_rhs, 0.0), axis=0)
-        return _assemble(
-            self.r_max, e1, e2, normal, rhs, self.sync_freq, clearance, T, self.last_exceed, self.band
-        )
+        e2 = jnp.max(jnp.where(exists[:n], acc.bin_max[:n], 0.0))
+        e1 = jnp.max(jnp.where(exists[n:], acc.bin_max[n:], 0.0))
+        normal = jnp.sum(jnp.where(exists[:, None, None], acc.bin_normal, 0.0), axis=0)
+        rhs = jnp.sum(jnp.where(exists[:, None, None], acc.bin_rhs, 0.0), axis=0)
+        return _assemble(acc.r_max, e1, e2, normal, rhs, acc.sync_freq, clearance, T, acc.last_exceed, acc.band)

@@ -105,7 +105,7 @@ def test_etd_sweep_point_equals_single_run():
 def test_bad_settings():
     with pytest.raises(ValueError, match="dt must divide"):
         etd.ETDRK4(dt=3e-4)
-    with pytest.raises(ValueError, match="whole number of steps"):
+    with pytest.raises(ValueError, match="whole multiple"):
         etd.run(scenarios.get("fig6.3").build("thesis"), np.zeros(4), 1.0001, etd.ETDRK4())
 
 
