@@ -175,21 +175,40 @@ class SPRReport:
 
 
 def transmission_zeros(A, B, C) -> np.ndarray:
-    """Transmission zeros of the square system ``(A, B, C, 0)`` with ``C B`` invertible.
+    """Transmission zeros of the square system ``(A, B, C, 0)``.
 
-    They are the eigenvalues of the zero dynamics ``N^T (I - B (CB)^-1 C) A N``,
-    with ``N`` an orthonormal basis of ``ker C`` (n - m zeros).
+    With ``C B`` invertible they are the eigenvalues of the zero dynamics
+    ``N^T (I - B (CB)^-1 C) A N``, ``N`` an orthonormal basis of ``ker C``
+    (n - m zeros, numpy only). With ``C B`` singular (relative degree > 1, e.g.
+    the shaft's Eq. 5.102 CG) they are the finite generalized eigenvalues of the
+    Rosenbrock pencil (scipy).
     """
     A, B, C = (np.asarray(M, dtype=float) for M in (A, B, C))
     CB = C @ B
     if CB.shape[0] != CB.shape[1]:
         raise ValueError(f"transmission_zeros needs a square system, C B has shape {CB.shape}")
     if np.linalg.matrix_rank(CB) < CB.shape[0]:
-        raise ValueError("transmission_zeros: C B is singular (relative degree > 1); zeros need the pencil form")
+        return _pencil_zeros(A, B, C)
     _, s, vh = np.linalg.svd(C)
     N = vh[len(s[s > 1e-12 * s[0]]) :].T
     P = np.eye(A.shape[0]) - B @ np.linalg.solve(CB, C)
     return np.linalg.eigvals(N.T @ P @ A @ N)
+
+
+def _pencil_zeros(A, B, C) -> np.ndarray:
+    """Finite generalized eigenvalues of the Rosenbrock pencil ``[[A, B], [C, 0]] - s [[I, 0], [0, 0]]``
+    (any relative degree). Needs scipy (the ``test``/``bench`` extras); without it a
+    ValueError says so."""
+    try:
+        import scipy.linalg
+    except ImportError:  # pragma: no cover - scipy is in the test extra
+        raise ValueError("transmission_zeros: C B is singular; the pencil form needs scipy (pip install scipy)") from None
+    n, m = A.shape[0], B.shape[1]
+    P = np.block([[A, B], [C, np.zeros((C.shape[0], m))]])
+    Q = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((C.shape[0], n + m))]])
+    w = scipy.linalg.eigvals(P, Q)
+    finite = np.isfinite(w) & (np.abs(w) < 1e12)
+    return np.sort_complex(w[finite])
 
 
 def spr_check(A, B, C) -> SPRReport:

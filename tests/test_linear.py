@@ -106,3 +106,19 @@ def test_bad_speed_grids():
     for bad in ([], [3.0, 1.0], [0.0, np.nan]):
         with pytest.raises(ValueError):
             rotorjax.max_real_part(loop, bad)
+
+
+def test_zeros_with_singular_CB_via_pencil_closed_form():
+    """Relative degree 2: G(s) = C (sI - A)^-1 B for a double integrator with C = [1, a] has
+    C B = a; with a = 0 (CB singular) and output x1 + x1 delayed by a real pole the zero is known.
+    System: x1' = x2, x2' = -2 x1 - 3 x2 + u, x3' = -5 x3 + x1; y = x3 + 4 x1 -> CB = 0,
+    G(s) = (4 + 1/(s+5)) / (s^2 + 3 s + 2) has the zero s = -21/4."""
+    from rotorjax.analysis import spr_check, transmission_zeros
+
+    A = np.array([[0.0, 1, 0], [-2, -3, 0], [1, 0, -5]])
+    B = np.array([[0.0], [1], [0]])
+    C = np.array([[4.0, 0, 1]])
+    z = transmission_zeros(A, B, C)
+    np.testing.assert_allclose(z, [-21.0 / 4.0], rtol=1e-10)
+    rep = spr_check(A, B, C)
+    assert not rep.CB_positive_definite and rep.minimum_phase
