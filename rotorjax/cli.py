@@ -274,6 +274,75 @@ def cmd_stability(args) -> int:
     return 0
 
 
+_TUNE_SCENARIO = {"jeffcott": "fig6.4", "flexhub": "fig6.16", "flexshaft": "fig6.30"}
+
+
+def _parse_list(text: str, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"{what} expects comma-separated numbers, got {text!r}") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{what} expects finite comma-separated numbers, got {text!r}")
+    return values
+
+
+def cmd_tune(args) -> int:
+    from . import scenarios
+    from .models import get_model
+    from .params import set_params
+    from .tuning import tune
+
+    spec = get_model(args.model)
+    scenario = scenarios.get(args.scenario or _TUNE_SCENARIO[spec.name])
+    if scenario.model != spec.name:
+        raise ValueError(f"scenario {scenario.name} belongs to model {scenario.model}, not {spec.name}")
+    names = tuple(n.strip() for n in args.param.split(",") if n.strip())
+    for n in names:
+        if n not in ("dG", "dH"):
+            raise ValueError(f"--param: can tune dG, dH (observer poles: not yet), got {n!r}")
+    omegas = _parse_list(args.omega, "--omega")
+    imbalances = _parse_list(args.imbalance, "--imbalance") if args.imbalance else [None]
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    base = scenario.build(args.preset, parse_sets(args.set))
+    loops = []
+    for w in omegas:
+        for u in imbalances:
+            over = {"omega": w, **({} if u is None else {"u": u})}
+            spec.make_plant(args.preset, {**scenario.params, **parse_sets(args.set), **over})  # validates
+            loops.append(set_params(base, over))
+    t_end = args.t_end
+    x0 = _x0(args, base.plant)
+    res = tune(loops, names, x0=x0, t_end=t_end, steps=args.steps, learning_rate=args.learning_rate)
+    cli = {n: res.initial[n] / spec.adr_scale(n) for n in names}
+    tuned = {n: res.tuned[n] / spec.adr_scale(n) for n in names}
+    payload = {"model": spec.name, "preset": args.preset or spec.default_preset, "scenario": scenario.name,
+               "omega": omegas, "imbalance": [u for u in imbalances if u is not None], "t_end": t_end,
+               "objective": "mean over operating points and samples of |displacement|^2 / (1 mm)^2 (ETDRK4 runs)",
+               "initial": cli, "tuned": tuned, "loss_initial": res.loss_initial, "loss_tuned": res.loss_tuned,
+               "loss_history": res.history.tolist()}
+    lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {t_end:g} s:"]
+    lines.append(f"  {'':<8} {'initial':>14} {'tuned':>14}")
+    for n in names:
+        lines.append(f"  {n:<8} {cli[n]:14.6g} {tuned[n]:14.6g}")
+    lines.append(f"  {'loss':<8} {res.loss_initial:14.6g} {res.loss_tuned:14.6g}")
+    _emit(args, payload, "\n".join(lines))
+    if args.plot:
+        from .plotting import _pyplot
+
+        plt = _pyplot()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.semilogy(res.history, "o-")
+        ax.set_xlabel("Adam step")
+        ax.set_ylabel("loss")
+        ax.set_title(f"rotorjax tune {spec.name}: " + ", ".join(names), fontsize=10)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=110)
+        plt.close(fig)
+    return 0
+
+
 def cmd_campbell(args) -> int:
     import os
 
@@ -548,6 +617,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", metavar="FILE.npz", help="write the arrays")
     sp.add_argument("--plot", metavar="FILE", help="write a PNG of max real part vs speed (or the map)")
     sp.set_defaults(func=cmd_stability)
+
+    sp = sub.add_parser("tune", help="tune ADR weights by gradient descent over several operating points")
+    common(sp)
+    sp.add_argument("--scenario", help="starting scenario (default: jeffcott fig6.4, flexhub fig6.16, flexshaft fig6.30)")
+    sp.add_argument("--omega", required=True, help="speeds, comma-separated, rad/s")
+    sp.add_argument("--imbalance", help="imbalances, comma-separated (model units)")
+    sp.add_argument("--param", default="dG,dH", help="parameters to tune (default dG,dH)")
+    sp.add_argument("--steps", type=int, default=20, help="Adam steps")
+    sp.add_argument("--learning-rate", dest="learning_rate", type=_float, default=0.2, help="Adam step in log space")
+    sp.add_argument("--t-end", dest="t_end", type=_float, default=2.0, help="horizon, s (multiple of 0.05)")
+    sp.add_argument("--x0", help="initial displacement X,Y in m")
+    sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")
+    sp.set_defaults(func=cmd_tune)
 
     sp = sub.add_parser("campbell", help="Campbell diagram of an FE rotor (natural frequencies vs spin speed)")
     sp.add_argument("--rotor", metavar="FILE.toml", help="rotor description (default: the thesis shaft)")

@@ -53,3 +53,27 @@ def test_tune_bad_input():
         tune([rotorjax.set_params(loop, {"dG": 0.0})], ("dG",), steps=1)
     with pytest.raises(ValueError, match="steps must be >= 1"):
         tune([loop], steps=0)
+
+
+def test_cli_tune_json_units_and_errors(tmp_path, capsys):
+    import json
+
+    from rotorjax.cli import main
+
+    rc = main(["tune", "jeffcott", "--preset", "thesis_code", "--omega", "45,50", "--steps", "2", "--t-end", "0.5",
+               "--json", "--plot", str(tmp_path / "loss.png")])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["initial"] == {"dG": 5000.0, "dH": 500.0}
+    assert set(out["tuned"]) == {"dG", "dH"} and len(out["loss_history"]) == 3
+    assert (tmp_path / "loss.png").stat().st_size > 0
+    # the tuned values are in simulate's units: simulate accepts them
+    assert main(["simulate", "jeffcott", "--scenario", "fig6.4", "--preset", "thesis_code", "--t-end", "0.5",
+                 "--dG", str(out["tuned"]["dG"]), "--dH", str(out["tuned"]["dH"])]) == 0
+    capsys.readouterr()
+    for argv, msg in ((["tune", "jeffcott", "--omega", "a,b"], "comma-separated"),
+                      (["tune", "jeffcott", "--omega", "50", "--param", "m"], "--param"),
+                      (["tune", "jeffcott", "--omega", "50", "--steps", "0"], "--steps"),
+                      (["tune", "jeffcott", "--omega", "-5"], "omega")):
+        assert main(argv) == 2
+        assert msg in capsys.readouterr().err
