@@ -390,7 +390,8 @@ def cmd_sweep(args) -> int:
     from .etd import ETDRK4
     from .params import parameter_names
     from .sweep import sweep
-    from .sweep_io import METRIC_KEYS, run_sweep_to_disk
+    from .sweep import grid_points
+    from .sweep_io import METRIC_KEYS, _chunk_arrays, run_sweep_to_disk
 
     if args.resume and not args.out:
         raise ValueError("--resume needs --out FILE.npz (the sweep to continue)")
@@ -428,8 +429,7 @@ def cmd_sweep(args) -> int:
     }
     if args.save_series:
         res = sweep(loop, grid, x0, t_end, settings, save_series=True)
-        arrays = {k: np.asarray(getattr(res.metrics, k)) for k in METRIC_KEYS}
-        arrays["stopped"] = np.asarray(res.stopped)
+        arrays = _chunk_arrays(res)
         arrays["series_displacements"] = np.asarray(res.displacements)
         for k, v in grid.items():
             arrays[f"grid_{k}"] = np.asarray(v)
@@ -471,7 +471,7 @@ def cmd_sweep(args) -> int:
              + " x ".join(f"{k}[{len(v)}]" for k, v in grid_cli.items()),
              f"  stable: {n_st}, unstable: {unstable.size - n_st}"]
     if unstable.size <= 50:
-        flatgrid, _ = __import__("rotorjax.sweep", fromlist=["grid_points"]).grid_points(grid_cli)
+        flatgrid, _ = grid_points(grid_cli)
         fm = np.asarray(arrays["final_amplitude"]).reshape(-1)
         st = np.asarray(arrays["settling_time"]).reshape(-1)
         for i, u in enumerate(unstable.reshape(-1)):

@@ -46,13 +46,13 @@ def _run_batch_etd(loop, flat, x0, t_end, settings, save_series):
     return jax.vmap(one)(flat)
 
 
-def _shard(flat: dict, n: int) -> tuple[dict, int]:
+def _shard(flat: dict, n: int) -> dict:
     """Pad the flat grid to a multiple of the local device count and shard it over the
     devices along the grid axis (``jax.sharding``); a no-op on one device."""
     devices = jax.local_devices()
     nd = len(devices)
     if nd == 1:
-        return {k: jnp.asarray(v) for k, v in flat.items()}, n
+        return {k: jnp.asarray(v) for k, v in flat.items()}
     pad = (-n) % nd
     mesh = jax.sharding.Mesh(np.array(devices), ("grid",))
     sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("grid"))
@@ -60,7 +60,7 @@ def _shard(flat: dict, n: int) -> tuple[dict, int]:
     for k, v in flat.items():
         v = np.concatenate([v, np.repeat(v[-1:], pad)]) if pad else v
         out[k] = jax.device_put(jnp.asarray(v), sharding)
-    return out, n
+    return out
 
 
 def run_points(loop, flat: dict, x0, t_end: float, settings, save_series: bool = False):
@@ -70,7 +70,7 @@ def run_points(loop, flat: dict, x0, t_end: float, settings, save_series: bool =
     :class:`ETDRK4` settings, ``SimulationResult`` for :class:`SolverSettings`).
     """
     n = len(next(iter(flat.values())))
-    arrays, n = _shard(flat, n)
+    arrays = _shard(flat, n)
     x0 = jnp.asarray(x0, float)
     if isinstance(settings, etd.ETDRK4):
         res = _run_batch_etd(loop, arrays, x0, float(t_end), settings, bool(save_series))
