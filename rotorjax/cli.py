@@ -386,6 +386,20 @@ def _progress_printer():
     return show
 
 
+def _init_distributed(args) -> None:
+    """``jax.distributed.initialize`` from --coordinator/--num-processes/--process-id, or
+    from the cluster's environment (SLURM, Open MPI, ...) where they are not given."""
+    import jax
+
+    if args.num_processes is not None and args.num_processes < 1:
+        raise ValueError(f"--num-processes must be >= 1, got {args.num_processes}")
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # how CPU devices of processes talk
+    try:
+        jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+    except (ValueError, RuntimeError) as err:
+        raise ValueError(f"--distributed: jax.distributed.initialize failed: {str(err).splitlines()[0]}") from None
+
+
 def cmd_sweep(args) -> int:
     from .etd import ETDRK4
     from .params import parameter_names
@@ -395,6 +409,8 @@ def cmd_sweep(args) -> int:
 
     if args.resume and not args.out:
         raise ValueError("--resume needs --out FILE.npz (the sweep to continue)")
+    if args.distributed:
+        _init_distributed(args)
     spec, scenario, loop, ctrl_info = _build_loop(
         argparse.Namespace(**{**vars(args), "omega": None, "imbalance": None, "dG": None, "dH": None})
     )
@@ -433,6 +449,8 @@ def cmd_sweep(args) -> int:
         arrays["series_displacements"] = np.asarray(res.displacements)
         for k, v in grid.items():
             arrays[f"grid_{k}"] = np.asarray(v)
+        if jax.process_index() != 0:
+            return 0
         if args.out:
             from .sweep_io import _atomic_json, _atomic_savez, sidecar_path
 
@@ -454,6 +472,8 @@ def cmd_sweep(args) -> int:
             import shutil
 
             shutil.rmtree(tmpdir, ignore_errors=True)
+        if arrays is None:  # not process 0 of a distributed job: it writes and reports
+            return 0
     # report in CLI units
     grid_cli = {k: (v / spec.adr_scale(k) if k in ("dG", "dH") else v) for k, v in grid.items()}
     unstable = np.asarray(arrays["unstable"]).astype(bool)
@@ -606,6 +626,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--resume", action="store_true", help="continue an interrupted sweep into --out")
     sp.add_argument("--save-series", action="store_true", help="also keep every run's displacement series")
     sp.add_argument("--plot", metavar="FILE", help="PNG: verdict / final amplitude / settling maps")
+    sp.add_argument("--distributed", action="store_true",
+                    help="one process of a multi-process job (jax.distributed); process 0 writes and reports")
+    sp.add_argument("--coordinator", metavar="HOST:PORT", help="with --distributed: the coordinator (default: from the cluster)")
+    sp.add_argument("--num-processes", dest="num_processes", type=int, help="with --distributed: number of processes")
+    sp.add_argument("--process-id", dest="process_id", type=int, help="with --distributed: this process' index")
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("stability", help="eigenvalues of the non-adaptive loop over speed")

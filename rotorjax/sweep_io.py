@@ -76,6 +76,15 @@ def sidecar_path(out: str) -> str:
     return os.path.splitext(out)[0] + ".json"
 
 
+def _agreed(mask: np.ndarray) -> np.ndarray:
+    """Process 0's ``mask`` on every process (one process: unchanged)."""
+    if jax.process_count() == 1:
+        return mask
+    from jax.experimental import multihost_utils
+
+    return np.asarray(multihost_utils.broadcast_one_to_all(mask.astype(np.int32))).astype(bool)
+
+
 def run_sweep_to_disk(
     loop,
     grid: dict,
@@ -103,7 +112,10 @@ def run_sweep_to_disk(
 
     Returns
     -------
-    dict of arrays with the grid's shape (see module docstring), plus ``grid_<name>``.
+    dict of arrays with the grid's shape (see module docstring), plus ``grid_<name>``;
+    ``None`` on the processes other than 0 of a ``jax.distributed`` job (every process
+    calls this with the same arguments and computes its devices' share of each chunk;
+    process 0 writes the files and the sidecar).
     """
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
@@ -135,19 +147,22 @@ def run_sweep_to_disk(
         diff = [k for k in job if k not in ("rotorjax_version", "jax_version") and old.get(k) != job[k]]
         if diff:
             raise ValueError(f"--resume: {side} describes a different sweep (differs in: {', '.join(diff)})")
-    else:
-        if os.path.isdir(parts):
+    lead = jax.process_index() == 0  # with jax.distributed: process 0 alone touches the files
+    if lead:
+        if not resume and os.path.isdir(parts):
             for name in os.listdir(parts):
                 if name.startswith("chunk_"):
                     os.remove(os.path.join(parts, name))
-    os.makedirs(parts, exist_ok=True)
-    _atomic_json(side, {**job, "status": "running"})
+        os.makedirs(parts, exist_ok=True)
+        _atomic_json(side, {**job, "status": "running"})
+    paths = [os.path.join(parts, f"chunk_{i:05d}.npz") for i in range(n_chunks)]
+    done = _agreed(np.array([resume and lead and os.path.isfile(p) for p in paths]))
 
     t0 = time.perf_counter()
     x0 = np.asarray(x0, float)
     for i in range(n_chunks):
-        path = os.path.join(parts, f"chunk_{i:05d}.npz")
-        if resume and os.path.isfile(path):
+        path = paths[i]
+        if done[i]:
             continue
         lo, hi = i * chunk, min(total, (i + 1) * chunk)
         sl = {k: v[lo:hi] for k, v in flat.items()}
@@ -155,9 +170,12 @@ def run_sweep_to_disk(
             sl = {k: np.concatenate([v, np.repeat(v[-1:], chunk - (hi - lo))]) for k, v in sl.items()}
         res = jax.block_until_ready(run_points(loop, sl, x0, t_end, settings))
         arrays = {k: v[: hi - lo] for k, v in _chunk_arrays(res).items()}
-        _atomic_savez(path, **arrays)
-        if progress is not None:
+        if lead:
+            _atomic_savez(path, **arrays)
+        if progress is not None and lead:
             progress(hi, total, time.perf_counter() - t0)
+    if not lead:
+        return None
 
     pieces = [dict(np.load(os.path.join(parts, f"chunk_{i:05d}.npz"))) for i in range(n_chunks)]
     result = {k: np.concatenate([p[k] for p in pieces]).reshape(shape) for k in pieces[0]}

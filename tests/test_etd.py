@@ -176,3 +176,42 @@ def test_sharded_sweep_over_two_cpu_devices():
     base = scenarios.get("fig6.3").build("thesis")
     one = rotorjax.sweep(base, {"omega": [35.0, 45.0, 55.0]}, t_end=0.5, settings=etd.ETDRK4())
     np.testing.assert_allclose(sharded, np.asarray(one.final_state), rtol=1e-12, atol=1e-18)
+
+
+def _free_port():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_two_process_distributed_sweep(tmp_path):
+    """`rotorjax sweep --distributed` as 2 jax.distributed processes (1 CPU device each, gloo):
+    the grid is sharded over both processes, process 0 writes the file, and the
+    result equals the same sweep in one process."""
+    port = _free_port()
+    out = tmp_path / "dist.npz"
+    argv = ["sweep", "jeffcott", "--scenario", "fig6.3", "--omega", "35:65:5", "--t-end", "0.2", "--chunk", "3"]
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": ""}
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "rotorjax", *argv, "--out", str(out), "--distributed",
+             "--coordinator", f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", str(i)],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        for i in range(2)
+    ]
+    outs = [p.communicate(timeout=300) for p in procs]
+    for p, (o, e) in zip(procs, outs):
+        assert p.returncode == 0, e[-2000:]
+    assert "5 runs" in outs[0][0] and "runs" not in outs[1][0]  # process 0 reports, process 1 does not
+    # (gloo itself prints a "[Gloo] Rank i is connected" line on stdout)
+    from rotorjax.cli import main
+
+    single = tmp_path / "single.npz"
+    assert main([*argv, "--out", str(single)]) == 0
+    a, b = np.load(out), np.load(single)
+    assert sorted(a.files) == sorted(b.files)
+    for k in a.files:
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-12, atol=0, err_msg=k)

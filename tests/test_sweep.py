@@ -28,3 +28,16 @@ def test_sweep_bad_grid():
         rotorjax.sweep(base, {"nope": [1.0]})
     with pytest.raises(ValueError, match="m must be > 0"):
         rotorjax.sweep(base, {"m": [1.0, -2.0]})
+
+
+def test_batch_size_does_not_change_results():
+    """lax.map over batches of 2 (with a remainder) gives the same numbers as one vmap."""
+    base = scenarios.get("fig6.3").build("thesis")
+    grid = {"omega": [35.0, 42.0, 50.0, 58.0, 65.0]}
+    one = rotorjax.sweep(base, grid, t_end=0.2, settings=rotorjax.ETDRK4(), batch_size=100)
+    two = rotorjax.sweep(base, grid, t_end=0.2, settings=rotorjax.ETDRK4(), batch_size=2)
+    np.testing.assert_allclose(np.asarray(two.final_state), np.asarray(one.final_state), rtol=1e-13, atol=1e-20)
+    np.testing.assert_array_equal(two.metrics.verdict, one.metrics.verdict)
+    np.testing.assert_allclose(np.asarray(two.metrics.sync_amplitude), np.asarray(one.metrics.sync_amplitude), rtol=1e-12)
+    with pytest.raises(ValueError, match="batch_size"):
+        rotorjax.sweep(base, grid, t_end=0.2, settings=rotorjax.ETDRK4(), batch_size=0)
