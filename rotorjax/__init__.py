@@ -20,8 +20,13 @@ from .controllers import (
     ADR,
     ADRState,
     AbstractController,
+    AbstractGuard,
     NoControl,
+    ObservedADR,
     Parallel,
+    Projection,
+    ReducedOrderObserver,
+    SigmaModification,
     StateFeedback,
     mirror_design,
     mirror_unstable_poles,
@@ -32,9 +37,11 @@ from .loop import ClosedLoop
 from .metrics import AMPLITUDE_FLOOR, GROWTH_TOL, Metrics, compute_metrics
 from .models import MODELS, ModelSpec, Preset, get_model
 from .params import get_param, parameter_names, set_params
-from .plants import AbstractPlant, JeffcottPlant, ParamSpec
+from .plants import AbstractPlant, FlexHubPlant, FlexShaftPlant, JeffcottPlant, ParamSpec
 from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate
 from .etd import ETDRK4, ETDResult
 from .sweep import grid_points, run_points, sweep
+from . import reproduce, tuning  # noqa: E402  (submodules: rotorjax.tuning.tune, rotorjax.reproduce.reproduce)
+from .tuning import sensitivity, tune
 
 __version__ = "0.1.0"

@@ -57,7 +57,12 @@ def _eig_batch(loop, w):
 
 
 def eigenvalues(loop: ClosedLoop, omegas):
-    """Eigenvalues of the non-adaptive loop per speed, complex array ``(len(omegas), n)`` (1/s)."""
+    """Eigenvalues of the non-adaptive loop per speed, complex array ``(len(omegas), n)`` (1/s).
+
+    One compiled call on the default device (one LAPACK ``geev`` per speed on a CPU).
+    Not sharded over devices: with two forced host devices, the 20-state shaft's
+    batched ``eig`` on both devices at once hung XLA:CPU in 1 of 2 runs (jax 0.10.2,
+    measured; the 4-state Jeffcott did not), while time-domain sweeps did not."""
     w = _check_speeds(omegas)
     return np.asarray(_eig_batch(loop, jnp.asarray(w)))
 

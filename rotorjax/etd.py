@@ -44,7 +44,9 @@ The forward-only path (:func:`run`) keeps per run only the state, the
 controller state and a :class:`rotorjax.metrics.MetricsAccumulator`
 (O(states) numbers, independent of ``t_end``); a run that reaches the
 clearance is frozen there (its verdict is known; state and metrics stop
-changing, so no inf or NaN appear). ``save_series=True`` also returns the sampled
+changing, so no inf or NaN appear): the crossing step's state is interpolated to
+the clearance, so a stopped run reports max|d| = clearance, not the overshoot of
+its last step. ``save_series=True`` also returns the sampled
 displacements (for plots, gradients through ``lax.scan``).
 """
 
@@ -151,6 +153,34 @@ def _linear_part(loop):
     return A if K is None else A - B @ K
 
 
+def _nonlinear_part(loop, L):
+    """``N(t, x, c) = f_x(t, x, c) - L x`` and the controller rates.
+
+    For a plant with ``is_linear`` (``free_dynamics = A x + B u``) and ``L = A - B K``
+    this is ``B (u + K x) + forcing(t)``, formed without the plant's linear part (the
+    scheme propagates it exactly): for the 20-state shaft that drops the modal
+    dynamics' small products and ``L x`` from each of the four stages. Otherwise the
+    full vector field minus ``L x`` (exact too: nothing is approximated).
+    """
+    plant, ctrl = loop.plant, loop.controller
+    if plant.is_linear:
+        B = plant.linearise()[1]
+        K = ctrl.feedback_matrix(plant)
+
+        def N(t, x, c):
+            u = ctrl.output(t, c, x, plant)
+            v = u if K is None else u + mv(K, x)
+            return mv(B, v) + plant.forcing(t), ctrl.rates(t, c, x, plant)
+
+        return N
+
+    def N_general(t, x, c):
+        dx, dc = loop.vector_field(t, (x, c))
+        return dx - mv(L, x), dc
+
+    return N_general
+
+
 def _make_step(loop, L, h):
     E, p1, p2, p3 = phi_functions(L * h)
     Eh, p1h, _, _ = phi_functions(L * (h / 2))
@@ -158,10 +188,7 @@ def _make_step(loop, L, h):
     F2 = 2.0 * p2 - 4.0 * p3
     F3 = -p2 + 4.0 * p3
     half = h / 2
-
-    def N(t, x, c):
-        dx, dc = loop.vector_field(t, (x, c))
-        return dx - mv(L, x), dc
+    N = _nonlinear_part(loop, L)
 
     def add(c, *terms):
         return jax.tree.map(lambda a, *ds: a + sum(ds[1:], ds[0]), c, *terms)
@@ -192,6 +219,30 @@ def _make_step(loop, L, h):
         return x1, c1
 
     return step
+
+
+def _onto_gap(plant, x, c, x1, c1):
+    """A step ``(x, c) -> (x1, c1)`` that crosses the clearance, ended on it.
+
+    The state is interpolated linearly inside the step to where max|d| reaches the
+    clearance (an unstable run with a large Gp can otherwise jump to absurd
+    amplitudes in one step), then scaled onto the gap (max|d| = clearance
+    (1 + 1e-12), so that the verdict's ``max|d| >= clearance`` holds); the stop time
+    stays the step's end. Returns ``(x1, c1, hit)``, unchanged where not ``hit``.
+    """
+    r0 = jnp.max(jnp.abs(plant.displacements(x)))
+    r1 = jnp.max(jnp.abs(plant.displacements(x1)))
+    hit = r1 >= plant.clearance
+    # safe denominators (where-inside-where): no inf/NaN in the value or the gradient
+    cross = hit & (r1 > r0)
+    s = jnp.where(cross, jnp.clip((plant.clearance - r0) / jnp.where(cross, r1 - r0, 1.0), 0.0, 1.0),
+                  jnp.where(hit, 0.0, 1.0))
+    xs = x + s * (x1 - x)
+    rs = jnp.max(jnp.abs(plant.displacements(xs)))
+    ok = hit & (rs > 0)
+    x1 = jnp.where(ok, xs * (plant.clearance * (1.0 + 1e-12) / jnp.where(ok, rs, 1.0)), jnp.where(hit, xs, x1))
+    c1 = jax.tree.map(lambda a, b: a + s * (b - a), c, c1)
+    return x1, c1, hit
 
 
 def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False) -> ETDResult:
@@ -227,15 +278,18 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     def advance(carry):
         k, x, c, acc, stopped = carry
         x1, c1 = step(k.astype(x.dtype) * h, x, c)
+        if stop:
+            x1, c1, hit = _onto_gap(plant, x, c, x1, c1)
+        else:
+            hit = jnp.asarray(False)
         d1 = plant.displacements(x1)
-        hit = jnp.max(jnp.abs(d1)) >= plant.clearance
         active = (~stopped) & (k < n_steps)
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(active, a, b), new, old)  # noqa: E731
         acc1 = keep(acc.update(k + 1, d1), acc)
         d_out = jnp.where(active, d1, plant.displacements(x))
         x1, c1 = keep((x1, c1), (x, c))
         k1 = jnp.where(active, k + 1, k)
-        stopped1 = stopped | (active & hit) if stop else stopped
+        stopped1 = stopped | (active & hit)
         return (k1, x1, c1, acc1, stopped1), d_out
 
     carry0 = (jnp.asarray(0), x, c, acc0, jnp.asarray(False))

@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import etd
+from ._devices import _default_batch_size, _gather, _map_points, _over_devices, _shard
 from .loop import ClosedLoop
 from .params import set_params, validated
 from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate
@@ -30,40 +31,6 @@ def grid_points(grid: dict) -> tuple[dict, tuple[int, ...]]:
     return {name: m.reshape(-1) for name, m in zip(grid, mesh)}, shape
 
 
-BATCH_SIZE_CPU = 256
-"""Grid points advanced together on a CPU device (``jax.lax.map`` over batches of
-``jax.vmap``). Measured on a 2-core CPU (Jeffcott, ETDRK4, 4096 points): one
-vmap over all points was ~1.9x slower per point than batches of 128-512,
-whose working set stays in cache (benchmarks/bench_sweep.py). On GPUs and TPUs
-the default is one vmap over each device's points. Results do not depend on it."""
-
-
-def _default_batch_size() -> int | None:
-    return BATCH_SIZE_CPU if jax.local_devices()[0].platform == "cpu" else None
-
-
-def _map_points(one, flat: dict, batch_size: int | None):
-    n = len(next(iter(flat.values())))
-    if batch_size is None or n <= batch_size:
-        return jax.vmap(one)(flat)
-    return jax.lax.map(one, flat, batch_size=batch_size)
-
-
-def _mesh():
-    """1-d mesh over every device of the job: the local ones, or with
-    ``jax.distributed.initialize`` those of all processes."""
-    return jax.sharding.Mesh(np.array(jax.devices()), ("grid",))
-
-
-def _over_devices(fn, flat: dict):
-    """Apply ``fn`` (points -> per-point results) to the grid, each device taking its
-    slice (``jax.shard_map`` over a 1-d mesh); a plain call on one device."""
-    if jax.device_count() == 1:
-        return fn(flat)
-    spec = jax.sharding.PartitionSpec("grid")
-    return jax.shard_map(fn, mesh=_mesh(), in_specs=spec, out_specs=spec, check_vma=False)(flat)
-
-
 @eqx.filter_jit
 def _run_batch(loop, flat, x0, t_end, settings, save_series, batch_size):
     if isinstance(settings, etd.ETDRK4):
@@ -79,32 +46,6 @@ def _run_batch(loop, flat, x0, t_end, settings, save_series, batch_size):
     return _over_devices(lambda pts: _map_points(one, pts, batch_size), flat)
 
 
-def _shard(flat: dict, n: int) -> dict:
-    """Pad the flat grid to a multiple of the device count and shard it over the devices
-    along the grid axis (``jax.sharding``); a no-op on one device. Every process holds
-    the whole (small) grid and places its own devices' slices."""
-    nd = jax.device_count()
-    if nd == 1:
-        return {k: jnp.asarray(v) for k, v in flat.items()}
-    pad = (-n) % nd
-    sharding = jax.sharding.NamedSharding(_mesh(), jax.sharding.PartitionSpec("grid"))
-    out = {}
-    for k, v in flat.items():
-        v = np.asarray(np.concatenate([v, np.repeat(v[-1:], pad)]) if pad else v, dtype=float)
-        out[k] = jax.make_array_from_callback(v.shape, sharding, lambda idx, v=v: v[idx])
-    return out
-
-
-def _gather(res):
-    """Per-point results as arrays every process can read (an all-gather across
-    processes after a multi-process run; unchanged on one process)."""
-    if jax.process_count() == 1:
-        return res
-    from jax.experimental import multihost_utils
-
-    return multihost_utils.process_allgather(res, tiled=True)
-
-
 def run_points(
     loop, flat: dict, x0, t_end: float, settings, save_series: bool = False, batch_size: int | None = None
 ):
@@ -113,7 +54,7 @@ def run_points(
     Each device (of every process, after ``jax.distributed.initialize``; then every
     process must call this with the same arguments, and each gets all results)
     takes a slice of the grid and advances ``batch_size`` points at a
-    time (``None``: :data:`BATCH_SIZE_CPU` on CPUs, all of a device's points in one
+    time (``None``: :data:`rotorjax._devices.BATCH_SIZE_CPU` on CPUs, all of a device's points in one
     ``vmap`` on GPUs/TPUs); the results do not depend on it.
     Returns the per-point results with a leading axis P (``ETDResult`` for
     :class:`ETDRK4` settings, ``SimulationResult`` for :class:`SolverSettings`).
@@ -161,7 +102,7 @@ def sweep(
         ``save_series``).
     save_series : with ETDRK4, also return the sampled displacements.
     batch_size : grid points advanced together on each device (``None``: 256 on CPUs,
-        see :data:`BATCH_SIZE_CPU`; all of a device's points on GPUs); speed only, the
+        see :data:`rotorjax._devices.BATCH_SIZE_CPU`; all of a device's points on GPUs); speed only, the
         results do not depend on it.
 
     Returns

@@ -215,3 +215,30 @@ def test_two_process_distributed_sweep(tmp_path):
     assert sorted(a.files) == sorted(b.files)
     for k in a.files:
         np.testing.assert_allclose(a[k], b[k], rtol=1e-12, atol=0, err_msg=k)
+
+
+@pytest.mark.parametrize("model", ["jeffcott", "flexhub", "flexshaft"])
+def test_plants_claiming_linearity_are_linear(model):
+    """`is_linear` lets ETDRK4 skip the plant's linear part: free_dynamics must equal
+    A x + B u at random states, inputs and times (numpy), for every preset."""
+    spec = rotorjax.get_model(model)
+    rng = np.random.default_rng(3)
+    for preset in spec.presets:
+        p = spec.make_plant(preset, {"omega": 73.0})
+        assert p.is_linear
+        A, B = (np.asarray(M) for M in p.linearise())
+        for _ in range(3):
+            x = rng.normal(size=p.n_states) * 1e-3
+            u = rng.normal(size=p.n_inputs)
+            t = rng.uniform(0, 5)
+            np.testing.assert_allclose(np.asarray(p.free_dynamics(t, x, u)), A @ x + B @ u, rtol=1e-11,
+                                       atol=1e-11 * np.abs(A @ x + B @ u).max())
+
+
+def test_anisotropic_hub_is_not_claimed_linear():
+    """The anisotropic hub's damping rotates with the shaft (A depends on t): no shortcut."""
+    p = rotorjax.FlexHubPlant(omega=70.0, dcH=1.3, form="anisotropic")
+    assert not p.is_linear
+    x = np.array([1.0, -0.5, 0.3, 0.8, 2.0, -1.0, 0.5, 1.5]) * 1e-3
+    A, B = (np.asarray(M) for M in p.linearise())
+    assert not np.allclose(np.asarray(p.free_dynamics(0.3, x, np.zeros(2))), A @ x, rtol=1e-6)

@@ -64,6 +64,14 @@ class AbstractPlant(eqx.Module):
         """Angular frequency (rad/s) of the imbalance forcing and of phi_d."""
 
     # ---- derived -------------------------------------------------------------
+    @property
+    def is_linear(self) -> bool:
+        """``free_dynamics(t, x, u) == A x + B u`` at every t (A, B of :meth:`linearise`).
+
+        Lets the exponential integrator skip the linear part it propagates exactly
+        (tests check the identity for every plant that claims it). Default False."""
+        return False
+
     def vector_field(self, t, x, u):
         """Full state derivative ``free_dynamics(t, x, u) + forcing(t)``."""
         return self.free_dynamics(t, x, u) + self.forcing(t)

@@ -169,6 +169,12 @@ class FlexHubPlant(AbstractPlant):
         return -jnp.stack([kX * d[0], kY * d[1]]) - D @ (dv + w * jd)
 
     # ---- AbstractPlant ----------------------------------------------------------
+    @property
+    def is_linear(self) -> bool:
+        """Linear time-invariant in the isotropic form; the anisotropic hub's damping
+        rotates with the shaft (Eq. 5.35/5.36), so its A depends on t."""
+        return self.form == "isotropic"
+
     def free_dynamics(self, t, x, u):
         """Eq. 5.37-5.40 (or 5.28-5.36) with Eq. 5.44/5.45 and the input of Eq. 5.49."""
         fR = self.hub_force_on_rim(t, x)

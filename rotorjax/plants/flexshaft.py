@@ -189,6 +189,7 @@ class FlexShaftPlant(AbstractPlant):
     n_rigid: int = eqx.field(static=True, default=2)
 
     n_inputs: ClassVar[int] = 4
+    is_linear: ClassVar[bool] = True
     displacement_labels: ClassVar[tuple[str, ...]] = ("x_p1", "x_p2", "y_p1", "y_p2")
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = (
         ParamSpec("omega", "rad/s", 150.0, "rotor speed Omega", "nonnegative"),

@@ -75,6 +75,7 @@ class JeffcottPlant(AbstractPlant):
     clearance: Float[Array, ""] = 2.0e-3
 
     n_states: ClassVar[int] = 4
+    is_linear: ClassVar[bool] = True
     n_inputs: ClassVar[int] = 2
     displacement_labels: ClassVar[tuple[str, ...]] = ("x", "y")
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = (

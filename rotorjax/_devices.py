@@ -1,0 +1,74 @@
+"""Where grids of independent runs execute: batches per device, devices per job.
+
+One place for the execution layout shared by :mod:`rotorjax.sweep` (time-domain
+grids) and :mod:`rotorjax.analysis` (eigenvalue maps): the grid is padded to a
+multiple of the device count and sharded along its only axis over every device
+of the job (``jax.sharding`` / ``jax.shard_map``; with ``jax.distributed`` the
+devices of all processes), and each device advances its points in batches.
+Nothing here changes a number: only where and in which groups it is computed.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+BATCH_SIZE_CPU = 256
+"""Grid points advanced together on a CPU device (``jax.lax.map`` over batches of
+``jax.vmap``). Measured on a 2-core CPU (Jeffcott, ETDRK4, 4096 points): one
+vmap over all points was ~1.9x slower per point than batches of 128-512,
+whose working set stays in cache (benchmarks/bench_sweep.py). On GPUs and TPUs
+the default is one vmap over each device's points. Results do not depend on it."""
+
+
+def _default_batch_size() -> int | None:
+    return BATCH_SIZE_CPU if jax.local_devices()[0].platform == "cpu" else None
+
+
+def _map_points(one, flat: dict, batch_size: int | None):
+    n = len(next(iter(flat.values())))
+    if batch_size is None or n <= batch_size:
+        return jax.vmap(one)(flat)
+    return jax.lax.map(one, flat, batch_size=batch_size)
+
+
+def _mesh():
+    """1-d mesh over every device of the job: the local ones, or with
+    ``jax.distributed.initialize`` those of all processes."""
+    return jax.sharding.Mesh(np.array(jax.devices()), ("grid",))
+
+
+def _over_devices(fn, flat: dict):
+    """Apply ``fn`` (points -> per-point results) to the grid, each device taking its
+    slice (``jax.shard_map`` over a 1-d mesh); a plain call on one device."""
+    if jax.device_count() == 1:
+        return fn(flat)
+    spec = jax.sharding.PartitionSpec("grid")
+    return jax.shard_map(fn, mesh=_mesh(), in_specs=spec, out_specs=spec, check_vma=False)(flat)
+
+
+def _shard(flat: dict, n: int) -> dict:
+    """Pad the flat grid to a multiple of the device count and shard it over the devices
+    along the grid axis (``jax.sharding``); a no-op on one device. Every process holds
+    the whole (small) grid and places its own devices' slices."""
+    nd = jax.device_count()
+    if nd == 1:
+        return {k: jnp.asarray(v) for k, v in flat.items()}
+    pad = (-n) % nd
+    sharding = jax.sharding.NamedSharding(_mesh(), jax.sharding.PartitionSpec("grid"))
+    out = {}
+    for k, v in flat.items():
+        v = np.asarray(np.concatenate([v, np.repeat(v[-1:], pad)]) if pad else v, dtype=float)
+        out[k] = jax.make_array_from_callback(v.shape, sharding, lambda idx, v=v: v[idx])
+    return out
+
+
+def _gather(res):
+    """Per-point results as arrays every process can read (an all-gather across
+    processes after a multi-process run; unchanged on one process)."""
+    if jax.process_count() == 1:
+        return res
+    from jax.experimental import multihost_utils
+
+    return multihost_utils.process_allgather(res, tiled=True)
