@@ -105,3 +105,20 @@ SCENARIOS = (
         notes="flexhub_fixed.m designs at cH = 4.84 and runs at cH = 10.",
     ),
 )
+
+
+def _with_conditioned(s: Scenario) -> Scenario:
+    """The ``*_conditioned`` presets change only the observer (poles -100..-400, started at
+    the shaft). Where their verdict still differs from the thesis (measured by
+    ``rotorjax reproduce``, all 13 scenarios under all four presets), the cause is the
+    base preset's: the plant (6.9, 6.12, 6.14 under thesis) or the unmodelled imbalance
+    in any observer (6.16, 6.17, whose text above covers the conditioned observer)."""
+    from dataclasses import replace
+
+    same = {"fig6.9": ("thesis",), "fig6.12": ("thesis",), "fig6.14": ("thesis",),
+            "fig6.16": ("thesis", "thesis_code"), "fig6.17": ("thesis", "thesis_code")}.get(s.name, ())
+    extra = {f"{p}_conditioned": s.disagreements[p] for p in same}
+    return replace(s, disagreements={**s.disagreements, **extra}) if extra else s
+
+
+SCENARIOS = tuple(_with_conditioned(s) for s in SCENARIOS)

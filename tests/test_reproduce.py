@@ -1,0 +1,259 @@
+"""``rotorjax reproduce`` on a fast subset: files written, HTML lists every run, verdicts as the tests assert.
+
+Independent references: the verdicts the per-scenario tests assert (``Scenario.expected_verdict``,
+tests/test_scenarios.py, test_flexhub.py), the adaptive diffrax run of the same loop
+(``rotorjax.simulate``, the solver those tests use) against the batched ETDRK4 runs of the
+report, numpy eigenvalues for Figure 5.5's onsets, Python's html.parser and json for the files,
+and headless Chromium (slow test) for the page as a browser renders it.
+"""
+
+import html.parser
+import json
+import os
+import shutil
+import subprocess
+
+import equinox as eqx
+import numpy as np
+import pytest
+
+from rotorjax import scenarios
+from rotorjax.cli import main
+from rotorjax.models import get_model
+
+ONLY = "fig5.5,fig6.1,fig6.4"  # two compiled Jeffcott batches (no ADR; ADR with its dH = 0 reference) + eigenvalues
+EXPECTED_RUNS = {(s, p) for s in ("fig6.1", "fig6.4") for p in ("thesis", "thesis_code")}
+EXPECTED_ONSETS = {("fig5.5", p) for p in get_model("flexhub").presets}
+TESTED_PRESETS = {"jeffcott": ("thesis", "thesis_code"), "flexhub": ("thesis", "thesis_code"),
+                  "flexshaft": ("fe", "listing")}  # the presets the per-scenario verdict tests assert
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    import contextlib
+    import io
+
+    buf, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(err):
+        rc = main(["reproduce", "--out", str(out), "--only", ONLY, "--json"])
+    assert rc == 0, err.getvalue()
+    return out, json.loads(buf.getvalue()), err.getvalue()
+
+
+class _Page(html.parser.HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.rows, self.images, self.external = [], [], []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "tr" and "data-scenario" in a:
+            self.rows.append((a["data-scenario"], a["data-preset"], a["class"]))
+        if tag == "img":
+            self.images.append(a["src"][:30])
+        for key in ("src", "href"):
+            v = a.get(key)
+            if v is not None and not (v.startswith("data:") or v.startswith("#")):
+                self.external.append(v)
+
+
+def test_files_written_and_progress(report):
+    out, summary, err = report
+    for name in ("index.html", "index.md", "verdicts.json"):
+        assert (out / name).stat().st_size > 1000
+    pngs = sorted(p.name for p in (out / "figures").iterdir())
+    assert pngs == sorted(f"{s}_{p}.png" for s, p in EXPECTED_RUNS | EXPECTED_ONSETS)
+    for p in (out / "figures").iterdir():
+        assert p.read_bytes()[:4] == b"\x89PNG" and p.stat().st_size > 10_000
+    assert "runs" in err and "finished" in err  # progress lines on stderr
+    assert summary["rows"] == len(EXPECTED_RUNS | EXPECTED_ONSETS)
+    assert summary["files"]["index.html"].endswith("index.html")
+
+
+def test_json_schema(report):
+    out, _, _ = report
+    d = json.loads((out / "verdicts.json").read_text())
+    assert d["schema"] == "rotorjax.reproduce/1"
+    assert {"rotorjax", "jax", "numpy", "python"} <= set(d["versions"])
+    assert d["run_time_s"] > 0 and "ETDRK4" in d["solver"]
+    assert {(r["scenario"], r["preset"]) for r in d["scenarios"]} == EXPECTED_RUNS
+    assert {(r["scenario"], r["preset"]) for r in d["figure_5_5"]} == EXPECTED_ONSETS
+    for r in d["scenarios"]:
+        assert r["verdict"] in ("stable", "unstable") and isinstance(r["agree"], bool)
+        assert r["agree"] == (r["verdict"] == r["thesis_verdict"])
+        for key in ("max_displacement_mm", "growth_rate", "t_final"):
+            assert isinstance(r[key], float)
+        assert set(r["parameters"]) >= {"omega", "u"} and r["statement"]
+        assert (r["gap_time"] is not None) == (r["max_displacement_mm"] >= 2.0)  # 2 mm air gap of both plants
+        if not r["agree"] and r["matches_documented"]:
+            assert r["disagreement"]  # a documented disagreement carries its explanation
+    assert len(d["seed_discrepancies"]) >= 5
+    assert set(d["presets"]) == {"jeffcott/thesis", "jeffcott/thesis_code"} | {
+        f"flexhub/{p}" for p in get_model("flexhub").presets}
+
+
+def test_html_self_contained_lists_every_run(report):
+    out, _, _ = report
+    page = _Page()
+    page.feed((out / "index.html").read_text())
+    d = json.loads((out / "verdicts.json").read_text())
+    assert {(s, p) for s, p, _ in page.rows} == EXPECTED_RUNS | EXPECTED_ONSETS
+    agree = {(r["scenario"], r["preset"]): r["agree"] for r in d["scenarios"] + d["figure_5_5"]}
+    for s, p, cls in page.rows:
+        assert cls == ("yes" if agree[(s, p)] else "no")
+    assert len(page.images) == len(EXPECTED_RUNS | EXPECTED_ONSETS)
+    assert all(src.startswith("data:image/png;base64,") for src in page.images)
+    assert page.external == []  # opens from disk: nothing outside the file
+    md = (out / "index.md").read_text()
+    for s, p in EXPECTED_RUNS | EXPECTED_ONSETS:
+        assert f"| {s} | " in md and f"({p})" in md
+    row = next(r for r in d["scenarios"] if (r["scenario"], r["preset"]) == ("fig6.4", "thesis"))
+    assert not row["agree"] and row["disagreement"] in md  # documented cause, in the table
+    assert "fig6.4 (thesis)**: thesis: stable; ours: unstable (gap at 0.017 s)" in md  # ... and plainly
+
+
+def test_undocumented_disagreement_is_called_so(report):
+    """A row whose verdict differs from the thesis without a recorded cause for its preset (as
+    fig6.9 under thesis_conditioned does in the full run) says so in the table."""
+    import dataclasses
+
+    from rotorjax.reproduce import load_report, render_html, render_markdown
+
+    out, _, _ = report
+    rep = load_report(str(out / "verdicts.json"))
+    row = next(r for r in rep.rows if (r.scenario, r.preset) == ("fig6.4", "thesis_code"))
+    fake = dataclasses.replace(row, verdict="unstable", agree=False, matches_documented=False, disagreement=None)
+    rep = dataclasses.replace(rep, rows=(fake,))
+    md, page = render_markdown(rep), render_html(rep)
+    for text in (md, page):
+        assert "NOT DOCUMENTED for this preset" in text and "recorded for thesis: u = 5 mm eccentricity" in text
+    assert "these differ from it: fig6.4 (thesis_code)" in md
+
+
+def test_verdicts_match_scenario_tests_and_diffrax(report, sim):
+    """Each row's ETDRK4 verdict equals the one the per-scenario tests assert and the adaptive
+    diffrax verdict of the same loop and initial state."""
+    import rotorjax
+
+    out, _, _ = report
+    d = json.loads((out / "verdicts.json").read_text())
+    for r in d["scenarios"]:
+        s = scenarios.get(r["scenario"])
+        assert r["matches_documented"] == (r["verdict"] == s.expected_verdict(r["preset"]))
+        if r["preset"] in TESTED_PRESETS[s.model]:
+            assert r["verdict"] == s.expected_verdict(r["preset"]), r
+        loop = s.build(r["preset"])
+        ref = sim(loop, get_model(s.model).default_x0(loop.plant), s.t_end, rotorjax.SolverSettings())
+        assert ref.metrics.verdict == r["verdict"], (r["scenario"], r["preset"])
+        if bool(ref.stopped):
+            # diffrax's Event fires at the end of the step that crosses the gap (no root finding):
+            # never before the crossing, so never more than one ETDRK4 sample (0.5 ms) before ours
+            t_ref = float(ref.metrics.t_final)
+            assert t_ref - 0.05 < r["gap_time"] <= t_ref + 5e-4 + 1e-9, (r["scenario"], r["preset"], t_ref)
+        else:
+            np.testing.assert_allclose(r["max_displacement_mm"], float(ref.metrics.max_displacement) * 1e3, rtol=1e-3)
+    # claim of fig6.4 (thesis_code): Hp reduces the synchronous amplitude (test_scenarios' check)
+    r = next(r for r in d["scenarios"] if (r["scenario"], r["preset"]) == ("fig6.4", "thesis_code"))
+    assert r["claim"] == "sync_reduced" and r["claim_holds"] and r["claim_ratio"] < 1
+
+
+def test_gap_time_vs_exact_linear_trajectory(report):
+    """fig6.1 (no ADR, u = 0, a linear loop): the reported gap time is the first 0.5 ms sample at or
+    after the crossing of the exact trajectory expm(A t) x0 (scipy, 1e-5 s grid)."""
+    import scipy.linalg
+
+    out, _, _ = report
+    d = json.loads((out / "verdicts.json").read_text())
+    for r in (r for r in d["scenarios"] if r["scenario"] == "fig6.1"):
+        loop = scenarios.get("fig6.1").build(r["preset"])
+        A = np.asarray(loop.linear_matrix())
+        x0 = np.asarray(get_model("jeffcott").default_x0(loop.plant))
+        t = r["gap_time"] - 2e-3
+        x = scipy.linalg.expm(A * t) @ x0
+        step = scipy.linalg.expm(A * 1e-5)
+        while np.max(np.abs(x[:2])) < 2e-3 and t < r["gap_time"] + 1e-3:
+            x, t = step @ x, t + 1e-5
+        assert r["gap_time"] - 5e-4 - 1e-5 <= t <= r["gap_time"] + 1e-9, (r["preset"], t, r["gap_time"])
+
+
+def test_figure_55_onsets(report):
+    """Onsets of the hub's PD loop: 91.387 (thesis) and 74.590 rad/s (thesis_code), numpy eigenvalues."""
+    from scipy.optimize import brentq
+
+    out, _, _ = report
+    d = json.loads((out / "verdicts.json").read_text())
+    rows = {r["preset"]: r for r in d["figure_5_5"]}
+    for preset, agree in (("thesis", False), ("thesis_code", True)):
+        spec = get_model("flexhub")
+
+        plant = spec.make_plant(preset)
+
+        def max_re(w):
+            A = np.asarray(eqx.tree_at(lambda p: p.omega, plant, w).linearise()[0])
+            return np.max(np.linalg.eigvals(A).real)
+
+        ref = brentq(max_re, 72.0, 95.0, xtol=1e-10)
+        np.testing.assert_allclose(rows[preset]["onset_speeds"][0], ref, rtol=1e-7)
+        assert rows[preset]["agree"] is agree
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--preset", "nope"], "unknown preset 'nope'"),
+        (["--only", "fig9.9*"], "nothing to run"),
+        (["--only", "fig6.1", "--preset", "fe"], "nothing to run"),
+    ],
+)
+def test_bad_input_one_line(capsys, tmp_path, argv, message):
+    assert main(["reproduce", "--out", str(tmp_path / "o"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and err.startswith("rotorjax: error:")
+
+
+def test_unwritable_out_one_line(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["reproduce", "--out", str(blocker / "sub"), "--only", "fig6.1"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot create output folder" in err and err.count("\n") == 1
+
+
+def test_selection_patterns():
+    from rotorjax.reproduce import select
+
+    assert {n for n, _, _ in select(only="fig6.3")} == {"fig6.3"}  # exact name, not fig6.30-6.33
+    assert {n for n, _, _ in select(only="fig6.2*")} == {"fig6.2"} | {f"fig6.2{i}" for i in range(10)}
+    assert {n for n, _, _ in select(only="6.3")} == {"fig6.3", "fig6.30", "fig6.31", "fig6.32", "fig6.33"}
+    assert {p for _, _, p in select(only="fig6.21", presets=["listing,fe"])} == {"listing", "fe"}
+    full = select()
+    assert len(full) == 4 + 7 * 2 + 13 * 4 + 13 * 4  # fig5.5 per hub preset, then every scenario and preset
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome", "chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@pytest.mark.slow
+def test_html_renders_in_headless_chromium(report, tmp_path):
+    """The page as a browser builds it: Chromium's DOM has the table rows and decoded images."""
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no chromium binary on PATH (Debian: apt-get install chromium)")
+    out, _, _ = report
+    url = "file://" + os.path.abspath(out / "index.html")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+             f"--user-data-dir={tmp_path / 'profile'}"]
+    dom = subprocess.run([exe, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=120).stdout
+    page = _Page()
+    page.feed(dom)
+    assert {(s, p) for s, p, _ in page.rows} == EXPECTED_RUNS | EXPECTED_ONSETS
+    shot = tmp_path / "shot.png"
+    subprocess.run([exe, *flags, f"--screenshot={shot}", "--window-size=1400,1000", url],
+                   capture_output=True, timeout=120)
+    assert shot.stat().st_size > 20_000  # a rendered page, not a blank one
