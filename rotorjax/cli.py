@@ -159,6 +159,12 @@ def cmd_simulate(args) -> int:
     from .simulate import SolverSettings, simulate
 
     spec, scenario, loop, ctrl_info = _build_loop(args)
+    if getattr(args, "observer_poles", None):  # e.g. from `rotorjax tune ... --param observer_poles --json`
+        from .tuning import set_tunable
+
+        poles = _parse_list(args.observer_poles, "--observer-poles")
+        loop = set_tunable(loop, {"observer_poles": poles})
+        ctrl_info["observer_poles"] = poles
     t_end = args.t_end if args.t_end is not None else (scenario.t_end if scenario else 5.0)
     if not t_end > 0:
         raise ValueError(f"--t-end must be > 0, got {t_end}")
@@ -288,24 +294,39 @@ def _parse_list(text: str, what: str) -> list[float]:
 
 
 def cmd_tune(args) -> int:
+    import math
+
     from . import scenarios
     from .models import get_model
     from .params import set_params
-    from .tuning import tune
+    from .tuning import OBSERVER_POLES, bias_current, tunable_names, tune
 
     spec = get_model(args.model)
     scenario = scenarios.get(args.scenario or _TUNE_SCENARIO[spec.name])
     if scenario.model != spec.name:
         raise ValueError(f"scenario {scenario.name} belongs to model {scenario.model}, not {spec.name}")
     names = tuple(n.strip() for n in args.param.split(",") if n.strip())
-    for n in names:
-        if n not in ("dG", "dH"):
-            raise ValueError(f"--param: can tune dG, dH (observer poles: not yet), got {n!r}")
+    if not names:
+        raise ValueError("--param: give at least one parameter")
     omegas = _parse_list(args.omega, "--omega")
     imbalances = _parse_list(args.imbalance, "--imbalance") if args.imbalance else [None]
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    for opt, v in (("--effort-weight", args.effort_weight), ("--current-penalty", args.current_penalty)):
+        if v < 0:
+            raise ValueError(f"{opt} must be >= 0, got {v}")
+    current_max = None
+    if args.current_max is not None:
+        text = args.current_max.strip().lower()
+        current_max = math.inf if text == "inf" else _parse_list(text, "--current-max")[0]
+        if not current_max > 0:
+            raise ValueError(f"--current-max must be > 0 (A; 'inf' for no bound), got {args.current_max}")
     base = scenario.build(args.preset, parse_sets(args.set))
+    tunable = tunable_names(base)
+    for n in names:
+        if n not in ("dG", "dH", OBSERVER_POLES) or n not in tunable:
+            avail = ", ".join(k for k in ("dG", "dH", OBSERVER_POLES) if k in tunable)
+            raise ValueError(f"--param: can tune {avail} for {spec.name}, got {n!r}")
     loops = []
     for w in omegas:
         for u in imbalances:
@@ -314,19 +335,41 @@ def cmd_tune(args) -> int:
             loops.append(set_params(base, over))
     t_end = args.t_end
     x0 = _x0(args, base.plant)
-    res = tune(loops, names, x0=x0, t_end=t_end, steps=args.steps, learning_rate=args.learning_rate)
-    cli = {n: res.initial[n] / spec.adr_scale(n) for n in names}
-    tuned = {n: res.tuned[n] / spec.adr_scale(n) for n in names}
+    res = tune(loops, names, x0=x0, t_end=t_end, steps=args.steps, learning_rate=args.learning_rate,
+               effort_weight=args.effort_weight, current_max=current_max, current_penalty=args.current_penalty,
+               checkpoint=args.checkpoint)
+
+    def cli_units(values):
+        return {n: (v if n == OBSERVER_POLES else v / spec.adr_scale(n)) for n, v in values.items()}
+
+    cli, tuned = cli_units(res.initial), cli_units(res.tuned)
+    obj = res.objective
     payload = {"model": spec.name, "preset": args.preset or spec.default_preset, "scenario": scenario.name,
                "omega": omegas, "imbalance": [u for u in imbalances if u is not None], "t_end": t_end,
-               "objective": "mean over operating points and samples of |displacement|^2 / (1 mm)^2 (ETDRK4 runs)",
+               "objective": "mean over operating points of: mean |displacement|^2/(1 mm)^2 + effort_weight * "
+                            "mean |i|^2/(1 A)^2 + current_penalty * mean sum max(|i| - current_max, 0)^2/(1 A)^2, "
+                            "i = controller command as coil current per axis (rotorjax.tuning), ETDRK4 runs",
+               "effort_weight": obj.effort_weight,  # current_max: A (default the bias current); null: no bound
+               "current_max": float(bias_current(base.plant)) if obj.current_max is None
+               else (None if math.isinf(obj.current_max) else obj.current_max),
+               "current_penalty": obj.current_penalty,
                "initial": cli, "tuned": tuned, "loss_initial": res.loss_initial, "loss_tuned": res.loss_tuned,
+               "terms_initial": res.terms_initial, "terms_tuned": res.terms_tuned,
                "loss_history": res.history.tolist()}
     lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {t_end:g} s:"]
-    lines.append(f"  {'':<8} {'initial':>14} {'tuned':>14}")
+    lines.append(f"  {'':<16} {'initial':>14} {'tuned':>14}")
     for n in names:
-        lines.append(f"  {n:<8} {cli[n]:14.6g} {tuned[n]:14.6g}")
-    lines.append(f"  {'loss':<8} {res.loss_initial:14.6g} {res.loss_tuned:14.6g}")
+        if n == OBSERVER_POLES:
+            for k, (a, b) in enumerate(zip(cli[n], tuned[n])):
+                lines.append(f"  {f'pole {k + 1} [1/s]':<16} {a:14.6g} {b:14.6g}")
+        else:
+            lines.append(f"  {n:<16} {cli[n]:14.6g} {tuned[n]:14.6g}")
+    for key in ("displacement", "effort", "penalty"):
+        lines.append(f"  {'J ' + key:<16} {res.terms_initial[key]:14.6g} {res.terms_tuned[key]:14.6g}")
+    lines.append(f"  {'loss J':<16} {res.loss_initial:14.6g} {res.loss_tuned:14.6g}")
+    if OBSERVER_POLES in names:
+        poles = ",".join(f"{p:.10g}" for p in tuned[OBSERVER_POLES])
+        lines.append(f"  (feed back with: rotorjax simulate ... --observer-poles={poles})")
     _emit(args, payload, "\n".join(lines))
     if args.plot:
         from .plotting import _pyplot
@@ -335,11 +378,49 @@ def cmd_tune(args) -> int:
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.semilogy(res.history, "o-")
         ax.set_xlabel("Adam step")
-        ax.set_ylabel("loss")
+        ax.set_ylabel("loss J")
         ax.set_title(f"rotorjax tune {spec.name}: " + ", ".join(names), fontsize=10)
         fig.tight_layout()
         fig.savefig(args.plot, dpi=110)
         plt.close(fig)
+    return 0
+
+
+def cmd_sensitivity(args) -> int:
+    from .models import get_model
+    from .tuning import METRICS, sensitivity, tunable_names
+
+    spec, scenario, loop, ctrl_info = _build_loop(args)
+    names = tuple(n.strip() for n in args.param.split(",") if n.strip())
+    if not names:
+        raise ValueError("--param: give at least one parameter")
+    if args.metric not in METRICS:
+        raise ValueError(f"--metric: unknown metric {args.metric!r}; known: {', '.join(METRICS)}")
+    for n in names:
+        if n not in tunable_names(loop) or n == "observer_poles":
+            raise ValueError(f"--param: unknown parameter {n!r} for this {spec.name} loop; known: "
+                             + ", ".join(k for k in tunable_names(loop) if k != "observer_poles"))
+    t_end = args.t_end if args.t_end is not None else (scenario.t_end if scenario else 5.0)
+    omegas = parse_range(args.speeds, "--speeds") if args.speeds else None
+    x0 = _x0(args, loop.plant)
+    from .etd import ETDRK4
+
+    res = sensitivity(loop, args.metric, names, x0=x0, t_end=float(t_end),
+                      settings=ETDRK4(stop_at_clearance=not args.no_stop), omegas=omegas)
+    units = {p.name: p.unit for p in type(loop.plant).PARAMETERS}
+    scale = {n: (spec.adr_scale(n) if n in ("dG", "dH") else 1.0) for n in names}
+    # d metric / d (value in CLI units) = d metric / d (stored value) * scale
+    deriv = {n: ([v * scale[n] for v in d] if isinstance(d, list) else d * scale[n]) for n, d in res.derivatives.items()}
+    payload = {"model": spec.name, "preset": args.preset or spec.default_preset,
+               "scenario": scenario.name if scenario else None, "metric": args.metric,
+               "metric_definition": METRICS[args.metric], "t_end": t_end, "value": res.value,
+               "derivatives": deriv, "parameter_units": {n: units.get(n, "thesis units (as simulate)") for n in names}}
+    lines = [f"{spec.name} ({payload['preset']})" + (f", scenario {scenario.name}" if scenario else "")
+             + f": {args.metric} = {res.value}"]
+    for n, d in deriv.items():
+        shown = ", ".join(f"{v:.6g}" for v in d) if isinstance(d, list) else f"{d:.6g}"
+        lines.append(f"  d({args.metric})/d({n}) = {shown}   [per {units.get(n, f'unit of simulate --{n}')}]")
+    _emit(args, payload, "\n".join(lines))
     return 0
 
 
@@ -605,6 +686,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
     sp.add_argument("--plot", metavar="FILE", help="write a PNG of the displacements")
+    sp.add_argument("--observer-poles", dest="observer_poles", metavar="P1,P2,...",
+                    help="negative observer poles, 1/s, written --observer-poles=P1,P2,... (observer-based ADR, "
+                    "e.g. flexhub; as `tune --param observer_poles` prints them)")
     sp.set_defaults(func=cmd_simulate)
 
     sp = sub.add_parser("sweep", help="adaptive closed loop over a grid of speeds, gains and imbalances")
@@ -648,13 +732,39 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--scenario", help="starting scenario (default: jeffcott fig6.4, flexhub fig6.16, flexshaft fig6.30)")
     sp.add_argument("--omega", required=True, help="speeds, comma-separated, rad/s")
     sp.add_argument("--imbalance", help="imbalances, comma-separated (model units)")
-    sp.add_argument("--param", default="dG,dH", help="parameters to tune (default dG,dH)")
+    sp.add_argument("--param", default="dG,dH", help="parameters to tune: dG, dH, observer_poles (default dG,dH)")
     sp.add_argument("--steps", type=int, default=20, help="Adam steps")
     sp.add_argument("--learning-rate", dest="learning_rate", type=_float, default=0.2, help="Adam step in log space")
     sp.add_argument("--t-end", dest="t_end", type=_float, default=2.0, help="horizon, s (multiple of 0.05)")
+    sp.add_argument("--effort-weight", dest="effort_weight", type=_float, default=1e-3,
+                    help="weight of the mean squared control current, per A^2 (default 1e-3)")
+    sp.add_argument("--current-max", dest="current_max", metavar="A",
+                    help="bound on each axis' control current, A, or 'inf' (default: the bias current)")
+    sp.add_argument("--current-penalty", dest="current_penalty", type=_float, default=1.0,
+                    help="weight of the squared excess over --current-max, per A^2 (default 1)")
+    sp.add_argument("--checkpoint", action="store_true", help="jax.checkpoint per 0.05 s block (less memory)")
     sp.add_argument("--x0", help="initial displacement X,Y in m")
     sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")
     sp.set_defaults(func=cmd_tune)
+
+    sp = sub.add_parser("sensitivity", help="d(metric)/d(parameter) of one run (reverse mode through ETDRK4)")
+    common(sp)
+    sp.add_argument("--scenario", help="named scenario, e.g. fig6.16")
+    sp.add_argument("--param", required=True, help="parameter name(s), comma-separated, e.g. cH or ci,dG")
+    sp.add_argument("--metric", default="sync_amplitude",
+                    help="sync_amplitude (default), final_amplitude, mean_square, objective, onset_speed")
+    sp.add_argument("--omega", type=_float, help="rotor speed, rad/s")
+    sp.add_argument("--imbalance", type=_float, help="static imbalance u (model units)")
+    sp.add_argument("--dG", type=_float, help="Gp adaptation weight")
+    sp.add_argument("--dH", type=_float, help="Hp adaptation weight")
+    sp.add_argument("--t-on-G", dest="t_on_G", type=_float, help="Gp activation time, s")
+    sp.add_argument("--t-on-H", dest="t_on_H", type=_float, help="Hp activation time, s")
+    sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's)")
+    sp.add_argument("--t-end", dest="t_end", type=_float, help="horizon, s (multiple of 0.05; default the scenario's)")
+    sp.add_argument("--speeds", metavar="START:STOP:N", help="speed grid bracketing the onset (metric onset_speed)")
+    sp.add_argument("--x0", help="initial displacement X,Y in m")
+    sp.add_argument("--no-stop", action="store_true", help="do not freeze the run at the air gap")
+    sp.set_defaults(func=cmd_sensitivity)
 
     sp = sub.add_parser("campbell", help="Campbell diagram of an FE rotor (natural frequencies vs spin speed)")
     sp.add_argument("--rotor", metavar="FILE.toml", help="rotor description (default: the thesis shaft)")
@@ -681,7 +791,38 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("model", nargs="?")
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_scenarios)
+
+    from ._cli_reproduce import add_parser as _add_reproduce
+
+    _add_reproduce(sub)
     return p
+
+
+def _use_cpu_cores() -> None:
+    """Make each CPU core a JAX device (``--xla_force_host_platform_device_count``), so that
+    a sweep, sharded over the devices, uses every core: XLA:CPU runs the small per-step
+    kernels of a batch on one core. Used by ``rotorjax sweep`` only (eigenvalue maps stay
+    on one device: see :func:`rotorjax.analysis.eigenvalues`). Only before JAX starts its
+    backend; ``ROTORJAX_CPU_DEVICES=N`` overrides the count, an explicit XLA_FLAGS wins."""
+    import os
+
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" in flags:
+        return
+    try:
+        from jax._src import xla_bridge
+
+        if xla_bridge.backends_are_initialized():
+            return
+    except (ImportError, AttributeError):  # private API moved: leave JAX's default
+        return
+    text = os.environ.get("ROTORJAX_CPU_DEVICES", "")
+    try:
+        n = int(text) if text else len(os.sched_getaffinity(0))
+    except (ValueError, AttributeError):
+        n = os.cpu_count() or 1
+    if n > 1:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
 
 
 def main(argv=None) -> int:
@@ -691,6 +832,8 @@ def main(argv=None) -> int:
         if not getattr(args, "command", None):
             parser.print_help()
             return EXIT_USAGE
+        if args.command == "sweep":
+            _use_cpu_cores()
         return args.func(args)
     except BrokenPipeError:
         # output piped into e.g. `head`, which closed early: not an error

@@ -8,7 +8,7 @@ import pytest
 
 import rotorjax
 from rotorjax import scenarios
-from rotorjax.tuning import D_REF, _loss, tune
+from rotorjax.tuning import D_REF, Objective, _loss, control_current, set_tunable, terms_from_series, tune
 
 T = 1.0
 
@@ -18,41 +18,84 @@ def _loop():
 
 
 def test_gradient_vs_central_difference():
+    """Jeffcott, dG and dH, effort and penalty on (the bound 0.3 A is active): grad vs central differences."""
     loop = _loop()
     x0 = rotorjax.default_initial_state(loop.plant)
-    names = ("dG", "dH")
+    obj = Objective(effort_weight=0.1, current_max=0.3, current_penalty=10.0)
+    layout = (("dG", 0, 1), ("dH", 1, 1))
+    loss = lambda th: _loss(th, [loop], layout, x0, T, rotorjax.ETDRK4(), obj)  # noqa: E731
     theta = jnp.log(jnp.asarray([5000.0, 500.0]))
-    f = jax.jit(_loss, static_argnums=(2, 4, 5))
-    g = jax.jit(jax.grad(_loss), static_argnums=(2, 4, 5))(theta, [loop], names, x0, T, rotorjax.ETDRK4())
-    for i in range(2):
-        h = 1e-4
-        e = jnp.zeros(2).at[i].set(h)
-        fd = (f(theta + e, [loop], names, x0, T, rotorjax.ETDRK4()) - f(theta - e, [loop], names, x0, T, rotorjax.ETDRK4())) / (2 * h)
-        np.testing.assert_allclose(g[i], fd, rtol=1e-4)
+    _fd_check(loss, theta, h=1e-4)
+    terms = jax.jit(lambda th: rotorjax.tuning._mean_terms(th, [loop], layout, x0, T, rotorjax.ETDRK4(), obj))(theta)
+    assert float(terms["penalty"]) > 0 and float(terms["effort"]) > 0
+
+
+def _diffrax_terms(sim, loop, values, objective):
+    """The objective from an independent adaptive diffrax run (Tsit5, rtol 1e-8) of the same loop."""
+    lp = set_tunable(loop, values)
+    r = sim(lp, None, T, rotorjax.SolverSettings())
+    cur = jax.vmap(lambda t, x, c: control_current(lp.plant, lp.controller.output(t, c, x, lp.plant)))(
+        r.ts, r.states, r.controller_states)
+    return {k: float(v) for k, v in terms_from_series(r.displacements, cur, lp.plant, objective).items()}
 
 
 def test_tune_lowers_the_loss_checked_by_diffrax(sim):
     loop = _loop()
     res = tune([loop], ("dG", "dH"), t_end=T, steps=6, learning_rate=0.3)
     assert res.loss_tuned < res.loss_initial
+    assert res.terms_initial["penalty"] > 0  # the thesis' Hp needs more than the 1 A bias current
+    before = _diffrax_terms(sim, loop, res.initial, res.objective)
+    after = _diffrax_terms(sim, loop, res.tuned, res.objective)
+    np.testing.assert_allclose(before["total"], res.loss_initial, rtol=1e-4)
+    np.testing.assert_allclose(after["total"], res.loss_tuned, rtol=1e-4)
+    assert after["total"] < before["total"]
+    for key in ("displacement", "effort", "penalty"):
+        np.testing.assert_allclose(before[key], res.terms_initial[key], rtol=1e-4, err_msg=key)
 
-    def diffrax_cost(values):
-        r = sim(rotorjax.set_params(loop, values), None, T, rotorjax.SolverSettings())
-        return float(np.mean(np.sum(np.asarray(r.displacements) ** 2, axis=-1)) / D_REF**2)
 
-    before, after = diffrax_cost(res.initial), diffrax_cost(res.tuned)
-    np.testing.assert_allclose(before, res.loss_initial, rtol=1e-4)
-    assert after < before
+def _fd_check(loss, theta, h=1e-5, rtol=1e-4):
+    g = jax.jit(jax.grad(loss))(theta)
+    f = jax.jit(loss)
+    for i in range(theta.shape[0]):
+        e = jnp.zeros_like(theta).at[i].set(h)
+        fd = (f(theta + e) - f(theta - e)) / (2 * h)
+        np.testing.assert_allclose(g[i], fd, rtol=rtol, err_msg=f"parameter {i}")
+    return g
+
+
+def test_gradient_hub_observer_poles_vs_central_difference():
+    """Hub (6.16 settings, Hp from 0): dG, dH and all four observer poles, effort and bound on."""
+    loop = scenarios.get("fig6.16").build("thesis_code_conditioned", t_on_H=0.0)
+    x0 = rotorjax.get_model("flexhub").default_x0(loop.plant)
+    obj = Objective(effort_weight=0.1, current_max=0.05, current_penalty=10.0)
+    layout = (("dG", 0, 1), ("dH", 1, 1), ("observer_poles", 2, 4))
+    settings = rotorjax.ETDRK4(stop_at_clearance=False)
+    theta = jnp.log(jnp.asarray([1.5e8, 100.0, 100.0, 200.0, 300.0, 400.0]))
+    loss = lambda th: _loss(th, [loop], layout, x0, 0.05, settings, obj)  # noqa: E731
+    g = _fd_check(loss, theta)
+    assert np.all(np.abs(np.asarray(g)) > 0)
 
 
 def test_tune_bad_input():
     loop = _loop()
     with pytest.raises(ValueError, match="unknown parameter"):
         tune([loop], ("nope",), steps=1)
+    with pytest.raises(ValueError, match="unknown parameter 'observer_poles'"):
+        tune([loop], ("observer_poles",), steps=1)  # the Jeffcott ADR has no observer
     with pytest.raises(ValueError, match="must start positive"):
         tune([rotorjax.set_params(loop, {"dG": 0.0})], ("dG",), steps=1)
     with pytest.raises(ValueError, match="steps must be >= 1"):
         tune([loop], steps=0)
+    with pytest.raises(ValueError, match="current_max must be > 0"):
+        tune([loop], steps=1, current_max=-1.0)
+    with pytest.raises(ValueError, match="current_max must be > 0"):
+        tune([loop], steps=1, current_max=float("nan"))
+    with pytest.raises(ValueError, match="effort_weight must be"):
+        tune([loop], steps=1, effort_weight=float("nan"))
+    with pytest.raises(ValueError, match="x0 must be finite"):
+        tune([loop], steps=1, x0=[float("nan"), 0, 0, 0])
+    with pytest.raises(ValueError, match="observer_poles must be negative"):
+        set_tunable(scenarios.get("fig6.16").build("thesis_code_conditioned"), {"observer_poles": [1.0, -2, -3, -4]})
 
 
 def test_cli_tune_json_units_and_errors(tmp_path, capsys):
@@ -74,6 +117,32 @@ def test_cli_tune_json_units_and_errors(tmp_path, capsys):
     for argv, msg in ((["tune", "jeffcott", "--omega", "a,b"], "comma-separated"),
                       (["tune", "jeffcott", "--omega", "50", "--param", "m"], "--param"),
                       (["tune", "jeffcott", "--omega", "50", "--steps", "0"], "--steps"),
-                      (["tune", "jeffcott", "--omega", "-5"], "omega")):
+                      (["tune", "jeffcott", "--omega", "-5"], "omega"),
+                      (["tune", "jeffcott", "--omega", "50", "--current-max", "-1"], "--current-max"),
+                      (["tune", "jeffcott", "--omega", "50", "--current-max", "nan"], "--current-max"),
+                      (["tune", "jeffcott", "--omega", "50", "--effort-weight", "-1"], "--effort-weight"),
+                      (["tune", "jeffcott", "--omega", "50", "--param", "observer_poles"], "--param"),
+                      (["simulate", "jeffcott", "--observer-poles", "-1,-2"], "observer")):
         assert main(argv) == 2
         assert msg in capsys.readouterr().err
+
+
+def test_cli_tune_observer_poles_feed_back_into_simulate(capsys):
+    import json
+
+    from rotorjax.cli import main
+
+    rc = main(["tune", "flexhub", "--preset", "thesis_code_conditioned", "--omega", "80", "--imbalance", "0.005",
+               "--param", "dG,observer_poles", "--steps", "1", "--t-end", "0.05", "--effort-weight", "0.01",
+               "--current-max", "2", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["initial"]["observer_poles"] == [-100.0, -200.0, -300.0, -400.0]
+    assert out["initial"]["dG"] == 1500.0 and out["current_max"] == 2.0 and out["effort_weight"] == 0.01
+    assert set(out["terms_tuned"]) == {"displacement", "effort", "penalty", "total"}
+    assert len(out["tuned"]["observer_poles"]) == 4 and all(p < 0 for p in out["tuned"]["observer_poles"])
+    poles = ",".join(str(p) for p in out["tuned"]["observer_poles"])
+    assert main(["simulate", "flexhub", "--scenario", "fig6.16", "--preset", "thesis_code_conditioned",
+                 "--t-end", "0.05", "--dG", str(out["tuned"]["dG"]), f"--observer-poles={poles}", "--json"]) == 0
+    sim = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(sim["controller"]["observer_poles"], out["tuned"]["observer_poles"])
