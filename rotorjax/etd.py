@@ -267,6 +267,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     n_steps = int(round(float(t_end) / h))
     if abs(n_steps * h - float(t_end)) > 1e-9 * float(t_end) or n_steps % settings.steps_per_bin:
         raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s for ETDRK4 (the metrics' bins)")
+    loop = loop.prepared()
     plant = loop.plant
     x, c = loop.initial_state(x0)
     L = _linear_part(loop)

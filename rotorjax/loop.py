@@ -46,6 +46,11 @@ class ClosedLoop(eqx.Module):
             raise ValueError(f"initial plant state must have shape ({self.plant.n_states},), got {x0.shape}")
         return (x0, self.controller.init_state_from(self.plant, x0))
 
+    def prepared(self) -> "ClosedLoop":
+        """The same loop with the controller's run-constant quantities precomputed
+        (:meth:`AbstractController.prepare`); used once per run by the fixed-step integrator."""
+        return ClosedLoop(self.plant, self.controller.prepare(self.plant))
+
     def vector_field(self, t, y, args=None):
         """d/dt of the augmented state ``(x, c)``; signature fits ``diffrax.ODETerm``."""
         x, c = y

@@ -192,6 +192,7 @@ def trajectory(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), chec
     spb = settings.steps_per_bin
     if not float(t_end) > 0 or abs(n_steps * h - float(t_end)) > 1e-9 * float(t_end) or n_steps % spb:
         raise ValueError(f"t_end = {t_end} s must be a positive whole multiple of {etd.BIN} s")
+    loop = loop.prepared()
     plant = loop.plant
     x, c = loop.initial_state(x0)
     step = etd._make_step(loop, etd._linear_part(loop), h)

@@ -5,7 +5,9 @@ import os
 import subprocess
 import sys
 
+import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.linalg
@@ -242,3 +244,27 @@ def test_anisotropic_hub_is_not_claimed_linear():
     x = np.array([1.0, -0.5, 0.3, 0.8, 2.0, -1.0, 0.5, 1.5]) * 1e-3
     A, B = (np.asarray(M) for M in p.linearise())
     assert not np.allclose(np.asarray(p.free_dynamics(0.3, x, np.zeros(2))), A @ x, rtol=1e-6)
+
+
+@pytest.mark.parametrize("preset", ["thesis_code", "thesis_code_conditioned"])
+def test_prepared_observer_gives_the_same_vector_field(preset):
+    """ObservedADR.prepare caches T, B and the LU factors of [C; T]: the loop's vector field
+    (and its gradient in an observer pole) equals the uncached one."""
+    loop = scenarios.get("fig6.16").build(preset)
+    prep = loop.prepared()
+    assert prep.controller.cache is not None and loop.controller.cache is None
+    x0 = np.array([1.5e-3, -1.0e-3, 0.2e-3, 0.1e-3, 0.01, -0.02, 0.0, 0.03])
+    y = loop.initial_state(x0)
+    y = (y[0], jax.tree.map(lambda a: a + 0.3 * jnp.ones_like(a), y[1]))
+    f0 = loop.vector_field(0.37, y)
+    f1 = prep.vector_field(0.37, y)
+    for a, b in zip(jax.tree.leaves(f0), jax.tree.leaves(f1)):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-7, atol=1e-9 * (np.abs(np.asarray(a)).max() + 1e-30))
+
+    def z_rate(pole, prepared):
+        lp = eqx.tree_at(lambda l: l.controller.observer.poles, loop, jnp.asarray(loop.controller.observer.poles).at[0].set(pole))
+        lp = lp.prepared() if prepared else lp
+        return jnp.sum(lp.vector_field(0.37, y)[1].z)
+
+    p0 = jnp.asarray(loop.controller.observer.poles)[0]
+    np.testing.assert_allclose(jax.grad(z_rate)(p0, True), jax.grad(z_rate)(p0, False), rtol=1e-6)

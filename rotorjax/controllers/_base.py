@@ -51,6 +51,12 @@ class AbstractController(eqx.Module):
         """
         return None
 
+    def prepare(self, plant):
+        """This controller with what stays constant along a run on ``plant`` precomputed
+        (the fixed-step integrators call it once, before their time loop; the result
+        gives the same outputs and rates). Default: ``self``."""
+        return self
+
 
 class NoControl(AbstractController):
     """No additional control: ``u = 0`` (the plant's own levitation loop only)."""
@@ -92,6 +98,9 @@ class Parallel(AbstractController):
 
     def rates(self, t, state, x, plant):
         return tuple(c.rates(t, s, x, plant) for c, s in zip(self.members, state))
+
+    def prepare(self, plant):
+        return Parallel(tuple(c.prepare(plant) for c in self.members))
 
     def feedback_matrix(self, plant):
         Ks = [c.feedback_matrix(plant) for c in self.members]

@@ -25,6 +25,8 @@ adaptive gains ``Gp``, ``Hp``, and it reads only the measured outputs
 from __future__ import annotations
 
 import equinox as eqx
+import jax
+import jax.scipy.linalg
 import jax.numpy as jnp
 import numpy as np
 from jax.core import Tracer
@@ -145,6 +147,10 @@ class ObservedADR(AbstractController):
     feed: str = eqx.field(static=True, default="adr")
     z0: str = eqx.field(static=True, default="zero")
     harmonic: bool = eqx.field(static=True, default=False)
+    cache: tuple | None = None
+    """Set by :meth:`prepare` only: ``(T, B, lu, piv)`` of one plant (T, the model's B
+    and the LU factors of ``[C; T]``), so that a run does not re-solve them at every
+    evaluation. ``None``: recomputed from the plant each time."""
 
     def __check_init__(self):
         if self.feed not in _FEEDS:
@@ -166,6 +172,8 @@ class ObservedADR(AbstractController):
         return A, B
 
     def _matrices(self, plant):
+        if self.cache is not None:
+            return self.cache[0], self.cache[1]
         A, B = self.model(plant)
         if jnp.shape(self.observer.C)[1] != A.shape[0]:
             raise ValueError(
@@ -173,13 +181,26 @@ class ObservedADR(AbstractController):
             )
         return self.observer.solve_T(A), B
 
+    def prepare(self, plant):
+        """The observer's T, B and the LU factors of ``[C; T]`` for ``plant``, computed once
+        (differentiable in the poles like the uncached path; same outputs to round-off)."""
+        T, B = self._matrices(plant)
+        lu, piv = jax.scipy.linalg.lu_factor(self.observer.estimator_matrix(T))
+        return eqx.tree_at(lambda c: c.cache, self, (T, B, lu, piv), is_leaf=lambda v: v is None)
+
+    def _x_hat(self, T, y, z, plant):
+        if self.cache is not None:
+            _, _, lu, piv = self.cache
+            return jax.scipy.linalg.lu_solve((lu, piv), jnp.concatenate([y, z]))[: plant.n_states]
+        return self.observer.estimate(T, y, z)[: plant.n_states]
+
     def _y(self, x):
         return jnp.asarray(self.observer.C)[:, : x.shape[0]] @ x
 
     def estimate(self, t, state, x, plant):
         """``x_hat`` (n,) of the plant state from the measured ``y = C x`` and the observer state."""
         T, _ = self._matrices(plant)
-        return self.observer.estimate(T, self._y(x), state.z)[: plant.n_states]
+        return self._x_hat(T, self._y(x), state.z, plant)
 
     def _pad(self, x, T):
         return jnp.concatenate([x, jnp.zeros(T.shape[1] - x.shape[0], dtype=x.dtype)])
@@ -212,7 +233,7 @@ class ObservedADR(AbstractController):
     def rates(self, t, state, x, plant):
         T, B = self._matrices(plant)
         y = self._y(x)
-        x_hat = self.observer.estimate(T, y, state.z)[: plant.n_states]
+        x_hat = self._x_hat(T, y, state.z, plant)
         u = self.adr.output(t, state.adr, x_hat, plant)
         dz = self.observer.rates(T, B, state.z, self._fed_input(u, x, plant), y)
         return ObservedADRState(z=dz, adr=self.adr.rates(t, state.adr, x_hat, plant))
