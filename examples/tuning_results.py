@@ -34,6 +34,7 @@ Run: ``python examples/tuning_results.py [--steps N]`` (a few minutes on 2 cores
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 
@@ -56,8 +57,10 @@ CASES = (
      {"current_max": math.inf}),
     ("hub 6.16", "flexhub", "thesis_code", "imbalance_aware", ("fig6.16",), ("dG", "dH", "observer_poles"), 3.0,
      0.3, {}),
-    ("hub 6.17", "flexhub", "thesis_code", "imbalance_aware", ("fig6.17",), ("dG", "dH", "observer_poles"), 3.0,
-     0.3, {}),
+    # 6.17: a horizon continuation (15 steps on 0.5 s, then 15 on 1.5 s): tuned on 3 s from the thesis'
+    # gains the run stays in the early-gap basin (measured: J 12.6 -> 3.9, still reaching the gap)
+    ("hub 6.17", "flexhub", "thesis_code", "imbalance_aware", ("fig6.17",), ("dG", "dH", "observer_poles"),
+     ((0.5, 15), (1.5, 15)), 0.3, {}),
     ("shaft 6.30", "flexshaft", "fe_listing", None, ("fig6.30",), ("dG", "dH"), 5.0, 0.3, {}),
 )
 
@@ -124,7 +127,15 @@ def main(argv=None):
         loops = [build(n, preset, observer) for n in names]
         x0 = spec.default_x0(loops[0].plant)
         t0 = time.perf_counter()
-        res = tune(loops, params, x0=x0, t_end=t_tune, steps=args.steps, learning_rate=lr, **opts)
+        stages = t_tune if isinstance(t_tune, tuple) else ((t_tune, args.steps),)
+        cur = loops
+        for horizon, n_steps in stages:  # a continuation: each stage starts where the last one ended
+            res = tune(cur, params, x0=x0, t_end=horizon, steps=n_steps, learning_rate=lr, **opts)
+            cur = [set_tunable(lp, res.tuned) for lp in loops]
+        t_tune = stages[-1][0]
+        if len(stages) > 1:  # before/after on the last horizon (the ETDRK4 objective the last stage saw)
+            first = tune(loops, params, x0=x0, t_end=t_tune, steps=1, learning_rate=1e-12, **opts)
+            res = dataclasses.replace(res, initial=first.initial, loss_initial=first.loss_initial)
         wall = time.perf_counter() - t0
         for name, loop in zip(names, loops):
             t_end = scenarios.get(name).t_end
@@ -133,7 +144,8 @@ def main(argv=None):
             shown = preset + (f", observer {observer}" if observer else "")
             rows.append((label, name, shown, fmt_values(spec, res.initial), fmt_values(spec, res.tuned),
                          res.loss_initial, res.loss_tuned, before, after, wall, t_tune))
-        print(f"# {label}: tuned in {wall:.0f} s ({args.steps} Adam steps, {t_tune:g} s horizon); "
+        how = ", then ".join(f"{n} Adam steps on {h:g} s" for h, n in stages)
+        print(f"# {label}: tuned in {wall:.0f} s ({how}); "
               f"tuned values (stored units): {res.tuned}", flush=True)
     print()
     print("| case | scenario (preset) | thesis gains | tuned | J, ETDRK4, tuning horizon | J, diffrax, tuning horizon | "
