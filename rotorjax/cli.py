@@ -481,6 +481,27 @@ def _init_distributed(args) -> None:
         raise ValueError(f"--distributed: jax.distributed.initialize failed: {str(err).splitlines()[0]}") from None
 
 
+class _StdoutToStderr:
+    """Point file descriptor 1 at stderr for a while (C libraries such as gloo print on it
+    while a distributed sweep computes; the command's own output comes after)."""
+
+    def __enter__(self):
+        import os
+
+        sys.stdout.flush()
+        self.saved = os.dup(1)
+        os.dup2(2, 1)
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        sys.stdout.flush()
+        os.dup2(self.saved, 1)
+        os.close(self.saved)
+        return False
+
+
 def cmd_sweep(args) -> int:
     from .etd import ETDRK4
     from .params import parameter_names
@@ -524,8 +545,12 @@ def cmd_sweep(args) -> int:
         "rotorjax_version": __version__,
         "jax_version": jax.__version__,
     }
+    import contextlib
+
+    quiet = _StdoutToStderr() if args.distributed else contextlib.nullcontext()
     if args.save_series:
-        res = sweep(loop, grid, x0, t_end, settings, save_series=True)
+        with quiet:
+            res = sweep(loop, grid, x0, t_end, settings, save_series=True)
         arrays = _chunk_arrays(res)
         arrays["series_displacements"] = np.asarray(res.displacements)
         for k, v in grid.items():
@@ -547,8 +572,9 @@ def cmd_sweep(args) -> int:
         if out is None:
             tmpdir = tempfile.mkdtemp(prefix="rotorjax-sweep-")
             out = os.path.join(tmpdir, "sweep.npz")
-        arrays = run_sweep_to_disk(loop, grid, out, x0=x0, t_end=t_end, settings=settings, meta=meta,
-                                   chunk=args.chunk, resume=args.resume, progress=_progress_printer())
+        with quiet:
+            arrays = run_sweep_to_disk(loop, grid, out, x0=x0, t_end=t_end, settings=settings, meta=meta,
+                                       chunk=args.chunk, resume=args.resume, progress=_progress_printer())
         if tmpdir is not None:
             import shutil
 

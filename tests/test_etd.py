@@ -207,8 +207,8 @@ def test_two_process_distributed_sweep(tmp_path):
     outs = [p.communicate(timeout=300) for p in procs]
     for p, (o, e) in zip(procs, outs):
         assert p.returncode == 0, e[-2000:]
-    assert "5 runs" in outs[0][0] and "runs" not in outs[1][0]  # process 0 reports, process 1 does not
-    # (gloo itself prints a "[Gloo] Rank i is connected" line on stdout)
+    # process 0 reports, process 1 does not; gloo's "[Gloo] Rank i is connected" goes to stderr
+    assert "5 runs" in outs[0][0] and "Gloo" not in outs[0][0] and outs[1][0].strip() == ""
     from rotorjax.cli import main
 
     single = tmp_path / "single.npz"
