@@ -144,11 +144,6 @@ class FlexHubSpec(ModelSpec):
         (flexhub11_ver.m, Eq. 5.63)."""
         return {"CG": CG.copy(), "CH": CH.copy(), "Cx": CX.copy()}
 
-    def default_x0(self, plant):
-        """flexhub10.m: shaft at (1.5e-3, -1.0e-3) m, rim at the origin, at rest."""
-        x0 = np.zeros(8)
-        x0[:2] = (1.5e-3, -1.0e-3)
-        return jnp.asarray(x0)
 
 
 FLEXHUB = FlexHubSpec(

@@ -152,12 +152,6 @@ class FlexShaftModelSpec(ModelSpec):
             "CH": np.asarray(plant.CH()),
         }
 
-    def default_x0(self, plant):
-        """Model.m/Flex_Damp.m: ``q(1) = 5e-4``, ``q(5) = -1e-4`` (first mode, x and y), rest zero."""
-        x0 = np.zeros(plant.n_states)
-        x0[0] = 5e-4
-        x0[plant.n_modes] = -1e-4
-        return jnp.asarray(x0)
 
 
 _DESCRIPTIONS = {

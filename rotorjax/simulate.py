@@ -24,7 +24,6 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from ._validate import check_finite, check_positive
@@ -92,11 +91,10 @@ class SimulationResult(eqx.Module):
 
 
 def default_initial_state(plant):
-    """Default plant initial state: displacement (0.5e-3, -1.2e-3) m at rest (jeff_fixed.m),
-    put on the plant's first two displacement coordinates."""
-    x0 = np.zeros(plant.n_states)
-    x0[:2] = (0.5e-3, -1.2e-3)
-    return jnp.asarray(x0)
+    """The plant's default initial state, ``plant.default_state()`` (n_states,): the
+    listings' starts, e.g. (0.5e-3, -1.2e-3) m at rest for the Jeffcott rotor
+    (jeff_fixed.m), flexhub10.m's and Model.m's for the hub and the shaft."""
+    return jnp.asarray(plant.default_state(), dtype=float)
 
 
 def _check_run(loop, x0, t_end):

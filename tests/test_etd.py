@@ -268,3 +268,20 @@ def test_prepared_observer_gives_the_same_vector_field(preset):
 
     p0 = jnp.asarray(loop.controller.observer.poles)[0]
     np.testing.assert_allclose(jax.grad(z_rate)(p0, True), jax.grad(z_rate)(p0, False), rtol=1e-6)
+
+
+@pytest.mark.parametrize("model", ["jeffcott", "flexhub", "flexshaft"])
+def test_library_default_state_is_the_listings(model):
+    """simulate/sweep without x0 start where the listings (and the CLI) start: jeff_fixed.m's
+    (0.5, -1.2) mm, flexhub10.m's shaft at (1.5, -1.0) mm with the rim at rest at the origin,
+    Model.m's q(1) = 5e-4, q(5) = -1e-4 (typed in here)."""
+    p = rotorjax.get_model(model).make_plant()
+    want = np.zeros(p.n_states)
+    if model == "jeffcott":
+        want[:2] = (0.5e-3, -1.2e-3)
+    elif model == "flexhub":
+        want[:2] = (1.5e-3, -1.0e-3)
+    else:
+        want[0], want[4] = 5e-4, -1e-4  # 4 modes: q(5) is the first y modal coordinate
+    np.testing.assert_array_equal(np.asarray(rotorjax.default_initial_state(p)), want)
+    np.testing.assert_array_equal(np.asarray(rotorjax.get_model(model).default_x0(p)), want)

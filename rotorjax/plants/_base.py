@@ -22,6 +22,7 @@ from typing import ClassVar
 
 import equinox as eqx
 import jax
+import numpy as np
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -64,6 +65,15 @@ class AbstractPlant(eqx.Module):
         """Angular frequency (rad/s) of the imbalance forcing and of phi_d."""
 
     # ---- derived -------------------------------------------------------------
+    def default_state(self):
+        """Default initial state (n_states,), SI units: displacement (0.5e-3, -1.2e-3) m at
+        rest on the first two coordinates (jeff_fixed.m). Plants whose listing starts
+        elsewhere override it; :func:`rotorjax.simulate`, :func:`rotorjax.sweep` and the
+        CLI use it when no ``x0`` is given."""
+        x0 = np.zeros(self.n_states)
+        x0[:2] = (0.5e-3, -1.2e-3)
+        return jnp.asarray(x0)
+
     @property
     def is_linear(self) -> bool:
         """``free_dynamics(t, x, u) == A x + B u`` at every t (A, B of :meth:`linearise`).

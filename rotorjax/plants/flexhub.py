@@ -169,6 +169,10 @@ class FlexHubPlant(AbstractPlant):
         return -jnp.stack([kX * d[0], kY * d[1]]) - D @ (dv + w * jd)
 
     # ---- AbstractPlant ----------------------------------------------------------
+    def default_state(self):
+        """flexhub10.m: shaft at (1.5e-3, -1.0e-3) m, rim at the origin, at rest, shape (8,)."""
+        return jnp.zeros(8).at[0].set(1.5e-3).at[1].set(-1.0e-3)
+
     @property
     def is_linear(self) -> bool:
         """Linear time-invariant in the isotropic form; the anisotropic hub's damping

@@ -288,6 +288,10 @@ class FlexShaftPlant(AbstractPlant):
         """``CI = zeta diag(omega_i)`` (Eq. 5.82), (nm, nm), 1/s."""
         return jnp.diag(self.zeta * self.frequencies)
 
+    def default_state(self):
+        """Model.m/Flex_Damp.m: ``q(1) = 5e-4``, ``q(5) = -1e-4`` (first mode, x and y), rest zero."""
+        return jnp.zeros(self.n_states).at[0].set(5e-4).at[self.n_modes].set(-1e-4)
+
     # ---- vector field -----------------------------------------------------------------
     def free_dynamics(self, t, x, u):
         """Eq. 5.76/5.77 with the linearised AMBs and amplifiers (Eq. 5.85-5.93), written out."""
