@@ -20,12 +20,11 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
-import time
 
 import jax
 import jax.numpy as jnp
 
+from _timing import median_time
 import rotorjax
 from rotorjax import scenarios
 from rotorjax.models import get_model
@@ -40,12 +39,7 @@ CASES = (
 
 
 def _median_time(fn, repeat):
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
+    return median_time(fn, repeat)
 
 
 def _temp_mib(compiled):

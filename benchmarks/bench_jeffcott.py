@@ -5,7 +5,6 @@ Prints medians (of REPEATS) and ratios measured in the same run. Usage:
 """
 
 import platform
-import statistics
 import sys
 import time
 
@@ -13,6 +12,7 @@ import jax
 import numpy as np
 from scipy.integrate import solve_ivp
 
+import _timing
 import rotorjax
 from rotorjax import scenarios
 
@@ -22,12 +22,7 @@ T_END = 5.0
 
 
 def median_time(fn, repeats=REPEATS):
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    return _timing.median_time(fn, repeats)
 
 
 base = scenarios.get("fig6.3").build("thesis")

@@ -15,13 +15,12 @@ Usage: python benchmarks/bench_stability.py [N]
 """
 
 import platform
-import statistics
 import sys
-import time
 
 import jax
 import numpy as np
 
+import _timing
 import rotorjax
 from rotorjax import ClosedLoop, get_model
 
@@ -35,13 +34,7 @@ CASES = (("jeffcott", "thesis", (0.0, 200.0)), ("flexhub", "thesis", (0.0, 200.0
 
 
 def median_time(fn, repeats=5):
-    fn()
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
+    return _timing.median_time(fn, repeats, warmup=True)
 
 
 def max_re(A):

@@ -15,7 +15,6 @@ Usage: python benchmarks/bench_sweep.py [N_JEFFCOTT] [N_SHAFT]
 
 import platform
 import resource
-import statistics
 import sys
 import time
 
@@ -24,6 +23,7 @@ import jax
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from _timing import median_time
 import rotorjax
 from rotorjax import ETDRK4, get_model, scenarios
 
@@ -33,12 +33,7 @@ T = 5.0
 
 
 def timed(fn, repeats=3):
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
+    return median_time(fn, repeats)
 
 
 base = scenarios.get("fig6.3").build("thesis")
