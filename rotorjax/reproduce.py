@@ -174,14 +174,9 @@ def select(presets=None, only=None) -> list[tuple[str, str, str]]:
 
 # ---- results -----------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Row:
-    """One scenario under one preset: the thesis' statement, our verdict, the metrics.
-
-    Lengths in mm, rates in 1/s, times in s. ``gap_time``: when the run reached the
-    air gap (None if it did not). ``claim_ratio``: see the module docstring.
-    ``matches_documented``: our verdict equals :meth:`Scenario.expected_verdict`, i.e.
-    any disagreement with the thesis is the documented one.
-    """
+class _Checked:
+    """What every report row has: which figure under which preset, the thesis' statement
+    and verdict, ours, and whether they agree."""
 
     scenario: str
     model: str
@@ -190,6 +185,18 @@ class Row:
     thesis_verdict: str
     verdict: str
     agree: bool
+
+
+@dataclass(frozen=True)
+class Row(_Checked):
+    """One scenario under one preset: the thesis' statement, our verdict, the metrics.
+
+    Lengths in mm, rates in 1/s, times in s. ``gap_time``: when the run reached the
+    air gap (None if it did not). ``claim_ratio``: see the module docstring.
+    ``matches_documented``: our verdict equals :meth:`Scenario.expected_verdict`, i.e.
+    any disagreement with the thesis is the documented one.
+    """
+
     matches_documented: bool
     gap_time: float | None
     max_displacement_mm: float
@@ -211,16 +218,9 @@ class Row:
 
 
 @dataclass(frozen=True)
-class OnsetRow:
+class OnsetRow(_Checked):
     """Figure 5.5 under one hub preset: onset speeds (rad/s) of the PD loop, agreement with the thesis."""
 
-    scenario: str
-    model: str
-    preset: str
-    statement: str
-    thesis_verdict: str
-    verdict: str
-    agree: bool
     onset_speeds: tuple
     max_real_at: dict
     figure: str | None = None
