@@ -683,6 +683,8 @@ def cmd_scenarios(args) -> int:
 
 # ---- parser -----------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
+    from .tuning import DEFAULT_CURRENT_PENALTY, DEFAULT_EFFORT_WEIGHT
+
     p = _Parser(prog="rotorjax", description="Rotors on active magnetic bearings with Adaptive Disturbance Rejection.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
 
@@ -762,12 +764,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--steps", type=int, default=20, help="Adam steps")
     sp.add_argument("--learning-rate", dest="learning_rate", type=_float, default=0.2, help="Adam step in log space")
     sp.add_argument("--t-end", dest="t_end", type=_float, default=2.0, help="horizon, s (multiple of 0.05)")
-    sp.add_argument("--effort-weight", dest="effort_weight", type=_float, default=1e-3,
-                    help="weight of the mean squared control current, per A^2 (default 1e-3)")
+    sp.add_argument("--effort-weight", dest="effort_weight", type=_float, default=DEFAULT_EFFORT_WEIGHT,
+                    help=f"weight of the mean squared control current, per A^2 (default {DEFAULT_EFFORT_WEIGHT:g})")
     sp.add_argument("--current-max", dest="current_max", metavar="A",
                     help="bound on each axis' control current, A, or 'inf' (default: the bias current)")
-    sp.add_argument("--current-penalty", dest="current_penalty", type=_float, default=1.0,
-                    help="weight of the squared excess over --current-max, per A^2 (default 1)")
+    sp.add_argument("--current-penalty", dest="current_penalty", type=_float, default=DEFAULT_CURRENT_PENALTY,
+                    help=f"weight of the squared excess over --current-max, per A^2 (default {DEFAULT_CURRENT_PENALTY:g})")
     sp.add_argument("--checkpoint", action="store_true", help="jax.checkpoint per 0.05 s block (less memory)")
     sp.add_argument("--x0", help="initial displacement X,Y in m")
     sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")
