@@ -34,7 +34,7 @@ from .controllers import (
     place_poles,
 )
 from .loop import ClosedLoop
-from .metrics import AMPLITUDE_FLOOR, GROWTH_TOL, Metrics, compute_metrics
+from .metrics import AMPLITUDE_FLOOR, GROWTH_TOL, Metrics, SteadySettling, compute_metrics, steady_state_settling
 from .models import MODELS, ModelSpec, Preset, get_model
 from .params import get_param, parameter_names, set_params
 from .plants import AbstractPlant, FlexHubPlant, FlexShaftPlant, JeffcottPlant, ParamSpec

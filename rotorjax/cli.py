@@ -299,7 +299,7 @@ def cmd_tune(args) -> int:
     from . import scenarios
     from .models import get_model
     from .params import set_params
-    from .tuning import OBSERVER_POLES, bias_current, tunable_names, tune
+    from .tuning import OBSERVER_POLES, bias_current, set_tunable, summarize, tunable_names, tune
 
     spec = get_model(args.model)
     scenario = scenarios.get(args.scenario or _TUNE_SCENARIO[spec.name])
@@ -312,7 +312,8 @@ def cmd_tune(args) -> int:
     imbalances = _parse_list(args.imbalance, "--imbalance") if args.imbalance else [None]
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
-    for opt, v in (("--effort-weight", args.effort_weight), ("--current-penalty", args.current_penalty)):
+    for opt, v in (("--effort-weight", args.effort_weight), ("--current-penalty", args.current_penalty),
+                   ("--growth-weight", args.growth_weight), ("--touchdown-weight", args.touchdown_weight)):
         if v < 0:
             raise ValueError(f"{opt} must be >= 0, got {v}")
     current_max = None
@@ -337,7 +338,11 @@ def cmd_tune(args) -> int:
     x0 = _x0(args, base.plant)
     res = tune(loops, names, x0=x0, t_end=t_end, steps=args.steps, learning_rate=args.learning_rate,
                effort_weight=args.effort_weight, current_max=current_max, current_penalty=args.current_penalty,
-               checkpoint=args.checkpoint)
+               checkpoint=args.checkpoint, growth_weight=args.growth_weight,
+               touchdown_weight=args.touchdown_weight)
+    points = [(w, u) for w in omegas for u in imbalances]  # the order of `loops`
+    checks = [(summarize(lp, x0, t_end, objective=res.objective),
+               summarize(set_tunable(lp, res.tuned), x0, t_end, objective=res.objective)) for lp in loops]
 
     def cli_units(values):
         return {n: (v if n == OBSERVER_POLES else v / spec.adr_scale(n)) for n, v in values.items()}
@@ -352,10 +357,15 @@ def cmd_tune(args) -> int:
                "effort_weight": obj.effort_weight,  # current_max: A (default the bias current); null: no bound
                "current_max": float(bias_current(base.plant)) if obj.current_max is None
                else (None if math.isinf(obj.current_max) else obj.current_max),
-               "current_penalty": obj.current_penalty,
+               "current_penalty": obj.current_penalty, "growth_weight": obj.growth_weight,
+               "touchdown_weight": obj.touchdown_weight,
                "initial": cli, "tuned": tuned, "loss_initial": res.loss_initial, "loss_tuned": res.loss_tuned,
                "terms_initial": res.terms_initial, "terms_tuned": res.terms_tuned,
-               "loss_history": res.history.tolist()}
+               "loss_history": res.history.tolist(),
+               # forward ETDRK4 runs over t_end per operating point (omega-major, as in the lists above)
+               "check": [{"omega": w, **({} if u is None else {"imbalance": u}),
+                          "initial": a.as_dict(), "tuned": b.as_dict()}
+                         for (w, u), (a, b) in zip(points, checks)]}
     lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {t_end:g} s:"]
     lines.append(f"  {'':<16} {'initial':>14} {'tuned':>14}")
     for n in names:
@@ -364,9 +374,17 @@ def cmd_tune(args) -> int:
                 lines.append(f"  {f'pole {k + 1} [1/s]':<16} {a:14.6g} {b:14.6g}")
         else:
             lines.append(f"  {n:<16} {cli[n]:14.6g} {tuned[n]:14.6g}")
-    for key in ("displacement", "effort", "penalty"):
+    for key in ("displacement", "effort", "penalty", "touchdown") + (("growth",) if obj.growth_weight > 0 else ()):
         lines.append(f"  {'J ' + key:<16} {res.terms_initial[key]:14.6g} {res.terms_tuned[key]:14.6g}")
     lines.append(f"  {'loss J':<16} {res.loss_initial:14.6g} {res.loss_tuned:14.6g}")
+    lines.append(f"forward check (ETDRK4, {t_end:g} s) per operating point, thesis -> tuned:")
+    for (w, u), (a, b) in zip(points, checks):
+        def settle(r):
+            return f"{r.steady_settling_time:.3g} s" + ("" if r.steady_settled else " (not settled)")
+        gap = lambda r: "" if r.verdict == "stable" or r.t_final >= t_end - 1e-9 else f" (gap at {r.t_final:.3g} s)"  # noqa: E731
+        lines.append(f"  omega {w:g}" + ("" if u is None else f", imbalance {u:g}") + f": {a.verdict}{gap(a)} -> "
+                     f"{b.verdict}{gap(b)}; settling to the synchronous orbit {settle(a)} -> {settle(b)}; "
+                     f"peak current {a.peak_current:.3g} -> {b.peak_current:.3g} A")
     if OBSERVER_POLES in names:
         poles = ",".join(f"{p:.10g}" for p in tuned[OBSERVER_POLES])
         lines.append(f"  (feed back with: rotorjax simulate ... --observer-poles={poles})")
@@ -683,7 +701,7 @@ def cmd_scenarios(args) -> int:
 
 # ---- parser -----------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    from .tuning import DEFAULT_CURRENT_PENALTY, DEFAULT_EFFORT_WEIGHT
+    from .tuning import DEFAULT_CURRENT_PENALTY, DEFAULT_EFFORT_WEIGHT, DEFAULT_TOUCHDOWN_WEIGHT
 
     p = _Parser(prog="rotorjax", description="Rotors on active magnetic bearings with Adaptive Disturbance Rejection.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
@@ -770,6 +788,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="bound on each axis' control current, A, or 'inf' (default: the bias current)")
     sp.add_argument("--current-penalty", dest="current_penalty", type=_float, default=DEFAULT_CURRENT_PENALTY,
                     help=f"weight of the squared excess over --current-max, per A^2 (default {DEFAULT_CURRENT_PENALTY:g})")
+    sp.add_argument("--growth-weight", dest="growth_weight", type=_float, default=0.0,
+                    help="weight of the squared envelope growth over the horizon's last second, per (0.1 1/s)^2 "
+                         "(default 0: off; needs --t-end >= 1)")
+    sp.add_argument("--touchdown-weight", dest="touchdown_weight", type=_float, default=DEFAULT_TOUCHDOWN_WEIGHT,
+                    help="weight of the share of the horizon after the run reached the air gap "
+                         f"(default {DEFAULT_TOUCHDOWN_WEIGHT:g})")
     sp.add_argument("--checkpoint", action="store_true", help="jax.checkpoint per 0.05 s block (less memory)")
     sp.add_argument("--x0", help="initial displacement X,Y in m")
     sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")

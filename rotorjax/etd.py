@@ -228,7 +228,9 @@ def _onto_gap(plant, x, c, x1, c1):
     clearance (an unstable run with a large Gp can otherwise jump to absurd
     amplitudes in one step), then scaled onto the gap (max|d| = clearance
     (1 + 1e-12), so that the verdict's ``max|d| >= clearance`` holds); the stop time
-    stays the step's end. Returns ``(x1, c1, hit)``, unchanged where not ``hit``.
+    stays the step's end. Returns ``(x1, c1, hit, s)``, unchanged where not ``hit``;
+    ``s`` in [0, 1] is the fraction of the step at the crossing (1 where not ``hit``),
+    so the crossing time ``(k + s) dt`` is differentiable (the tuning's touchdown term).
     """
     r0 = jnp.max(jnp.abs(plant.displacements(x)))
     r1 = jnp.max(jnp.abs(plant.displacements(x1)))
@@ -242,7 +244,7 @@ def _onto_gap(plant, x, c, x1, c1):
     ok = hit & (rs > 0)
     x1 = jnp.where(ok, xs * (plant.clearance * (1.0 + 1e-12) / jnp.where(ok, rs, 1.0)), jnp.where(hit, xs, x1))
     c1 = jax.tree.map(lambda a, b: a + s * (b - a), c, c1)
-    return x1, c1, hit
+    return x1, c1, hit, s
 
 
 def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False) -> ETDResult:
@@ -280,7 +282,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
         k, x, c, acc, stopped = carry
         x1, c1 = step(k.astype(x.dtype) * h, x, c)
         if stop:
-            x1, c1, hit = _onto_gap(plant, x, c, x1, c1)
+            x1, c1, hit, _ = _onto_gap(plant, x, c, x1, c1)
         else:
             hit = jnp.asarray(False)
         d1 = plant.displacements(x1)

@@ -19,6 +19,15 @@ and ``W = 0.5 s``.
   clearance when the run starts at rest), s; 0 if it never does.
   ``settled``: the run is stable and r stayed inside the band over the final
   window (``settling_time <= T - W``).
+- ``steady_settling_time`` (:func:`steady_state_settling`, from saved samples
+  only): the settling time to the run's own synchronous steady state, for
+  imbalance runs whose synchronous residual never enters the band above. With
+  ``s_j(t) = a_j sin(w t) + b_j cos(w t) + c_j`` the ``sync_amplitude`` fit of
+  signal j over the last second and ``e(t) = max_j |d_j(t) - s_j(t)|`` the
+  deviation from that orbit, it is the last sample time at which ``e``
+  exceeds ``SETTLE_FRACTION * max_t e(t)`` (5 % of the largest deviation), s.
+  ``steady_settled``: the run is stable and ``e`` stayed in that band over the
+  final window.
 - ``verdict``: **unstable** when ``max_displacement >= clearance`` (the rotor
   touches the air gap), or when the envelope still grows over the final
   second: ``growth_rate > GROWTH_TOL`` while ``final_amplitude > AMPLITUDE_FLOOR``.
@@ -155,6 +164,54 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance) -> Metrics:
     exceed = valid & (r > band)
     settling = jnp.max(jnp.where(exceed, ts, 0.0))
     return _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling, band)
+
+
+class SteadySettling(eqx.Module):
+    """Settling to the synchronous steady state (module docstring): scalars, or arrays of a grid's shape.
+
+    time : s, the last sample time outside the band (0 if none).
+    settled : bool, stable and inside the band over the final window.
+    band : the band's half-width, m (``SETTLE_FRACTION`` times the largest deviation).
+    """
+
+    time: Float[Array, "..."]
+    settled: Bool[Array, "..."]
+    band: Float[Array, "..."]
+
+
+def steady_state_settling(ts, disp, valid, sync_freq, clearance) -> SteadySettling:
+    """Settling time of one run to its own final synchronous orbit (``steady_settling_time``).
+
+    Parameters
+    ----------
+    ts : (N,) sample times, s (ascending; at least one valid sample in the last second).
+    disp : (N, k) displacement signals, m (entries where ``valid`` is False are ignored).
+    valid : (N,) bool, samples inside the integrated interval.
+    sync_freq : synchronous angular frequency, rad/s (> 0 for a meaningful fit;
+        0 fits only the constant ``c_j``, i.e. settling to rest or an offset).
+    clearance : m (for the verdict that ``settled`` requires).
+
+    For a :class:`rotorjax.SimulationResult` ``r`` of loop ``l``:
+    ``steady_state_settling(r.ts, r.displacements, r.valid, l.plant.synchronous_frequency, l.plant.clearance)``.
+    """
+    ts = jnp.asarray(ts)
+    disp = jnp.asarray(disp)
+    valid = jnp.asarray(valid)
+    if ts.ndim != 1 or disp.ndim != 2 or disp.shape[0] != ts.shape[0] or valid.shape != ts.shape:
+        raise ValueError(f"steady_state_settling: need ts (N,), disp (N, k), valid (N,); got {ts.shape}, "
+                         f"{disp.shape}, {valid.shape}")
+    m = compute_metrics(ts, disp, valid, sync_freq, clearance)
+    T = m.t_final
+    fit = valid & (ts > T - 2 * WINDOW)
+    w = fit.astype(disp.dtype)[:, None]
+    basis = _basis(sync_freq, ts)
+    coef = jnp.linalg.lstsq(basis * w, disp * w)[0]  # (3, k); minimum norm where w == 0 makes it singular
+    e = jnp.max(jnp.abs(disp - basis @ coef), axis=1)
+    e = jnp.where(valid, e, 0.0)
+    band = SETTLE_FRACTION * jnp.max(e)
+    exceed = valid & (e > band) & (band > AMPLITUDE_FLOOR * SETTLE_FRACTION)
+    time = jnp.max(jnp.where(exceed, ts, 0.0))
+    return SteadySettling(time=time, settled=(~m.unstable) & (time <= T - WINDOW), band=band)
 
 
 class MetricsAccumulator(eqx.Module):

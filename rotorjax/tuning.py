@@ -8,6 +8,8 @@ the mean over the points of
     J = (1/(N+1)) sum_k |d(t_k)|^2 / d_ref^2                       (displacement)
       + effort_weight  (1/(N+1)) sum_k |i(t_k)|^2 / i_ref^2          (control effort)
       + current_penalty (1/(N+1)) sum_k sum_j max(|i_j(t_k)| - current_max, 0)^2 / i_ref^2
+      + growth_weight  (max(g, 0) / GROWTH_TOL)^2                    (envelope growth)
+      + touchdown_weight (t_end - t_stop) / t_end                    (touchdown)
 
 over the ``N + 1`` samples ``t_k = k dt`` (dt = 0.5 ms) of a fixed-step ETDRK4
 run (:mod:`rotorjax.etd`) over ``[0, t_end]``, with ``d(t)`` all of the plant's
@@ -37,6 +39,25 @@ shaft's ``IB`` = 0.225 A), the largest control current a differential coil pair
 inf`` switches the penalty off; ``effort_weight = 0`` the effort. Defaults:
 ``effort_weight = 1e-3``, ``current_penalty = 1`` (a 1 A excess held over the
 whole run costs as much as 1 mm rms displacement).
+
+The touchdown term charges a run that reaches the air gap (``t_stop``: the
+crossing time, interpolated inside the step, so the term is differentiable;
+``t_stop = t_end`` for a run that stays inside) for the share of the horizon
+after touchdown. The held samples after the stop already count in the
+displacement term, but only at ``(gap / 1 mm)^2`` (4 for the hub's 2 mm): less
+than a current excess of 2 A. With the default ``touchdown_weight = 100`` a
+touchdown at t = 0 costs as much as 10 mm rms displacement over the whole run,
+so the optimiser never prefers touching down to staying inside unless the
+latter's current excess is about 10 A rms.
+
+The growth term sees what a mean square over a short horizon barely does: a
+slow instability (the shaft's internal damping grows at ~0.3 1/s, a factor 4
+in amplitude over 5 s). ``g = ln(R2/R1) / W`` with R1, R2 the rms of ``|d|``
+over the horizon's last two windows of ``W = 0.5 s`` (the smooth analogue of
+:mod:`rotorjax.metrics`' ``growth_rate``, which uses envelope maxima), scaled
+by the verdict's threshold ``GROWTH_TOL = 0.1 1/s``: a run growing at the
+threshold costs ``growth_weight``. Default ``growth_weight = 0`` (off); it
+needs a horizon of at least 1 s.
 
 Parameters are log-parametrised (``value = exp(theta)``; observer poles
 ``f_i = -exp(theta_i)``), which keeps weights positive and poles stable, and
@@ -91,6 +112,9 @@ OBSERVER_POLES = "observer_poles"
 """Name of the observer-pole vector parameter (negative poles, 1/s)."""
 DEFAULT_EFFORT_WEIGHT = 1e-3
 DEFAULT_CURRENT_PENALTY = 1.0
+DEFAULT_TOUCHDOWN_WEIGHT = 100.0
+GROWTH_WINDOW = 0.5
+"""Window of the growth term, s (the metrics' W)."""
 
 
 # ---- parameters ----------------------------------------------------------------------------------
@@ -170,7 +194,7 @@ def bias_current(plant):
 
 # ---- the differentiable run --------------------------------------------------------------------------
 def trajectory(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), checkpoint: bool = False):
-    """Displacements and control currents of an ETDRK4 run, sampled at ``k dt``, k = 0..N.
+    """Displacements and control currents of an ETDRK4 run, sampled at ``k dt``, k = 0..N, and its stop time.
 
     The same steps as :func:`rotorjax.etd.run` (and its stop at the clearance
     when ``settings.stop_at_clearance``: the crossing step ended on the gap by
@@ -185,7 +209,9 @@ def trajectory(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), chec
 
     Returns
     -------
-    ``(displacements (N + 1, k) m, currents (N + 1, m) A)``.
+    ``(displacements (N + 1, k) m, currents (N + 1, m) A, t_stop s)``; ``t_stop`` is the
+    time the run reached the clearance, interpolated inside the crossing step
+    (differentiable), or ``t_end`` for a run that did not.
     """
     h = float(settings.dt)
     n_steps = int(round(float(t_end) / h))
@@ -203,19 +229,20 @@ def trajectory(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), chec
     stop = settings.stop_at_clearance
 
     def advance(carry, _):
-        k, x, c, i_prev, stopped = carry
-        t1 = (k + 1).astype(x.dtype) * h
-        x1, c1 = step(k.astype(x.dtype) * h, x, c)
+        k, x, c, i_prev, stopped, t_stop = carry
+        kf = k.astype(x.dtype)
+        x1, c1 = step(kf * h, x, c)
         if stop:
-            x1, c1, hit = etd._onto_gap(plant, x, c, x1, c1)
+            x1, c1, hit, frac = etd._onto_gap(plant, x, c, x1, c1)
         else:
-            hit = jnp.asarray(False)
+            hit, frac = jnp.asarray(False), jnp.asarray(1.0)
         active = ~stopped
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(active, a, b), new, old)  # noqa: E731
         x1, c1 = keep((x1, c1), (x, c))
-        i1 = jnp.where(active, current(t1, x1, c1), i_prev)
+        i1 = jnp.where(active, current((kf + 1.0) * h, x1, c1), i_prev)
+        t_stop1 = jnp.where(active & hit, (kf + frac) * h, t_stop)
         stopped1 = stopped | (active & hit)
-        return (k + 1, x1, c1, i1, stopped1), (plant.displacements(x1), i1)
+        return (k + 1, x1, c1, i1, stopped1, t_stop1), (plant.displacements(x1), i1)
 
     def block(carry, _):
         return jax.lax.scan(advance, carry, None, length=spb)
@@ -223,11 +250,11 @@ def trajectory(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), chec
     if checkpoint:
         block = jax.checkpoint(block)
     i0 = current(jnp.asarray(0.0), x, c)
-    carry0 = (jnp.asarray(0), x, c, i0, jnp.asarray(False))
-    _, (ds, cs) = jax.lax.scan(block, carry0, None, length=n_steps // spb)
+    carry0 = (jnp.asarray(0), x, c, i0, jnp.asarray(False), jnp.asarray(n_steps * h, dtype=x.dtype))
+    carry, (ds, cs) = jax.lax.scan(block, carry0, None, length=n_steps // spb)
     disp = jnp.concatenate([plant.displacements(x)[None], ds.reshape(-1, ds.shape[-1])], axis=0)
     cur = jnp.concatenate([i0[None], cs.reshape(-1, cs.shape[-1])], axis=0)
-    return disp, cur
+    return disp, cur, carry[5]
 
 
 # ---- the objective ---------------------------------------------------------------------------------
@@ -240,15 +267,20 @@ class Objective:
         None: the plant's :func:`bias_current`).
     current_penalty : >= 0, weight of the squared excess over the bound.
     checkpoint : ``jax.checkpoint`` per 0.05 s block (see :func:`trajectory`).
+    growth_weight : >= 0, weight of the squared positive envelope growth over the
+        horizon's last second, per GROWTH_TOL^2 (0: off).
+    touchdown_weight : >= 0, weight of the share of the horizon after the run reached the gap.
     """
 
     effort_weight: float = DEFAULT_EFFORT_WEIGHT
     current_max: float | None = None
     current_penalty: float = DEFAULT_CURRENT_PENALTY
     checkpoint: bool = False
+    growth_weight: float = 0.0
+    touchdown_weight: float = DEFAULT_TOUCHDOWN_WEIGHT
 
     def __post_init__(self):
-        for name in ("effort_weight", "current_penalty"):
+        for name in ("effort_weight", "current_penalty", "growth_weight", "touchdown_weight"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -259,24 +291,52 @@ class Objective:
 
 def objective_terms(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), objective: Objective = Objective()):
     """The three terms of J for one loop and their weighted sum: dict of scalars (dimensionless)."""
-    disp, cur = trajectory(loop, x0, t_end, settings, objective.checkpoint)
-    return terms_from_series(disp, cur, loop.plant, objective)
+    disp, cur, t_stop = trajectory(loop, x0, t_end, settings, objective.checkpoint)
+    return terms_from_series(disp, cur, loop.plant, objective, settings.dt, t_stop)
 
 
-def terms_from_series(disp, cur, plant, objective: Objective = Objective()):
-    """J's terms from sampled displacements (N, k) m and currents (N, m) A (any integrator's samples)."""
+def growth_of(disp, dt: float):
+    """Smooth envelope growth rate of sampled displacements (N, k) m at interval ``dt`` s: ``ln(R2/R1)/W``,
+    R1, R2 the rms of |d| over the last two windows of W = 0.5 s, 1/s (0 when both are 0)."""
+    n = int(round(GROWTH_WINDOW / float(dt)))
+    if disp.shape[0] < 2 * n:
+        raise ValueError(f"the growth term needs at least {2 * GROWTH_WINDOW:g} s of samples, got "
+                         f"{disp.shape[0]} samples at {dt} s")
+    r2 = jnp.sum(disp**2, axis=-1) / D_REF**2
+    m1, m2 = jnp.mean(r2[-2 * n:-n]), jnp.mean(r2[-n:])
+    tiny = 1e-300
+    safe1, safe2 = jnp.where(m1 > tiny, m1, 1.0), jnp.where(m2 > tiny, m2, 1.0)
+    return jnp.where((m1 > tiny) & (m2 > tiny), 0.5 * jnp.log(safe2 / safe1) / GROWTH_WINDOW, 0.0)
+
+
+def terms_from_series(disp, cur, plant, objective: Objective = Objective(), dt: float = 5e-4, t_stop=None):
+    """J's terms from sampled displacements (N, k) m and currents (N, m) A (any integrator's samples
+    at interval ``dt``, s, from t = 0; after a stop at the gap, held at the stop values).
+
+    ``t_stop`` : s, when the run reached the gap (None or >= the last sample time: it did not).
+    """
+    from .metrics import GROWTH_TOL
+
     d2 = jnp.mean(jnp.sum(disp**2, axis=-1)) / D_REF**2
     effort = jnp.mean(jnp.sum(cur**2, axis=-1)) / I_REF**2
     bound = bias_current(plant) if objective.current_max is None else objective.current_max
     excess = jnp.maximum(jnp.abs(cur) - bound, 0.0) / I_REF
     penalty = jnp.mean(jnp.sum(excess**2, axis=-1))
     total = d2 + objective.effort_weight * effort + objective.current_penalty * penalty
-    return {"displacement": d2, "effort": effort, "penalty": penalty, "total": total}
+    horizon = (disp.shape[0] - 1) * float(dt)
+    touchdown = (jnp.asarray(0.0) if t_stop is None
+                 else jnp.clip(horizon - jnp.asarray(t_stop, dtype=disp.dtype), 0.0, horizon) / horizon)
+    total = total + objective.touchdown_weight * touchdown
+    terms = {"displacement": d2, "effort": effort, "penalty": penalty, "touchdown": touchdown}
+    if objective.growth_weight > 0:
+        terms["growth"] = (jnp.maximum(growth_of(disp, dt), 0.0) / GROWTH_TOL) ** 2
+        total = total + objective.growth_weight * terms["growth"]
+    return {**terms, "total": total}
 
 
 def displacement_cost(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4()):
     """Mean squared displacement of one run over its samples, in units of ``D_REF^2`` (scalar)."""
-    disp, _ = trajectory(loop, x0, t_end, settings)
+    disp, _, _ = trajectory(loop, x0, t_end, settings)
     return jnp.mean(jnp.sum(disp**2, axis=-1)) / D_REF**2
 
 
@@ -352,6 +412,8 @@ def tune(
     current_max: float | None = None,
     current_penalty: float = DEFAULT_CURRENT_PENALTY,
     checkpoint: bool = False,
+    growth_weight: float = 0.0,
+    touchdown_weight: float = DEFAULT_TOUCHDOWN_WEIGHT,
 ) -> TuneResult:
     """Minimise the mean objective J (module docstring) over ``loops`` w.r.t. the parameters ``names``.
 
@@ -370,6 +432,8 @@ def tune(
         ``math.inf`` switches the penalty off).
     current_penalty : >= 0, weight of the squared hinge beyond ``current_max``.
     checkpoint : ``jax.checkpoint`` per 0.05 s block (less memory, ~1 extra forward run of time).
+    growth_weight : >= 0, weight of the envelope-growth term (module docstring; needs t_end >= 1 s).
+    touchdown_weight : >= 0, weight of the share of the horizon after touchdown on the gap.
 
     Returns
     -------
@@ -387,7 +451,10 @@ def tune(
     if len(set(names)) != len(names):
         raise ValueError(f"tune: repeated parameter names in {names}")
     objective = Objective(float(effort_weight), None if current_max is None else float(current_max),
-                          float(current_penalty), bool(checkpoint))
+                          float(current_penalty), bool(checkpoint), float(growth_weight),
+                          float(touchdown_weight))
+    if objective.growth_weight > 0 and float(t_end) < 2 * GROWTH_WINDOW - 1e-12:
+        raise ValueError(f"tune: the growth term needs t_end >= {2 * GROWTH_WINDOW:g} s, got {t_end}")
     start = _start(loops[0], names)
     for lp in loops[1:]:
         for n in names:
@@ -445,6 +512,56 @@ def _mean_terms(theta, loops, layout, x0, t_end, settings, objective):
     return {k: sum(t[k] for t in terms) / len(terms) for k in terms[0]}
 
 
+@dataclass(frozen=True)
+class RunSummary:
+    """What a before/after table shows for one forward ETDRK4 run (:func:`summarize`).
+
+    verdict : "stable"/"unstable" (:mod:`rotorjax.metrics`). t_final : s (the stop time of a run that reached the gap).
+    max_displacement, sync_amplitude : m. growth_rate : 1/s (metrics' envelope growth).
+    steady_settling_time : s, settling to the run's own synchronous orbit
+        (:func:`rotorjax.metrics.steady_state_settling`); ``steady_settled`` its flag.
+    peak_current : A, the largest control current of any axis (:func:`control_current`).
+    terms : the objective's terms over the run (dict of floats).
+    """
+
+    verdict: str
+    t_final: float
+    max_displacement: float
+    sync_amplitude: float
+    growth_rate: float
+    steady_settling_time: float
+    steady_settled: bool
+    peak_current: float
+    terms: dict
+
+    def as_dict(self):
+        return dict(self.__dict__)
+
+
+def summarize(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), objective: Objective = Objective()):
+    """Forward run of ``loop`` from ``x0`` over ``t_end`` s (ETDRK4, the tuning's integrator) -> :class:`RunSummary`."""
+    from .metrics import compute_metrics, steady_state_settling
+
+    x0 = jnp.asarray(x0, float)
+    disp, cur, t_stop = jax.jit(trajectory, static_argnums=(2, 3))(loop, x0, float(t_end), settings)
+    plant = loop.plant
+    ts = jnp.arange(disp.shape[0]) * float(settings.dt)
+    r = jnp.max(jnp.abs(disp), axis=1)
+    hit = r >= plant.clearance * (1 - 1e-9)  # a stopped run ends on the gap (etd._onto_gap)
+    first = jnp.where(jnp.any(hit), jnp.argmax(hit), disp.shape[0] - 1)
+    valid = jnp.arange(disp.shape[0]) <= first
+    m = compute_metrics(ts, disp, valid, plant.synchronous_frequency, plant.clearance)
+    st = steady_state_settling(ts, disp, valid, plant.synchronous_frequency, plant.clearance)
+    terms = terms_from_series(disp, cur, plant, objective, settings.dt, t_stop)
+    return RunSummary(
+        verdict=str(m.verdict), t_final=float(m.t_final), max_displacement=float(m.max_displacement),
+        sync_amplitude=float(m.sync_amplitude), growth_rate=float(m.growth_rate),
+        steady_settling_time=float(st.time), steady_settled=bool(st.settled),
+        peak_current=float(jnp.max(jnp.where(valid[:, None], jnp.abs(cur), 0.0))),
+        terms={k: float(v) for k, v in terms.items()},
+    )
+
+
 # ---- sensitivities -------------------------------------------------------------------------------------
 def _final_window(disp, dt, window=0.5):
     n = int(round(window / dt))
@@ -485,13 +602,13 @@ def metric_values(loop, metrics, x0, t_end: float, settings: etd.ETDRK4 = etd.ET
         need = 1.0 if metric == "sync_amplitude" else (0.5 if metric == "final_amplitude" else 0.0)
         if t_end < need - 1e-12:
             raise ValueError(f"metric {metric} needs t_end >= {need:g} s (its fit/window), got {t_end}")
-    disp, cur = trajectory(loop, x0, t_end, settings, objective.checkpoint)
+    disp, cur, t_stop = trajectory(loop, x0, t_end, settings, objective.checkpoint)
     out = []
     for metric in metrics:
         if metric == "mean_square":
             out.append(jnp.mean(jnp.sum(disp**2, axis=-1)) / D_REF**2)
         elif metric == "objective":
-            out.append(terms_from_series(disp, cur, loop.plant, objective)["total"])
+            out.append(terms_from_series(disp, cur, loop.plant, objective, settings.dt, t_stop)["total"])
         elif metric == "sync_amplitude":
             out.append(_sync_amplitude(disp, float(settings.dt), loop.plant.synchronous_frequency))
         else:

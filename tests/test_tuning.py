@@ -139,10 +139,79 @@ def test_cli_tune_observer_poles_feed_back_into_simulate(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["initial"]["observer_poles"] == [-100.0, -200.0, -300.0, -400.0]
     assert out["initial"]["dG"] == 1500.0 and out["current_max"] == 2.0 and out["effort_weight"] == 0.01
-    assert set(out["terms_tuned"]) == {"displacement", "effort", "penalty", "total"}
+    assert set(out["terms_tuned"]) == {"displacement", "effort", "penalty", "touchdown", "total"}
+    assert out["touchdown_weight"] == 100.0 and out["check"][0]["tuned"]["verdict"] in ("stable", "unstable")
     assert len(out["tuned"]["observer_poles"]) == 4 and all(p < 0 for p in out["tuned"]["observer_poles"])
     poles = ",".join(str(p) for p in out["tuned"]["observer_poles"])
     assert main(["simulate", "flexhub", "--scenario", "fig6.16", "--preset", "thesis_code_conditioned",
                  "--t-end", "0.05", "--dG", str(out["tuned"]["dG"]), f"--observer-poles={poles}", "--json"]) == 0
     sim = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(sim["controller"]["observer_poles"], out["tuned"]["observer_poles"])
+
+
+def test_etdrk4_gradient_agrees_with_the_gradient_through_diffrax():
+    """Reverse mode through the ETDRK4 scan vs reverse mode through diffrax (Tsit5, rtol 1e-8,
+    RecursiveCheckpointAdjoint): two independent discretisations of the same continuous derivative."""
+    loop = _loop()
+    x0 = rotorjax.default_initial_state(loop.plant)
+
+    def values(th):
+        return {"dG": jnp.exp(th[0]), "dH": jnp.exp(th[1])}
+
+    def j_etd(th):
+        d, _, _ = rotorjax.tuning.trajectory(set_tunable(loop, values(th)), x0, 0.5)
+        return jnp.mean(jnp.sum(d**2, -1)) / D_REF**2
+
+    def j_dfx(th):
+        r = rotorjax.simulate(set_tunable(loop, values(th)), x0, 0.5, rotorjax.SolverSettings())
+        return jnp.mean(jnp.sum(r.displacements**2, -1)) / D_REF**2
+
+    th = jnp.log(jnp.asarray([5000.0, 500.0]))
+    v1, g1 = jax.jit(jax.value_and_grad(j_etd))(th)
+    v2, g2 = jax.jit(jax.value_and_grad(j_dfx))(th)
+    np.testing.assert_allclose(v1, v2, rtol=1e-5)
+    np.testing.assert_allclose(g1, g2, rtol=1e-4)
+    assert np.all(np.abs(np.asarray(g1)) > 1e-3)
+
+
+def test_touchdown_term_time_and_gradient():
+    """A run that reaches the gap (Jeffcott, `thesis` preset: the 5 mm eccentricity at Omega): t_stop
+    vs the diffrax event time, the term's value from it, and grad vs central differences."""
+    loop = scenarios.get("fig6.4").build("thesis")
+    x0 = rotorjax.default_initial_state(loop.plant)
+    d, c, t_stop = jax.jit(rotorjax.tuning.trajectory, static_argnums=(2,))(loop, x0, 0.05)
+    r = rotorjax.simulate(loop, x0, 0.05, rotorjax.SolverSettings(rtol=1e-10, atol=1e-14))
+    assert bool(r.stopped)
+    t_event = float(np.max(np.asarray(r.ts)[np.asarray(r.valid)]))
+    # diffrax's last valid sample is on the 0.5 ms grid before the event; the event is within one sample
+    assert 0.0 <= float(t_stop) - t_event < 5e-4 + 1e-9
+    terms = terms_from_series(d, c, loop.plant, Objective(), 5e-4, t_stop)
+    np.testing.assert_allclose(float(terms["touchdown"]), (0.05 - float(t_stop)) / 0.05, rtol=1e-12)
+    obj = Objective(effort_weight=0.0, current_max=float("inf"), touchdown_weight=100.0)
+    layout = (("dG", 0, 1), ("dH", 1, 1))
+    loss = lambda th: _loss(th, [set_tunable(loop, {"dG": 5000.0, "dH": 500.0})], layout, x0, 0.05,  # noqa: E731
+                            rotorjax.ETDRK4(), obj)
+    g = _fd_check(loss, jnp.log(jnp.asarray([5000.0, 500.0])), h=1e-5, rtol=1e-4)
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_growth_term_value_and_gradient():
+    """The growth term: value vs numpy (ln of the rms ratio of the last two 0.5 s windows) and
+    grad vs central differences, on a run that grows (Jeffcott fig6.3 with a slow Gp, dG = 20: 0.52 1/s)."""
+    loop = scenarios.get("fig6.3").build("thesis_code", dG=20.0, dH=5.0)
+    x0 = rotorjax.default_initial_state(loop.plant)
+    settings = rotorjax.ETDRK4(stop_at_clearance=False)
+    obj = Objective(effort_weight=0.0, current_max=float("inf"), growth_weight=1.0)
+    d, c, t_stop = jax.jit(rotorjax.tuning.trajectory, static_argnums=(2, 3))(loop, x0, 1.0, settings)
+    terms = terms_from_series(d, c, loop.plant, obj, 5e-4, t_stop)
+    dn = np.asarray(d) / D_REF
+    r1, r2 = (np.mean(np.sum(dn[-2000:-1000] ** 2, -1)), np.mean(np.sum(dn[-1000:] ** 2, -1)))
+    g_np = 0.5 * np.log(r2 / r1) / 0.5
+    np.testing.assert_allclose(float(terms["growth"]), (max(g_np, 0.0) / 0.1) ** 2, rtol=1e-10)
+    assert float(terms["growth"]) > 0
+    layout = (("dG", 0, 1), ("dH", 1, 1))
+    loss = lambda th: _loss(th, [loop], layout, x0, 1.0, settings, obj)  # noqa: E731
+    g = _fd_check(loss, jnp.log(jnp.asarray([20.0, 5.0])), h=1e-5, rtol=1e-4)
+    assert float(g[0]) < 0  # a faster Gp slows the growth
+    with pytest.raises(ValueError, match="growth term needs"):
+        tune([loop], ("dG",), t_end=0.5, steps=1, growth_weight=1.0)
