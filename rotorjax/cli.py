@@ -299,6 +299,7 @@ def cmd_tune(args) -> int:
     from . import scenarios
     from .models import get_model
     from .params import set_params
+    from .etd import ETDRK4
     from .tuning import OBSERVER_POLES, bias_current, set_tunable, summarize, tunable_names, tune
 
     spec = get_model(args.model)
@@ -341,8 +342,9 @@ def cmd_tune(args) -> int:
                checkpoint=args.checkpoint, growth_weight=args.growth_weight,
                touchdown_weight=args.touchdown_weight)
     points = [(w, u) for w in omegas for u in imbalances]  # the order of `loops`
-    checks = [(summarize(lp, x0, t_end, objective=res.objective),
-               summarize(set_tunable(lp, res.tuned), x0, t_end, objective=res.objective)) for lp in loops]
+    fine = ETDRK4(dt=res.dt)  # the step tuning ended with (after its discretisation check)
+    checks = [(summarize(lp, x0, t_end, fine, res.objective),
+               summarize(set_tunable(lp, res.tuned), x0, t_end, fine, res.objective)) for lp in loops]
 
     def cli_units(values):
         return {n: (v if n == OBSERVER_POLES else v / spec.adr_scale(n)) for n, v in values.items()}
@@ -361,7 +363,7 @@ def cmd_tune(args) -> int:
                "touchdown_weight": obj.touchdown_weight,
                "initial": cli, "tuned": tuned, "loss_initial": res.loss_initial, "loss_tuned": res.loss_tuned,
                "terms_initial": res.terms_initial, "terms_tuned": res.terms_tuned,
-               "loss_history": res.history.tolist(),
+               "loss_history": res.history.tolist(), "dt": res.dt, "loss_check_half_dt": res.loss_check,
                # forward ETDRK4 runs over t_end per operating point (omega-major, as in the lists above)
                "check": [{"omega": w, **({} if u is None else {"imbalance": u}),
                           "initial": a.as_dict(), "tuned": b.as_dict()}
@@ -377,6 +379,7 @@ def cmd_tune(args) -> int:
     for key in ("displacement", "effort", "penalty", "touchdown") + (("growth",) if obj.growth_weight > 0 else ()):
         lines.append(f"  {'J ' + key:<16} {res.terms_initial[key]:14.6g} {res.terms_tuned[key]:14.6g}")
     lines.append(f"  {'loss J':<16} {res.loss_initial:14.6g} {res.loss_tuned:14.6g}")
+    lines.append(f"  (ETDRK4 step {res.dt * 1e3:g} ms; the tuned loss at half that step: {res.loss_check:.6g})")
     lines.append(f"forward check (ETDRK4, {t_end:g} s) per operating point, thesis -> tuned:")
     for (w, u), (a, b) in zip(points, checks):
         def settle(r):

@@ -247,6 +247,33 @@ def _onto_gap(plant, x, c, x1, c1):
     return x1, c1, hit, s
 
 
+def _guarded(loop, settings: ETDRK4):
+    """The one step both stepping loops take (:func:`run`, :func:`rotorjax.tuning.trajectory`).
+
+    Returns ``advance(k, x, c, stopped) -> (x1, c1, active, hit, frac)``: an ETDRK4
+    step from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`),
+    with ``settings.stop_at_clearance`` the crossing step ended on the gap
+    (:func:`_onto_gap`; ``frac`` its fraction of the step, 1 otherwise), and the
+    state held where ``stopped`` (``active = ~stopped``).
+    """
+    h = float(settings.dt)
+    plant = loop.plant
+    step = _make_step(loop, _linear_part(loop), h)
+    stop = settings.stop_at_clearance
+
+    def advance(k, x, c, stopped):
+        x1, c1 = step(k.astype(x.dtype) * h, x, c)
+        if stop:
+            x1, c1, hit, frac = _onto_gap(plant, x, c, x1, c1)
+        else:
+            hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
+        active = ~stopped
+        x1, c1 = jax.tree.map(lambda a, b: jnp.where(active, a, b), (x1, c1), (x, c))
+        return x1, c1, active, hit, frac
+
+    return advance
+
+
 def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False) -> ETDResult:
     """Integrate ``loop`` from ``x0`` over ``[0, t_end]`` with ETDRK4, metrics on the way.
 
@@ -272,28 +299,18 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     loop = loop.prepared()
     plant = loop.plant
     x, c = loop.initial_state(x0)
-    L = _linear_part(loop)
-    step = _make_step(loop, L, h)
+    guarded = _guarded(loop, settings)
     disp0 = plant.displacements(x)
     acc0 = MetricsAccumulator.start(disp0, settings.steps_per_bin, h, plant.synchronous_frequency, plant.clearance)
-    stop = settings.stop_at_clearance
 
     def advance(carry):
         k, x, c, acc, stopped = carry
-        x1, c1 = step(k.astype(x.dtype) * h, x, c)
-        if stop:
-            x1, c1, hit, _ = _onto_gap(plant, x, c, x1, c1)
-        else:
-            hit = jnp.asarray(False)
+        x1, c1, active, hit, _ = guarded(k, x, c, stopped)
         d1 = plant.displacements(x1)
-        active = (~stopped) & (k < n_steps)
-        keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(active, a, b), new, old)  # noqa: E731
-        acc1 = keep(acc.update(k + 1, d1), acc)
-        d_out = jnp.where(active, d1, plant.displacements(x))
-        x1, c1 = keep((x1, c1), (x, c))
+        acc1 = jax.tree.map(lambda a, b: jnp.where(active, a, b), acc.update(k + 1, d1), acc)
         k1 = jnp.where(active, k + 1, k)
         stopped1 = stopped | (active & hit)
-        return (k1, x1, c1, acc1, stopped1), d_out
+        return (k1, x1, c1, acc1, stopped1), d1
 
     carry0 = (jnp.asarray(0), x, c, acc0, jnp.asarray(False))
     spb = settings.steps_per_bin

@@ -221,24 +221,15 @@ def trajectory(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), chec
     loop = loop.prepared()
     plant = loop.plant
     x, c = loop.initial_state(x0)
-    step = etd._make_step(loop, etd._linear_part(loop), h)
+    guarded = etd._guarded(loop, settings)
 
     def current(t, x, c):
         return control_current(plant, loop.controller.output(t, c, x, plant))
 
-    stop = settings.stop_at_clearance
-
     def advance(carry, _):
         k, x, c, i_prev, stopped, t_stop = carry
+        x1, c1, active, hit, frac = guarded(k, x, c, stopped)
         kf = k.astype(x.dtype)
-        x1, c1 = step(kf * h, x, c)
-        if stop:
-            x1, c1, hit, frac = etd._onto_gap(plant, x, c, x1, c1)
-        else:
-            hit, frac = jnp.asarray(False), jnp.asarray(1.0)
-        active = ~stopped
-        keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(active, a, b), new, old)  # noqa: E731
-        x1, c1 = keep((x1, c1), (x, c))
         i1 = jnp.where(active, current((kf + 1.0) * h, x1, c1), i_prev)
         t_stop1 = jnp.where(active & hit, (kf + frac) * h, t_stop)
         stopped1 = stopped | (active & hit)
@@ -363,8 +354,10 @@ def _loss_and_terms(theta, loops, layout, x0, t_end, settings, objective):
 @dataclass(frozen=True)
 class TuneResult:
     """Outcome of :func:`tune`: parameter values (as stored on the loop; observer poles as
-    lists of negative floats) before and after, the loss before and after, the loss at every
-    optimiser step (``history[0]`` = before, ``history[-1]`` = after) and the objective used."""
+    lists of negative floats) before and after, the loss before and after (both at the final
+    step ``dt``, s), the loss at every optimiser step of every refinement level (``history[0]``
+    = before at the first ``dt``), the objective used, and ``loss_check``: the tuned point's
+    loss at ``dt / 2`` (the discretisation check)."""
 
     initial: dict
     tuned: dict
@@ -374,6 +367,8 @@ class TuneResult:
     objective: Objective
     terms_initial: dict | None = None
     terms_tuned: dict | None = None
+    dt: float | None = None
+    loss_check: float | None = None
 
 
 def _check_loops(loops):
@@ -414,6 +409,8 @@ def tune(
     checkpoint: bool = False,
     growth_weight: float = 0.0,
     touchdown_weight: float = DEFAULT_TOUCHDOWN_WEIGHT,
+    refine_tol: float = 0.05,
+    max_refinements: int = 2,
 ) -> TuneResult:
     """Minimise the mean objective J (module docstring) over ``loops`` w.r.t. the parameters ``names``.
 
@@ -434,15 +431,22 @@ def tune(
     checkpoint : ``jax.checkpoint`` per 0.05 s block (less memory, ~1 extra forward run of time).
     growth_weight : >= 0, weight of the envelope-growth term (module docstring; needs t_end >= 1 s).
     touchdown_weight : >= 0, weight of the share of the horizon after touchdown on the gap.
+    refine_tol, max_refinements : discretisation check. After ``steps`` Adam steps at
+        ``settings.dt`` the best point's loss is recomputed at ``dt / 2``; where the two differ by
+        more than ``refine_tol`` (relative), another ``steps`` are taken from it at ``dt / 2``, at
+        most ``max_refinements`` times (0: no refinement; the check is still reported).
 
     Returns
     -------
-    :class:`TuneResult`; ``tuned`` is the iterate with the lowest loss seen (Adam is not monotone).
+    :class:`TuneResult`; ``tuned`` is the iterate with the lowest loss seen at the final ``dt``
+    (Adam is not monotone); ``loss_initial`` and ``loss_tuned`` are both at that ``dt``.
     """
     loops = _check_loops(loops)
     if isinstance(steps, bool) or int(steps) != steps or int(steps) < 1:
         raise ValueError(f"tune: steps must be >= 1, got {steps}")
-    for name, v in (("t_end", t_end), ("learning_rate", learning_rate)):
+    if isinstance(max_refinements, bool) or int(max_refinements) != max_refinements or int(max_refinements) < 0:
+        raise ValueError(f"tune: max_refinements must be an integer >= 0, got {max_refinements}")
+    for name, v in (("t_end", t_end), ("learning_rate", learning_rate), ("refine_tol", refine_tol)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"tune: {name} must be a finite number > 0, got {v!r}")
     names = tuple(names)
@@ -475,35 +479,57 @@ def tune(
     layout = tuple(layout)
     theta = jnp.asarray(theta0)
     vg = jax.jit(jax.value_and_grad(_loss_and_terms, has_aux=True), static_argnums=(2, 4, 5, 6))
-    opt = optax.adam(learning_rate)
-    state = opt.init(theta)
-    history, best, first = [], (math.inf, theta, None), None
+    fwd = jax.jit(_loss_and_terms, static_argnums=(2, 4, 5, 6))
+    history = []
 
-    def evaluate(theta):
+    def evaluate(theta, settings):
         (loss, terms), g = vg(theta, loops, layout, x0, float(t_end), settings, objective)
         return float(loss), {k: float(v) for k, v in terms.items()}, g
 
-    for _ in range(int(steps)):
-        loss, terms, g = evaluate(theta)
-        first = terms if first is None else first
+    def value(theta, settings):
+        loss, terms = fwd(theta, loops, layout, x0, float(t_end), settings, objective)
+        return float(loss), {k: float(v) for k, v in terms.items()}
+
+    def adam(theta, settings):
+        """``steps`` Adam steps from ``theta``: the best finite (loss, theta, terms) seen."""
+        opt = optax.adam(learning_rate)
+        state = opt.init(theta)
+        best = (math.inf, theta, None)
+        for _ in range(int(steps)):
+            loss, terms, g = evaluate(theta, settings)
+            history.append(loss)
+            if not math.isfinite(loss) or not bool(jnp.all(jnp.isfinite(g))):
+                return best  # keep the best finite iterate
+            if loss < best[0]:
+                best = (loss, theta, terms)
+            updates, state = opt.update(g, state)
+            theta = optax.apply_updates(theta, updates)
+        loss, terms, _ = evaluate(theta, settings)
         history.append(loss)
-        if not math.isfinite(loss) or not bool(jnp.all(jnp.isfinite(g))):
-            break  # keep the best finite iterate
-        if loss < best[0]:
-            best = (loss, theta, terms)
-        updates, state = opt.update(g, state)
-        theta = optax.apply_updates(theta, updates)
-    else:
-        loss, terms, _ = evaluate(theta)
-        history.append(loss)
-        if loss < best[0]:
-            best = (loss, theta, terms)
-    if not math.isfinite(best[0]):
-        raise ValueError("tune: the loss is not finite at the starting point")
+        return (loss, theta, terms) if loss < best[0] else best
+
+    # Discretise, optimise, then check the discretisation: the optimiser may walk into gains whose
+    # closed loop the step resolves badly (measured: hub 6.16, J 0.27 at dt = 0.5 ms, 0.47 converged),
+    # so the tuned point is re-evaluated at dt/2 and, where the two differ by more than refine_tol,
+    # tuning continues from it at dt/2.
+    current, check = settings, None
+    for level in range(int(max_refinements) + 1):
+        best = adam(best[1] if level else theta, current)
+        if not math.isfinite(best[0]):
+            if level == 0:
+                raise ValueError("tune: the loss is not finite at the starting point")
+            break
+        finer = etd.ETDRK4(dt=float(current.dt) / 2, stop_at_clearance=current.stop_at_clearance)
+        check = value(best[1], finer)[0]
+        if abs(best[0] - check) <= refine_tol * abs(check) or level == int(max_refinements):
+            break
+        current = finer
+    loss_initial, terms_initial = value(theta, current)
     lay = {n: (s, k) for n, s, k in layout}
     tuned = {n: (v.tolist() if n == OBSERVER_POLES else float(v))
              for n, v in ((n, np.asarray(x)) for n, x in _values(best[1], lay).items())}
-    return TuneResult(start, tuned, history[0], best[0], np.asarray(history), objective, first, best[2])
+    return TuneResult(start, tuned, loss_initial, best[0], np.asarray(history), objective, terms_initial, best[2],
+                      dt=float(current.dt), loss_check=check)
 
 
 def _mean_terms(theta, loops, layout, x0, t_end, settings, objective):

@@ -215,3 +215,21 @@ def test_growth_term_value_and_gradient():
     assert float(g[0]) < 0  # a faster Gp slows the growth
     with pytest.raises(ValueError, match="growth term needs"):
         tune([loop], ("dG",), t_end=0.5, steps=1, growth_weight=1.0)
+
+
+def test_summarize_agrees_with_a_diffrax_run(sim):
+    """tune's forward check (ETDRK4) vs the same quantities from an adaptive diffrax run."""
+    from rotorjax.metrics import steady_state_settling
+
+    loop = _loop()
+    x0 = rotorjax.default_initial_state(loop.plant)
+    s = rotorjax.tuning.summarize(loop, x0, 2.0)
+    r = sim(loop, x0, 2.0, rotorjax.SolverSettings())
+    st = steady_state_settling(r.ts, r.displacements, r.valid, loop.plant.synchronous_frequency, loop.plant.clearance)
+    assert s.verdict == r.metrics.verdict == "stable"
+    np.testing.assert_allclose(s.max_displacement, float(r.metrics.max_displacement), rtol=1e-4)
+    np.testing.assert_allclose(s.sync_amplitude, float(r.metrics.sync_amplitude), rtol=1e-3)
+    assert abs(s.steady_settling_time - float(st.time)) <= 1e-3 and 0.1 < s.steady_settling_time < 2.0
+    cur = jax.vmap(lambda t, x, c: control_current(loop.plant, loop.controller.output(t, c, x, loop.plant)))(
+        r.ts, r.states, r.controller_states)
+    np.testing.assert_allclose(s.peak_current, float(np.max(np.abs(np.asarray(cur)))), rtol=1e-3)
