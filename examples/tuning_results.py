@@ -25,8 +25,17 @@ Cases and presets (why):
   reads the imbalance as hub force: tuning its four poles and the gains lowers
   J 200x over 1.5-3 s but every optimum still reaches the gap later (1.9 s at
   80 rad/s), measured with this script's machinery.
+  6.17 is tuned by a horizon continuation (0.5 s, 1.5 s, then the full 5 s):
+  tuned on 3 s from the thesis' gains it stays in the early-gap basin.
 - shaft fig6.30 under ``fe_listing`` (our FE modes with the listing's readings;
-  under ``fe`` the imbalance at Omega reaches the 1.25 mm gap at 19 ms).
+  under ``fe`` the imbalance at Omega reaches the 1.25 mm gap at 19 ms), once
+  with the default objective and once with the growth term (growth_weight 10),
+  started from the smallest dG of a vmapped 23-point scan whose run does not
+  grow: from the thesis' dG = 50 the growth rate rises with dG up to ~1000, so a
+  local method started there walks away from the stable region.
+
+Every tune() ends with its discretisation check (the tuned loss at dt/2;
+refinement where they differ by > 5 %), and every row is checked by diffrax.
 
 Run: ``python examples/tuning_results.py [--steps N]`` (a few minutes on 2 cores).
 """
@@ -45,7 +54,8 @@ import numpy as np
 import rotorjax
 from rotorjax import scenarios
 from rotorjax.models import get_model
-from rotorjax.tuning import Objective, control_current, set_tunable, terms_from_series, tune
+from rotorjax.metrics import steady_state_settling
+from rotorjax.tuning import Objective, control_current, objective_terms, set_tunable, terms_from_series, tune
 
 SIM = jax.jit(rotorjax.simulate, static_argnums=(2, 3))
 
@@ -60,9 +70,26 @@ CASES = (
     # 6.17: a horizon continuation (15 steps on 0.5 s, then 15 on 1.5 s): tuned on 3 s from the thesis'
     # gains the run stays in the early-gap basin (measured: J 12.6 -> 3.9, still reaching the gap)
     ("hub 6.17", "flexhub", "thesis_code", "imbalance_aware", ("fig6.17",), ("dG", "dH", "observer_poles"),
-     ((0.5, 15), (1.5, 15)), 0.3, {}),
+     ((0.5, 15), (1.5, 15), (5.0, 15)), 0.3, {}),
     ("shaft 6.30", "flexshaft", "fe_listing", None, ("fig6.30",), ("dG", "dH"), 5.0, 0.3, {}),
+    # 6.30 with stability asked for: the growth term on, started from the smallest dG of a vmapped scan
+    # whose run does not grow (from the thesis' dG = 50 the growth rises with dG up to ~1000)
+    ("shaft 6.30, growth term", "flexshaft", "fe_listing", None, ("fig6.30",), ("dG", "dH"), 5.0, 0.1,
+     {"growth_weight": 10.0}),
 )
+
+SCAN = {"shaft 6.30, growth term": np.geomspace(50.0, 1e5, 23)}
+"""Cases whose start is chosen by one vmapped scan over dG (the rest start from the thesis' gains)."""
+
+
+def scan_start(loop, x0, t_end, objective, dGs):
+    """Smallest dG of ``dGs`` whose ETDRK4 run has a growth term below 1 % of its weight: one vmapped program."""
+    terms = jax.jit(jax.vmap(lambda g: objective_terms(set_tunable(loop, {"dG": g}), x0, t_end,
+                                                       rotorjax.ETDRK4(), objective)))(jnp.asarray(dGs))
+    ok = np.nonzero(np.asarray(terms["growth"]) < 0.01)[0]
+    if not ok.size:
+        raise SystemExit("scan: no dG of the grid stops the growth")
+    return float(dGs[ok[0]])
 
 
 def build(name, preset, observer):
@@ -93,12 +120,16 @@ def check(loop, x0, t_end, t_tune, objective):
     disp[last + 1:] = disp[last]
     cs[last + 1:] = cs[last]
     k_tune = int(round(t_tune * 2000.0)) + 1
-    j_tune = float(terms_from_series(jnp.asarray(disp[:k_tune]), jnp.asarray(cs[:k_tune]), plant, objective)["total"])
-    full = terms_from_series(jnp.asarray(disp), jnp.asarray(cs), plant, objective)
+    t_stop = float(ts[last]) if bool(r.stopped) else None  # the last sample before the event (within 0.5 ms)
+    j_tune = float(terms_from_series(jnp.asarray(disp[:k_tune]), jnp.asarray(cs[:k_tune]), plant, objective,
+                                     5e-4, t_stop)["total"])
+    full = terms_from_series(jnp.asarray(disp), jnp.asarray(cs), plant, objective, 5e-4, t_stop)
     j_full, j_disp = float(full["total"]), float(full["displacement"])
     m = r.metrics
+    st = steady_state_settling(r.ts, r.displacements, r.valid, plant.synchronous_frequency, plant.clearance)
     verdict = m.verdict + (f" (gap at {float(ts[last]):.3g} s)" if bool(r.stopped) else "")
-    return {"J_tune": j_tune, "J_full": j_full, "J_disp": j_disp, "settling": float(m.settling_time), "settled": bool(m.settled),
+    return {"J_tune": j_tune, "J_full": j_full, "J_disp": j_disp, "settling": float(st.time),
+            "settled": bool(st.settled), "growth": float(m.growth_rate),
             "max": float(m.max_displacement) * 1e3, "sync": float(m.sync_amplitude) * 1e3,
             "i_peak": float(np.max(np.abs(cs[: last + 1]))), "verdict": verdict}
 
@@ -127,17 +158,24 @@ def main(argv=None):
         loops = [build(n, preset, observer) for n in names]
         x0 = spec.default_x0(loops[0].plant)
         t0 = time.perf_counter()
+        thesis = loops
+        if label in SCAN:
+            dG0 = scan_start(loops[0], x0, t_tune, objective, SCAN[label])
+            print(f"# {label}: start dG = {dG0:.4g} from a scan of {len(SCAN[label])} values", flush=True)
+            loops = [set_tunable(lp, {"dG": dG0}) for lp in loops]
         stages = t_tune if isinstance(t_tune, tuple) else ((t_tune, args.steps),)
-        cur = loops
-        for horizon, n_steps in stages:  # a continuation: each stage starts where the last one ended
-            res = tune(cur, params, x0=x0, t_end=horizon, steps=n_steps, learning_rate=lr, **opts)
-            cur = [set_tunable(lp, res.tuned) for lp in loops]
+        cur, dt = loops, rotorjax.ETDRK4().dt
+        for horizon, n_steps in stages:  # a continuation: each stage starts where (and at the step) the last ended
+            res = tune(cur, params, x0=x0, t_end=horizon, steps=n_steps, learning_rate=lr,
+                       settings=rotorjax.ETDRK4(dt=dt), **opts)
+            cur, dt = [set_tunable(lp, res.tuned) for lp in loops], res.dt
         t_tune = stages[-1][0]
-        if len(stages) > 1:  # before/after on the last horizon (the ETDRK4 objective the last stage saw)
-            first = tune(loops, params, x0=x0, t_end=t_tune, steps=1, learning_rate=1e-12, **opts)
+        if len(stages) > 1 or thesis is not loops:  # before/after: the thesis' gains on the last horizon
+            first = tune(thesis, params, x0=x0, t_end=t_tune, steps=1, learning_rate=1e-12,
+                         settings=rotorjax.ETDRK4(dt=res.dt), max_refinements=0, **opts)
             res = dataclasses.replace(res, initial=first.initial, loss_initial=first.loss_initial)
         wall = time.perf_counter() - t0
-        for name, loop in zip(names, loops):
+        for name, loop in zip(names, thesis):
             t_end = scenarios.get(name).t_end
             before = check(loop, x0, t_end, t_tune, objective)
             after = check(set_tunable(loop, res.tuned), x0, t_end, t_tune, objective)
@@ -145,25 +183,28 @@ def main(argv=None):
             rows.append((label, name, shown, fmt_values(spec, res.initial), fmt_values(spec, res.tuned),
                          res.loss_initial, res.loss_tuned, before, after, wall, t_tune))
         how = ", then ".join(f"{n} Adam steps on {h:g} s" for h, n in stages)
+        how += f"; final ETDRK4 step {res.dt * 1e3:g} ms, tuned loss at half of it {res.loss_check:.4g}"
         print(f"# {label}: tuned in {wall:.0f} s ({how}); "
               f"tuned values (stored units): {res.tuned}", flush=True)
     print()
     print("| case | scenario (preset) | thesis gains | tuned | J, ETDRK4, tuning horizon | J, diffrax, tuning horizon | "
-          "J, diffrax, 5 s | displacement term of J, diffrax, 5 s | settling time [s] | max disp. [mm] | "
-          "sync amp. [mm] | peak ADR current [A] | verdict (diffrax, 5 s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "J, diffrax, 5 s | displacement term of J, diffrax, 5 s | settling to the synchronous orbit [s] | "
+          "growth [1/s] | max disp. [mm] | sync amp. [mm] | peak ADR current [A] | verdict (diffrax, 5 s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for (label, name, preset, ini, tun, l0, l1, b, a, wall, t_tune) in rows:
         settle = lambda m: f"{m['settling']:.3g}" + ("" if m["settled"] else " (not settled)")  # noqa: E731
         print(f"| {label} | {name} ({preset}) | {ini} | {tun} | {l0:.4g} -> {l1:.4g} ({t_tune:g} s) | "
               f"{b['J_tune']:.4g} -> {a['J_tune']:.4g} | {b['J_full']:.4g} -> {a['J_full']:.4g} | "
               f"{b['J_disp']:.4g} -> {a['J_disp']:.4g} | "
-              f"{settle(b)} -> {settle(a)} | {b['max']:.3g} -> {a['max']:.3g} | {b['sync']:.3g} -> {a['sync']:.3g} | "
+              f"{settle(b)} -> {settle(a)} | {b['growth']:.2g} -> {a['growth']:.2g} | {b['max']:.3g} -> {a['max']:.3g} | {b['sync']:.3g} -> {a['sync']:.3g} | "
               f"{b['i_peak']:.3g} -> {a['i_peak']:.3g} | {b['verdict']} -> {a['verdict']} |")
     print()
     print("Objective J: rotorjax.tuning (defaults: effort_weight 1e-3, current_max = bias current 1 A (Jeffcott, "
-          "hub) / 0.225 A (shaft), current_penalty 1; the 'no current bound' row: current_max = inf); J over 5 s is "
-          "the same functional over the scenario's whole run. Settling: metrics.settling_time (last time the "
-          "displacement exceeds 5 % of its initial value; 'not settled': still outside the band in the last 0.5 s).")
+          "hub) / 0.225 A (shaft), current_penalty 1, touchdown_weight 100; the 'no current bound' row: current_max "
+          "= inf; the 'growth term' row: growth_weight 10); J over 5 s is the same functional over the scenario's "
+          "whole run. Settling: metrics.steady_state_settling (last time the deviation from the run's own final "
+          "synchronous orbit exceeds 5 % of its largest value; 'not settled': unstable, or still outside the band "
+          "in the last 0.5 s). Growth: metrics' envelope growth over the last second (unstable above 0.1 1/s).")
 
 
 if __name__ == "__main__":

@@ -82,6 +82,15 @@ residuals are stored and each block is recomputed once in the backward pass
 (about one extra forward run of time). ``benchmarks/bench_gradient.py``
 measures both (time of one gradient vs one forward run, peak memory).
 
+Gradients through diffrax work as well (:func:`rotorjax.simulate` is
+differentiable with its ``SolverSettings.adjoint``, default
+``RecursiveCheckpointAdjoint``; tests/test_tuning.py compares the two gradients,
+1e-4); tuning does not use them for cost. Because the optimiser sees only the
+discrete loss, it can walk into gains whose closed loop the step resolves badly
+(measured on the hub: J 0.27 at dt = 0.5 ms, 0.47 converged), so :func:`tune`
+ends with a discretisation check: the tuned loss at ``dt / 2``, and more steps at
+``dt / 2`` where the two differ by more than ``refine_tol``.
+
 Sensitivities
 -------------
 :func:`sensitivity` differentiates a metric of one run (:data:`METRICS`) with

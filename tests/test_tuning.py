@@ -233,3 +233,22 @@ def test_summarize_agrees_with_a_diffrax_run(sim):
     cur = jax.vmap(lambda t, x, c: control_current(loop.plant, loop.controller.output(t, c, x, loop.plant)))(
         r.ts, r.states, r.controller_states)
     np.testing.assert_allclose(s.peak_current, float(np.max(np.abs(np.asarray(cur)))), rtol=1e-3)
+
+
+def test_discretisation_check_refines_the_step():
+    """With a coarse step (5 ms) the tuned loss differs from its value at dt/2: tune halves dt and goes on
+    until they agree to refine_tol (or max_refinements); loss_check is the loss at the final dt/2."""
+    loop = _loop()
+    x0 = rotorjax.default_initial_state(loop.plant)
+    coarse = rotorjax.ETDRK4(dt=5e-3)
+    res = tune([loop], ("dG", "dH"), t_end=T, steps=2, settings=coarse, refine_tol=0.01)
+    assert res.dt < 5e-3 and len(res.history) == 3 * (int(round(np.log2(5e-3 / res.dt))) + 1)
+    assert abs(res.loss_tuned - res.loss_check) <= 0.01 * abs(res.loss_check) or res.dt == 5e-3 / 4
+    # loss_check is an independent forward value: the tuned point at dt/2, recomputed here
+    fine = rotorjax.tuning.objective_terms(set_tunable(loop, res.tuned), x0, T, rotorjax.ETDRK4(dt=res.dt / 2),
+                                           res.objective)
+    np.testing.assert_allclose(res.loss_check, float(fine["total"]), rtol=1e-12)
+    off = tune([loop], ("dG", "dH"), t_end=T, steps=2, settings=coarse, max_refinements=0)
+    assert off.dt == 5e-3 and len(off.history) == 3 and off.loss_check is not None
+    with pytest.raises(ValueError, match="max_refinements"):
+        tune([loop], ("dG",), t_end=T, steps=1, max_refinements=-1)
