@@ -487,8 +487,7 @@ def tune(
         pos += v.size
     layout = tuple(layout)
     theta = jnp.asarray(theta0)
-    vg = jax.jit(jax.value_and_grad(_loss_and_terms, has_aux=True), static_argnums=(2, 4, 5, 6))
-    fwd = jax.jit(_loss_and_terms, static_argnums=(2, 4, 5, 6))
+    vg, fwd = _VALUE_AND_GRAD, _VALUE
     history = []
 
     def evaluate(theta, settings):
@@ -541,6 +540,12 @@ def tune(
                       dt=float(current.dt), loss_check=check)
 
 
+_VALUE_AND_GRAD = jax.jit(jax.value_and_grad(_loss_and_terms, has_aux=True), static_argnums=(2, 4, 5, 6))
+_VALUE = jax.jit(_loss_and_terms, static_argnums=(2, 4, 5, 6))
+_TRAJECTORY = jax.jit(trajectory, static_argnums=(2, 3))
+# module-level, so that repeated tune()/summarize() calls on loops of one structure compile once
+
+
 def _mean_terms(theta, loops, layout, x0, t_end, settings, objective):
     values = _values(theta, {n: (s, k) for n, s, k in layout})
     terms = [objective_terms(set_tunable(lp, values), x0, t_end, settings, objective) for lp in loops]
@@ -578,7 +583,7 @@ def summarize(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(), objec
     from .metrics import compute_metrics, steady_state_settling
 
     x0 = jnp.asarray(x0, float)
-    disp, cur, t_stop = jax.jit(trajectory, static_argnums=(2, 3))(loop, x0, float(t_end), settings)
+    disp, cur, t_stop = _TRAJECTORY(loop, x0, float(t_end), settings)
     plant = loop.plant
     ts = jnp.arange(disp.shape[0]) * float(settings.dt)
     r = jnp.max(jnp.abs(disp), axis=1)

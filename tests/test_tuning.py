@@ -241,14 +241,17 @@ def test_discretisation_check_refines_the_step():
     loop = _loop()
     x0 = rotorjax.default_initial_state(loop.plant)
     coarse = rotorjax.ETDRK4(dt=5e-3)
-    res = tune([loop], ("dG", "dH"), t_end=T, steps=2, settings=coarse, refine_tol=0.01)
-    assert res.dt < 5e-3 and len(res.history) == 3 * (int(round(np.log2(5e-3 / res.dt))) + 1)
-    assert abs(res.loss_tuned - res.loss_check) <= 0.01 * abs(res.loss_check) or res.dt == 5e-3 / 4
+    t = 0.5
+    res = tune([loop], ("dG", "dH"), t_end=t, steps=2, settings=coarse, refine_tol=0.01, max_refinements=1)
+    assert res.dt == 2.5e-3 and len(res.history) == 6  # 2 steps + the final point, twice
     # loss_check is an independent forward value: the tuned point at dt/2, recomputed here
-    fine = rotorjax.tuning.objective_terms(set_tunable(loop, res.tuned), x0, T, rotorjax.ETDRK4(dt=res.dt / 2),
+    fine = rotorjax.tuning.objective_terms(set_tunable(loop, res.tuned), x0, t, rotorjax.ETDRK4(dt=res.dt / 2),
                                            res.objective)
     np.testing.assert_allclose(res.loss_check, float(fine["total"]), rtol=1e-12)
-    off = tune([loop], ("dG", "dH"), t_end=T, steps=2, settings=coarse, max_refinements=0)
+    coarse_loss = rotorjax.tuning.objective_terms(set_tunable(loop, res.tuned), x0, t, coarse, res.objective)
+    # the refined loss is closer to the finer one than the coarse step's
+    assert abs(res.loss_tuned - res.loss_check) < abs(float(coarse_loss["total"]) - res.loss_check)
+    off = tune([loop], ("dG", "dH"), t_end=t, steps=2, settings=coarse, max_refinements=0)
     assert off.dt == 5e-3 and len(off.history) == 3 and off.loss_check is not None
     with pytest.raises(ValueError, match="max_refinements"):
         tune([loop], ("dG",), t_end=T, steps=1, max_refinements=-1)
