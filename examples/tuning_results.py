@@ -30,9 +30,10 @@ Cases and presets (why):
 - shaft fig6.30 under ``fe_listing`` (our FE modes with the listing's readings;
   under ``fe`` the imbalance at Omega reaches the 1.25 mm gap at 19 ms), once
   with the default objective and once with the growth term (growth_weight 10),
-  started from the smallest dG of a vmapped 23-point scan whose run does not
-  grow: from the thesis' dG = 50 the growth rate rises with dG up to ~1000, so a
-  local method started there walks away from the stable region.
+  started from the lowest loss of a vmapped 23-point dG scan
+  (:func:`rotorjax.tuning.grid_start`): from the thesis' dG = 50 the growth rate
+  rises with dG up to ~1000, so a local method started there walks away from
+  the stable region.
 
 Every tune() ends with its discretisation check (the tuned loss at dt/2;
 refinement where they differ by > 5 %), and every row is checked by diffrax.
@@ -55,7 +56,7 @@ import rotorjax
 from rotorjax import scenarios
 from rotorjax.models import get_model
 from rotorjax.metrics import steady_state_settling
-from rotorjax.tuning import Objective, control_current, objective_terms, set_tunable, terms_from_series, tune
+from rotorjax.tuning import Objective, control_current, grid_start, set_tunable, terms_from_series, tune
 
 SIM = jax.jit(rotorjax.simulate, static_argnums=(2, 3))
 
@@ -72,24 +73,15 @@ CASES = (
     ("hub 6.17", "flexhub", "thesis_code", "imbalance_aware", ("fig6.17",), ("dG", "dH", "observer_poles"),
      ((0.5, 15), (1.5, 15), (5.0, 15)), 0.3, {}),
     ("shaft 6.30", "flexshaft", "fe_listing", None, ("fig6.30",), ("dG", "dH"), 5.0, 0.3, {}),
-    # 6.30 with stability asked for: the growth term on, started from the smallest dG of a vmapped scan
-    # whose run does not grow (from the thesis' dG = 50 the growth rises with dG up to ~1000)
+    # 6.30 with stability asked for: the growth term on, started from the lowest loss of a vmapped dG scan
+    # (from the thesis' dG = 50 the growth rises with dG up to ~1000)
     ("shaft 6.30, growth term", "flexshaft", "fe_listing", None, ("fig6.30",), ("dG", "dH"), 5.0, 0.1,
      {"growth_weight": 10.0}),
 )
 
 SCAN = {"shaft 6.30, growth term": np.geomspace(50.0, 1e5, 23)}
-"""Cases whose start is chosen by one vmapped scan over dG (the rest start from the thesis' gains)."""
-
-
-def scan_start(loop, x0, t_end, objective, dGs):
-    """Smallest dG of ``dGs`` whose ETDRK4 run has a growth term below 1 % of its weight: one vmapped program."""
-    terms = jax.jit(jax.vmap(lambda g: objective_terms(set_tunable(loop, {"dG": g}), x0, t_end,
-                                                       rotorjax.ETDRK4(), objective)))(jnp.asarray(dGs))
-    ok = np.nonzero(np.asarray(terms["growth"]) < 0.01)[0]
-    if not ok.size:
-        raise SystemExit("scan: no dG of the grid stops the growth")
-    return float(dGs[ok[0]])
+"""Cases whose start is the lowest loss of one vmapped scan over dG (tuning.grid_start; the CLI's
+``--scan dG=50:1e5:23``); the rest start from the thesis' gains."""
 
 
 def build(name, preset, observer):
@@ -160,8 +152,8 @@ def main(argv=None):
         t0 = time.perf_counter()
         thesis = loops
         if label in SCAN:
-            dG0 = scan_start(loops[0], x0, t_tune, objective, SCAN[label])
-            print(f"# {label}: start dG = {dG0:.4g} from a scan of {len(SCAN[label])} values", flush=True)
+            dG0 = grid_start(loops, "dG", SCAN[label], x0, t_tune, objective=objective).best
+            print(f"# {label}: start dG = {dG0:.4g}, the lowest loss of a scan of {len(SCAN[label])} values", flush=True)
             loops = [set_tunable(lp, {"dG": dG0}) for lp in loops]
         stages = t_tune if isinstance(t_tune, tuple) else ((t_tune, args.steps),)
         cur, dt = loops, rotorjax.ETDRK4().dt

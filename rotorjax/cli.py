@@ -293,6 +293,21 @@ def _parse_list(text: str, what: str) -> list[float]:
     return values
 
 
+def _parse_scan(text: str):
+    """``"dG=50:1e5:23"`` -> ``("dG", 23 geometrically spaced values)``."""
+    name, eq, spec = text.partition("=")
+    parts = spec.split(":")
+    if not eq or len(parts) != 3:
+        raise ValueError(f"--scan expects NAME=START:STOP:N (geometric), got {text!r}")
+    try:
+        a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ValueError(f"--scan expects NAME=START:STOP:N (geometric), got {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b) and 0 < a < b and n >= 2):
+        raise ValueError(f"--scan needs 0 < START < STOP and N >= 2, got {text!r}")
+    return name.strip(), np.geomspace(a, b, n).tolist()
+
+
 def cmd_tune(args) -> int:
     import math
 
@@ -300,7 +315,11 @@ def cmd_tune(args) -> int:
     from .models import get_model
     from .params import set_params
     from .etd import ETDRK4
-    from .tuning import OBSERVER_POLES, bias_current, set_tunable, summarize, tunable_names, tune
+    import dataclasses
+
+    from .tuning import (OBSERVER_POLES, Objective, bias_current, evaluate, get_tunable, grid_start, set_tunable,
+                         summarize, tunable_names, tune)
+    from .tuning import _start as _start_values
 
     spec = get_model(args.model)
     scenario = scenarios.get(args.scenario or _TUNE_SCENARIO[spec.name])
@@ -337,14 +356,27 @@ def cmd_tune(args) -> int:
             loops.append(set_params(base, over))
     t_end = args.t_end
     x0 = _x0(args, base.plant)
+    objective = Objective(args.effort_weight, current_max, args.current_penalty, args.checkpoint, args.growth_weight,
+                          args.touchdown_weight)
+    thesis, scan = loops, None
+    if args.scan:
+        name, grid = _parse_scan(args.scan)
+        if name not in names:
+            raise ValueError(f"--scan: {name} is not among the tuned parameters ({', '.join(names)})")
+        scan = grid_start(loops, name, np.asarray(grid) * spec.adr_scale(name), x0, t_end, objective=objective)
+        loops = [set_tunable(lp, {name: scan.best}) for lp in loops]
     res = tune(loops, names, x0=x0, t_end=t_end, steps=args.steps, learning_rate=args.learning_rate,
                effort_weight=args.effort_weight, current_max=current_max, current_penalty=args.current_penalty,
                checkpoint=args.checkpoint, growth_weight=args.growth_weight,
                touchdown_weight=args.touchdown_weight)
     points = [(w, u) for w in omegas for u in imbalances]  # the order of `loops`
     fine = ETDRK4(dt=res.dt)  # the step tuning ended with (after its discretisation check)
+    if scan is not None:  # before = the thesis' gains, at the final step
+        first = evaluate(thesis, {n: get_tunable(thesis[0], n) for n in names}, x0, t_end, fine, res.objective)
+        res = dataclasses.replace(res, initial=_start_values(thesis[0], names), loss_initial=first["total"],
+                                  terms_initial=first)
     checks = [(summarize(lp, x0, t_end, fine, res.objective),
-               summarize(set_tunable(lp, res.tuned), x0, t_end, fine, res.objective)) for lp in loops]
+               summarize(set_tunable(lp, res.tuned), x0, t_end, fine, res.objective)) for lp in thesis]
 
     def cli_units(values):
         return {n: (v if n == OBSERVER_POLES else v / spec.adr_scale(n)) for n, v in values.items()}
@@ -363,12 +395,18 @@ def cmd_tune(args) -> int:
                "touchdown_weight": obj.touchdown_weight,
                "initial": cli, "tuned": tuned, "loss_initial": res.loss_initial, "loss_tuned": res.loss_tuned,
                "terms_initial": res.terms_initial, "terms_tuned": res.terms_tuned,
+               "scan": None if scan is None else {"param": scan.name, "best": scan.best / spec.adr_scale(scan.name),
+                                                   "values": (scan.values / spec.adr_scale(scan.name)).tolist(),
+                                                   "losses": [v if np.isfinite(v) else None for v in scan.losses.tolist()]},
                "loss_history": res.history.tolist(), "dt": res.dt, "loss_check_half_dt": res.loss_check,
                # forward ETDRK4 runs over t_end per operating point (omega-major, as in the lists above)
                "check": [{"omega": w, **({} if u is None else {"imbalance": u}),
                           "initial": a.as_dict(), "tuned": b.as_dict()}
                          for (w, u), (a, b) in zip(points, checks)]}
     lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {t_end:g} s:"]
+    if scan is not None:
+        lines.append(f"  start: {scan.name} = {scan.best / spec.adr_scale(scan.name):.6g}, the lowest loss of a "
+                     f"{scan.values.size}-point scan ({np.min(scan.losses):.6g}); 'initial' = the thesis' gains")
     lines.append(f"  {'':<16} {'initial':>14} {'tuned':>14}")
     for n in names:
         if n == OBSERVER_POLES:
@@ -798,6 +836,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="weight of the share of the horizon after the run reached the air gap "
                          f"(default {DEFAULT_TOUCHDOWN_WEIGHT:g})")
     sp.add_argument("--checkpoint", action="store_true", help="jax.checkpoint per 0.05 s block (less memory)")
+    sp.add_argument("--scan", metavar="NAME=START:STOP:N",
+                    help="start NAME (dG or dH, simulate's units) at the lowest loss of N geometrically spaced "
+                         "values, evaluated in one vmapped program, instead of the thesis' value")
     sp.add_argument("--x0", help="initial displacement X,Y in m")
     sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")
     sp.set_defaults(func=cmd_tune)

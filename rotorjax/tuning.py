@@ -403,6 +403,33 @@ def _start(loop, names):
     return start
 
 
+def _log_layout(values: dict):
+    """``({name: value}) -> (layout ((name, start, size), ...), theta)``: log-parameters of positive
+    values and of observer poles' magnitudes, concatenated in the dict's order."""
+    layout, theta, pos = [], [], 0
+    for n, value in values.items():
+        v = np.atleast_1d(np.abs(np.asarray(value, dtype=float)))
+        layout.append((n, pos, v.size))
+        theta.extend(np.log(v).tolist())
+        pos += v.size
+    return tuple(layout), jnp.asarray(theta)
+
+
+def evaluate(loops, values: dict, x0=None, t_end: float = 2.0, settings: etd.ETDRK4 = etd.ETDRK4(),
+             objective: Objective = Objective()) -> dict:
+    """The objective's terms, mean over ``loops``, with the parameters ``values`` ({name: value}, stored
+    units, as :class:`TuneResult` holds them; observer poles as a list): dict of floats incl. ``total``."""
+    loops = _check_loops(loops)
+    start = _start(set_tunable(loops[0], values), tuple(values))
+    if x0 is None:
+        from .simulate import default_initial_state
+
+        x0 = default_initial_state(loops[0].plant)
+    layout, theta = _log_layout(start)
+    _, terms = _VALUE(theta, loops, layout, jnp.asarray(x0, float), float(t_end), settings, objective)
+    return {k: float(v) for k, v in terms.items()}
+
+
 def tune(
     loops,
     names=("dG", "dH"),
@@ -479,14 +506,7 @@ def tune(
     x0 = jnp.asarray(x0, float)
     if not bool(jnp.all(jnp.isfinite(x0))):
         raise ValueError("tune: x0 must be finite")
-    layout, theta0, pos = [], [], 0
-    for n in names:
-        v = np.atleast_1d(np.abs(np.asarray(start[n], dtype=float)))
-        layout.append((n, pos, v.size))
-        theta0.extend(np.log(v).tolist())
-        pos += v.size
-    layout = tuple(layout)
-    theta = jnp.asarray(theta0)
+    layout, theta = _log_layout(start)
     vg, fwd = _VALUE_AND_GRAD, _VALUE
     history = []
 
@@ -538,6 +558,51 @@ def tune(
              for n, v in ((n, np.asarray(x)) for n, x in _values(best[1], lay).items())}
     return TuneResult(start, tuned, loss_initial, best[0], np.asarray(history), objective, terms_initial, best[2],
                       dt=float(current.dt), loss_check=check)
+
+
+@dataclass(frozen=True)
+class GridStart:
+    """Outcome of :func:`grid_start`: the grid ``values`` (stored units), the mean loss at each
+    (inf where not finite) and the ``best`` value (lowest loss)."""
+
+    name: str
+    values: np.ndarray
+    losses: np.ndarray
+    best: float
+
+
+def grid_start(loops, name: str, values, x0=None, t_end: float = 2.0, settings: etd.ETDRK4 = etd.ETDRK4(),
+               objective: Objective = Objective()) -> GridStart:
+    """The mean objective over ``loops`` at each of ``values`` of the scalar parameter ``name``, in one
+    vmapped program, and the value with the lowest loss: a global first look before :func:`tune`'s
+    local steps (the shaft 6.30: its stable region lies beyond dG ~ 2700, which a local method started
+    at the thesis' dG = 50 walks away from).
+
+    Parameters
+    ----------
+    loops : a closed loop or a list of them. name : a scalar tunable parameter (e.g. ``"dG"``).
+    values : (P,) positive values, stored units (e.g. ``np.geomspace(50, 1e5, 23)``).
+    x0, t_end, settings, objective : as for :func:`tune` (``Objective`` holds the weights).
+    """
+    loops = _check_loops(loops)
+    _check_name(loops[0], name, "grid_start")
+    if name == OBSERVER_POLES or np.ndim(get_tunable(loops[0], name)) != 0:
+        raise ValueError(f"grid_start: {name} is not a scalar parameter")
+    v = np.asarray(values, dtype=float).reshape(-1)
+    if v.size == 0 or not np.all(np.isfinite(v)) or not np.all(v > 0):
+        raise ValueError(f"grid_start: values of {name} must be a non-empty list of positive finite numbers")
+    if x0 is None:
+        from .simulate import default_initial_state
+
+        x0 = default_initial_state(loops[0].plant)
+    x0 = jnp.asarray(x0, float)
+    layout = ((name, 0, 1),)
+    losses = jax.jit(jax.vmap(lambda th: _loss(th, loops, layout, x0, float(t_end), settings, objective)))(
+        jnp.log(jnp.asarray(v))[:, None])
+    losses = np.where(np.isfinite(np.asarray(losses)), np.asarray(losses), np.inf)
+    if not np.any(np.isfinite(losses)):
+        raise ValueError(f"grid_start: the loss is not finite at any value of {name}")
+    return GridStart(name, v, losses, float(v[int(np.argmin(losses))]))
 
 
 _VALUE_AND_GRAD = jax.jit(jax.value_and_grad(_loss_and_terms, has_aux=True), static_argnums=(2, 4, 5, 6))

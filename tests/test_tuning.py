@@ -255,3 +255,29 @@ def test_discretisation_check_refines_the_step():
     assert off.dt == 5e-3 and len(off.history) == 3 and off.loss_check is not None
     with pytest.raises(ValueError, match="max_refinements"):
         tune([loop], ("dG",), t_end=T, steps=1, max_refinements=-1)
+
+
+def test_grid_start_and_cli_scan(capsys):
+    """grid_start's vmapped losses vs one-by-one forward evaluations; --scan picks its best as the start
+    and the before/after table still compares against the thesis' gains."""
+    import json
+
+    from rotorjax.cli import main
+
+    loop = scenarios.get("fig6.4").build("thesis_code")  # as the CLI builds it (Hp from 1 s)
+    x0 = rotorjax.default_initial_state(loop.plant)
+    values = np.geomspace(1e3, 1e5, 4)
+    g = rotorjax.tuning.grid_start([loop], "dG", values, x0, 0.5)
+    one = [rotorjax.tuning.evaluate([loop], {"dG": v}, x0, 0.5)["total"] for v in values]
+    np.testing.assert_allclose(g.losses, one, rtol=1e-10)
+    assert g.best == values[int(np.argmin(one))]
+    with pytest.raises(ValueError, match="positive"):
+        rotorjax.tuning.grid_start([loop], "dG", [], x0, 0.5)
+    assert main(["tune", "jeffcott", "--preset", "thesis_code", "--omega", "50", "--imbalance", "0.005",
+                 "--t-end", "0.5", "--steps", "1", "--scan", "dG=1000:100000:4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["scan"]["best"] == pytest.approx(g.best) and out["initial"]["dG"] == 5000.0
+    np.testing.assert_allclose(out["scan"]["losses"], one, rtol=1e-10)
+    for bad in ("dG=5:1", "dG=1:10:1", "Kd=1:10:3", "dG"):
+        assert main(["tune", "jeffcott", "--omega", "50", "--scan", bad]) == 2
+        assert "--scan" in capsys.readouterr().err
