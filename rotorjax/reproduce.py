@@ -48,7 +48,9 @@ Outputs (:func:`write_report`)
 ``DIR/figures/<scenario>_<preset>.png`` (thesis style: mm over time, the
 thesis' legend signals, +- air gap as the axis limits), ``DIR/verdicts.json``,
 ``DIR/index.md`` and ``DIR/index.html`` (self-contained: figures embedded as
-base64 PNG).
+base64 PNG). Figures of an earlier run into the same ``DIR`` that this run did not
+produce are removed (only files named ``<scenario>_<preset>.png``), so the folder
+always shows one run.
 """
 
 from __future__ import annotations
@@ -779,9 +781,32 @@ def _atomic_write(path: str, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _remove_stale_figures(report: Report, out_dir: str) -> list:
+    """Delete ``out_dir/figures/<scenario>_<preset>.png`` files of earlier runs that ``report`` did not
+    produce (only names of that form for known scenarios and presets); returns the removed names."""
+    import re
+
+    fig_dir = os.path.join(out_dir, "figures")
+    if not os.path.isdir(fig_dir):
+        return []
+    keep = {os.path.basename(r.figure) for r in report.rows + report.onsets if r.figure}
+    known = set(scenarios.names()) | {FIG55}
+    presets = {p for m in MODELS for p in get_model(m).presets}
+    removed = []
+    for name in sorted(os.listdir(fig_dir)):
+        m = re.fullmatch(r"(fig\d+\.\d+)_(\w+)\.png", name)
+        if m and name not in keep and m.group(1) in known and m.group(2) in presets:
+            os.remove(os.path.join(fig_dir, name))
+            removed.append(name)
+    return removed
+
+
 def write_report(report: Report, out_dir: str) -> dict:
-    """Write ``verdicts.json``, ``index.md`` and ``index.html`` into ``out_dir``; returns their paths."""
+    """Write ``verdicts.json``, ``index.md`` and ``index.html`` into ``out_dir`` and remove figures of
+    earlier runs into the same folder that this report does not contain (so that the folder shows
+    one run); returns the written paths."""
     os.makedirs(out_dir, exist_ok=True)
+    _remove_stale_figures(report, out_dir)
     paths = {k: os.path.join(out_dir, k) for k in ("verdicts.json", "index.md", "index.html")}
     _atomic_write(paths["verdicts.json"], json.dumps(report.as_dict(), indent=2, default=_json_default))
     _atomic_write(paths["index.md"], render_markdown(report))

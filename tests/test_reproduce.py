@@ -257,3 +257,19 @@ def test_html_renders_in_headless_chromium(report, tmp_path):
     subprocess.run([exe, *flags, f"--screenshot={shot}", "--window-size=1400,1000", url],
                    capture_output=True, timeout=120)
     assert shot.stat().st_size > 20_000  # a rendered page, not a blank one
+
+
+def test_rerun_into_the_same_folder_removes_only_its_own_stale_figures(report, tmp_path):
+    """A second report written into a folder removes the figures of earlier runs that it did not produce
+    (named <scenario>_<preset>.png), keeps its own and any other file."""
+    from rotorjax.reproduce import load_report, write_report
+
+    out, _, _ = report
+    again = tmp_path / "again"
+    shutil.copytree(out, again)
+    stale, other = again / "figures" / "fig6.9_thesis_code.png", again / "figures" / "my_notes.png"
+    stale.write_bytes(b"\x89PNG old")
+    other.write_bytes(b"\x89PNG mine")
+    write_report(load_report(str(again / "verdicts.json")), str(again))
+    names = sorted(p.name for p in (again / "figures").iterdir())
+    assert names == sorted([f"{s}_{p}.png" for s, p in EXPECTED_RUNS | EXPECTED_ONSETS] + ["my_notes.png"])
