@@ -86,13 +86,7 @@ SCAN = {"shaft 6.30, growth term": np.geomspace(50.0, 1e5, 23)}
 
 def build(name, preset, observer):
     """The scenario's loop; for the hub with ``observer`` (a name in ``_flexhub_model.OBSERVERS``)."""
-    sc = scenarios.get(name)
-    loop = sc.build(preset)
-    if observer is None:
-        return loop
-    adr = get_model(sc.model).make_adr(preset, loop.plant, dG=sc.dG, dH=sc.dH, t_on_G=sc.t_on_G, t_on_H=sc.t_on_H,
-                                       observer=observer)
-    return rotorjax.ClosedLoop(loop.plant, adr)
+    return scenarios.get(name).build(preset, observer=observer)
 
 
 def check(loop, x0, t_end, t_tune, objective):

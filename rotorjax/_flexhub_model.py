@@ -104,6 +104,10 @@ class FlexHubSpec(ModelSpec):
 
     preset_observer: dict = field(default_factory=dict)
 
+    @property
+    def has_observer(self) -> bool:
+        return True
+
     def make_adr(self, preset, plant, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd=None, *,
                  observer: str | ObserverOptions | None = None, guard=None):
         """:class:`ObservedADR` with Eq. 5.59-5.62 on the observer's estimate.

@@ -130,8 +130,9 @@ def _build_loop(args):
         "t_on_G": base.t_on_G if args.t_on_G is None else args.t_on_G,
         "t_on_H": base.t_on_H if args.t_on_H is None else args.t_on_H,
     }
-    loop = base.build(args.preset, overrides, controller=kind, **settings)
-    return spec, scenario, loop, {**settings, "controller": kind}
+    observer = getattr(args, "observer", None)
+    loop = base.build(args.preset, overrides, controller=kind, observer=observer, **settings)
+    return spec, scenario, loop, {**settings, "controller": kind, **({"observer": observer} if observer else {})}
 
 
 def _x0(args, plant):
@@ -342,7 +343,7 @@ def cmd_tune(args) -> int:
         current_max = math.inf if text == "inf" else _parse_list(text, "--current-max")[0]
         if not current_max > 0:
             raise ValueError(f"--current-max must be > 0 (A; 'inf' for no bound), got {args.current_max}")
-    base = scenario.build(args.preset, parse_sets(args.set))
+    base = scenario.build(args.preset, parse_sets(args.set), observer=args.observer)
     tunable = tunable_names(base)
     for n in names:
         if n not in ("dG", "dH", OBSERVER_POLES) or n not in tunable:
@@ -773,6 +774,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
     sp.add_argument("--plot", metavar="FILE", help="write a PNG of the displacements")
+    sp.add_argument("--observer", metavar="NAME",
+                    help="observer variant of the hub's ADR (flexhub only): printed, printed_listing, conditioned, "
+                         "imbalance_aware (default: the preset's; docs/flexhub_notes.md)")
     sp.add_argument("--observer-poles", dest="observer_poles", metavar="P1,P2,...",
                     help="negative observer poles, 1/s, written --observer-poles=P1,P2,... (observer-based ADR, "
                     "e.g. flexhub; as `tune --param observer_poles` prints them)")
@@ -836,6 +840,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="weight of the share of the horizon after the run reached the air gap "
                          f"(default {DEFAULT_TOUCHDOWN_WEIGHT:g})")
     sp.add_argument("--checkpoint", action="store_true", help="jax.checkpoint per 0.05 s block (less memory)")
+    sp.add_argument("--observer", metavar="NAME",
+                    help="observer variant of the hub's ADR (flexhub only): printed, printed_listing, conditioned, "
+                         "imbalance_aware (default: the preset's; docs/flexhub_notes.md)")
     sp.add_argument("--scan", metavar="NAME=START:STOP:N",
                     help="start NAME (dG or dH, simulate's units) at the lowest loss of N geometrically spaced "
                          "values, evaluated in one vmapped program, instead of the thesis' value")

@@ -88,21 +88,30 @@ class ModelSpec:
         return StateFeedback(K=jnp.asarray(mirror_design(np.asarray(A), np.asarray(B))))
 
     def make_controller(
-        self, kind: str, preset, plant, *, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, design_plant=None
+        self, kind: str, preset, plant, *, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, design_plant=None, observer=None
     ):
         """Controller of kind ``"none"``, ``"adr"`` or ``"fixed"`` (fixed gain designed on
-        ``design_plant``, default ``plant``, plus ADR with the given weights)."""
+        ``design_plant``, default ``plant``, plus ADR with the given weights). ``observer``: the
+        name of an observer variant for models whose ADR uses one (flexhub; None: the preset's)."""
         from .controllers import NoControl, Parallel
 
+        if observer is not None and not self.has_observer:
+            raise ValueError(f"observer: the {self.name} model's ADR has no observer (only flexhub's has)")
         if kind == "none":
             return NoControl()
-        adr = self.make_adr(preset, plant, dG, dH, t_on_G, t_on_H)
+        extra = {} if observer is None else {"observer": observer}
+        adr = self.make_adr(preset, plant, dG, dH, t_on_G, t_on_H, **extra)
         if kind == "adr":
             return adr
         if kind == "fixed":
             fixed = self.make_fixed_gain(preset, plant if design_plant is None else design_plant)
             return Parallel((fixed, adr))
         raise ValueError(f"unknown controller {kind!r}; known: none, adr, fixed")
+
+    @property
+    def has_observer(self) -> bool:
+        """Whether :meth:`make_adr` takes an ``observer`` variant (the hub's observer-based ADR)."""
+        return False
 
     def adr_scale(self, name: str) -> float:
         """Factor from the thesis/CLI units of ADR setting ``name`` (``dG``, ``dH``) to the

@@ -281,3 +281,27 @@ def test_grid_start_and_cli_scan(capsys):
     for bad in ("dG=5:1", "dG=1:10:1", "Kd=1:10:3", "dG"):
         assert main(["tune", "jeffcott", "--omega", "50", "--scan", bad]) == 2
         assert "--scan" in capsys.readouterr().err
+
+
+def test_cli_observer_variant(capsys):
+    """--observer picks the hub's observer variant in tune and simulate (the library's make_adr(observer=...));
+    models without an observer and unknown names are one-line errors."""
+    import json
+
+    from rotorjax.cli import main
+
+    lib = scenarios.get("fig6.16").build("thesis_code", observer="imbalance_aware")
+    poles = np.asarray(rotorjax.tuning.get_tunable(lib, "observer_poles"))
+    assert poles.size == 8  # the imbalance-aware observer also estimates the synchronous force
+    assert main(["tune", "flexhub", "--preset", "thesis_code", "--observer", "imbalance_aware", "--omega", "80",
+                 "--param", "dG,observer_poles", "--steps", "1", "--t-end", "0.05", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["initial"]["observer_poles"], poles)
+    assert main(["simulate", "flexhub", "--scenario", "fig6.16", "--preset", "thesis_code", "--observer",
+                 "imbalance_aware", "--t-end", "0.05", "--json"]) == 0
+    sim = json.loads(capsys.readouterr().out)
+    assert sim["controller"]["observer"] == "imbalance_aware"
+    for argv, msg in ((["simulate", "jeffcott", "--observer", "printed"], "no observer"),
+                      (["simulate", "flexhub", "--observer", "bogus"], "unknown observer")):
+        assert main(argv) == 2
+        assert msg in capsys.readouterr().err

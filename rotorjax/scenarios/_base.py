@@ -61,9 +61,11 @@ class Scenario:
         dH: float | None = None,
         t_on_G: float | None = None,
         t_on_H: float | None = None,
+        observer: str | None = None,
     ) -> ClosedLoop:
         """The scenario's closed loop under a preset, with optional plant overrides and
-        controller settings replacing the scenario's (``None``: keep the scenario's)."""
+        controller settings replacing the scenario's (``None``: keep the scenario's);
+        ``observer``: an observer variant of the model's ADR (flexhub, e.g. ``"imbalance_aware"``)."""
         spec = get_model(self.model)
         plant = spec.make_plant(preset, {**self.params, **(overrides or {})})
         kind = self.controller if controller is None else controller
@@ -79,6 +81,7 @@ class Scenario:
             t_on_G=self.t_on_G if t_on_G is None else t_on_G,
             t_on_H=self.t_on_H if t_on_H is None else t_on_H,
             design_plant=design_plant,
+            observer=observer,
         )
         return ClosedLoop(plant, ctrl)
 
