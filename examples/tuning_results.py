@@ -56,7 +56,8 @@ import rotorjax
 from rotorjax import scenarios
 from rotorjax.models import get_model
 from rotorjax.metrics import steady_state_settling
-from rotorjax.tuning import Objective, control_current, grid_start, set_tunable, terms_from_series, tune
+from rotorjax.tuning import (Objective, control_current, evaluate, get_tunable, grid_start, set_tunable,
+                             terms_from_series, tune)
 
 SIM = jax.jit(rotorjax.simulate, static_argnums=(2, 3))
 
@@ -68,7 +69,7 @@ CASES = (
      {"current_max": math.inf}),
     ("hub 6.16", "flexhub", "thesis_code", "imbalance_aware", ("fig6.16",), ("dG", "dH", "observer_poles"), 3.0,
      0.3, {}),
-    # 6.17: a horizon continuation (15 steps on 0.5 s, then 15 on 1.5 s): tuned on 3 s from the thesis'
+    # 6.17: a horizon continuation (15 steps on each of 0.5, 1.5 and 5 s): tuned on 3 s from the thesis'
     # gains the run stays in the early-gap basin (measured: J 12.6 -> 3.9, still reaching the gap)
     ("hub 6.17", "flexhub", "thesis_code", "imbalance_aware", ("fig6.17",), ("dG", "dH", "observer_poles"),
      ((0.5, 15), (1.5, 15), (5.0, 15)), 0.3, {}),
@@ -149,17 +150,16 @@ def main(argv=None):
             dG0 = grid_start(loops, "dG", SCAN[label], x0, t_tune, objective=objective).best
             print(f"# {label}: start dG = {dG0:.4g}, the lowest loss of a scan of {len(SCAN[label])} values", flush=True)
             loops = [set_tunable(lp, {"dG": dG0}) for lp in loops]
-        stages = t_tune if isinstance(t_tune, tuple) else ((t_tune, args.steps),)
-        cur, dt = loops, rotorjax.ETDRK4().dt
-        for horizon, n_steps in stages:  # a continuation: each stage starts where (and at the step) the last ended
-            res = tune(cur, params, x0=x0, t_end=horizon, steps=n_steps, learning_rate=lr,
-                       settings=rotorjax.ETDRK4(dt=dt), **opts)
-            cur, dt = [set_tunable(lp, res.tuned) for lp in loops], res.dt
-        t_tune = stages[-1][0]
-        if len(stages) > 1 or thesis is not loops:  # before/after: the thesis' gains on the last horizon
-            first = tune(thesis, params, x0=x0, t_end=t_tune, steps=1, learning_rate=1e-12,
-                         settings=rotorjax.ETDRK4(dt=res.dt), max_refinements=0, **opts)
-            res = dataclasses.replace(res, initial=first.initial, loss_initial=first.loss_initial)
+        # a tuple of (horizon, steps): a continuation (tune's list of horizons, the same steps on each)
+        horizons, n_steps = ((tuple(h for h, _ in t_tune), t_tune[0][1]) if isinstance(t_tune, tuple)
+                             else (t_tune, args.steps))
+        res = tune(loops, params, x0=x0, t_end=horizons, steps=n_steps, learning_rate=lr, **opts)
+        t_tune = horizons[-1] if isinstance(horizons, tuple) else horizons
+        if thesis is not loops:  # before/after: the thesis' gains (tune started from the scan's best)
+            first = evaluate(thesis, {n: get_tunable(thesis[0], n) for n in params}, x0, t_tune,
+                             rotorjax.ETDRK4(dt=res.dt), objective)
+            res = dataclasses.replace(res, initial={n: float(get_tunable(thesis[0], n)) for n in params},
+                                      loss_initial=first["total"])
         wall = time.perf_counter() - t0
         for name, loop in zip(names, thesis):
             t_end = scenarios.get(name).t_end
@@ -168,7 +168,7 @@ def main(argv=None):
             shown = preset + (f", observer {observer}" if observer else "")
             rows.append((label, name, shown, fmt_values(spec, res.initial), fmt_values(spec, res.tuned),
                          res.loss_initial, res.loss_tuned, before, after, wall, t_tune))
-        how = ", then ".join(f"{n} Adam steps on {h:g} s" for h, n in stages)
+        how = ", then ".join(f"{n_steps} Adam steps on {h:g} s" for h in np.atleast_1d(horizons))
         how += f"; final ETDRK4 step {res.dt * 1e3:g} ms, tuned loss at half of it {res.loss_check:.4g}"
         print(f"# {label}: tuned in {wall:.0f} s ({how}); "
               f"tuned values (stored units): {res.tuned}", flush=True)

@@ -355,7 +355,8 @@ def cmd_tune(args) -> int:
             over = {"omega": w, **({} if u is None else {"u": u})}
             spec.make_plant(args.preset, {**scenario.params, **parse_sets(args.set), **over})  # validates
             loops.append(set_params(base, over))
-    t_end = args.t_end
+    horizons = _parse_list(args.t_end, "--t-end")  # one horizon, or a continuation
+    t_end = horizons[-1]
     x0 = _x0(args, base.plant)
     objective = Objective(args.effort_weight, current_max, args.current_penalty, args.checkpoint, args.growth_weight,
                           args.touchdown_weight)
@@ -366,7 +367,7 @@ def cmd_tune(args) -> int:
             raise ValueError(f"--scan: {name} is not among the tuned parameters ({', '.join(names)})")
         scan = grid_start(loops, name, np.asarray(grid) * spec.adr_scale(name), x0, t_end, objective=objective)
         loops = [set_tunable(lp, {name: scan.best}) for lp in loops]
-    res = tune(loops, names, x0=x0, t_end=t_end, steps=args.steps, learning_rate=args.learning_rate,
+    res = tune(loops, names, x0=x0, t_end=tuple(horizons) if len(horizons) > 1 else t_end, steps=args.steps, learning_rate=args.learning_rate,
                effort_weight=args.effort_weight, current_max=current_max, current_penalty=args.current_penalty,
                checkpoint=args.checkpoint, growth_weight=args.growth_weight,
                touchdown_weight=args.touchdown_weight)
@@ -386,6 +387,7 @@ def cmd_tune(args) -> int:
     obj = res.objective
     payload = {"model": spec.name, "preset": args.preset or spec.default_preset, "scenario": scenario.name,
                "omega": omegas, "imbalance": [u for u in imbalances if u is not None], "t_end": t_end,
+               "horizons": horizons,
                "objective": "mean over operating points of: mean |displacement|^2/(1 mm)^2 + effort_weight * "
                             "mean |i|^2/(1 A)^2 + current_penalty * mean sum max(|i| - current_max, 0)^2/(1 A)^2, "
                             "i = controller command as coil current per axis (rotorjax.tuning), ETDRK4 runs",
@@ -404,7 +406,8 @@ def cmd_tune(args) -> int:
                "check": [{"omega": w, **({} if u is None else {"imbalance": u}),
                           "initial": a.as_dict(), "tuned": b.as_dict()}
                          for (w, u), (a, b) in zip(points, checks)]}
-    lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {t_end:g} s:"]
+    shown = " -> ".join(f"{h:g}" for h in horizons)
+    lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {shown} s:"]
     if scan is not None:
         lines.append(f"  start: {scan.name} = {scan.best / spec.adr_scale(scan.name):.6g}, the lowest loss of a "
                      f"{scan.values.size}-point scan ({np.min(scan.losses):.6g}); 'initial' = the thesis' gains")
@@ -826,7 +829,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--param", default="dG,dH", help="parameters to tune: dG, dH, observer_poles (default dG,dH)")
     sp.add_argument("--steps", type=int, default=20, help="Adam steps")
     sp.add_argument("--learning-rate", dest="learning_rate", type=_float, default=0.2, help="Adam step in log space")
-    sp.add_argument("--t-end", dest="t_end", type=_float, default=2.0, help="horizon, s (multiple of 0.05)")
+    sp.add_argument("--t-end", dest="t_end", default="2",
+                    help="horizon, s (multiple of 0.05), or a comma list: a continuation, --steps Adam steps on "
+                         "each horizon in turn (e.g. 0.5,1.5,5; default 2)")
     sp.add_argument("--effort-weight", dest="effort_weight", type=_float, default=DEFAULT_EFFORT_WEIGHT,
                     help=f"weight of the mean squared control current, per A^2 (default {DEFAULT_EFFORT_WEIGHT:g})")
     sp.add_argument("--current-max", dest="current_max", metavar="A",

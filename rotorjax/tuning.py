@@ -458,7 +458,10 @@ def tune(
         log-parametrised; observer poles as ``-exp(theta)``); the starting point is the
         first loop's current values.
     x0 : (n_states,) plant initial state (default: the first plant's default).
-    t_end : horizon, s (a multiple of 0.05 s). steps : optimiser steps (>= 1).
+    t_end : horizon, s (a multiple of 0.05 s), or a list of horizons: a continuation, ``steps``
+        Adam steps (and the discretisation check) on each in turn, each from where the last ended
+        (hub 6.17: 0.5, 1.5, 5 s reach a stable run that 5 s from the thesis' gains does not).
+    steps : optimiser steps per horizon and refinement level (>= 1).
     learning_rate : Adam step in log space (0.2 = about 20 % per step).
     effort_weight : >= 0, weight of the mean squared control current (A^2 / I_REF^2).
     current_max : bound on each axis' control current, A (> 0; default: the bias current;
@@ -475,16 +478,21 @@ def tune(
     Returns
     -------
     :class:`TuneResult`; ``tuned`` is the iterate with the lowest loss seen at the final ``dt``
-    (Adam is not monotone); ``loss_initial`` and ``loss_tuned`` are both at that ``dt``.
+    (Adam is not monotone); ``loss_initial`` and ``loss_tuned`` are both at that ``dt`` and on the
+    last horizon.
     """
     loops = _check_loops(loops)
     if isinstance(steps, bool) or int(steps) != steps or int(steps) < 1:
         raise ValueError(f"tune: steps must be >= 1, got {steps}")
     if isinstance(max_refinements, bool) or int(max_refinements) != max_refinements or int(max_refinements) < 0:
         raise ValueError(f"tune: max_refinements must be an integer >= 0, got {max_refinements}")
-    for name, v in (("t_end", t_end), ("learning_rate", learning_rate), ("refine_tol", refine_tol)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+    horizons = tuple(t_end) if isinstance(t_end, (list, tuple)) else (t_end,)
+    if not horizons:
+        raise ValueError("tune: t_end must be a horizon or a non-empty list of them")
+    for name, v in [("t_end", h) for h in horizons] + [("learning_rate", learning_rate), ("refine_tol", refine_tol)]:
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"tune: {name} must be a finite number > 0, got {v!r}")
+    horizons = tuple(float(h) for h in horizons)
     names = tuple(names)
     if not names:
         raise ValueError("tune: give at least one parameter name")
@@ -493,8 +501,8 @@ def tune(
     objective = Objective(float(effort_weight), None if current_max is None else float(current_max),
                           float(current_penalty), bool(checkpoint), float(growth_weight),
                           float(touchdown_weight))
-    if objective.growth_weight > 0 and float(t_end) < 2 * GROWTH_WINDOW - 1e-12:
-        raise ValueError(f"tune: the growth term needs t_end >= {2 * GROWTH_WINDOW:g} s, got {t_end}")
+    if objective.growth_weight > 0 and min(horizons) < 2 * GROWTH_WINDOW - 1e-12:
+        raise ValueError(f"tune: the growth term needs t_end >= {2 * GROWTH_WINDOW:g} s, got {min(horizons):g}")
     start = _start(loops[0], names)
     for lp in loops[1:]:
         for n in names:
@@ -510,21 +518,21 @@ def tune(
     vg, fwd = _VALUE_AND_GRAD, _VALUE
     history = []
 
-    def evaluate(theta, settings):
-        (loss, terms), g = vg(theta, loops, layout, x0, float(t_end), settings, objective)
+    def evaluate(theta, settings, horizon):
+        (loss, terms), g = vg(theta, loops, layout, x0, horizon, settings, objective)
         return float(loss), {k: float(v) for k, v in terms.items()}, g
 
-    def value(theta, settings):
-        loss, terms = fwd(theta, loops, layout, x0, float(t_end), settings, objective)
+    def value(theta, settings, horizon):
+        loss, terms = fwd(theta, loops, layout, x0, horizon, settings, objective)
         return float(loss), {k: float(v) for k, v in terms.items()}
 
-    def adam(theta, settings):
+    def adam(theta, settings, horizon):
         """``steps`` Adam steps from ``theta``: the best finite (loss, theta, terms) seen."""
         opt = optax.adam(learning_rate)
         state = opt.init(theta)
         best = (math.inf, theta, None)
         for _ in range(int(steps)):
-            loss, terms, g = evaluate(theta, settings)
+            loss, terms, g = evaluate(theta, settings, horizon)
             history.append(loss)
             if not math.isfinite(loss) or not bool(jnp.all(jnp.isfinite(g))):
                 return best  # keep the best finite iterate
@@ -532,27 +540,31 @@ def tune(
                 best = (loss, theta, terms)
             updates, state = opt.update(g, state)
             theta = optax.apply_updates(theta, updates)
-        loss, terms, _ = evaluate(theta, settings)
+        loss, terms, _ = evaluate(theta, settings, horizon)
         history.append(loss)
         return (loss, theta, terms) if loss < best[0] else best
 
-    # Discretise, optimise, then check the discretisation: the optimiser may walk into gains whose
-    # closed loop the step resolves badly (measured: hub 6.16, J 0.27 at dt = 0.5 ms, 0.47 converged),
-    # so the tuned point is re-evaluated at dt/2 and, where the two differ by more than refine_tol,
-    # tuning continues from it at dt/2.
-    current, check = settings, None
-    for level in range(int(max_refinements) + 1):
-        best = adam(best[1] if level else theta, current)
-        if not math.isfinite(best[0]):
-            if level == 0:
-                raise ValueError("tune: the loss is not finite at the starting point")
-            break
-        finer = etd.ETDRK4(dt=float(current.dt) / 2, stop_at_clearance=current.stop_at_clearance)
-        check = value(best[1], finer)[0]
-        if abs(best[0] - check) <= refine_tol * abs(check) or level == int(max_refinements):
-            break
-        current = finer
-    loss_initial, terms_initial = value(theta, current)
+    # Per horizon (one, or a continuation): optimise, then check the discretisation. The optimiser may
+    # walk into gains whose closed loop the step resolves badly (measured: hub 6.16, J 0.27 at
+    # dt = 0.5 ms, 0.47 converged), so the tuned point is re-evaluated at dt/2 and, where the two
+    # differ by more than refine_tol, tuning continues from it at dt/2.
+    current, check, point, best = settings, None, theta, None
+    for horizon in horizons:
+        best = None
+        for level in range(int(max_refinements) + 1):
+            trial = adam(point, current, horizon)
+            if not math.isfinite(trial[0]):
+                if best is None:
+                    raise ValueError(f"tune: the loss is not finite at the start of the {horizon:g} s horizon")
+                current = best_settings  # keep the last finite level and its step
+                break
+            best, best_settings, point = trial, current, trial[1]
+            finer = etd.ETDRK4(dt=float(current.dt) / 2, stop_at_clearance=current.stop_at_clearance)
+            check = value(point, finer, horizon)[0]
+            if abs(best[0] - check) <= refine_tol * abs(check) or level == int(max_refinements):
+                break
+            current = finer
+    loss_initial, terms_initial = value(theta, current, horizons[-1])
     lay = {n: (s, k) for n, s, k in layout}
     tuned = {n: (v.tolist() if n == OBSERVER_POLES else float(v))
              for n, v in ((n, np.asarray(x)) for n, x in _values(best[1], lay).items())}

@@ -305,3 +305,24 @@ def test_cli_observer_variant(capsys):
                       (["simulate", "flexhub", "--observer", "bogus"], "unknown observer")):
         assert main(argv) == 2
         assert msg in capsys.readouterr().err
+
+
+def test_horizon_continuation_equals_successive_tunes(capsys):
+    """t_end=(0.25, 0.5): the same iterates as tuning on 0.25 s and then, from that result, on 0.5 s;
+    loss_initial is the starting gains' loss on the last horizon; the CLI takes --t-end 0.25,0.5."""
+    import json
+
+    from rotorjax.cli import main
+
+    loop = _loop()
+    both = tune([loop], ("dG", "dH"), t_end=(0.25, 0.5), steps=2, max_refinements=0)
+    a = tune([loop], ("dG", "dH"), t_end=0.25, steps=2, max_refinements=0)
+    b = tune([set_tunable(loop, a.tuned)], ("dG", "dH"), t_end=0.5, steps=2, max_refinements=0)
+    assert both.tuned == pytest.approx(b.tuned, rel=1e-12) and len(both.history) == 6
+    np.testing.assert_allclose(both.history, np.concatenate([a.history, b.history]), rtol=1e-12)
+    start = rotorjax.tuning.evaluate([loop], {"dG": 5000.0, "dH": 500.0}, None, 0.5)
+    np.testing.assert_allclose(both.loss_initial, start["total"], rtol=1e-12)
+    assert main(["tune", "jeffcott", "--preset", "thesis_code", "--omega", "50", "--imbalance", "0.005",
+                 "--t-end", "0.25,0.5", "--steps", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["horizons"] == [0.25, 0.5] and out["t_end"] == 0.5 and len(out["loss_history"]) >= 4
