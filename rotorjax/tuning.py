@@ -101,6 +101,7 @@ function theorem on the eigenvalues, no time integration).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -609,12 +610,16 @@ def grid_start(loops, name: str, values, x0=None, t_end: float = 2.0, settings: 
         x0 = default_initial_state(loops[0].plant)
     x0 = jnp.asarray(x0, float)
     layout = ((name, 0, 1),)
-    losses = jax.jit(jax.vmap(lambda th: _loss(th, loops, layout, x0, float(t_end), settings, objective)))(
-        jnp.log(jnp.asarray(v))[:, None])
+    losses = _grid_losses(jnp.log(jnp.asarray(v))[:, None], loops, layout, x0, float(t_end), settings, objective)
     losses = np.where(np.isfinite(np.asarray(losses)), np.asarray(losses), np.inf)
     if not np.any(np.isfinite(losses)):
         raise ValueError(f"grid_start: the loss is not finite at any value of {name}")
     return GridStart(name, v, losses, float(v[int(np.argmin(losses))]))
+
+
+@functools.partial(jax.jit, static_argnums=(2, 4, 5, 6))
+def _grid_losses(thetas, loops, layout, x0, t_end, settings, objective):
+    return jax.vmap(lambda th: _loss(th, loops, layout, x0, t_end, settings, objective))(thetas)
 
 
 _VALUE_AND_GRAD = jax.jit(jax.value_and_grad(_loss_and_terms, has_aux=True), static_argnums=(2, 4, 5, 6))

@@ -128,25 +128,36 @@ def test_cli_tune_json_units_and_errors(tmp_path, capsys):
 
 
 def test_cli_tune_observer_poles_feed_back_into_simulate(capsys):
+    """--observer picks the hub's observer variant (Scenario.build(observer=...)); the tuned poles, fed
+    back with --observer-poles, are what simulate runs; models without an observer are one-line errors."""
     import json
 
     from rotorjax.cli import main
 
-    rc = main(["tune", "flexhub", "--preset", "thesis_code_conditioned", "--omega", "80", "--imbalance", "0.005",
-               "--param", "dG,observer_poles", "--steps", "1", "--t-end", "0.05", "--effort-weight", "0.01",
-               "--current-max", "2", "--json"])
+    lib = scenarios.get("fig6.16").build("thesis_code", observer="imbalance_aware")
+    poles0 = np.asarray(rotorjax.tuning.get_tunable(lib, "observer_poles"))
+    assert poles0.size == 8  # the imbalance-aware observer also estimates the synchronous force
+    rc = main(["tune", "flexhub", "--preset", "thesis_code", "--observer", "imbalance_aware", "--omega", "80",
+               "--imbalance", "0.005", "--param", "dG,observer_poles", "--steps", "1", "--t-end", "0.05",
+               "--effort-weight", "0.01", "--current-max", "2", "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["initial"]["observer_poles"] == [-100.0, -200.0, -300.0, -400.0]
+    np.testing.assert_allclose(out["initial"]["observer_poles"], poles0)
     assert out["initial"]["dG"] == 1500.0 and out["current_max"] == 2.0 and out["effort_weight"] == 0.01
     assert set(out["terms_tuned"]) == {"displacement", "effort", "penalty", "touchdown", "total"}
     assert out["touchdown_weight"] == 100.0 and out["check"][0]["tuned"]["verdict"] in ("stable", "unstable")
-    assert len(out["tuned"]["observer_poles"]) == 4 and all(p < 0 for p in out["tuned"]["observer_poles"])
+    assert len(out["tuned"]["observer_poles"]) == 8 and all(p < 0 for p in out["tuned"]["observer_poles"])
     poles = ",".join(str(p) for p in out["tuned"]["observer_poles"])
-    assert main(["simulate", "flexhub", "--scenario", "fig6.16", "--preset", "thesis_code_conditioned",
-                 "--t-end", "0.05", "--dG", str(out["tuned"]["dG"]), f"--observer-poles={poles}", "--json"]) == 0
+    assert main(["simulate", "flexhub", "--scenario", "fig6.16", "--preset", "thesis_code", "--observer",
+                 "imbalance_aware", "--t-end", "0.05", "--dG", str(out["tuned"]["dG"]), f"--observer-poles={poles}",
+                 "--json"]) == 0
     sim = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(sim["controller"]["observer_poles"], out["tuned"]["observer_poles"])
+    assert sim["controller"]["observer"] == "imbalance_aware"
+    for argv, msg in ((["simulate", "jeffcott", "--observer", "printed"], "no observer"),
+                      (["simulate", "flexhub", "--observer", "bogus"], "unknown observer")):
+        assert main(argv) == 2
+        assert msg in capsys.readouterr().err
 
 
 def test_etdrk4_gradient_agrees_with_the_gradient_through_diffrax():
@@ -245,10 +256,9 @@ def test_discretisation_check_refines_the_step():
     res = tune([loop], ("dG", "dH"), t_end=t, steps=2, settings=coarse, refine_tol=0.01, max_refinements=1)
     assert res.dt == 2.5e-3 and len(res.history) == 6  # 2 steps + the final point, twice
     # loss_check is an independent forward value: the tuned point at dt/2, recomputed here
-    fine = rotorjax.tuning.objective_terms(set_tunable(loop, res.tuned), x0, t, rotorjax.ETDRK4(dt=res.dt / 2),
-                                           res.objective)
-    np.testing.assert_allclose(res.loss_check, float(fine["total"]), rtol=1e-12)
-    coarse_loss = rotorjax.tuning.objective_terms(set_tunable(loop, res.tuned), x0, t, coarse, res.objective)
+    fine = rotorjax.tuning.evaluate([loop], res.tuned, x0, t, rotorjax.ETDRK4(dt=res.dt / 2), res.objective)
+    np.testing.assert_allclose(res.loss_check, fine["total"], rtol=1e-12)
+    coarse_loss = rotorjax.tuning.evaluate([loop], res.tuned, x0, t, coarse, res.objective)
     # the refined loss is closer to the finer one than the coarse step's
     assert abs(res.loss_tuned - res.loss_check) < abs(float(coarse_loss["total"]) - res.loss_check)
     off = tune([loop], ("dG", "dH"), t_end=t, steps=2, settings=coarse, max_refinements=0)
@@ -259,7 +269,7 @@ def test_discretisation_check_refines_the_step():
 
 def test_grid_start_and_cli_scan(capsys):
     """grid_start's vmapped losses vs one-by-one forward evaluations; --scan picks its best as the start
-    and the before/after table still compares against the thesis' gains."""
+    and the before/after table still compares against the thesis' gains; --t-end with a list."""
     import json
 
     from rotorjax.cli import main
@@ -274,46 +284,20 @@ def test_grid_start_and_cli_scan(capsys):
     with pytest.raises(ValueError, match="positive"):
         rotorjax.tuning.grid_start([loop], "dG", [], x0, 0.5)
     assert main(["tune", "jeffcott", "--preset", "thesis_code", "--omega", "50", "--imbalance", "0.005",
-                 "--t-end", "0.5", "--steps", "1", "--scan", "dG=1000:100000:4", "--json"]) == 0
+                 "--t-end", "0.25,0.5", "--steps", "1", "--scan", "dG=1000:100000:4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["scan"]["best"] == pytest.approx(g.best) and out["initial"]["dG"] == 5000.0
+    assert out["horizons"] == [0.25, 0.5] and out["t_end"] == 0.5 and len(out["loss_history"]) >= 4
+    assert out["scan"]["best"] == pytest.approx(g.best) and out["initial"]["dG"] == 5000.0  # scan on the last
     np.testing.assert_allclose(out["scan"]["losses"], one, rtol=1e-10)
     for bad in ("dG=5:1", "dG=1:10:1", "Kd=1:10:3", "dG"):
         assert main(["tune", "jeffcott", "--omega", "50", "--scan", bad]) == 2
         assert "--scan" in capsys.readouterr().err
 
 
-def test_cli_observer_variant(capsys):
-    """--observer picks the hub's observer variant in tune and simulate (the library's make_adr(observer=...));
-    models without an observer and unknown names are one-line errors."""
-    import json
 
-    from rotorjax.cli import main
-
-    lib = scenarios.get("fig6.16").build("thesis_code", observer="imbalance_aware")
-    poles = np.asarray(rotorjax.tuning.get_tunable(lib, "observer_poles"))
-    assert poles.size == 8  # the imbalance-aware observer also estimates the synchronous force
-    assert main(["tune", "flexhub", "--preset", "thesis_code", "--observer", "imbalance_aware", "--omega", "80",
-                 "--param", "dG,observer_poles", "--steps", "1", "--t-end", "0.05", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    np.testing.assert_allclose(out["initial"]["observer_poles"], poles)
-    assert main(["simulate", "flexhub", "--scenario", "fig6.16", "--preset", "thesis_code", "--observer",
-                 "imbalance_aware", "--t-end", "0.05", "--json"]) == 0
-    sim = json.loads(capsys.readouterr().out)
-    assert sim["controller"]["observer"] == "imbalance_aware"
-    for argv, msg in ((["simulate", "jeffcott", "--observer", "printed"], "no observer"),
-                      (["simulate", "flexhub", "--observer", "bogus"], "unknown observer")):
-        assert main(argv) == 2
-        assert msg in capsys.readouterr().err
-
-
-def test_horizon_continuation_equals_successive_tunes(capsys):
+def test_horizon_continuation_equals_successive_tunes():
     """t_end=(0.25, 0.5): the same iterates as tuning on 0.25 s and then, from that result, on 0.5 s;
-    loss_initial is the starting gains' loss on the last horizon; the CLI takes --t-end 0.25,0.5."""
-    import json
-
-    from rotorjax.cli import main
-
+    loss_initial is the starting gains' loss on the last horizon (the CLI's --t-end 0.25,0.5: the scan test)."""
     loop = _loop()
     both = tune([loop], ("dG", "dH"), t_end=(0.25, 0.5), steps=2, max_refinements=0)
     a = tune([loop], ("dG", "dH"), t_end=0.25, steps=2, max_refinements=0)
@@ -322,7 +306,3 @@ def test_horizon_continuation_equals_successive_tunes(capsys):
     np.testing.assert_allclose(both.history, np.concatenate([a.history, b.history]), rtol=1e-12)
     start = rotorjax.tuning.evaluate([loop], {"dG": 5000.0, "dH": 500.0}, None, 0.5)
     np.testing.assert_allclose(both.loss_initial, start["total"], rtol=1e-12)
-    assert main(["tune", "jeffcott", "--preset", "thesis_code", "--omega", "50", "--imbalance", "0.005",
-                 "--t-end", "0.25,0.5", "--steps", "1", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["horizons"] == [0.25, 0.5] and out["t_end"] == 0.5 and len(out["loss_history"]) >= 4
