@@ -44,7 +44,6 @@ Run: ``python examples/tuning_results.py [--steps N]`` (a few minutes on 2 cores
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import time
 
@@ -56,8 +55,7 @@ import rotorjax
 from rotorjax import scenarios
 from rotorjax.models import get_model
 from rotorjax.metrics import steady_state_settling
-from rotorjax.tuning import (Objective, control_current, evaluate, get_tunable, grid_start, set_tunable,
-                             terms_from_series, tune)
+from rotorjax.tuning import Objective, control_current, grid_start, set_tunable, terms_from_series, tune
 
 SIM = jax.jit(rotorjax.simulate, static_argnums=(2, 3))
 
@@ -145,23 +143,18 @@ def main(argv=None):
         loops = [build(n, preset, observer) for n in names]
         x0 = spec.default_x0(loops[0].plant)
         t0 = time.perf_counter()
-        thesis = loops
+        begin = None
         if label in SCAN:
             dG0 = grid_start(loops, "dG", SCAN[label], x0, t_tune, objective=objective).best
             print(f"# {label}: start dG = {dG0:.4g}, the lowest loss of a scan of {len(SCAN[label])} values", flush=True)
-            loops = [set_tunable(lp, {"dG": dG0}) for lp in loops]
+            begin = {"dG": dG0}  # the optimiser starts there; initial/loss_initial stay the thesis' gains
         # a tuple of (horizon, steps): a continuation (tune's list of horizons, the same steps on each)
         horizons, n_steps = ((tuple(h for h, _ in t_tune), t_tune[0][1]) if isinstance(t_tune, tuple)
                              else (t_tune, args.steps))
-        res = tune(loops, params, x0=x0, t_end=horizons, steps=n_steps, learning_rate=lr, **opts)
+        res = tune(loops, params, x0=x0, t_end=horizons, steps=n_steps, learning_rate=lr, start=begin, **opts)
         t_tune = horizons[-1] if isinstance(horizons, tuple) else horizons
-        if thesis is not loops:  # before/after: the thesis' gains (tune started from the scan's best)
-            first = evaluate(thesis, {n: get_tunable(thesis[0], n) for n in params}, x0, t_tune,
-                             rotorjax.ETDRK4(dt=res.dt), objective)
-            res = dataclasses.replace(res, initial={n: float(get_tunable(thesis[0], n)) for n in params},
-                                      loss_initial=first["total"])
         wall = time.perf_counter() - t0
-        for name, loop in zip(names, thesis):
+        for name, loop in zip(names, loops):
             t_end = scenarios.get(name).t_end
             before = check(loop, x0, t_end, t_tune, objective)
             after = check(set_tunable(loop, res.tuned), x0, t_end, t_tune, objective)

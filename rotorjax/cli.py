@@ -294,6 +294,10 @@ def _parse_list(text: str, what: str) -> list[float]:
     return values
 
 
+_OBSERVER_HELP = ("observer variant of the hub's ADR (flexhub only): printed, printed_listing, conditioned, "
+                  "imbalance_aware (default: the preset's; docs/flexhub_notes.md)")
+
+
 def _parse_scan(text: str):
     """``"dG=50:1e5:23"`` -> ``("dG", 23 geometrically spaced values)``."""
     name, eq, spec = text.partition("=")
@@ -318,9 +322,8 @@ def cmd_tune(args) -> int:
     from .etd import ETDRK4
     import dataclasses
 
-    from .tuning import (OBSERVER_POLES, Objective, bias_current, evaluate, get_tunable, grid_start, set_tunable,
-                         summarize, tunable_names, tune)
-    from .tuning import _start as _start_values
+    from .tuning import (OBSERVER_POLES, Objective, bias_current, grid_start, set_tunable, summarize, tunable_names,
+                         tune)
 
     spec = get_model(args.model)
     scenario = scenarios.get(args.scenario or _TUNE_SCENARIO[spec.name])
@@ -358,27 +361,22 @@ def cmd_tune(args) -> int:
     horizons = _parse_list(args.t_end, "--t-end")  # one horizon, or a continuation
     t_end = horizons[-1]
     x0 = _x0(args, base.plant)
-    objective = Objective(args.effort_weight, current_max, args.current_penalty, args.checkpoint, args.growth_weight,
-                          args.touchdown_weight)
-    thesis, scan = loops, None
+    objective = Objective(effort_weight=args.effort_weight, current_max=current_max,
+                          current_penalty=args.current_penalty, checkpoint=args.checkpoint,
+                          growth_weight=args.growth_weight, touchdown_weight=args.touchdown_weight)
+    scan = None
     if args.scan:
         name, grid = _parse_scan(args.scan)
         if name not in names:
             raise ValueError(f"--scan: {name} is not among the tuned parameters ({', '.join(names)})")
         scan = grid_start(loops, name, np.asarray(grid) * spec.adr_scale(name), x0, t_end, objective=objective)
-        loops = [set_tunable(lp, {name: scan.best}) for lp in loops]
-    res = tune(loops, names, x0=x0, t_end=tuple(horizons) if len(horizons) > 1 else t_end, steps=args.steps, learning_rate=args.learning_rate,
-               effort_weight=args.effort_weight, current_max=current_max, current_penalty=args.current_penalty,
-               checkpoint=args.checkpoint, growth_weight=args.growth_weight,
-               touchdown_weight=args.touchdown_weight)
+    res = tune(loops, names, x0=x0, t_end=tuple(horizons) if len(horizons) > 1 else t_end, steps=args.steps,
+               learning_rate=args.learning_rate, start=None if scan is None else {scan.name: scan.best},
+               **dataclasses.asdict(objective))
     points = [(w, u) for w in omegas for u in imbalances]  # the order of `loops`
     fine = ETDRK4(dt=res.dt)  # the step tuning ended with (after its discretisation check)
-    if scan is not None:  # before = the thesis' gains, at the final step
-        first = evaluate(thesis, {n: get_tunable(thesis[0], n) for n in names}, x0, t_end, fine, res.objective)
-        res = dataclasses.replace(res, initial=_start_values(thesis[0], names), loss_initial=first["total"],
-                                  terms_initial=first)
     checks = [(summarize(lp, x0, t_end, fine, res.objective),
-               summarize(set_tunable(lp, res.tuned), x0, t_end, fine, res.objective)) for lp in thesis]
+               summarize(set_tunable(lp, res.tuned), x0, t_end, fine, res.objective)) for lp in loops]
 
     def cli_units(values):
         return {n: (v if n == OBSERVER_POLES else v / spec.adr_scale(n)) for n, v in values.items()}
@@ -450,7 +448,6 @@ def cmd_tune(args) -> int:
 
 
 def cmd_sensitivity(args) -> int:
-    from .models import get_model
     from .tuning import METRICS, sensitivity, tunable_names
 
     spec, scenario, loop, ctrl_info = _build_loop(args)
@@ -778,8 +775,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
     sp.add_argument("--plot", metavar="FILE", help="write a PNG of the displacements")
     sp.add_argument("--observer", metavar="NAME",
-                    help="observer variant of the hub's ADR (flexhub only): printed, printed_listing, conditioned, "
-                         "imbalance_aware (default: the preset's; docs/flexhub_notes.md)")
+                    help=_OBSERVER_HELP)
     sp.add_argument("--observer-poles", dest="observer_poles", metavar="P1,P2,...",
                     help="negative observer poles, 1/s, written --observer-poles=P1,P2,... (observer-based ADR, "
                     "e.g. flexhub; as `tune --param observer_poles` prints them)")
@@ -846,8 +842,7 @@ def build_parser() -> argparse.ArgumentParser:
                          f"(default {DEFAULT_TOUCHDOWN_WEIGHT:g})")
     sp.add_argument("--checkpoint", action="store_true", help="jax.checkpoint per 0.05 s block (less memory)")
     sp.add_argument("--observer", metavar="NAME",
-                    help="observer variant of the hub's ADR (flexhub only): printed, printed_listing, conditioned, "
-                         "imbalance_aware (default: the preset's; docs/flexhub_notes.md)")
+                    help=_OBSERVER_HELP)
     sp.add_argument("--scan", metavar="NAME=START:STOP:N",
                     help="start NAME (dG or dH, simulate's units) at the lowest loss of N geometrically spaced "
                          "values, evaluated in one vmapped program, instead of the thesis' value")

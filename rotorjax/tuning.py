@@ -448,6 +448,7 @@ def tune(
     touchdown_weight: float = DEFAULT_TOUCHDOWN_WEIGHT,
     refine_tol: float = 0.05,
     max_refinements: int = 2,
+    start: dict | None = None,
 ) -> TuneResult:
     """Minimise the mean objective J (module docstring) over ``loops`` w.r.t. the parameters ``names``.
 
@@ -475,6 +476,9 @@ def tune(
         ``settings.dt`` the best point's loss is recomputed at ``dt / 2``; where the two differ by
         more than ``refine_tol`` (relative), another ``steps`` are taken from it at ``dt / 2``, at
         most ``max_refinements`` times (0: no refinement; the check is still reported).
+    start : optional {name: value} (stored units) to start the optimiser from instead of the
+        loops' own values, e.g. :func:`grid_start`'s best; ``initial`` and ``loss_initial``
+        still report the loops' own values (the thesis' gains).
 
     Returns
     -------
@@ -504,7 +508,14 @@ def tune(
                           float(touchdown_weight))
     if objective.growth_weight > 0 and min(horizons) < 2 * GROWTH_WINDOW - 1e-12:
         raise ValueError(f"tune: the growth term needs t_end >= {2 * GROWTH_WINDOW:g} s, got {min(horizons):g}")
-    start = _start(loops[0], names)
+    initial = _start(loops[0], names)
+    if start is not None:
+        unknown = set(start) - set(names)
+        if unknown:
+            raise ValueError(f"tune: start gives {', '.join(sorted(unknown))}, which are not tuned ({', '.join(names)})")
+        begin = {**initial, **_start(set_tunable(loops[0], start), tuple(start))}
+    else:
+        begin = initial
     for lp in loops[1:]:
         for n in names:
             _check_name(lp, n)
@@ -515,7 +526,8 @@ def tune(
     x0 = jnp.asarray(x0, float)
     if not bool(jnp.all(jnp.isfinite(x0))):
         raise ValueError("tune: x0 must be finite")
-    layout, theta = _log_layout(start)
+    layout, theta = _log_layout(initial)
+    _, theta_begin = _log_layout(begin)
     vg, fwd = _VALUE_AND_GRAD, _VALUE
     history = []
 
@@ -549,7 +561,7 @@ def tune(
     # walk into gains whose closed loop the step resolves badly (measured: hub 6.16, J 0.27 at
     # dt = 0.5 ms, 0.47 converged), so the tuned point is re-evaluated at dt/2 and, where the two
     # differ by more than refine_tol, tuning continues from it at dt/2.
-    current, check, point, best = settings, None, theta, None
+    current, check, point, best, best_settings = settings, None, theta_begin, None, settings
     for horizon in horizons:
         best = None
         for level in range(int(max_refinements) + 1):
@@ -569,7 +581,7 @@ def tune(
     lay = {n: (s, k) for n, s, k in layout}
     tuned = {n: (v.tolist() if n == OBSERVER_POLES else float(v))
              for n, v in ((n, np.asarray(x)) for n, x in _values(best[1], lay).items())}
-    return TuneResult(start, tuned, loss_initial, best[0], np.asarray(history), objective, terms_initial, best[2],
+    return TuneResult(initial, tuned, loss_initial, best[0], np.asarray(history), objective, terms_initial, best[2],
                       dt=float(current.dt), loss_check=check)
 
 

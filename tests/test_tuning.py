@@ -306,3 +306,11 @@ def test_horizon_continuation_equals_successive_tunes():
     np.testing.assert_allclose(both.history, np.concatenate([a.history, b.history]), rtol=1e-12)
     start = rotorjax.tuning.evaluate([loop], {"dG": 5000.0, "dH": 500.0}, None, 0.5)
     np.testing.assert_allclose(both.loss_initial, start["total"], rtol=1e-12)
+    # start=: the optimiser begins there, initial/loss_initial still report the loop's own values
+    moved = tune([loop], ("dG", "dH"), t_end=0.25, steps=1, max_refinements=0, start={"dG": 2e4})
+    at = rotorjax.tuning.evaluate([loop], {"dG": 2e4, "dH": 500.0}, None, 0.25)
+    np.testing.assert_allclose(moved.history[0], at["total"], rtol=1e-12)
+    assert moved.initial == {"dG": 5000.0, "dH": 500.0}
+    np.testing.assert_allclose(moved.loss_initial, a.loss_initial, rtol=1e-12)
+    with pytest.raises(ValueError, match="not tuned"):
+        tune([loop], ("dG",), t_end=0.25, steps=1, start={"dH": 1.0})
