@@ -84,7 +84,7 @@ SCAN = {"shaft 6.30, growth term": np.geomspace(50.0, 1e5, 23)}
 
 
 def build(name, preset, observer):
-    """The scenario's loop; for the hub with ``observer`` (a name in ``_flexhub_model.OBSERVERS``)."""
+    """The scenario's loop; for the hub with ``observer`` (a name in ``rotorjax.models.flexhub.OBSERVERS``)."""
     return scenarios.get(name).build(preset, observer=observer)
 
 

@@ -1,89 +1,91 @@
-"""Named parameters of a closed loop: ``omega``, ``ci``, ``u``, ``dG``, ``dH``, ...
+"""Named parameters of a closed loop: ``omega``, ``ci``, ``u``, ``dG``, ``dH``, ``observer_poles``, ...
 
-A name refers to a field of the plant (its ``PARAMETERS``) or of the loop's ADR
-controller (``dG``, ``dH``, ``t_on_G``, ``t_on_H``). These functions are the one
-place that maps names to pytree locations; the CLI and :func:`rotorjax.sweep`
-use them.
+A name refers to a field of the plant (its ``PARAMETERS`` table: units,
+defaults, constraints) or to one of the controller's
+:meth:`~rotorjax.AbstractController.named_parameters` (ADR: ``dG``, ``dH``,
+``t_on_G``, ``t_on_H``; observer-based ADR also ``observer_poles``). These
+functions are the one place that maps names to pytree locations; the CLI,
+:func:`rotorjax.sweep` and :mod:`rotorjax.tuning` use them. Concrete values are
+validated by the same checks as the constructors (the plant's parameter table,
+the controller's ``__check_init__``); traced values (inside ``jit``/``vmap``/
+``grad``) are not, since the concrete loop they replace was.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
+from jax.core import Tracer
 
-from .controllers._base import Parallel
-from .controllers.adr import ADR
 from .loop import ClosedLoop
 
-ADR_PARAMETERS = ("dG", "dH", "t_on_G", "t_on_H")
 
-
-def _adr_getter(loop: ClosedLoop):
-    c = loop.controller
-    if isinstance(c, ADR):
-        return lambda l: l.controller
-    if isinstance(getattr(c, "adr", None), ADR):  # a wrapper such as ObservedADR
-        return lambda l: l.controller.adr
-    if isinstance(c, Parallel):
-        for i, member in enumerate(c.members):
-            if isinstance(member, ADR):
-                return lambda l, i=i: l.controller.members[i]
-            if isinstance(getattr(member, "adr", None), ADR):
-                return lambda l, i=i: l.controller.members[i].adr
-    return None
+def _plant_names(loop: ClosedLoop) -> tuple[str, ...]:
+    return tuple(p.name for p in type(loop.plant).PARAMETERS)
 
 
 def parameter_names(loop: ClosedLoop) -> tuple[str, ...]:
-    """All names settable on this loop."""
-    names = tuple(p.name for p in type(loop.plant).PARAMETERS)
-    if _adr_getter(loop) is not None:
-        names += ADR_PARAMETERS
-    return names
+    """All names settable on this loop: the plant's ``PARAMETERS``, then the controller's."""
+    plant = _plant_names(loop)
+    return plant + tuple(n for n in loop.controller.named_parameters() if n not in plant)
 
 
 def _where(loop: ClosedLoop, name: str):
-    plant_names = {p.name for p in type(loop.plant).PARAMETERS}
-    if name in plant_names:
+    if name in _plant_names(loop):
         return lambda l: getattr(l.plant, name)
-    adr = _adr_getter(loop)
-    if name in ADR_PARAMETERS and adr is not None:
-        return lambda l: getattr(adr(l), name)
+    table = loop.controller.named_parameters()
+    if name in table:
+        getter = table[name]
+        return lambda l: getter(l.controller)
     known = ", ".join(parameter_names(loop))
     raise ValueError(f"unknown parameter {name!r} for this {type(loop.plant).__name__} loop; known: {known}")
 
 
 def get_param(loop: ClosedLoop, name: str):
-    """Current value of parameter ``name``."""
+    """Current value of parameter ``name`` (a 0-d array, or the stored array for vector parameters)."""
     return _where(loop, name)(loop)
 
 
-def set_params(loop: ClosedLoop, values: dict) -> ClosedLoop:
+def set_params(loop: ClosedLoop, values: dict, validate: bool = True) -> ClosedLoop:
     """A copy of ``loop`` with the named parameters replaced (values may be tracers).
 
-    Replacement goes through the modules' constructors' checks only for concrete
-    values; use :func:`validated` to re-run them explicitly.
+    Parameters
+    ----------
+    loop : :class:`rotorjax.ClosedLoop`.
+    values : ``{name: value}``; a value must have the shape of the one it replaces
+        (scalars for plant parameters; ``observer_poles`` an (r,) array).
+    validate : re-run the constructors' checks when every new value is concrete
+        (default True): ``ValueError`` names the bad parameter (e.g. a negative mass,
+        NaN). Traced values are never checked.
     """
+    concrete = True
     for name, value in values.items():
         where = _where(loop, name)
-        loop = eqx.tree_at(where, loop, jnp.asarray(value, dtype=float))
+        old = where(loop)
+        new = jnp.asarray(value, dtype=float)
+        if jnp.shape(new) != jnp.shape(old) and not (jnp.ndim(old) == 0 and jnp.size(new) == 1):
+            raise ValueError(f"parameter {name} must have shape {jnp.shape(old)}, got {jnp.shape(new)}")
+        new = new.reshape(jnp.shape(old))
+        concrete = concrete and not isinstance(value, Tracer)
+        loop = eqx.tree_at(where, loop, new)
+    if validate and concrete and values:
+        validated(loop)
     return loop
 
 
 def validated(loop: ClosedLoop) -> ClosedLoop:
-    """Re-run every ``__check_init__`` of the loop (raises ``ValueError`` on bad values)."""
-    def rebuild(module):
-        fields = {f: getattr(module, f) for f in module.__dataclass_fields__ if f in _init_fields(module)}
-        return type(module)(**fields)
+    """Re-run every ``__check_init__`` of the loop's modules (raises ``ValueError`` on bad values).
 
-    plant = rebuild(loop.plant)
-    controller = loop.controller
-    adr = _adr_getter(loop)
-    if adr is not None:
-        rebuild(adr(loop))
-    return ClosedLoop(plant, controller)
+    Returns the loop rebuilt from its fields (equal to ``loop``)."""
+    return _rebuild(loop)
 
 
-def _init_fields(module):
-    import dataclasses
-
-    return {f.name for f in dataclasses.fields(module) if f.init}
+def _rebuild(module):
+    if not isinstance(module, eqx.Module):
+        if isinstance(module, tuple):
+            return tuple(_rebuild(m) for m in module)
+        return module
+    fields = {f.name: _rebuild(getattr(module, f.name)) for f in dataclasses.fields(module) if f.init}
+    return type(module)(**fields)

@@ -57,6 +57,15 @@ class AbstractController(eqx.Module):
         gives the same outputs and rates). Default: ``self``."""
         return self
 
+    def named_parameters(self) -> dict:
+        """The parameters a user may set, sweep or tune by name: ``{name: getter}``, where
+        ``getter(controller)`` returns the array field (for ``equinox.tree_at``).
+
+        Default: none. :func:`rotorjax.set_params`, sweeps and tuning address a loop's
+        controller only through this table (names must not clash with the plant's).
+        """
+        return {}
+
 
 class NoControl(AbstractController):
     """No additional control: ``u = 0`` (the plant's own levitation loop only)."""
@@ -101,6 +110,14 @@ class Parallel(AbstractController):
 
     def prepare(self, plant):
         return Parallel(tuple(c.prepare(plant) for c in self.members))
+
+    def named_parameters(self) -> dict:
+        """The members' named parameters; a name two members share refers to the first."""
+        table = {}
+        for i, member in enumerate(self.members):
+            for name, getter in member.named_parameters().items():
+                table.setdefault(name, lambda c, i=i, g=getter: g(c.members[i]))
+        return table
 
     def feedback_matrix(self, plant):
         Ks = [c.feedback_matrix(plant) for c in self.members]

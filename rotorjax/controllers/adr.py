@@ -180,10 +180,19 @@ class ADR(AbstractController):
             check_finite(f"ADR.{name}", c)
         _check_weight("ADR.dG", self.dG, jnp.shape(self.CG)[0])
         _check_weight("ADR.dH", self.dH, self.nd)
-        check_finite("ADR.t_on_G", self.t_on_G)
-        check_finite("ADR.t_on_H", self.t_on_H)
+        check_positive("ADR.t_on_G", self.t_on_G, allow_zero=True)
+        check_positive("ADR.t_on_H", self.t_on_H, allow_zero=True)
         if self.guard is not None and not isinstance(self.guard, AbstractGuard):
             raise ValueError(f"ADR.guard must be a SigmaModification, Projection or None, got {type(self.guard).__name__}")
+
+    def named_parameters(self) -> dict:
+        """``dG``, ``dH`` (adaptation weights, as stored) and ``t_on_G``, ``t_on_H`` (s)."""
+        return {
+            "dG": lambda c: c.dG,
+            "dH": lambda c: c.dH,
+            "t_on_G": lambda c: c.t_on_G,
+            "t_on_H": lambda c: c.t_on_H,
+        }
 
     def _check_plant(self, plant):
         for name in ("CG", "CH"):

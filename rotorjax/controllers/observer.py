@@ -223,8 +223,6 @@ class ObservedADR(AbstractController):
     def _fed_input(self, u, x, plant):
         if self.feed == "adr":
             return u
-        if not hasattr(plant, "levitation_command"):
-            raise ValueError(f"feed='total' needs {type(plant).__name__}.levitation_command(x)")
         return u + plant.levitation_command(x)
 
     def output(self, t, state, x, plant):
@@ -238,6 +236,13 @@ class ObservedADR(AbstractController):
         dz = self.observer.rates(T, B, state.z, self._fed_input(u, x, plant), y)
         return ObservedADRState(z=dz, adr=self.adr.rates(t, state.adr, x_hat, plant))
 
+    def named_parameters(self) -> dict:
+        """The ADR's parameters (``dG``, ``dH``, ``t_on_G``, ``t_on_H``) and ``observer_poles``
+        (the diagonal of F, (r,), 1/s, all negative)."""
+        table = {name: (lambda c, g=g: g(c.adr)) for name, g in self.adr.named_parameters().items()}
+        table["observer_poles"] = lambda c: c.observer.poles
+        return table
+
     def feedback_matrix(self, plant):
         """With zero initial gains the ADR command is zero whatever the estimate: no static feedback."""
         return jnp.zeros((plant.n_inputs, plant.n_states))
@@ -245,7 +250,6 @@ class ObservedADR(AbstractController):
 
 def shaft_guess(plant, y):
     """State guess (n,) from the measured outputs ``y``: ``plant.state_guess(y)``
-    (for the hub: the rim at the shaft's position and velocity)."""
-    if not hasattr(plant, "state_guess"):
-        raise ValueError(f"z0='shaft' needs {type(plant).__name__}.state_guess(y)")
+    (for the hub: the rim at the shaft's position and velocity; plants without a
+    guess raise ``ValueError``)."""
     return plant.state_guess(y)

@@ -43,6 +43,8 @@ class AbstractPlant(eqx.Module):
     n_states: ClassVar[int]
     n_inputs: ClassVar[int]
     displacement_labels: ClassVar[tuple[str, ...]]
+    PARAMETER_LABEL: ClassVar[str]
+    """Prefix of parameter names in error messages (``"jeffcott parameter m must be > 0"``)."""
     plot_labels: ClassVar[tuple[str, ...] | None] = None
     """Signals the thesis' figures show (default: all ``displacement_labels``)."""
 
@@ -64,7 +66,77 @@ class AbstractPlant(eqx.Module):
     def synchronous_frequency(self) -> Float[Array, ""]:
         """Angular frequency (rad/s) of the imbalance forcing and of phi_d."""
 
+    @abc.abstractmethod
+    def control_current(self, u) -> Float[Array, " n_inputs"]:
+        """The controller command ``u`` (n_inputs,) as coil control current per axis, A.
+
+        The plant's own levitation current is not included: this is the share of
+        the coil current that the added controller (ADR, fixed gain) commands.
+        """
+
+    @property
+    @abc.abstractmethod
+    def bias_current(self) -> Float[Array, ""]:
+        """Bias current of the plant's differential coil pairs, A: the largest control
+        current a pair ``IB +- i`` can carry without a coil current changing sign."""
+
     # ---- derived -------------------------------------------------------------
+    def displacement_matrix(self) -> Float[Array, "k n_states"]:
+        """``Cd`` with ``displacements(x) = Cd x`` (k, n_states), by ``jax.jacfwd`` at x = 0.
+
+        Exact for plants whose displacement signals are linear in the state (all
+        built-in plants); the derivative at the origin otherwise."""
+        return jax.jacfwd(self.displacements)(jnp.zeros(self.n_states))
+
+    def state_from_displacements(self, d) -> Float[Array, " n_states"]:
+        """A state at rest whose displacement signals are ``d`` (k,), m (order of
+        ``displacement_labels``): the least-norm solution of ``Cd x = d`` with every
+        velocity-like coordinate zero.
+
+        Default: ``x = pinv(Cd) d``; plants whose state holds coordinates other than
+        displacements and velocities override it. Raises ``ValueError`` if ``d`` has the
+        wrong length, is not finite, or cannot be reached exactly."""
+        d = np.asarray(d, dtype=float).reshape(-1)
+        labels = self.displacement_labels
+        if d.shape != (len(labels),):
+            raise ValueError(f"x0: this plant's displacement signals are {', '.join(labels)} "
+                             f"({len(labels)} values, m), got {d.size}")
+        if not np.all(np.isfinite(d)):
+            raise ValueError(f"x0 must be finite, got {d.tolist()}")
+        Cd = np.asarray(self.displacement_matrix())
+        x = np.linalg.pinv(Cd) @ d
+        if not np.allclose(Cd @ x, d, rtol=1e-9, atol=1e-15):
+            raise ValueError(f"x0: displacements {d.tolist()} m are not reachable by one state of this plant")
+        return jnp.asarray(x)
+
+    def levitation_command(self, x) -> Float[Array, " n_inputs"]:
+        """The plant's own levitation current in the controller's input units (n_inputs,),
+        for observers fed the total coil current. Plants without one raise ``ValueError``."""
+        raise ValueError(f"{type(self).__name__} has no levitation command in input units "
+                         "(an observer fed the total coil current needs one)")
+
+    def state_guess(self, y) -> Float[Array, " n_states"]:
+        """A plant state guessed from the measured outputs ``y`` (observers starting from a
+        guess). Plants without one raise ``ValueError``."""
+        raise ValueError(f"{type(self).__name__} gives no state guess from measured outputs")
+
+    def check_parameters(self) -> None:
+        """Check every concrete field named in ``PARAMETERS`` against its constraint
+        (``positive``, ``nonnegative``, ``finite``); ``ValueError`` names the parameter.
+        Tracers (values inside ``jit``/``vmap``/``grad``) are not checked."""
+        from .._validate import check_finite, check_positive
+
+        model = getattr(self, "PARAMETER_LABEL", type(self).__name__)
+        for spec in getattr(self, "PARAMETERS", ()):
+            value = getattr(self, spec.name)
+            what = f"{model} parameter {spec.name}"
+            if spec.constraint == "positive":
+                check_positive(what, value)
+            elif spec.constraint == "nonnegative":
+                check_positive(what, value, allow_zero=True)
+            else:
+                check_finite(what, value)
+
     def default_state(self):
         """Default initial state (n_states,), SI units: displacement (0.5e-3, -1.2e-3) m at
         rest on the first two coordinates (jeff_fixed.m). Plants whose listing starts

@@ -39,7 +39,6 @@ of the two bearings and applies it with the bearings' sign: ``u_scale = 2``,
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import equinox as eqx
@@ -48,12 +47,15 @@ import numpy as np
 from jax.core import Tracer
 from jaxtyping import Array, Float
 
-from .._validate import check_finite, check_positive
+from ..amb import AMBCoil, linearise
 from ._base import AbstractPlant
 from ._params import ParamSpec
 
-_KX = 3.22e-4 * 330.0**2 * 1.0**2 * 4e-7 * math.pi / 2.0e-3**3
-_KI = 3.22e-4 * 330.0**2 * 1.0 * 4e-7 * math.pi / 2.0e-3**2
+_KX, _KI = (float(v) for v in linearise(AMBCoil()))
+"""Kx = 5508.1 N/m, Ki = 11.02 N/A: the thesis coil (N = 330, Ag = 3.22e-4 m^2, d = 2 mm)
+linearised at the bias IB = 1 A (:func:`rotorjax.linearise`, the listings' convention)."""
+BIAS_CURRENT = 1.0
+"""Bias current ib at which Kx, Ki are linearised, A (Table 5.2, the listings)."""
 
 _FORMS = ("isotropic", "anisotropic")
 
@@ -100,6 +102,7 @@ class FlexHubPlant(AbstractPlant):
     clearance: Float[Array, ""] = 2.0e-3
     form: str = eqx.field(static=True, default="isotropic")
 
+    PARAMETER_LABEL: ClassVar[str] = "flexhub"
     n_states: ClassVar[int] = 8
     n_inputs: ClassVar[int] = 2
     displacement_labels: ClassVar[tuple[str, ...]] = ("shaft X", "shaft Y", "rim X", "rim Y")
@@ -127,14 +130,7 @@ class FlexHubPlant(AbstractPlant):
     def __check_init__(self):
         if self.form not in _FORMS:
             raise ValueError(f"flexhub form must be one of {', '.join(_FORMS)}, got {self.form!r}")
-        for spec in self.PARAMETERS:
-            value = getattr(self, spec.name)
-            if spec.constraint == "positive":
-                check_positive(f"flexhub parameter {spec.name}", value)
-            elif spec.constraint == "nonnegative":
-                check_positive(f"flexhub parameter {spec.name}", value, allow_zero=True)
-            else:
-                check_finite(f"flexhub parameter {spec.name}", value)
+        self.check_parameters()
         if self.form == "isotropic":
             for name in ("dkH", "dcH"):
                 v = getattr(self, name)
@@ -217,8 +213,17 @@ class FlexHubPlant(AbstractPlant):
         """
         return -self.pd_current(x)
 
-    @staticmethod
-    def state_guess(y):
+    def control_current(self, u):
+        """Eq. 5.49: the command is a current, coil current ``i = ic - u`` per bearing; the
+        controller's share is ``-u``, A, shape (2,)."""
+        return -u
+
+    @property
+    def bias_current(self):
+        """1 A: the bias ib at which Kx, Ki are linearised (:data:`BIAS_CURRENT`)."""
+        return jnp.asarray(BIAS_CURRENT)
+
+    def state_guess(self, y):
         """State with the rim at the shaft's position and velocity, from ``y = (xS, yS, xS', yS')``, (8,)."""
         return jnp.concatenate([y[0:2], y[0:2], y[2:4], y[2:4]])
 

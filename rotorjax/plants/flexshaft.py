@@ -188,6 +188,7 @@ class FlexShaftPlant(AbstractPlant):
     clearance: Float[Array, ""] = GAP
     n_rigid: int = eqx.field(static=True, default=2)
 
+    PARAMETER_LABEL: ClassVar[str] = "flexshaft"
     n_inputs: ClassVar[int] = 4
     is_linear: ClassVar[bool] = True
     displacement_labels: ClassVar[tuple[str, ...]] = ("x_p1", "x_p2", "y_p1", "y_p2")
@@ -214,21 +215,15 @@ class FlexShaftPlant(AbstractPlant):
     )
 
     def __check_init__(self):
-        for spec in self.PARAMETERS:
-            value = getattr(self, spec.name)
-            name = f"flexshaft parameter {spec.name}"
-            if spec.constraint == "positive":
-                check_positive(name, value)
-            elif spec.constraint == "nonnegative":
-                check_positive(name, value, allow_zero=True)
-            else:
-                check_finite(name, value)
-                if not isinstance(value, jax.core.Tracer):
-                    v = float(np.asarray(value))
-                    if spec.name in _SIGN_PARAMETERS and v not in (-1.0, 1.0):
-                        raise ValueError(f"{name} must be +1 or -1, got {v!r}")
-                    if spec.name in _UNIT_PARAMETERS and not 0.0 <= v <= 1.0:
-                        raise ValueError(f"{name} must be in [0, 1], got {v!r}")
+        self.check_parameters()
+        for pname in _SIGN_PARAMETERS + _UNIT_PARAMETERS:
+            value = getattr(self, pname)
+            if not isinstance(value, jax.core.Tracer):
+                v = float(np.asarray(value))
+                if pname in _SIGN_PARAMETERS and v not in (-1.0, 1.0):
+                    raise ValueError(f"flexshaft parameter {pname} must be +1 or -1, got {v!r}")
+                if pname in _UNIT_PARAMETERS and not 0.0 <= v <= 1.0:
+                    raise ValueError(f"flexshaft parameter {pname} must be in [0, 1], got {v!r}")
         nm = jnp.shape(self.frequencies)[0] if jnp.ndim(self.frequencies) == 1 else -1
         if nm < 1:
             raise ValueError(f"flexshaft frequencies must be a 1-d array, got shape {jnp.shape(self.frequencies)}")
@@ -359,6 +354,16 @@ class FlexShaftPlant(AbstractPlant):
     @property
     def synchronous_frequency(self):
         return self.freq_factor * self.omega
+
+    def control_current(self, u):
+        """Eq. 5.85-5.93: the command ``u`` (4,) is the commanded control current of each axis
+        (``z' = (2 IB (u - KF x) - z)/tau``), the current added to the coil pair around ``IB``, A."""
+        return u
+
+    @property
+    def bias_current(self):
+        """The bias current ``IB``, A (Model.m: 0.225 A)."""
+        return jnp.asarray(self.IB)
 
     # ---- pseudo-outputs of the ADR (Eq. 5.102, 5.103) --------------------------------
     def CG(self, reading: str = "text", current_weight=0.0):

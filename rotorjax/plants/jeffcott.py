@@ -27,19 +27,21 @@ damping ``ce = -Ki Kd`` and net stiffness ``k = -(Kx + Ki Kp)``, whirl at
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .._validate import check_finite, check_positive
+from ..amb import AMBCoil, linearise
 from ._base import AbstractPlant
 from ._params import ParamSpec
 
-_KX = 3.22e-4 * 330.0**2 * 1.0**2 * 4e-7 * math.pi / 2.0e-3**3
-_KI = 3.22e-4 * 330.0**2 * 1.0 * 4e-7 * math.pi / 2.0e-3**2
+_KX, _KI = (float(v) for v in linearise(AMBCoil()))
+"""Kx = 5508.1 N/m, Ki = 11.02 N/A: the thesis coil (N = 330, Ag = 3.22e-4 m^2, d = 2 mm)
+linearised at the bias IB = 1 A (:func:`rotorjax.linearise`, the listings' convention)."""
+BIAS_CURRENT = 1.0
+"""Bias current ib at which Kx, Ki are linearised, A (Table 5.2, the listings)."""
 
 
 class JeffcottPlant(AbstractPlant):
@@ -74,6 +76,7 @@ class JeffcottPlant(AbstractPlant):
     freq_factor: Float[Array, ""] = 1.0
     clearance: Float[Array, ""] = 2.0e-3
 
+    PARAMETER_LABEL: ClassVar[str] = "jeffcott"
     n_states: ClassVar[int] = 4
     is_linear: ClassVar[bool] = True
     n_inputs: ClassVar[int] = 2
@@ -93,14 +96,7 @@ class JeffcottPlant(AbstractPlant):
     )
 
     def __check_init__(self):
-        for spec in self.PARAMETERS:
-            value = getattr(self, spec.name)
-            if spec.constraint == "positive":
-                check_positive(f"jeffcott parameter {spec.name}", value)
-            elif spec.constraint == "nonnegative":
-                check_positive(f"jeffcott parameter {spec.name}", value, allow_zero=True)
-            else:
-                check_finite(f"jeffcott parameter {spec.name}", value)
+        self.check_parameters()
 
     def free_dynamics(self, t, x, u):
         """Eq. 5.8 with Eq. 5.10/5.11: ``dq/dt = A q + B u`` (written out, not via A)."""
@@ -127,6 +123,16 @@ class JeffcottPlant(AbstractPlant):
     @property
     def synchronous_frequency(self):
         return self.freq_factor * self.omega
+
+    def control_current(self, u):
+        """Eq. 5.11: the command is an acceleration (m/s^2) added to ``(Kx x + Ki ic)/m``; the
+        current that produces the force ``m u`` through ``Ki`` is ``m u / Ki``, A, shape (2,)."""
+        return u * self.m / self.Ki
+
+    @property
+    def bias_current(self):
+        """1 A: the bias ib at which Kx, Ki are linearised (:data:`BIAS_CURRENT`)."""
+        return jnp.asarray(BIAS_CURRENT)
 
     # ---- closed forms used by tests and docs --------------------------------
     @property

@@ -1,8 +1,11 @@
-"""Model registry: names, presets and default controllers of each plant (used by the CLI).
+"""What generic code needs to know about a model: :class:`ModelSpec` and :class:`Preset`.
 
-A *preset* is a named set of plant parameter values that reproduces one
-reading of the thesis. Each model documents its presets here; the README lists
-them.
+A *model* is a plant class with its named parameter sets (*presets*, each one
+reading of the thesis or of a user's machine), its controller factories (ADR,
+fixed gain), and its scenarios. Each model lives in one module of
+:mod:`rotorjax.models` and is registered with :func:`rotorjax.register_model`;
+generic code (loop, integrators, metrics, sweeps, tuning, reproduce, CLI) only
+calls the methods declared here.
 """
 
 from __future__ import annotations
@@ -13,9 +16,8 @@ from dataclasses import dataclass, field
 import jax.numpy as jnp
 import numpy as np
 
-from .controllers import ADR, StateFeedback, mirror_design
-from .plants._base import AbstractPlant
-from .plants.jeffcott import JeffcottPlant
+from ..controllers import ADR, NoControl, Parallel, StateFeedback, mirror_design
+from ..plants._base import AbstractPlant
 
 
 @dataclass(frozen=True)
@@ -29,9 +31,25 @@ class Preset:
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """What the CLI needs to know about a model.
+    """A model: its plant class, presets, controller factories and scenarios.
 
-    ``CG``/``CH``: the thesis' ADR output matrices; ``adr_nd``: phi_d terms.
+    Attributes
+    ----------
+    name : the name the CLI and :func:`rotorjax.get_model` use (``"jeffcott"``).
+    plant_cls : the :class:`rotorjax.AbstractPlant` subclass; its ``PARAMETERS``
+        table (names, units, defaults, constraints) is the model's parameter table.
+    presets : ``{name: Preset}``; ``default_preset`` one of them.
+    CG, CH : ADR output matrices (n_outputs, n_states) of the ADR laws' errors
+        ``eyG = CG x``, ``eyH = CH x`` (models whose matrices depend on the plant
+        override :meth:`make_adr`).
+    adr_nd : number of phi_d terms of the model's ADR.
+    description : one line for ``rotorjax params``.
+    scenarios : the model's named scenarios (:class:`rotorjax.scenarios.Scenario`),
+        e.g. the thesis' figures; names are unique over all registered models.
+    tune_scenario : the scenario ``rotorjax tune MODEL`` starts from when none is
+        given (None: the model's first ADR scenario).
+    title_parameters : plant parameters shown in figure titles and reports
+        (default: ``omega`` and ``u``).
     """
 
     name: str
@@ -42,6 +60,29 @@ class ModelSpec:
     CH: np.ndarray
     adr_nd: int = 3
     description: str = ""
+    scenarios: tuple = ()
+    tune_scenario: str | None = None
+    title_parameters: tuple[str, ...] = ("omega", "u")
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"model name must be an identifier-like string, got {self.name!r}")
+        if not (isinstance(self.plant_cls, type) and issubclass(self.plant_cls, AbstractPlant)):
+            raise ValueError(f"model {self.name}: plant_cls must be an AbstractPlant subclass, got {self.plant_cls!r}")
+        if self.default_preset not in self.presets:
+            raise ValueError(f"model {self.name}: default preset {self.default_preset!r} is not one of its presets")
+        for s in self.scenarios:
+            if s.model != self.name:
+                raise ValueError(f"model {self.name}: scenario {s.name!r} names model {s.model!r}")
+
+    def default_tune_scenario(self) -> str:
+        """Name of the scenario ``rotorjax tune`` uses by default (ValueError if the model has none)."""
+        if self.tune_scenario is not None:
+            return self.tune_scenario
+        for s in self.scenarios:
+            if s.controller in ("adr", "fixed"):
+                return s.name
+        raise ValueError(f"model {self.name} has no ADR scenario to tune; give --scenario")
 
     def parameter_names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.plant_cls.PARAMETERS)
@@ -93,8 +134,6 @@ class ModelSpec:
         """Controller of kind ``"none"``, ``"adr"`` or ``"fixed"`` (fixed gain designed on
         ``design_plant``, default ``plant``, plus ADR with the given weights). ``observer``: the
         name of an observer variant for models whose ADR uses one (flexhub; None: the preset's)."""
-        from .controllers import NoControl, Parallel
-
         if observer is not None and not self.has_observer:
             raise ValueError(f"observer: the {self.name} model's ADR has no observer (only flexhub's has)")
         if kind == "none":
@@ -123,10 +162,8 @@ class ModelSpec:
         return {"CG": np.asarray(self.CG), "CH": np.asarray(self.CH)}
 
     def default_x0(self, plant):
-        """Default plant initial state (see :func:`rotorjax.simulate.default_initial_state`)."""
-        from .simulate import default_initial_state
-
-        return default_initial_state(plant)
+        """Default plant initial state (n_states,), SI units: ``plant.default_state()``."""
+        return jnp.asarray(plant.default_state(), dtype=float)
 
 
 def _scalar_or_array(v):
@@ -135,45 +172,3 @@ def _scalar_or_array(v):
     return v
 
 
-_C_JEFF = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]])
-
-JEFFCOTT = ModelSpec(
-    name="jeffcott",
-    plant_cls=JeffcottPlant,
-    presets={
-        "thesis": Preset(
-            "thesis",
-            "Equations of Section 5.1 as printed: imbalance force m Omega^2 u at the rotor speed Omega "
-            "(Eq. 5.5) and phi_d at Omega (Eq. 5.19); Kx, Ki of the listings (Table 5.2 values).",
-            {},
-        ),
-        "thesis_code": Preset(
-            "thesis_code",
-            "As jeff1.m/jeff_fixed.m run it: imbalance and phi_d evaluated as cos(wd*2*pi*t) with wd = Omega "
-            "in rad/s, i.e. at 2 pi Omega, with amplitude Omega^2 u.",
-            {"freq_factor": 2.0 * math.pi},
-        ),
-    },
-    default_preset="thesis",
-    CG=_C_JEFF,  # Eq. 5.15
-    CH=_C_JEFF,  # Eq. 5.18
-    adr_nd=3,
-    description="Jeffcott rotor with internal damping on PD-levitated AMBs (Section 5.1)",
-)
-
-MODELS = {"jeffcott": JEFFCOTT}
-
-from ._flexhub_model import FLEXHUB  # noqa: E402  (needs ModelSpec above)
-
-MODELS["flexhub"] = FLEXHUB
-
-from ._models_flexshaft import FLEXSHAFT  # noqa: E402  (needs ModelSpec above)
-
-MODELS["flexshaft"] = FLEXSHAFT
-
-
-def get_model(name: str) -> ModelSpec:
-    """The registered model called ``name`` (ValueError naming the known ones otherwise)."""
-    if name not in MODELS:
-        raise ValueError(f"unknown model {name!r}; known: {', '.join(MODELS)}")
-    return MODELS[name]

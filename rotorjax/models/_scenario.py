@@ -1,11 +1,12 @@
-"""Named scenarios of Chapter 6: plant settings, controller, and the thesis' statement."""
+"""A named scenario of a model (for the thesis models: one figure of Chapter 6): plant settings,
+controller, and what the source says of it."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 from ..loop import ClosedLoop
-from ..models import get_model
+from ._registry import get_model
 
 
 @dataclass(frozen=True)

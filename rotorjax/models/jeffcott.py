@@ -1,4 +1,11 @@
-"""Jeffcott-rotor scenarios, Figures 6.1-6.7 (Omega = 50 rad/s, ci = 60 N s/m, m = 10 kg).
+"""The Jeffcott rotor model (Section 5.1): presets, ADR output matrices, scenarios (Figures 6.1-6.7).
+
+The plant is :class:`rotorjax.JeffcottPlant` (Eq. 5.3-5.11). ADR (Eq. 5.15-5.19):
+``eyG = eyH = x + x'`` per axis (``CG = CH = [I, I]``), phi_d with 3 terms.
+
+Scenarios
+---------
+Jeffcott-rotor scenarios, Figures 6.1-6.7 (Omega = 50 rad/s, ci = 60 N s/m, m = 10 kg).
 
 Choices where the thesis is ambiguous:
 
@@ -17,7 +24,15 @@ Choices where the thesis is ambiguous:
   need more than twice the design value.
 """
 
-from ._base import Scenario
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..plants.jeffcott import JeffcottPlant
+from ._scenario import Scenario
+from ._spec import ModelSpec, Preset
 
 _BASE = {"omega": 50.0, "ci": 60.0}
 
@@ -65,4 +80,33 @@ SCENARIOS = (
         notes="The thesis shows a persistent (bounded) synchronous response; verdict 'stable' with the claim "
         "that the synchronous amplitude stays at least half of the forced response.",
     ),
+)
+
+_C_JEFF = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]])
+
+JEFFCOTT = ModelSpec(
+    name="jeffcott",
+    plant_cls=JeffcottPlant,
+    presets={
+        "thesis": Preset(
+            "thesis",
+            "Equations of Section 5.1 as printed: imbalance force m Omega^2 u at the rotor speed Omega "
+            "(Eq. 5.5) and phi_d at Omega (Eq. 5.19); Kx, Ki of the listings (Table 5.2 values).",
+            {},
+        ),
+        "thesis_code": Preset(
+            "thesis_code",
+            "As jeff1.m/jeff_fixed.m run it: imbalance and phi_d evaluated as cos(wd*2*pi*t) with wd = Omega "
+            "in rad/s, i.e. at 2 pi Omega, with amplitude Omega^2 u.",
+            {"freq_factor": 2.0 * math.pi},
+        ),
+    },
+    default_preset="thesis",
+    CG=_C_JEFF,  # Eq. 5.15
+    CH=_C_JEFF,  # Eq. 5.18
+    adr_nd=3,
+    description="Jeffcott rotor with internal damping on PD-levitated AMBs (Section 5.1)",
+    scenarios=SCENARIOS,
+    tune_scenario="fig6.4",
+    title_parameters=("omega", "u", "ci"),
 )

@@ -1,0 +1,49 @@
+"""Models: one module per model (plant class, presets, controller factories, scenarios).
+
+- :mod:`rotorjax.models.jeffcott`: the Jeffcott rotor of Section 5.1.
+- :mod:`rotorjax.models.flexhub`: the rigid shaft with a rim on a flexible hub of Section 5.2.
+- :mod:`rotorjax.models.flexshaft`: the flexible shaft on FE modes of Section 5.3.
+
+Users add their own with :func:`register_model` or a ``rotorjax.models`` entry
+point (see :mod:`rotorjax.models._registry`).
+"""
+
+from types import MappingProxyType
+
+from ._registry import (
+    ENTRY_POINT_GROUP,
+    _MODELS,
+    all_scenarios,
+    get_model,
+    model_names,
+    register_model,
+    unregister_model,
+)
+from ._scenario import Scenario
+from ._spec import ModelSpec, Preset
+from .flexhub import FLEXHUB
+from .flexshaft import FLEXSHAFT
+from .jeffcott import JEFFCOTT
+
+for _spec in (JEFFCOTT, FLEXHUB, FLEXSHAFT):
+    register_model(_spec)
+
+MODELS = MappingProxyType(_MODELS)
+"""Read-only view ``{name: ModelSpec}`` of the registered models (plugins appear after
+their first lookup; :func:`model_names` loads them)."""
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "FLEXHUB",
+    "FLEXSHAFT",
+    "JEFFCOTT",
+    "MODELS",
+    "ModelSpec",
+    "Preset",
+    "Scenario",
+    "all_scenarios",
+    "get_model",
+    "model_names",
+    "register_model",
+    "unregister_model",
+]

@@ -1,0 +1,134 @@
+"""Verdicts and claims: a scenario run's row (verdict, synchronous-response claim against its
+reference) and the Figure 5.5 row (onset of instability of the hub's PD loop)."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..loop import ClosedLoop
+from ..models import get_model
+from ._report import OnsetRow, Row
+from ._run import _Outcome
+from ._select import FIG55
+
+FIG55_BRACKET = (70.0, 80.0)
+"""rad/s: the thesis' subcritical (Fig. 6.12) and supercritical (Fig. 6.9) speeds around its onset."""
+FIG55_STATEMENT = ("Fig. 5.5: the PD-levitated hub becomes unstable near 70 rad/s (70 rad/s is subcritical in "
+                   "Fig. 6.12/6.14, 80 rad/s supercritical in Fig. 6.9/6.13).")
+FIG55_SPEEDS = (0.0, 200.0, 401)
+"""Speed grid of Figure 5.5: start, stop (rad/s), points."""
+PERSISTENT_FRACTION = 0.5
+"""``sync_persistent``: the synchronous amplitude is at least this fraction of the forced response."""
+
+
+def _forced_amplitude(loop: ClosedLoop) -> float:
+    """Closed-form steady imbalance response of the non-adaptive linear loop: max over the
+    displacement signals of ``|D (i w I - A)^-1 F|``, m (numpy)."""
+    p = loop.plant
+    A = np.asarray(loop.linear_matrix())
+    w = float(p.synchronous_frequency)
+    if w <= 0.0:
+        return 0.0
+    F = np.asarray(p.forcing(0.0)) - 1j * np.asarray(p.forcing(math.pi / (2.0 * w)))
+    X = np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, F)
+    D = np.asarray(jax.jacfwd(p.displacements)(jnp.zeros(p.n_states)))
+    return float(np.max(np.abs(D @ X)))
+
+
+def _plant_parameters(model: str, plant) -> dict:
+    """The plant parameters a row reports (speed ``omega`` rad/s, imbalance ``u`` and the model's damping)."""
+    keys = {"jeffcott": ("omega", "u", "ci"), "flexhub": ("omega", "u", "cH"),
+            "flexshaft": ("omega", "u", "zeta")}[model]
+    return {k: float(getattr(plant, k)) for k in keys}
+
+
+def _verdict(values: dict) -> str:
+    """``"stable"``/``"unstable"`` from a run's metric values (:func:`_metrics_dict`)."""
+    return "unstable" if values["unstable"] else "stable"
+
+
+def _judge_claim(s, preset, loop, o: _Outcome, results: dict):
+    """``(claim_holds, claim_ratio, claim_reference_mm, claim_reference)`` of scenario ``s`` under
+    ``preset`` (all None for a scenario without a claim; see :mod:`rotorjax.reproduce`).
+
+    ``o``: the scenario's run; ``results``: every run of the study by job key (``sync_reduced``
+    reads the ``dH = 0`` reference there).
+    """
+    m = o.values
+    verdict = _verdict(m)
+    sync_ok = m["t_final"] >= 1.0  # the synchronous fit needs a second of run
+    claim_holds = claim_ratio = ref_mm = None
+    ref_what = None
+    if s.claim == "sync_reduced":
+        ref = results.get((s.name, s.model, preset, "no_hp"))
+        ref_what = "same loop with dH = 0"
+        if ref is not None:
+            ref_unstable = bool(ref.values["unstable"])
+            ref_mm = ref.values["sync_amplitude"] * 1e3 if ref.values["t_final"] >= 1.0 else None
+            if sync_ok and ref_mm:
+                claim_ratio = m["sync_amplitude"] * 1e3 / ref_mm
+            claim_holds = verdict == "stable" and (ref_unstable or (claim_ratio is not None and claim_ratio < 1))
+            if ref_unstable:
+                ref_what += " (unstable)"
+    elif s.claim == "sync_persistent":
+        ref_what = "closed-form forced response of the linear loop"
+        forced = _forced_amplitude(loop)
+        ref_mm = forced * 1e3
+        if sync_ok and forced > 0:
+            claim_ratio = m["sync_amplitude"] / forced
+        claim_holds = verdict == "stable" and claim_ratio is not None and claim_ratio >= PERSISTENT_FRACTION
+    return claim_holds, claim_ratio, ref_mm, ref_what
+
+
+def _scenario_row(s, preset, loop, o: _Outcome, results: dict, params: dict, figure: str | None) -> Row:
+    """The :class:`Row` of scenario ``s`` under ``preset`` from its run ``o`` (metrics in m, s, 1/s;
+    the row in mm, s, 1/s); ``params``: :func:`_plant_parameters`; ``figure``: its path in the report
+    folder or None."""
+    m = o.values
+    verdict = _verdict(m)
+    sync_ok = m["t_final"] >= 1.0  # the synchronous fit needs a second of run
+    claim_holds, claim_ratio, ref_mm, ref_what = _judge_claim(s, preset, loop, o, results)
+    return Row(
+        scenario=s.name, model=s.model, preset=preset, statement=s.statement, thesis_verdict=s.thesis_verdict,
+        verdict=verdict, agree=verdict == s.thesis_verdict,
+        matches_documented=verdict == s.expected_verdict(preset),
+        gap_time=round(m["t_final"], 6) if o.stopped else None, max_displacement_mm=m["max_displacement"] * 1e3,
+        final_amplitude_mm=m["final_amplitude"] * 1e3,
+        sync_amplitude_mm=m["sync_amplitude"] * 1e3 if sync_ok else None, growth_rate=m["growth_rate"],
+        settling_time=m["settling_time"] if (m["settled"] and verdict == "stable") else None,
+        t_final=m["t_final"], parameters=params,
+        controller={"kind": s.controller, "dG": s.dG, "dH": s.dH, "t_on_G": s.t_on_G, "t_on_H": s.t_on_H},
+        claim=s.claim, claim_holds=claim_holds, claim_ratio=claim_ratio, claim_reference_mm=ref_mm,
+        claim_reference=ref_what, disagreement=s.disagreements.get(preset), notes=s.notes, figure=figure,
+    )
+
+
+def _figure_55(preset, fig_dir) -> OnsetRow:
+    """The Figure 5.5 row of hub ``preset``: onset speeds (rad/s) of the PD loop on the
+    :data:`FIG55_SPEEDS` grid against :data:`FIG55_BRACKET`; the plot goes into ``fig_dir``
+    (None: no figure)."""
+    from ..analysis import max_real_part, onset_speeds
+
+    loop = ClosedLoop(get_model("flexhub").make_plant(preset))
+    start, stop, n = FIG55_SPEEDS
+    ws = np.linspace(start, stop, n)
+    mr = np.asarray(max_real_part(loop, ws))
+    on = tuple(float(v) for v in onset_speeds(loop, ws).speeds)
+    lo, hi = FIG55_BRACKET
+    agree = bool(on) and lo <= on[0] <= hi
+    verdict = ("onset " + ", ".join(f"{v:.3f}" for v in on) + " rad/s") if on else "no onset in 0-200 rad/s"
+    at = {f"{w:g}": float(np.asarray(max_real_part(loop, [w]))[0]) for w in (60.0, 70.0, 80.0, 120.0)}
+    figure = None
+    if fig_dir is not None:
+        from ..plotting import plot_stability
+
+        figure = f"figures/{FIG55}_{preset}.png"
+        plot_stability(ws, mr, on, f"Fig. 5.5 ({preset}): max real part of the hub's PD loop",
+                       os.path.join(fig_dir, os.path.basename(figure)))
+    return OnsetRow(FIG55, "flexhub", preset, FIG55_STATEMENT, "onset near 70 rad/s", verdict, agree, on, at,
+                    figure)

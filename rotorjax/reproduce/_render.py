@@ -1,0 +1,270 @@
+"""The report's text and files: table cells, ``index.md``, ``index.html`` (figures embedded),
+``verdicts.json``, the figure of each run, and removal of figures an earlier run left behind."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+import re
+
+import numpy as np
+
+from .. import scenarios
+from ..models import MODELS, get_model
+from ._claims import FIG55_BRACKET
+from ._report import SEED_DISCREPANCIES, OnsetRow, Report
+from ._run import _Outcome
+from ._select import FIG55
+
+
+def _title(name, preset, params, s) -> str:
+    """A run figure's title: scenario, preset, plant parameters (``omega`` rad/s first) and the controller."""
+    bits = [f"Omega={params['omega']:g} rad/s", f"u={params['u']:g}"]
+    bits += [f"{k}={v:g}" for k, v in params.items() if k not in ("omega", "u")]
+    bits += [f"dG={s.dG:g}", f"dH={s.dH:g}"]
+    ctrl = {"none": "no ADR", "adr": "ADR", "fixed": "fixed gain"}[s.controller]
+    return f"{name} ({preset}): " + ", ".join(bits) + f", {ctrl}"
+
+
+def _plot_run(o: _Outcome, s, preset, loop, params: dict, fig_dir: str) -> str:
+    """Draw run ``o`` of scenario ``s`` under ``preset`` (mm over time, +- air gap, the thesis'
+    legend signals) into ``fig_dir``; returns its path relative to the report folder."""
+    from ..plotting import plot_time_series
+
+    figure = f"figures/{s.name}_{preset}.png"
+    plot_time_series(o, _title(s.name, preset, params, s), os.path.join(fig_dir, os.path.basename(figure)),
+                     float(loop.plant.clearance), type(loop.plant).plot_labels)
+    return figure
+
+
+def _f(v, fmt="{:.3f}", none="-"):
+    if v is None:
+        return none
+    if abs(v) >= 1e4:  # a run that blew up within one step before it was frozen at the gap
+        return f"{v:.3g}"
+    return fmt.format(v)
+
+
+def _growth(r):
+    """The growth rate where it means something: over the last second of a run at least 1 s long."""
+    return r.growth_rate if r.t_final >= 1.0 else None
+
+
+def _verdict_text(r) -> str:
+    if isinstance(r, OnsetRow):
+        return r.verdict
+    return r.verdict + (f" (gap at {r.gap_time:.4g} s)" if r.gap_time is not None else "")
+
+
+def _claim_text(r) -> str:
+    if r.claim is None:
+        return ""
+    held = {True: "holds", False: "does not hold", None: "not judged"}[r.claim_holds]
+    ratio = f", ratio {r.claim_ratio:.3f}" if r.claim_ratio is not None else ""
+    ref = f" vs {r.claim_reference_mm:.4g} mm ({r.claim_reference})" if r.claim_reference_mm is not None else (
+        f" vs {r.claim_reference}" if r.claim_reference else "")
+    return f"{r.claim}: {held}{ratio}{ref}"
+
+
+VERDICT_NOTE = ("Verdict: unstable when a displacement reaches the air gap ('gap at': when, dated as the solver "
+                "line says) or the envelope grows faster than 0.1 1/s over the last second (README, 'The verdict'). "
+                "Sync. amplitude and growth: over the last second ('-' for runs shorter than 1 s). Settling: 5 % band "
+                "of the initial displacement ('-' if not settled). Claims: sync_reduced against the same loop with "
+                "dH = 0, sync_persistent against the closed-form forced response (ratio >= 0.5).")
+TABLE_COLUMNS = ("scenario", "model", "preset", "thesis says", "our verdict", "agrees", "max disp. [mm]",
+                 "sync amp. [mm]", "growth [1/s]", "settling [s]", "claim", "why it differs")
+
+
+def _table_cells(r) -> list[str]:
+    if isinstance(r, OnsetRow):
+        why = "" if r.agree else (f"onset outside the thesis' {FIG55_BRACKET[0]:g}-{FIG55_BRACKET[1]:g} rad/s bracket "
+                                  f"(max Re at 80 rad/s: {r.max_real_at['80']:.3f} 1/s)")
+        return [r.scenario, r.model, r.preset, r.thesis_verdict, r.verdict, "yes" if r.agree else "**no**",
+                "", "", "", "", "", why]
+    why = ""
+    if not r.agree:
+        why = r.disagreement or _undocumented(r)
+    elif r.disagreement:
+        why = "(documented disagreement not seen: " + r.disagreement + ")"
+    return [r.scenario, r.model, r.preset, r.thesis_verdict, _verdict_text(r), "yes" if r.agree else "**no**",
+            _f(r.max_displacement_mm), _f(r.sync_amplitude_mm, "{:.4f}"), _f(_growth(r)),
+            _f(r.settling_time, "{:.2f}"), _claim_text(r), why]
+
+
+def _undocumented(r) -> str:
+    """The text for a disagreement the scenario does not record for this preset (with what it
+    records for the scenario's other presets, which may share the cause)."""
+    other = scenarios.get(r.scenario).disagreements
+    text = "NOT DOCUMENTED for this preset in Scenario.disagreements"
+    if other:
+        text += "; recorded for " + "; ".join(f"{p}: {t}" for p, t in other.items())
+    return text
+
+
+def _ordered(report):
+    """Rows in thesis order: Figure 5.5 first, then each scenario with its presets."""
+    return list(report.onsets) + list(report.rows)
+
+
+def verdict_table_md(report: Report) -> str:
+    """The verdict table as Markdown (one row per scenario and preset, columns :data:`TABLE_COLUMNS`;
+    lengths in mm, growth in 1/s, settling in s)."""
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
+    for r in _ordered(report):
+        lines.append("| " + " | ".join(_md_escape(c) for c in _table_cells(r)) + " |")
+    return "\n".join(lines)
+
+
+def _summary_lines(report: Report) -> list[str]:
+    n_doc = sum(r.matches_documented for r in report.rows)
+    bad = [r for r in _ordered(report) if not r.agree]
+    undocumented = [r for r in report.rows if not r.matches_documented]
+    lines = [
+        f"{report.n_agree} of {report.n_total} rows agree with the thesis' verdict; "
+        f"{len(bad)} do not (listed below with the numbers and the cause we documented).",
+        f"{n_doc} of {len(report.rows)} scenario rows give the verdict `Scenario.expected_verdict` records "
+        "(the thesis' one, or the documented disagreement); "
+        + ("none differ from it." if not undocumented else
+           "these differ from it: " + ", ".join(f"{r.scenario} ({r.preset})" for r in undocumented) + "."),
+    ]
+    return lines
+
+
+def _md_escape(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def render_markdown(report: Report, figures=True) -> str:
+    """``index.md``: summary, the table, what does not reproduce, presets, seed discrepancies,
+    versions and run time, then the figures (links relative to the report folder)."""
+    out = ["# rotorjax reproduce: the thesis' simulation study, scenario by scenario", ""]
+    out += [f"Run {report.started_utc}, {report.run_time_s:.0f} s wall time. Solver: {report.solver}.", ""]
+    out += _summary_lines(report) + [""]
+    out += ["## Verdicts", "", verdict_table_md(report), ""]
+    out += [VERDICT_NOTE, ""]
+    bad = [r for r in _ordered(report) if not r.agree]
+    out += ["## What does not reproduce", ""]
+    if not bad:
+        out += ["Every row agrees with the thesis.", ""]
+    for r in bad:
+        if isinstance(r, OnsetRow):
+            out.append(f"- **{r.scenario} ({r.preset})**: thesis: {r.thesis_verdict}; ours: {r.verdict}; max Re "
+                       + ", ".join(f"{v:.3f} 1/s at {w} rad/s" for w, v in r.max_real_at.items()) + ".")
+        else:
+            out.append(f"- **{r.scenario} ({r.preset})**: thesis: {r.thesis_verdict}; ours: {_verdict_text(r)}, "
+                       f"max displacement {_f(r.max_displacement_mm)} mm, growth {_f(_growth(r))} 1/s. "
+                       f"Why: {r.disagreement or _undocumented(r)}.")
+    out += ["", "## Presets used", "", "| model/preset | what it reads the thesis as |", "|---|---|"]
+    out += [f"| {k} | {_md_escape(v)} |" for k, v in report.presets.items()]
+    out += ["", "## Where the thesis disagrees with itself (seed notes), and what each preset does", "",
+            "| topic | thesis text / listings | rotorjax |", "|---|---|---|"]
+    out += [f"| {t} | {_md_escape(a)} | {_md_escape(b)} |" for t, a, b in SEED_DISCREPANCIES]
+    out += ["", "## Versions", "", "| package | version |", "|---|---|"]
+    out += [f"| {k} | {v} |" for k, v in report.versions.items()]
+    out += ["", f"Run time: {report.run_time_s:.1f} s.", ""]
+    if figures:
+        out += ["## Figures", ""]
+        for r in _ordered(report):
+            if r.figure:
+                out += [f"### {r.scenario} ({r.preset})", "", f"![{r.scenario} {r.preset}]({r.figure})", ""]
+    return "\n".join(out)
+
+
+_CSS = """body{font-family:sans-serif;margin:1.5em;max-width:1600px}table{border-collapse:collapse;font-size:12px}
+td,th{border:1px solid #bbb;padding:3px 5px;vertical-align:top}th{background:#eee;position:sticky;top:0}
+tr.no td{background:#fde8e8}td.why{max-width:420px}img{max-width:700px;border:1px solid #ddd}
+.figs{display:flex;flex-wrap:wrap;gap:10px}.fig{width:710px}.fig p{margin:2px;font-size:12px}"""
+
+
+def render_html(report: Report, out_dir: str | None = None) -> str:
+    """``index.html``: the same content as :func:`render_markdown`, self-contained (PNG figures
+    read from ``out_dir`` and embedded as base64 data URIs; none if ``out_dir`` is None)."""
+    e = html.escape
+    h = ["<!DOCTYPE html>", "<html lang='en'><head><meta charset='utf-8'>",
+         "<title>rotorjax reproduce</title>", f"<style>{_CSS}</style></head><body>",
+         "<h1>rotorjax reproduce: the thesis' simulation study, scenario by scenario</h1>",
+         f"<p>Run {e(report.started_utc)}, {report.run_time_s:.0f} s wall time. Solver: {e(report.solver)}.</p>"]
+    h += [f"<p>{e(line).replace('`', '')}</p>" for line in _summary_lines(report)]
+    h += ["<h2 id='verdicts'>Verdicts</h2>", f"<p>{e(VERDICT_NOTE)}</p>", "<table id='verdict-table'><thead><tr>"]
+    h += [f"<th>{e(c)}</th>" for c in TABLE_COLUMNS] + ["</tr></thead><tbody>"]
+    for r in _ordered(report):
+        cells = _table_cells(r)
+        cells[5] = "yes" if r.agree else "no"
+        anchor = f"{r.scenario}_{r.preset}"
+        h.append(f"<tr class='{'yes' if r.agree else 'no'}' data-scenario='{e(r.scenario)}' "
+                 f"data-preset='{e(r.preset)}'>")
+        for i, c in enumerate(cells):
+            if i == 0 and r.figure:
+                h.append(f"<td><a href='#fig-{e(anchor)}'>{e(c)}</a></td>")
+            else:
+                h.append(f"<td{' class=why' if i == len(cells) - 1 else ''}>{e(c)}</td>")
+        h.append("</tr>")
+    h += ["</tbody></table>", "<h2>Presets used</h2><table><tr><th>model/preset</th><th>reading</th></tr>"]
+    h += [f"<tr><td>{e(k)}</td><td>{e(v)}</td></tr>" for k, v in report.presets.items()]
+    h += ["</table>", "<h2>Where the thesis disagrees with itself (seed notes)</h2>",
+          "<table><tr><th>topic</th><th>thesis text / listings</th><th>rotorjax</th></tr>"]
+    h += [f"<tr><td>{e(t)}</td><td>{e(a)}</td><td>{e(b)}</td></tr>" for t, a, b in SEED_DISCREPANCIES]
+    h += ["</table>", "<h2>Versions</h2><table>"]
+    h += [f"<tr><td>{e(k)}</td><td>{e(str(v))}</td></tr>" for k, v in report.versions.items()]
+    h += ["</table>", f"<p>Run time: {report.run_time_s:.1f} s.</p>", "<h2>Figures</h2><div class='figs'>"]
+    for r in _ordered(report):
+        if not r.figure or out_dir is None:
+            continue
+        path = os.path.join(out_dir, r.figure)
+        if not os.path.isfile(path):
+            continue
+        with open(path, "rb") as fh:
+            data = base64.b64encode(fh.read()).decode("ascii")
+        cap = f"{r.scenario} ({r.preset}): thesis {r.thesis_verdict}; ours {_verdict_text(r)}"
+        h.append(f"<div class='fig' id='fig-{e(r.scenario)}_{e(r.preset)}'><img alt='{e(r.scenario)} "
+                 f"{e(r.preset)}' src='data:image/png;base64,{data}'><p>{e(cap)}</p></div>")
+    h += ["</div></body></html>"]
+    return "\n".join(h)
+
+
+def _atomic_write(path: str, text: str) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _remove_stale_figures(report: Report, out_dir: str) -> list:
+    """Delete ``out_dir/figures/<scenario>_<preset>.png`` files of earlier runs that ``report`` did not
+    produce (only names of that form for known scenarios and presets); returns the removed names."""
+    fig_dir = os.path.join(out_dir, "figures")
+    if not os.path.isdir(fig_dir):
+        return []
+    keep = {os.path.basename(r.figure) for r in report.rows + report.onsets if r.figure}
+    known = set(scenarios.names()) | {FIG55}
+    presets = {p for m in MODELS for p in get_model(m).presets}
+    removed = []
+    for name in sorted(os.listdir(fig_dir)):
+        m = re.fullmatch(r"(fig\d+\.\d+)_(\w+)\.png", name)
+        if m and name not in keep and m.group(1) in known and m.group(2) in presets:
+            os.remove(os.path.join(fig_dir, name))
+            removed.append(name)
+    return removed
+
+
+def write_report(report: Report, out_dir: str) -> dict:
+    """Write ``verdicts.json``, ``index.md`` and ``index.html`` into ``out_dir`` and remove figures of
+    earlier runs into the same folder that this report does not contain (so that the folder shows
+    one run); returns the written paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    _remove_stale_figures(report, out_dir)
+    paths = {k: os.path.join(out_dir, k) for k in ("verdicts.json", "index.md", "index.html")}
+    _atomic_write(paths["verdicts.json"], json.dumps(report.as_dict(), indent=2, default=_json_default))
+    _atomic_write(paths["index.md"], render_markdown(report))
+    _atomic_write(paths["index.html"], render_html(report, out_dir))
+    return paths
+
+
+def _json_default(v):
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    if isinstance(v, tuple):
+        return list(v)
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")

@@ -1,0 +1,144 @@
+"""Running a study's jobs: loops that share a pytree structure are stacked and run as one
+vmapped, compiled ETDRK4 program; the diffrax reference runs one jitted loop at a time."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import etd
+from ..loop import ClosedLoop
+from ..metrics import Metrics
+from ..simulate import simulate
+from ._select import _all_names
+
+
+@dataclass
+class _Outcome:
+    """One finished run: the fields of a single-run :class:`rotorjax.SimulationResult` that the
+    report and :func:`rotorjax.plotting.plot_time_series` read.
+
+    ``ts`` (N,) s; ``displacements`` (N, k) m, named by ``labels``; ``valid`` (N,) samples inside
+    the run; ``metrics`` the run's :class:`rotorjax.Metrics` (numpy scalars); ``values`` the same
+    metrics as Python scalars (:func:`_metrics_dict`); ``stopped``: the run reached the air gap;
+    ``finite``: no NaN or inf where it matters.
+    """
+
+    metrics: Metrics
+    values: dict
+    ts: np.ndarray
+    displacements: np.ndarray
+    valid: np.ndarray
+    labels: tuple
+    stopped: bool
+    finite: bool
+
+
+@dataclass
+class _Job:
+    """One run to do: ``key`` = (scenario, model, preset, "run" or "no_hp"), the loop, the initial
+    state ``x0`` (n_states,) and the horizon ``t_end``, s."""
+
+    key: tuple
+    loop: ClosedLoop
+    x0: np.ndarray
+    t_end: float
+
+
+_METRIC_NAMES = ("max_displacement", "final_amplitude", "sync_amplitude", "growth_rate", "unstable", "t_final",
+                 "settling_time", "settled")
+
+
+def _metrics_dict(m: Metrics) -> dict:
+    """The scalar metrics of one run as Python floats and bools."""
+    return {k: np.asarray(getattr(m, k)).item() for k in _METRIC_NAMES}
+
+
+def _structure_key(job: _Job):
+    leaves, treedef = jax.tree.flatten(job.loop)
+    return (treedef, tuple((np.shape(a), np.asarray(a).dtype.str) for a in leaves), job.t_end)
+
+
+@eqx.filter_jit
+def _etd_batch(loops, x0s, t_end, settings):
+    return jax.vmap(lambda lp, x: etd.run(lp, x, t_end, settings, True))(loops, x0s)
+
+
+def _run_group_etd(jobs, settings) -> list[_Outcome]:
+    loops = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, dtype=float) for x in xs]), *[j.loop for j in jobs])
+    x0s = jnp.stack([jnp.asarray(j.x0, dtype=float) for j in jobs])
+    res = _etd_batch(loops, x0s, float(jobs[0].t_end), settings)
+    disp = np.asarray(res.displacements)
+    stopped = np.asarray(res.stopped)
+    ts = np.arange(disp.shape[1]) * float(settings.dt)
+    metrics = jax.tree.map(np.asarray, res.metrics)
+    out = []
+    for i, j in enumerate(jobs):
+        mi = jax.tree.map(lambda a: a[i], metrics)
+        m = _metrics_dict(mi)
+        # a run frozen at the gap after a few steps has no synchronous fit (NaN); it is not used then
+        finite = bool(np.all(np.isfinite(disp[i]))) and all(
+            np.isfinite(v) for k, v in m.items() if k != "sync_amplitude" or m["t_final"] >= 1.0)
+        out.append(_Outcome(mi, m, ts, disp[i], ts <= m["t_final"] + 0.5 * float(settings.dt),
+                            j.loop.plant.displacement_labels, bool(stopped[i]), finite))
+    return out
+
+
+_SIM = jax.jit(simulate, static_argnums=(2, 3))
+
+
+def _run_group_diffrax(jobs, settings) -> list[_Outcome]:
+    out = []
+    for j in jobs:
+        r = _SIM(j.loop, jnp.asarray(j.x0, dtype=float), float(j.t_end), settings)
+        if not bool(r.success):
+            raise RuntimeError(f"diffrax did not finish {j.key} (max_steps reached)")
+        metrics = jax.tree.map(np.asarray, r.metrics)
+        disp = np.asarray(r.displacements)
+        out.append(_Outcome(metrics, _metrics_dict(metrics), np.asarray(r.ts), disp, np.asarray(r.valid),
+                            j.loop.plant.displacement_labels, bool(r.stopped), bool(np.all(np.isfinite(disp)))))
+    return out
+
+
+def _run_jobs(jobs, settings, progress, done0, total, t0) -> dict:
+    """Run ``jobs`` grouped by loop structure (one compiled program per group); ``{job.key: _Outcome}``.
+
+    ``progress(done, total, message)`` (or None) hears of each group, counting on from ``done0``;
+    ``t0``: the study's start (``time.perf_counter()``, s). Raises ``RuntimeError`` for a run that
+    produced NaN or inf.
+    """
+    groups: dict = {}
+    for j in jobs:
+        groups.setdefault(_structure_key(j), []).append(j)
+    results = {}
+    done = done0
+    runner = _run_group_etd if isinstance(settings, etd.ETDRK4) else _run_group_diffrax
+    for gi, group in enumerate(groups.values()):
+        order = _all_names()
+        names = sorted({j.key[0] for j in group}, key=order.index)
+        label = f"{group[0].key[1]} batch {gi + 1}/{len(groups)}: {len(group)} runs ({names[0]}..{names[-1]})"
+        if progress is not None:
+            progress(done, total, "running " + label)
+        for j, o in zip(group, runner(group, settings)):
+            if not o.finite:
+                raise RuntimeError(f"{j.key[0]} ({j.key[2]}): the run produced NaN or inf; use a smaller step")
+            results[j.key] = o
+        done += len(group)
+        if progress is not None:
+            progress(done, total, f"done {label} at {time.perf_counter() - t0:.0f} s")
+    return results
+
+
+def _solver_text(settings) -> str:
+    """The report's one-line description of the solver ``settings``."""
+    if isinstance(settings, etd.ETDRK4):
+        return (f"ETDRK4, fixed step {settings.dt * 1e3:g} ms, runs of one loop structure batched with jax.vmap "
+                "(rotorjax.etd); a stop at the air gap is dated to the first step at or after the crossing")
+    return (f"diffrax {type(settings.solver).__name__}, adaptive (rtol {settings.rtol:g}, atol {settings.atol:g}), "
+            f"samples at {settings.sample_rate:g} Hz (rotorjax.simulate); a stop at the air gap is dated to the end "
+            "of the solver step that crossed it")
