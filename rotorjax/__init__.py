@@ -35,7 +35,7 @@ from .controllers import (
 )
 from .loop import ClosedLoop
 from .metrics import AMPLITUDE_FLOOR, GROWTH_TOL, Metrics, SteadySettling, compute_metrics, steady_state_settling
-from .models import MODELS, ModelSpec, Preset, get_model, model_names, register_model, unregister_model
+from .models import MODELS, ModelSpec, Preset, Scenario, fe_rotor_model, get_model, model_names, register_model, unregister_model
 from .params import get_param, parameter_names, set_params
 from .plants import AbstractPlant, FlexHubPlant, FlexShaftPlant, JeffcottPlant, ParamSpec
 from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate

@@ -10,6 +10,8 @@ Nothing here changes a number: only where and in which groups it is computed.
 
 from __future__ import annotations
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -72,3 +74,28 @@ def _gather(res):
     from jax.experimental import multihost_utils
 
     return multihost_utils.process_allgather(res, tiled=True)
+
+
+def use_cpu_cores() -> None:
+    """Make each CPU core a JAX device (``--xla_force_host_platform_device_count``), so that
+    a sweep, sharded over the devices, uses every core: XLA:CPU runs the small per-step
+    kernels of a batch on one core. Used by ``rotorjax sweep`` only (eigenvalue maps stay
+    on one device: see :func:`rotorjax.analysis.eigenvalues`). Only before JAX starts its
+    backend; ``ROTORJAX_CPU_DEVICES=N`` overrides the count, an explicit XLA_FLAGS wins."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" in flags:
+        return
+    try:
+        from jax._src import xla_bridge
+
+        if xla_bridge.backends_are_initialized():
+            return
+    except (ImportError, AttributeError):  # private API moved: leave JAX's default
+        return
+    text = os.environ.get("ROTORJAX_CPU_DEVICES", "")
+    try:
+        n = int(text) if text else len(os.sched_getaffinity(0))
+    except (ValueError, AttributeError):
+        n = os.cpu_count() or 1
+    if n > 1:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()

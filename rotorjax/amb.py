@@ -111,15 +111,16 @@ def linearise(coil: AMBCoil):
 
     Returns
     -------
-    (Kx, Ki) : Kx in N/m, Ki in N/A. With the default ``"listings"`` convention
-    ``Kx = mu0 Ag N^2 IB^2/d^3`` and ``Ki = mu0 Ag N^2 IB/d^2``; with
+    (Kx, Ki) : Kx in N/m, Ki in N/A (Python floats for a coil of floats, arrays for array or
+    traced fields: plain arithmetic, so a plant module that calls it at import starts no JAX
+    backend). With the default ``"listings"`` convention ``Kx = mu0 Ag N^2 IB^2/d^3`` and ``Ki = mu0 Ag N^2 IB/d^2``; with
     ``"eq3.2"`` both are four times larger (Eq. 3.6, 3.9 as printed). These are
     the exact derivatives of :func:`amb_force` at ``x = ic = 0`` in either case.
     """
     k = coil.force_constant
     Kx = 4.0 * k * coil.IB**2 / coil.d**3
     Ki = 4.0 * k * coil.IB / coil.d**2
-    return jnp.asarray(Kx), jnp.asarray(Ki)
+    return Kx, Ki
 
 
 def linear_force(Kx, Ki, x, ic):

@@ -144,3 +144,16 @@ def plot_campbell(cd, title: str, path: str):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_loss_history(history, title: str, path: str) -> None:
+    """PNG at ``path`` of the tuning loss per optimiser step (``history`` (steps,), log scale)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.semilogy(np.asarray(history), "o-")
+    ax.set_xlabel("Adam step")
+    ax.set_ylabel("loss J")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

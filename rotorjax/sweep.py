@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import etd
-from ._devices import _default_batch_size, _gather, _map_points, _over_devices, _shard
+from ._devices import _default_batch_size, _gather, _map_points, _over_devices, _shard, use_cpu_cores  # noqa: F401
 from .loop import ClosedLoop
 from .params import set_params, validated
 from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate

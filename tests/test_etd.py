@@ -131,6 +131,7 @@ def test_chunked_sweep_resume_equals_uninterrupted(tmp_path):
         run_sweep_to_disk(base, grid, out, progress=die, **kw)
     assert sorted(os.listdir(out + ".parts")) == ["chunk_00000.npz", "chunk_00001.npz"]
     assert json.load(open(tmp_path / "b.json"))["status"] == "running"
+    assert not os.path.exists(out + ".lock")  # released on the exception
     calls = []
     resumed = run_sweep_to_disk(base, grid, out, resume=True, progress=lambda *a: calls.append(a), **kw)
     assert len(calls) == 2  # only the two missing chunks ran
@@ -149,7 +150,11 @@ def test_cli_sweep_json_and_errors(tmp_path, capsys):
     payload = json.loads(capsys.readouterr().out)
     assert payload["shape"] == [2, 2] and payload["grid"]["dG"] == [0.0, 5000.0]
     data = np.load(out)
-    assert data["final_amplitude"].shape == (2, 2) and np.all(np.isfinite(data["final_amplitude"]))
+    # defined where the run holds the final second; absent (NaN) where it reached the gap before 1 s
+    full = data["t_final"] >= 1.0 - 1e-9
+    assert data["final_amplitude"].shape == (2, 2) and full.any()
+    assert np.all(np.isfinite(data["final_amplitude"][full])) and np.all(np.isnan(data["final_amplitude"][~full]))
+    assert np.all(data["unstable"][~full])
     for argv, msg in (
         (["sweep", "jeffcott", "--omega", "10:5:3"], "reversed"),
         (["sweep", "jeffcott", "--omega", "0:1:0"], "empty"),
@@ -285,3 +290,28 @@ def test_library_default_state_is_the_listings(model):
         want[0], want[4] = 5e-4, -1e-4  # 4 modes: q(5) is the first y modal coordinate
     np.testing.assert_array_equal(np.asarray(rotorjax.default_initial_state(p)), want)
     np.testing.assert_array_equal(np.asarray(rotorjax.get_model(model).default_x0(p)), want)
+
+
+def test_step_guard_estimate_is_third_order():
+    """The guard's eps_n (ETDRK4 minus its second-order stage c, displacements) is O(h^3):
+    halving dt divides the run's largest estimate by ~8."""
+    loop = scenarios.get("fig6.4").build("thesis_code")
+    x0 = rotorjax.default_initial_state(loop.plant)
+    errs = [float(RUN(loop, x0, 1.0, etd.ETDRK4(dt=dt), False).step_error) for dt in (1e-3, 5e-4, 2.5e-4)]
+    for coarse, fine in zip(errs, errs[1:]):
+        assert 7.0 < coarse / fine < 9.0, errs
+
+
+def test_spectral_radius_vs_numpy_eigenvalues():
+    """etd.spectral_radius (repeated squaring) against numpy's eigenvalues of the same Jacobian, where a
+    real eigenvalue and a complex pair have nearly equal moduli (fig6.10, printed observer, t = 0)."""
+    from jax.flatten_util import ravel_pytree
+
+    loop = scenarios.get("fig6.10").build("thesis").prepared()
+    x, c = loop.initial_state(jnp.asarray(loop.plant.default_state(), float))
+    N = etd._nonlinear_part(loop, etd._linear_part(loop))
+    y, unravel = ravel_pytree((x, c))
+    J = np.asarray(jax.jacfwd(lambda v: ravel_pytree(N(0.0, *unravel(v)))[0])(y))
+    ev = np.abs(np.linalg.eigvals(J))
+    assert np.sort(ev)[-3] > 0.99 * ev.max()  # the case a power iteration cannot resolve
+    np.testing.assert_allclose(float(etd.spectral_radius(loop, 0.0, x, c)), ev.max(), rtol=2e-3)

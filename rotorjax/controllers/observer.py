@@ -66,7 +66,7 @@ class ReducedOrderObserver(eqx.Module):
         for name in ("poles", "L", "C"):
             check_finite(f"ReducedOrderObserver.{name}", getattr(self, name))
         if not isinstance(self.poles, Tracer) and np.any(np.asarray(self.poles) >= 0):
-            raise ValueError(f"ReducedOrderObserver.poles must be negative, got {np.asarray(self.poles)}")
+            raise ValueError(f"observer_poles must be negative (ReducedOrderObserver.poles), got {np.asarray(self.poles)}")
 
     @property
     def F(self):

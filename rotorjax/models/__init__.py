@@ -3,6 +3,7 @@
 - :mod:`rotorjax.models.jeffcott`: the Jeffcott rotor of Section 5.1.
 - :mod:`rotorjax.models.flexhub`: the rigid shaft with a rim on a flexible hub of Section 5.2.
 - :mod:`rotorjax.models.flexshaft`: the flexible shaft on FE modes of Section 5.3.
+- :mod:`rotorjax.models.fe_rotor`: :func:`fe_rotor_model`, a model from any FE rotor on two AMBs.
 
 Users add their own with :func:`register_model` or a ``rotorjax.models`` entry
 point (see :mod:`rotorjax.models._registry`).
@@ -22,6 +23,7 @@ from ._registry import (
 from ._scenario import Scenario
 from ._spec import ModelSpec, Preset
 from .flexhub import FLEXHUB
+from .fe_rotor import FERotorSpec, fe_rotor_model
 from .flexshaft import FLEXSHAFT
 from .jeffcott import JEFFCOTT
 
@@ -35,6 +37,7 @@ their first lookup; :func:`model_names` loads them)."""
 __all__ = [
     "ENTRY_POINT_GROUP",
     "FLEXHUB",
+    "FERotorSpec",
     "FLEXSHAFT",
     "JEFFCOTT",
     "MODELS",
@@ -42,6 +45,7 @@ __all__ = [
     "Preset",
     "Scenario",
     "all_scenarios",
+    "fe_rotor_model",
     "get_model",
     "model_names",
     "register_model",

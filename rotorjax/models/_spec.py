@@ -46,6 +46,9 @@ class ModelSpec:
     description : one line for ``rotorjax params``.
     scenarios : the model's named scenarios (:class:`rotorjax.scenarios.Scenario`),
         e.g. the thesis' figures; names are unique over all registered models.
+    onset_scenarios : the model's claims on the onset of instability of its loop without
+        added control over speed (:class:`rotorjax.models.OnsetScenario`, e.g. the hub's
+        Figure 5.5); ``rotorjax reproduce`` checks every registered model's.
     tune_scenario : the scenario ``rotorjax tune MODEL`` starts from when none is
         given (None: the model's first ADR scenario).
     title_parameters : plant parameters shown in figure titles and reports
@@ -61,6 +64,7 @@ class ModelSpec:
     adr_nd: int = 3
     description: str = ""
     scenarios: tuple = ()
+    onset_scenarios: tuple = ()
     tune_scenario: str | None = None
     title_parameters: tuple[str, ...] = ("omega", "u")
 
@@ -71,7 +75,7 @@ class ModelSpec:
             raise ValueError(f"model {self.name}: plant_cls must be an AbstractPlant subclass, got {self.plant_cls!r}")
         if self.default_preset not in self.presets:
             raise ValueError(f"model {self.name}: default preset {self.default_preset!r} is not one of its presets")
-        for s in self.scenarios:
+        for s in tuple(self.scenarios) + tuple(self.onset_scenarios):
             if s.model != self.name:
                 raise ValueError(f"model {self.name}: scenario {s.name!r} names model {s.model!r}")
 
@@ -135,7 +139,7 @@ class ModelSpec:
         ``design_plant``, default ``plant``, plus ADR with the given weights). ``observer``: the
         name of an observer variant for models whose ADR uses one (flexhub; None: the preset's)."""
         if observer is not None and not self.has_observer:
-            raise ValueError(f"observer: the {self.name} model's ADR has no observer (only flexhub's has)")
+            raise ValueError(f"observer: the {self.name} model's ADR has no observer")
         if kind == "none":
             return NoControl()
         extra = {} if observer is None else {"observer": observer}
@@ -148,9 +152,14 @@ class ModelSpec:
         raise ValueError(f"unknown controller {kind!r}; known: none, adr, fixed")
 
     @property
+    def observer_names(self) -> tuple[str, ...]:
+        """Names of the observer variants :meth:`make_adr` accepts (``()``: the model's ADR has no observer)."""
+        return ()
+
+    @property
     def has_observer(self) -> bool:
-        """Whether :meth:`make_adr` takes an ``observer`` variant (the hub's observer-based ADR)."""
-        return False
+        """Whether :meth:`make_adr` takes an ``observer`` variant (an observer-based ADR)."""
+        return bool(self.observer_names)
 
     def adr_scale(self, name: str) -> float:
         """Factor from the thesis/CLI units of ADR setting ``name`` (``dG``, ``dH``) to the

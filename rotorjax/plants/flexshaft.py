@@ -355,6 +355,29 @@ class FlexShaftPlant(AbstractPlant):
     def synchronous_frequency(self):
         return self.freq_factor * self.omega
 
+    def state_from_displacements(self, d):
+        """A state at rest with sensor displacements ``d = (x_p1, x_p2, y_p1, y_p2)``, m: the
+        rotor displaced as a rigid body (the two rigid-body modes of each plane, solved
+        exactly from the two sensors), flexible modes, velocities and currents zero. Without
+        two rigid-body modes, the least-norm modal coordinates (:class:`AbstractPlant`)."""
+        if self.n_rigid < 2:
+            return super().state_from_displacements(d)
+        d = np.asarray(d, dtype=float).reshape(-1)
+        if d.shape != (4,):
+            raise ValueError(f"x0: this plant's displacement signals are {', '.join(self.displacement_labels)} "
+                             f"(4 values, m), got {d.size}")
+        if not np.all(np.isfinite(d)):
+            raise ValueError(f"x0 must be finite, got {d.tolist()}")
+        S = np.asarray(self.phi_sensor)[:, : self.n_rigid]  # (2 sensors, rigid modes)
+        qx = np.linalg.lstsq(S, d[:2], rcond=None)[0]
+        qy = np.linalg.lstsq(S, d[2:], rcond=None)[0]
+        x = np.zeros(self.n_states)
+        x[: self.n_rigid] = qx
+        x[self.n_modes : self.n_modes + self.n_rigid] = qy
+        if not np.allclose(np.asarray(self.displacements(jnp.asarray(x))), d, rtol=1e-9, atol=1e-15):
+            raise ValueError(f"x0: sensor displacements {d.tolist()} m are not reachable by a rigid-body position")
+        return jnp.asarray(x)
+
     def control_current(self, u):
         """Eq. 5.85-5.93: the command ``u`` (4,) is the commanded control current of each axis
         (``z' = (2 IB (u - KF x) - z)/tau``), the current added to the coil pair around ``IB``, A."""

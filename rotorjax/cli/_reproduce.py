@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import os
-import sys
-import time
+
+from ..etd import ETDRK4
+from ..reproduce import reproduce
+from ..simulate import SolverSettings
+from ._output import Progress, emit
 
 
 def add_parser(sub) -> None:
@@ -23,61 +25,32 @@ def add_parser(sub) -> None:
     sp.add_argument("--solver", choices=["etdrk4", "diffrax"], default="etdrk4",
                     help="etdrk4: batched fixed-step runs (default); diffrax: adaptive reference, one run at a time")
     sp.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
-    sp.set_defaults(func=cmd_reproduce)
+    sp.set_defaults(func=run)
 
 
-def progress_printer(stream=None):
-    """``progress(done, total, message)`` for :func:`rotorjax.reproduce.reproduce`: a bar redrawn in
-    place on a terminal, one line per message otherwise (logs, pipes)."""
-    stream = sys.stderr if stream is None else stream
-    tty = stream.isatty()
-    t0 = time.perf_counter()
-
-    def show(done, total, message):
-        elapsed = time.perf_counter() - t0
-        frac = done / total if total else 1.0
-        if tty:
-            bar = "#" * int(24 * frac)
-            stream.write(f"\r\x1b[2K[{bar:<24}] {done}/{total} runs {elapsed:6.1f} s  {message[:80]}")
-            if done == total and message.startswith("finished"):
-                stream.write("\n")
-        else:
-            stream.write(f"rotorjax reproduce: [{done}/{total} runs, {elapsed:.0f} s] {message}\n")
-        stream.flush()
-
-    return show
-
-
-def cmd_reproduce(args) -> int:
+def run(args) -> int:
     """Run the study, write the report into ``--out``, print a summary (text or ``--json``)."""
-    from .etd import ETDRK4
-    from .reproduce import reproduce
-    from .simulate import SolverSettings
-
     settings = ETDRK4() if args.solver == "etdrk4" else SolverSettings()
-    report = reproduce(args.out, presets=args.preset, only=args.only, settings=settings,
-                       progress=progress_printer())
+    with Progress("reproduce", "runs") as progress:
+        report = reproduce(args.out, presets=args.preset, only=args.only, settings=settings, progress=progress)
     files = {k: os.path.join(args.out, k) for k in ("index.html", "index.md", "verdicts.json")}
     rows = list(report.onsets) + list(report.rows)
-    if args.json:
-        payload = {
-            "out": args.out,
-            "files": files,
-            "run_time_s": report.run_time_s,
-            "solver": report.solver,
-            "rows": report.n_total,
-            "agree": report.n_agree,
-            "verdicts": [{"scenario": r.scenario, "model": r.model, "preset": r.preset,
-                          "thesis_verdict": r.thesis_verdict, "verdict": r.verdict, "agree": r.agree,
-                          "matches_documented": getattr(r, "matches_documented", r.agree)} for r in rows],
-        }
-        print(json.dumps(payload, indent=2))
-        return 0
+    payload = {
+        "out": args.out,
+        "files": files,
+        "run_time_s": report.run_time_s,
+        "solver": report.solver,
+        "rows": report.n_total,
+        "agree": report.n_agree,
+        "verdicts": [{"scenario": r.scenario, "model": r.model, "preset": r.preset,
+                      "thesis_verdict": r.thesis_verdict, "verdict": r.verdict, "agree": r.agree,
+                      "matches_documented": getattr(r, "matches_documented", r.agree)} for r in rows],
+    }
     lines = [f"{'scenario':<8} {'preset':<24} {'thesis':<20} {'rotorjax':<34} agrees"]
     for r in rows:
         ours = r.verdict + (f" (gap at {r.gap_time:.4g} s)" if getattr(r, "gap_time", None) is not None else "")
         lines.append(f"{r.scenario:<8} {r.preset:<24} {r.thesis_verdict:<20} {ours:<34} {'yes' if r.agree else 'NO'}")
     lines.append(f"{report.n_agree} of {report.n_total} rows agree with the thesis; run time {report.run_time_s:.0f} s")
     lines.append(f"written: {files['index.html']}, {files['index.md']}, {files['verdicts.json']}")
-    print("\n".join(lines))
+    emit(args, payload, "\n".join(lines))
     return 0

@@ -1,0 +1,68 @@
+"""Command-line interface ``rotorjax``. It parses, calls the Python API and prints; no physics here.
+
+One module per command (``add_parser(subparsers)`` and ``run(args) -> int``). A user's error
+(a :class:`ValueError`, or an :class:`OSError` about a file or folder they named) ends in one
+line ``rotorjax: error: ...`` on stderr and exit status 2; any other exception is a bug and
+propagates with its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from . import (_campbell, _modes, _params, _reproduce, _scenarios, _sensitivity, _simulate, _spr, _stability,
+               _sweep, _tune)
+from ._output import error
+from ._parsing import _Parser, parse_range, parse_sets
+
+EXIT_USAGE = 2
+
+_COMMANDS = (_params, _simulate, _sweep, _stability, _tune, _sensitivity, _campbell, _spr, _modes, _scenarios,
+             _reproduce)
+
+# OSErrors about a path: a file the user named is missing, is a folder, cannot be written, ...
+_PATH_ERRORS = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``rotorjax`` parser with every command; usage errors raise :class:`ValueError`."""
+    p = _Parser(prog="rotorjax", description="Rotors on active magnetic bearings with Adaptive Disturbance Rejection.")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    for command in _COMMANDS:
+        command.add_parser(sub)
+    return p
+
+
+def _is_user_error(exc: BaseException) -> bool:
+    """A bad option or value, or a file or folder problem: reported in one line, not a traceback."""
+    return isinstance(exc, (ValueError, *_PATH_ERRORS)) or type(exc) is OSError
+
+
+def main(argv=None) -> int:
+    """Run ``rotorjax ARGV...`` (default ``sys.argv[1:]``); return the exit status.
+
+    0 on success; 2 (one line ``rotorjax: error: ...`` on stderr) for a usage or input error,
+    or without a command (after the help text). Other exceptions propagate.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return EXIT_USAGE
+        return args.func(args)
+    except BrokenPipeError:
+        # output piped into e.g. `head`, which closed early: not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except (ValueError, OSError) as exc:
+        if not _is_user_error(exc):
+            raise
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        error(msg)
+        return EXIT_USAGE
+
+
+__all__ = ["EXIT_USAGE", "build_parser", "main", "parse_range", "parse_sets"]

@@ -1,0 +1,123 @@
+"""Argument helpers shared by the commands: the parser class, number, range, list and ``--set`` parsing.
+
+Every function here raises :class:`ValueError` (or :class:`argparse.ArgumentTypeError`, which
+argparse turns into a usage error) for bad input, so that :func:`rotorjax.cli.main` reports it
+in one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+OBSERVER_HELP = ("observer variant of the model's observer-based ADR (models that have one; `rotorjax params MODEL` "
+                 "lists them; default: the preset's)")
+X0_HELP = ("initial displacements in m, one per displacement signal of the model, comma-separated "
+           "(`rotorjax params MODEL` lists the signals; the plant starts at rest there; default: the model's start)")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors raise :class:`ValueError` instead of exiting."""
+
+    def error(self, message):
+        """Raise ``ValueError(message)`` (argparse would print the usage and exit)."""
+        raise ValueError(message)
+
+
+def finite_float(text: str) -> float:
+    """argparse ``type=`` for a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def parse_range(text: str, what: str = "--omega") -> np.ndarray:
+    """``START:STOP:N`` -> N points from START to STOP (ascending); a single number -> one point."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 1:
+            values = np.array([float(parts[0])])
+        elif len(parts) == 3:
+            start, stop = float(parts[0]), float(parts[1])
+            n = int(parts[2])
+            if n < 1:
+                raise ValueError(f"{what} {text}: empty grid (N must be >= 1)")
+            if n > 1 and not stop > start:
+                raise ValueError(f"{what} {text}: reversed or empty range (STOP must be > START)")
+            values = np.linspace(start, stop, n)
+        else:
+            raise ValueError(f"{what} must be a number or START:STOP:N, got {text!r}")
+    except ValueError as exc:
+        if str(exc).startswith(what):
+            raise
+        raise ValueError(f"{what} must be a number or START:STOP:N, got {text!r}") from None
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"{what} {text}: values must be finite")
+    return values
+
+
+def parse_sets(items) -> dict:
+    """``["m=10", "ci=60"]`` -> ``{"m": 10.0, "ci": 60.0}``."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--set expects NAME=VALUE, got {item!r}")
+        name, _, value = item.partition("=")
+        name = name.strip()
+        try:
+            v = float(value)
+        except ValueError:
+            raise ValueError(f"--set {name}: not a number: {value!r}") from None
+        if not math.isfinite(v):
+            raise ValueError(f"--set {name}: must be finite, got {value!r}")
+        out[name] = v
+    return out
+
+
+def parse_list(text: str, what: str) -> list[float]:
+    """``"45,50"`` -> ``[45.0, 50.0]``: finite comma-separated numbers, at least one."""
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"{what} expects comma-separated numbers, got {text!r}") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{what} expects finite comma-separated numbers, got {text!r}")
+    return values
+
+
+def parse_names(text: str) -> tuple[str, ...]:
+    """``"ci, dG"`` -> ``("ci", "dG")`` (``--param``); at least one name."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise ValueError("--param: give at least one parameter")
+    return names
+
+
+def parse_scan(text: str):
+    """``"dG=50:1e5:23"`` -> ``("dG", 23 geometrically spaced values)``."""
+    name, eq, spec = text.partition("=")
+    parts = spec.split(":")
+    if not eq or len(parts) != 3:
+        raise ValueError(f"--scan expects NAME=START:STOP:N (geometric), got {text!r}")
+    try:
+        a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ValueError(f"--scan expects NAME=START:STOP:N (geometric), got {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b) and 0 < a < b and n >= 2):
+        raise ValueError(f"--scan needs 0 < START < STOP and N >= 2, got {text!r}")
+    return name.strip(), np.geomspace(a, b, n).tolist()
+
+
+def add_common(sp, model: bool = True) -> None:
+    """The options of the model commands: ``MODEL`` (positional), ``--preset``, ``--set``, ``--json``."""
+    if model:
+        sp.add_argument("model", help="model name (`rotorjax params` lists the registered ones)")
+    sp.add_argument("--preset", help="named parameter set (see `rotorjax params MODEL`)")
+    sp.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a plant parameter (SI units)")
+    sp.add_argument("--json", action="store_true", help="print JSON")

@@ -1,0 +1,88 @@
+"""``rotorjax simulate MODEL``: one closed-loop run (adaptive solver) and its metrics."""
+
+from __future__ import annotations
+
+import jax
+
+from ..simulate import SolverSettings, simulate
+from ..tuning import set_tunable
+from ._common import build_loop, initial_state, t_end_or_default
+from ._output import emit
+from ._parsing import OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list
+
+
+def add_parser(sub) -> None:
+    """Register ``simulate`` on the CLI's subparsers."""
+    sp = sub.add_parser("simulate", help="simulate one scenario")
+    add_common(sp)
+    sp.add_argument("--scenario", help="named scenario, e.g. fig6.3")
+    sp.add_argument("--omega", type=finite_float, help="rotor speed, rad/s")
+    sp.add_argument("--dG", type=finite_float, help="Gp adaptation weight (0: off)")
+    sp.add_argument("--dH", type=finite_float, help="Hp adaptation weight (0: off)")
+    sp.add_argument("--t-on-G", dest="t_on_G", type=finite_float, help="Gp activation time, s")
+    sp.add_argument("--t-on-H", dest="t_on_H", type=finite_float, help="Hp activation time, s")
+    sp.add_argument("--imbalance", type=finite_float, help="static imbalance u (the model's parameter u; `rotorjax params MODEL` gives its unit)")
+    sp.add_argument("--t-end", dest="t_end", type=finite_float, help="end time, s (default 5)")
+    sp.add_argument("--x0", help=X0_HELP)
+    sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
+    sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
+    sp.add_argument("--plot", metavar="FILE", help="write a PNG of the displacements")
+    sp.add_argument("--observer", metavar="NAME", help=OBSERVER_HELP)
+    sp.add_argument("--observer-poles", dest="observer_poles", metavar="P1,P2,...",
+                    help="negative observer poles, 1/s, written --observer-poles=P1,P2,... (observer-based ADR; "
+                    "as `tune --param observer_poles` prints them)")
+    sp.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Simulate the loop, print its metrics (and the thesis' verdict for a scenario); ``--plot`` a PNG."""
+    spec, scenario, loop, ctrl_info = build_loop(args)
+    if getattr(args, "observer_poles", None):  # e.g. from `rotorjax tune ... --param observer_poles --json`
+        poles = parse_list(args.observer_poles, "--observer-poles")
+        loop = set_tunable(loop, {"observer_poles": poles})
+        ctrl_info["observer_poles"] = poles
+    t_end = t_end_or_default(args, scenario)
+    if not t_end > 0:
+        raise ValueError(f"--t-end must be > 0, got {t_end}")
+    x0 = initial_state(args, loop.plant)
+    settings = SolverSettings(stop_at_clearance=not args.no_stop)
+    result = jax.jit(simulate, static_argnums=(2, 3))(loop, x0, float(t_end), settings)
+    if not bool(result.success):
+        raise ValueError("the solver did not finish (max_steps reached); try a shorter --t-end")
+    metrics = result.metrics.as_dict()
+    plant_values = {p.name: float(getattr(loop.plant, p.name)) for p in type(loop.plant).PARAMETERS}
+    payload = {
+        "model": spec.name,
+        "preset": args.preset or spec.default_preset,
+        "scenario": scenario.name if scenario else None,
+        "parameters": plant_values,
+        "controller": ctrl_info,
+        "t_end": t_end,
+        "x0": [float(v) for v in x0],
+        "stopped_at_clearance": bool(result.stopped),
+        "solver_steps": int(result.steps),
+        **metrics,
+    }
+    if scenario is not None:
+        payload["thesis_statement"] = scenario.statement
+        payload["thesis_verdict"] = scenario.thesis_verdict
+        payload["agrees_with_thesis"] = metrics["verdict"] == scenario.thesis_verdict
+    lines = [f"{spec.name} ({payload['preset']})" + (f", scenario {scenario.name}" if scenario else "")]
+    lines.append(f"  Omega = {plant_values['omega']:g} rad/s, u = {plant_values.get('u', 0):g}, "
+                 f"dG = {ctrl_info['dG']:g}, dH = {ctrl_info['dH']:g}, controller = {ctrl_info['controller']}")
+    for key in ("max_displacement", "final_amplitude", "sync_amplitude"):
+        lines.append(f"  {key:<18} {metrics[key] * 1e3:12.6g} mm")
+    lines.append(f"  {'growth_rate':<18} {metrics['growth_rate']:12.6g} 1/s")
+    lines.append(f"  {'verdict':<18} {metrics['verdict']}" + (" (reached the air gap)" if result.stopped else ""))
+    if scenario is not None:
+        lines.append(f"  thesis: {scenario.thesis_verdict} -- {scenario.statement}")
+    emit(args, payload, "\n".join(lines))
+    if args.plot:
+        from ..plotting import plot_time_series
+
+        title = (f"{scenario.name}: " if scenario else "") + (
+            f"{spec.name}, Omega={plant_values['omega']:g} rad/s, u={plant_values.get('u', 0):g}, "
+            f"dG={ctrl_info['dG']:g}, dH={ctrl_info['dH']:g} ({payload['preset']})"
+        )
+        plot_time_series(result, title, args.plot, float(loop.plant.clearance), type(loop.plant).plot_labels)
+    return 0

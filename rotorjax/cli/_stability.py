@@ -1,0 +1,94 @@
+"""``rotorjax stability MODEL``: eigenvalues of the non-adaptive loop over speed (and a second parameter)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..analysis import max_real_part, onset_sensitivity, onset_speeds
+from ..loop import ClosedLoop
+from ..models import get_model
+from ..params import set_params
+from ._output import emit
+from ._parsing import add_common, parse_range, parse_sets
+
+
+def add_parser(sub) -> None:
+    """Register ``stability`` on the CLI's subparsers."""
+    sp = sub.add_parser("stability", help="eigenvalues of the non-adaptive loop over speed")
+    add_common(sp)
+    sp.add_argument("--omega", required=True, help="START:STOP:N, rad/s")
+    sp.add_argument("--vary", metavar="NAME=START:STOP:M", help="second axis: a plant parameter (heat map + onset curve)")
+    sp.add_argument("--sensitivity", action="append", metavar="NAME",
+                    help="d(onset speed)/d(NAME) by the implicit function theorem (repeatable)")
+    sp.add_argument("--out", metavar="FILE.npz", help="write the arrays")
+    sp.add_argument("--plot", metavar="FILE", help="write a PNG of max real part vs speed (or the map)")
+    sp.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Print the largest real part per speed and the onset speeds (``--vary``: per parameter value)."""
+    spec = get_model(args.model)
+    omegas = parse_range(args.omega)
+    plant = spec.make_plant(args.preset, parse_sets(args.set))
+    loop = ClosedLoop(plant)
+    for name in args.sensitivity or []:
+        if name not in spec.parameter_names() or name == "omega":
+            raise ValueError(f"--sensitivity: unknown parameter {name!r} for model {spec.name}")
+    preset = args.preset or spec.default_preset
+    if args.vary:
+        return _run_map(args, spec, preset, loop, omegas)
+    mr = max_real_part(loop, omegas)
+    onset = onset_speeds(loop, omegas) if len(omegas) > 1 else None
+    speeds = list(onset.speeds) if onset else []
+    sens = {name: [onset_sensitivity(loop, name, s) for s in speeds] for name in args.sensitivity or []}
+    payload = {
+        "model": spec.name,
+        "preset": preset,
+        "omega": [float(w) for w in omegas],
+        "max_real": [float(v) for v in mr],
+        "onset_speeds": speeds,
+        "onset_directions": list(onset.directions) if onset else [],
+        "onset_sensitivity": sens,
+    }
+    lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop"]
+    for w, v in zip(omegas, mr):
+        lines.append(f"  Omega = {w:10.4f} rad/s   max Re = {v: .6g} 1/s")
+    lines.append("onset speeds (rad/s): " + (", ".join(f"{s:.10g}" for s in speeds) if speeds else "none in range"))
+    for name, vals in sens.items():
+        lines.append(f"d(onset)/d({name}): " + ", ".join(f"{v:.6g}" for v in vals))
+    emit(args, payload, "\n".join(lines))
+    if args.out:
+        np.savez(args.out, omega=omegas, max_real=mr, onset_speeds=np.asarray(speeds))
+    if args.plot:
+        from ..plotting import plot_stability
+
+        plot_stability(omegas, mr, speeds, f"{spec.name} ({preset})", args.plot)
+    return 0
+
+
+def _run_map(args, spec, preset, loop, omegas) -> int:
+    """``--vary NAME=START:STOP:M``: the largest real part over speed x NAME, onset speeds per value."""
+    name, sep, rng = args.vary.partition("=")
+    name = name.strip()
+    if not sep or name not in spec.parameter_names() or name == "omega":
+        raise ValueError(f"--vary expects NAME=START:STOP:M with a parameter of {spec.name}, got {args.vary!r}")
+    values = parse_range(rng, f"--vary {name}")
+    loops = [set_params(loop, {name: v}) for v in values]
+    for v in (values.min(), values.max()):
+        spec.make_plant(args.preset, {**parse_sets(args.set), name: v})  # validates
+    mr = np.stack([max_real_part(lp, omegas) for lp in loops], axis=1)  # (n_omega, M)
+    onsets = [list(onset_speeds(lp, omegas).speeds) if len(omegas) > 1 else [] for lp in loops]
+    payload = {"model": spec.name, "preset": preset, "omega": omegas.tolist(),
+               "vary": {"name": name, "values": values.tolist()},
+               "max_real": mr.tolist(), "onset_speeds": onsets}
+    lines = [f"{spec.name} ({preset}): onset speeds over {name}"]
+    for v, o in zip(values, onsets):
+        lines.append(f"  {name} = {v:12.6g}   onset (rad/s): " + (", ".join(f"{s:.10g}" for s in o) or "none in range"))
+    emit(args, payload, "\n".join(lines))
+    if args.out:
+        np.savez(args.out, omega=omegas, **{name: values}, max_real=mr)
+    if args.plot:
+        from ..plotting import plot_stability_map
+
+        plot_stability_map(omegas, values, mr, onsets, name, f"{spec.name} ({preset})", args.plot)
+    return 0

@@ -1,0 +1,208 @@
+"""``rotorjax sweep MODEL``: the adaptive loop over a grid of speeds, gains and imbalances (ETDRK4, batched)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import shutil
+import sys
+import tempfile
+
+import jax
+import numpy as np
+
+from .. import __version__
+from ..etd import ETDRK4
+from ..params import parameter_names
+from ..sweep import grid_points, sweep, use_cpu_cores
+from ..sweep_io import METRIC_KEYS, atomic_json, atomic_savez, chunk_arrays, run_sweep_to_disk, sidecar_path
+from ._common import build_loop, initial_state, t_end_or_default
+from ._output import Progress, emit
+from ._parsing import X0_HELP, add_common, finite_float, parse_range
+
+
+def add_parser(sub) -> None:
+    """Register ``sweep`` on the CLI's subparsers."""
+    sp = sub.add_parser("sweep", help="adaptive closed loop over a grid of speeds, gains and imbalances")
+    add_common(sp)
+    sp.add_argument("--scenario", help="base scenario (its controller and parameters), e.g. fig6.4")
+    sp.add_argument("--omega", required=True, help="rotor speed(s), rad/s: VALUE or START:STOP:N")
+    sp.add_argument("--dG", help="Gp weight(s), thesis units: VALUE or START:STOP:N")
+    sp.add_argument("--dH", help="Hp weight(s): VALUE or START:STOP:N")
+    sp.add_argument("--imbalance", help="imbalance u (model units): VALUE or START:STOP:N")
+    sp.add_argument("--t-on-G", dest="t_on_G", type=finite_float, help="Gp activation time, s")
+    sp.add_argument("--t-on-H", dest="t_on_H", type=finite_float, help="Hp activation time, s")
+    sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
+    sp.add_argument("--t-end", dest="t_end", type=finite_float, help="end time, s (default 5)")
+    sp.add_argument("--x0", help=X0_HELP)
+    sp.add_argument("--dt", type=finite_float, default=5e-4, help="ETDRK4 step = sample interval, s (default 5e-4)")
+    sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
+    sp.add_argument("--chunk", type=int, default=1000, help="grid points per compiled batch / file chunk")
+    sp.add_argument("--out", metavar="FILE.npz", help="write arrays (+ FILE.json sidecar), chunk by chunk")
+    sp.add_argument("--resume", action="store_true", help="continue an interrupted sweep into --out")
+    sp.add_argument("--save-series", action="store_true", help="also keep every run's displacement series")
+    sp.add_argument("--plot", metavar="FILE", help="PNG: verdict / final amplitude / settling maps")
+    sp.add_argument("--distributed", action="store_true",
+                    help="one process of a multi-process job (jax.distributed); process 0 writes and reports")
+    sp.add_argument("--coordinator", metavar="HOST:PORT", help="with --distributed: the coordinator (default: from the cluster)")
+    sp.add_argument("--num-processes", dest="num_processes", type=int, help="with --distributed: number of processes")
+    sp.add_argument("--process-id", dest="process_id", type=int, help="with --distributed: this process' index")
+    sp.set_defaults(func=run)
+
+
+def _init_distributed(args) -> None:
+    """``jax.distributed.initialize`` from --coordinator/--num-processes/--process-id, or
+    from the cluster's environment (SLURM, Open MPI, ...) where they are not given."""
+    if args.num_processes is not None and args.num_processes < 1:
+        raise ValueError(f"--num-processes must be >= 1, got {args.num_processes}")
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # how CPU devices of processes talk
+    try:
+        jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+    except (ValueError, RuntimeError) as err:
+        raise ValueError(f"--distributed: jax.distributed.initialize failed: {str(err).splitlines()[0]}") from None
+
+
+class _StdoutToStderr:
+    """Point file descriptor 1 at stderr for a while (C libraries such as gloo print on it
+    while a distributed sweep computes; the command's own output comes after)."""
+
+    def __enter__(self):
+        sys.stdout.flush()
+        self.saved = os.dup(1)
+        os.dup2(2, 1)
+        return self
+
+    def __exit__(self, *exc):
+        sys.stdout.flush()
+        os.dup2(self.saved, 1)
+        os.close(self.saved)
+        return False
+
+
+def _grid(args, spec, loop, ctrl_info) -> dict:
+    """The grid in the library's units: ``omega`` always; ``dG``, ``dH`` and ``u`` where given."""
+    grid = {"omega": parse_range(args.omega, "--omega")}
+    for opt, name in (("dG", "dG"), ("dH", "dH"), ("imbalance", "u")):
+        text = getattr(args, opt)
+        if text is not None:
+            values = parse_range(text, f"--{opt}")
+            if name in ("dG", "dH"):
+                if name not in parameter_names(loop):
+                    raise ValueError(f"--{opt}: the {ctrl_info['controller']} controller has no ADR weight {name}")
+                values = values * spec.adr_scale(name)
+            grid[name] = values
+    return grid
+
+
+def _run_with_series(args, loop, grid, x0, t_end, settings, meta, quiet):
+    """``--save-series``: one in-memory sweep keeping every displacement series; ``None`` off process 0."""
+    with quiet:
+        res = sweep(loop, grid, x0, t_end, settings, save_series=True)
+    arrays = chunk_arrays(res)
+    arrays["series_displacements"] = np.asarray(res.displacements)
+    for k, v in grid.items():
+        arrays[f"grid_{k}"] = np.asarray(v)
+    if jax.process_index() != 0:
+        return None
+    if args.out:
+        atomic_savez(args.out, **arrays)
+        atomic_json(sidecar_path(args.out), {**meta, "grid": {k: list(map(float, v)) for k, v in grid.items()},
+                                              "t_end": t_end, "status": "complete", "series": True})
+    return arrays
+
+
+def _run_chunked(args, loop, grid, x0, t_end, settings, meta, quiet):
+    """The sweep chunk by chunk into ``--out`` (or a temporary file); ``None`` off process 0."""
+    out = args.out
+    tmpdir = None
+    if out is None:
+        tmpdir = tempfile.mkdtemp(prefix="rotorjax-sweep-")
+        out = os.path.join(tmpdir, "sweep.npz")
+    try:
+        with quiet, Progress("sweep", "points", lines=False) as progress:
+            return run_sweep_to_disk(loop, grid, out, x0=x0, t_end=t_end, settings=settings, meta=meta,
+                                     chunk=args.chunk, resume=args.resume,
+                                     progress=lambda done, total, _elapsed: progress(done, total))
+    finally:
+        if tmpdir is not None:
+            shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def run(args) -> int:
+    """Run the grid, print the verdict and metrics per point (or totals); ``--out`` files, ``--plot`` maps."""
+    use_cpu_cores()
+    if args.resume and not args.out:
+        raise ValueError("--resume needs --out FILE.npz (the sweep to continue)")
+    if args.distributed:
+        _init_distributed(args)
+    spec, scenario, loop, ctrl_info = build_loop(
+        argparse.Namespace(**{**vars(args), "omega": None, "imbalance": None, "dG": None, "dH": None})
+    )
+    grid = _grid(args, spec, loop, ctrl_info)
+    t_end = t_end_or_default(args, scenario)
+    if not t_end > 0:
+        raise ValueError(f"--t-end must be > 0, got {t_end}")
+    settings = ETDRK4(dt=args.dt, stop_at_clearance=not args.no_stop)
+    x0 = initial_state(args, loop.plant)
+    meta = {
+        "model": spec.name,
+        "preset": args.preset or spec.default_preset,
+        "scenario": scenario.name if scenario else None,
+        "parameters": {p.name: float(getattr(loop.plant, p.name)) for p in type(loop.plant).PARAMETERS
+                       if np.ndim(getattr(loop.plant, p.name)) == 0},
+        "controller": ctrl_info,
+        "grid_units": {"omega": "rad/s", "dG": "thesis units (as simulate --dG)", "dH": "thesis units", "u": "model units"},
+        "rotorjax_version": __version__,
+        "jax_version": jax.__version__,
+    }
+    quiet = _StdoutToStderr() if args.distributed else contextlib.nullcontext()
+    runner = _run_with_series if args.save_series else _run_chunked
+    arrays = runner(args, loop, grid, x0, t_end, settings, meta, quiet)
+    if arrays is None:  # not process 0 of a distributed job: it writes and reports
+        return 0
+    # report in CLI units
+    grid_cli = {k: (v / spec.adr_scale(k) if k in ("dG", "dH") else v) for k, v in grid.items()}
+    unstable = np.asarray(arrays["unstable"]).astype(bool)
+    payload = {
+        **meta,
+        "grid": {k: [float(x) for x in v] for k, v in grid_cli.items()},
+        "shape": list(unstable.shape),
+        "t_end": t_end,
+        "verdict": np.where(unstable, "unstable", "stable").tolist(),
+        **{k: np.asarray(arrays[k]).tolist() for k in METRIC_KEYS if k not in ("unstable",)},
+        "out": args.out,
+    }
+    n_st = int((~unstable).sum())
+    lines = [f"{spec.name} ({payload['preset']}): {unstable.size} runs of {t_end:g} s, grid "
+             + " x ".join(f"{k}[{len(v)}]" for k, v in grid_cli.items()),
+             f"  stable: {n_st}, unstable: {unstable.size - n_st}"]
+    if unstable.size <= 50:
+        flatgrid, _ = grid_points(grid_cli)
+        fm = np.asarray(arrays["final_amplitude"]).reshape(-1)
+        st = np.asarray(arrays["settling_time"]).reshape(-1)
+        for i, u in enumerate(unstable.reshape(-1)):
+            pt = ", ".join(f"{k}={flatgrid[k][i]:g}" for k in grid_cli)
+            lines.append(f"  {pt:<40} {'unstable' if u else 'stable':<9} final {fm[i] * 1e3:.4g} mm  settling {st[i]:.3g} s")
+    if args.out:
+        lines.append(f"  written: {args.out} (+ sidecar .json)")
+    emit(args, payload, "\n".join(lines))
+    if args.plot:
+        _plot(args, spec, loop, grid, grid_cli, arrays, payload["preset"])
+    return 0
+
+
+def _plot(args, spec, loop, grid, grid_cli, arrays, preset) -> None:
+    """``--plot``: verdict / final amplitude / settling maps, with the non-adaptive onset speeds."""
+    from ..analysis import onset_speeds
+    from ..loop import ClosedLoop
+    from ..plotting import plot_sweep
+
+    onset = None
+    try:
+        omegas = grid["omega"]
+        if len(omegas) > 1:
+            onset = onset_speeds(ClosedLoop(loop.plant), omegas).speeds
+    except ValueError:
+        onset = None
+    plot_sweep(grid_cli, arrays, onset, f"{spec.name} ({preset})", args.plot)

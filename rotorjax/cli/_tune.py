@@ -1,0 +1,183 @@
+"""``rotorjax tune MODEL``: ADR weights (and observer poles) by gradient descent over operating points."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .. import scenarios
+from ..etd import ETDRK4
+from ..models import get_model
+from ..params import set_params
+from ..plotting import plot_loss_history
+from ..tuning import (DEFAULT_CURRENT_PENALTY, DEFAULT_EFFORT_WEIGHT, DEFAULT_TOUCHDOWN_WEIGHT, OBSERVER_POLES,
+                      Objective, bias_current, grid_start, set_tunable, summarize, tunable_names, tune)
+from ._common import initial_state
+from ._output import emit
+from ._parsing import OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list, parse_names, parse_scan, parse_sets
+
+
+OBJECTIVE_TEXT = ("mean over operating points of: mean |displacement|^2/(1 mm)^2 + effort_weight * "
+                  "mean |i|^2/(1 A)^2 + current_penalty * mean sum max(|i| - current_max, 0)^2/(1 A)^2, "
+                  "i = controller command as coil current per axis (rotorjax.tuning), ETDRK4 runs")
+
+
+def add_parser(sub) -> None:
+    """Register ``tune`` on the CLI's subparsers."""
+    sp = sub.add_parser("tune", help="tune ADR weights by gradient descent over several operating points")
+    add_common(sp)
+    sp.add_argument("--scenario", help="starting scenario (default: the model's tuning scenario, `rotorjax scenarios MODEL`)")
+    sp.add_argument("--omega", required=True, help="speeds, comma-separated, rad/s")
+    sp.add_argument("--imbalance", help="imbalances, comma-separated (model units)")
+    sp.add_argument("--param", default="dG,dH", help="parameters to tune: dG, dH, observer_poles (default dG,dH)")
+    sp.add_argument("--steps", type=int, default=20, help="Adam steps")
+    sp.add_argument("--learning-rate", dest="learning_rate", type=finite_float, default=0.2,
+                    help="Adam step in log space")
+    sp.add_argument("--t-end", dest="t_end", default="2",
+                    help="horizon, s (multiple of 0.05), or a comma list: a continuation, --steps Adam steps on "
+                         "each horizon in turn (e.g. 0.5,1.5,5; default 2)")
+    sp.add_argument("--effort-weight", dest="effort_weight", type=finite_float, default=DEFAULT_EFFORT_WEIGHT,
+                    help=f"weight of the mean squared control current, per A^2 (default {DEFAULT_EFFORT_WEIGHT:g})")
+    sp.add_argument("--current-max", dest="current_max", metavar="A",
+                    help="bound on each axis' control current, A, or 'inf' (default: the bias current)")
+    sp.add_argument("--current-penalty", dest="current_penalty", type=finite_float, default=DEFAULT_CURRENT_PENALTY,
+                    help=f"weight of the squared excess over --current-max, per A^2 (default {DEFAULT_CURRENT_PENALTY:g})")
+    sp.add_argument("--growth-weight", dest="growth_weight", type=finite_float, default=0.0,
+                    help="weight of the squared envelope growth over the horizon's last second, per (0.1 1/s)^2 "
+                         "(default 0: off; needs --t-end >= 1)")
+    sp.add_argument("--touchdown-weight", dest="touchdown_weight", type=finite_float, default=DEFAULT_TOUCHDOWN_WEIGHT,
+                    help="weight of the share of the horizon after the run reached the air gap "
+                         f"(default {DEFAULT_TOUCHDOWN_WEIGHT:g})")
+    sp.add_argument("--checkpoint", action="store_true", help="jax.checkpoint per 0.05 s block (less memory)")
+    sp.add_argument("--observer", metavar="NAME", help=OBSERVER_HELP)
+    sp.add_argument("--scan", metavar="NAME=START:STOP:N",
+                    help="start NAME (dG or dH, simulate's units) at the lowest loss of N geometrically spaced "
+                         "values, evaluated in one vmapped program, instead of the thesis' value")
+    sp.add_argument("--x0", help=X0_HELP)
+    sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")
+    sp.set_defaults(func=run)
+
+
+def _current_max(text):
+    """``--current-max``: ``None`` (the bias current), ``inf`` (no bound) or a positive number, A."""
+    if text is None:
+        return None
+    value = text.strip().lower()
+    current_max = math.inf if value == "inf" else parse_list(value, "--current-max")[0]
+    if not current_max > 0:
+        raise ValueError(f"--current-max must be > 0 (A; 'inf' for no bound), got {text}")
+    return current_max
+
+
+def run(args) -> int:
+    """Tune, then print initial vs tuned values, loss terms and a forward check per operating point."""
+    spec = get_model(args.model)
+    scenario = scenarios.get(args.scenario or spec.default_tune_scenario())
+    if scenario.model != spec.name:
+        raise ValueError(f"scenario {scenario.name} belongs to model {scenario.model}, not {spec.name}")
+    names = parse_names(args.param)
+    omegas = parse_list(args.omega, "--omega")
+    imbalances = parse_list(args.imbalance, "--imbalance") if args.imbalance else [None]
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    for opt, v in (("--effort-weight", args.effort_weight), ("--current-penalty", args.current_penalty),
+                   ("--growth-weight", args.growth_weight), ("--touchdown-weight", args.touchdown_weight)):
+        if v < 0:
+            raise ValueError(f"{opt} must be >= 0, got {v}")
+    current_max = _current_max(args.current_max)
+    base = scenario.build(args.preset, parse_sets(args.set), observer=args.observer)
+    tunable = tunable_names(base)
+    for n in names:
+        if n not in ("dG", "dH", OBSERVER_POLES) or n not in tunable:
+            avail = ", ".join(k for k in ("dG", "dH", OBSERVER_POLES) if k in tunable)
+            raise ValueError(f"--param: can tune {avail} for {spec.name}, got {n!r}")
+    loops = []
+    for w in omegas:
+        for u in imbalances:
+            over = {"omega": w, **({} if u is None else {"u": u})}
+            spec.make_plant(args.preset, {**scenario.params, **parse_sets(args.set), **over})  # validates
+            loops.append(set_params(base, over))
+    horizons = parse_list(args.t_end, "--t-end")  # one horizon, or a continuation
+    t_end = horizons[-1]
+    x0 = initial_state(args, base.plant)
+    objective = Objective(effort_weight=args.effort_weight, current_max=current_max,
+                          current_penalty=args.current_penalty, checkpoint=args.checkpoint,
+                          growth_weight=args.growth_weight, touchdown_weight=args.touchdown_weight)
+    scan = None
+    if args.scan:
+        name, grid = parse_scan(args.scan)
+        if name not in names:
+            raise ValueError(f"--scan: {name} is not among the tuned parameters ({', '.join(names)})")
+        scan = grid_start(loops, name, np.asarray(grid) * spec.adr_scale(name), x0, t_end, objective=objective)
+    res = tune(loops, names, x0=x0, t_end=tuple(horizons) if len(horizons) > 1 else t_end, steps=args.steps,
+               learning_rate=args.learning_rate, start=None if scan is None else {scan.name: scan.best},
+               **dataclasses.asdict(objective))
+    points = [(w, u) for w in omegas for u in imbalances]  # the order of `loops`
+    fine = ETDRK4(dt=res.dt)  # the step tuning ended with (after its discretisation check)
+    checks = [(summarize(lp, x0, t_end, fine, res.objective),
+               summarize(set_tunable(lp, res.tuned), x0, t_end, fine, res.objective)) for lp in loops]
+
+    def cli_units(values):
+        """Tuned values in the units of ``simulate`` (dG, dH unscaled; poles as they are)."""
+        return {n: (v if n == OBSERVER_POLES else v / spec.adr_scale(n)) for n, v in values.items()}
+
+    cli, tuned = cli_units(res.initial), cli_units(res.tuned)
+    obj = res.objective
+    payload = {"model": spec.name, "preset": args.preset or spec.default_preset, "scenario": scenario.name,
+               "omega": omegas, "imbalance": [u for u in imbalances if u is not None], "t_end": t_end,
+               "horizons": horizons,
+               "objective": OBJECTIVE_TEXT,
+               "effort_weight": obj.effort_weight,  # current_max: A (default the bias current); null: no bound
+               "current_max": float(bias_current(base.plant)) if obj.current_max is None
+               else (None if math.isinf(obj.current_max) else obj.current_max),
+               "current_penalty": obj.current_penalty, "growth_weight": obj.growth_weight,
+               "touchdown_weight": obj.touchdown_weight,
+               "initial": cli, "tuned": tuned, "loss_initial": res.loss_initial, "loss_tuned": res.loss_tuned,
+               "terms_initial": res.terms_initial, "terms_tuned": res.terms_tuned,
+               "scan": None if scan is None else {"param": scan.name, "best": scan.best / spec.adr_scale(scan.name),
+                                                   "values": (scan.values / spec.adr_scale(scan.name)).tolist(),
+                                                   "losses": [v if np.isfinite(v) else None for v in scan.losses.tolist()]},
+               "loss_history": res.history.tolist(), "dt": res.dt, "loss_check_half_dt": res.loss_check,
+               # forward ETDRK4 runs over t_end per operating point (omega-major, as in the lists above)
+               "check": [{"omega": w, **({} if u is None else {"imbalance": u}),
+                          "initial": a.as_dict(), "tuned": b.as_dict()}
+                         for (w, u), (a, b) in zip(points, checks)]}
+    shown = " -> ".join(f"{h:g}" for h in horizons)
+    lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {shown} s:"]
+    if scan is not None:
+        lines.append(f"  start: {scan.name} = {scan.best / spec.adr_scale(scan.name):.6g}, the lowest loss of a "
+                     f"{scan.values.size}-point scan ({np.min(scan.losses):.6g}); 'initial' = the thesis' gains")
+    lines.append(f"  {'':<16} {'initial':>14} {'tuned':>14}")
+    for n in names:
+        if n == OBSERVER_POLES:
+            for k, (a, b) in enumerate(zip(cli[n], tuned[n])):
+                lines.append(f"  {f'pole {k + 1} [1/s]':<16} {a:14.6g} {b:14.6g}")
+        else:
+            lines.append(f"  {n:<16} {cli[n]:14.6g} {tuned[n]:14.6g}")
+    for key in ("displacement", "effort", "penalty", "touchdown") + (("growth",) if obj.growth_weight > 0 else ()):
+        lines.append(f"  {'J ' + key:<16} {res.terms_initial[key]:14.6g} {res.terms_tuned[key]:14.6g}")
+    lines.append(f"  {'loss J':<16} {res.loss_initial:14.6g} {res.loss_tuned:14.6g}")
+    lines.append(f"  (ETDRK4 step {res.dt * 1e3:g} ms; the tuned loss at half that step: {res.loss_check:.6g})")
+    lines.append(f"forward check (ETDRK4, {t_end:g} s) per operating point, thesis -> tuned:")
+
+    def settle(r):
+        """Settling time to the synchronous orbit, as shown."""
+        return f"{r.steady_settling_time:.3g} s" + ("" if r.steady_settled else " (not settled)")
+
+    def gap(r):
+        """When an unstable run reached the air gap before the horizon, as shown."""
+        return "" if r.verdict == "stable" or r.t_final >= t_end - 1e-9 else f" (gap at {r.t_final:.3g} s)"
+
+    for (w, u), (a, b) in zip(points, checks):
+        lines.append(f"  omega {w:g}" + ("" if u is None else f", imbalance {u:g}") + f": {a.verdict}{gap(a)} -> "
+                     f"{b.verdict}{gap(b)}; settling to the synchronous orbit {settle(a)} -> {settle(b)}; "
+                     f"peak current {a.peak_current:.3g} -> {b.peak_current:.3g} A")
+    if OBSERVER_POLES in names:
+        poles = ",".join(f"{p:.10g}" for p in tuned[OBSERVER_POLES])
+        lines.append(f"  (feed back with: rotorjax simulate ... --observer-poles={poles})")
+    emit(args, payload, "\n".join(lines))
+    if args.plot:
+        plot_loss_history(res.history, f"rotorjax tune {spec.name}: " + ", ".join(names), args.plot)
+    return 0
