@@ -28,6 +28,8 @@ def _check_speeds(omegas):
         raise ValueError("the speed grid is empty")
     if not np.all(np.isfinite(w)):
         raise ValueError("the speed grid contains NaN or inf")
+    if np.any(w < 0):
+        raise ValueError(f"speeds must be >= 0 rad/s, got {w.min():g}")
     if w.size > 1 and np.any(np.diff(w) <= 0):
         raise ValueError("the speed grid must be strictly ascending")
     return w

@@ -63,6 +63,18 @@ def test_stability_json_matches_closed_form(capsys):
     (["simulate", "jeffcott", "--x0", "1,2,3"], "--x0"),
     (["simulate", "jeffcott", "--t-end", "-1"], "t-end"),
     (["simulate", "jeffcott", "--preset", "nope"], "unknown preset"),
+    (["simulate", "jeffcott", "--x0="], "--x0 expects 2 displacements"),
+    (["simulate", "flexhub", "--x0", "1e-4,0"], "--x0 expects 4 displacements"),
+    (["simulate", "jeffcott", "--t-on-G", "-1"], "t_on_G must be >= 0"),
+    (["simulate", "jeffcott", "--omega", "1", "--omega", "2"], "more than once"),
+    (["stability", "jeffcott", "--omega", "-10:10:3"], "speeds must be >= 0"),
+    (["stability", "jeffcott", "--omega", "nan:5:3"], "finite"),
+    (["stability", "jeffcott", "--omega", "0:200:1000000000"], "ROTORJAX_MAX_POINTS"),
+    (["stability", "jeffcott", "--omega", "1:10:3", "--out", "/"], "must end in .npz"),
+    (["stability", "jeffcott", "--omega", "1:10:3", "--out", "/no/such/dir/m.npz"], "does not exist"),
+    (["simulate", "jeffcott", "--plot", "/"], "is a directory"),
+    (["scenarios", "nosuch"], "unknown model"),
+    (["tune", "jeffcott", "--omega", "50", "--t-end", "0.2,0.1"], "strictly increasing"),
 ])
 def test_bad_input_one_line_error(capsys, argv, needle):
     code, out, err = run(capsys, *argv)
@@ -83,3 +95,22 @@ def test_modes_json(capsys):
 def test_modes_missing_file(capsys):
     code, _, err = run(capsys, "modes", "--rotor", "/no/such/rotor.toml")
     assert code == 2 and "not found" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("content, needle", [
+    (None, "is a directory"),
+    (b'name = "\xff\xfe"\n', "not UTF-8"),
+    (b"a = " + b"[" * 5000 + b"]" * 5000 + b"\n", "nested too deeply"),
+])
+def test_rotor_file_errors_one_line(capsys, tmp_path, content, needle):
+    path = tmp_path
+    if content is not None:
+        path = tmp_path / "r.toml"
+        path.write_bytes(content)
+    code, _, err = run(capsys, "modes", "--rotor", str(path))
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_device_file_is_not_a_rotor(capsys):
+    code, _, err = run(capsys, "modes", "--rotor", "/dev/null")
+    assert code == 2 and "not a regular file" in err

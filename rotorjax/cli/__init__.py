@@ -14,7 +14,7 @@ import sys
 
 from . import (_campbell, _modes, _params, _reproduce, _scenarios, _sensitivity, _simulate, _spr, _stability,
                _sweep, _tune)
-from ._output import error
+from ._output import check_output_file, error
 from ._parsing import _Parser, parse_range, parse_sets
 
 EXIT_USAGE = 2
@@ -52,6 +52,8 @@ def main(argv=None) -> int:
         if not getattr(args, "command", None):
             parser.print_help()
             return EXIT_USAGE
+        if getattr(args, "plot", None) is not None:
+            check_output_file(args.plot, "--plot")
         return args.func(args)
     except BrokenPipeError:
         # output piped into e.g. `head`, which closed early: not an error

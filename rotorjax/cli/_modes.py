@@ -22,9 +22,16 @@ def add_parser(sub) -> None:
 
 
 def check_rotor_file(path) -> None:
-    """FileNotFoundError unless ``path`` (``--rotor``) is ``None`` or an existing file."""
-    if path is not None and not os.path.isfile(path):
+    """FileNotFoundError / IsADirectoryError / ValueError unless ``path`` (``--rotor``) is ``None``
+    or an existing regular file (checked before any work)."""
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"rotor file {path} is a directory")
+    if not os.path.exists(path):
         raise FileNotFoundError(f"rotor file not found: {path}")
+    if not os.path.isfile(path):
+        raise ValueError(f"rotor file {path} is not a regular file")
 
 
 def run(args) -> int:

@@ -108,3 +108,24 @@ class Progress:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def check_output_file(path: str, option: str, suffix: str | None = None) -> None:
+    """Refuse, before any work, an output file the command could not write: ``ValueError`` naming
+    ``option`` when the path is a directory, its folder does not exist or is not writable, or
+    (with ``suffix``, e.g. ``".npz"``) its name does not end in ``suffix``."""
+    import os
+
+    if not path:
+        raise ValueError(f"{option}: empty file name")
+    if suffix is not None and not path.endswith(suffix):
+        raise ValueError(f"{option} {path}: the file name must end in {suffix}")
+    if os.path.isdir(path):
+        raise ValueError(f"{option} {path}: is a directory")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ValueError(f"{option} {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"{option} {path}: folder {folder} is not writable")
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise ValueError(f"{option} {path}: file is not writable")

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
 
 import numpy as np
 
@@ -18,12 +20,75 @@ X0_HELP = ("initial displacements in m, one per displacement signal of the model
            "(`rotorjax params MODEL` lists the signals; the plant starts at rest there; default: the model's start)")
 
 
+MAX_GRID_POINTS = 10_000_000
+"""Largest number of points one ``START:STOP:N`` axis may have (``ROTORJAX_MAX_POINTS`` raises it)."""
+
+
+def max_grid_points() -> int:
+    """The grid-size limit: ``ROTORJAX_MAX_POINTS`` if set (a positive integer), else :data:`MAX_GRID_POINTS`."""
+    text = os.environ.get("ROTORJAX_MAX_POINTS", "")
+    if not text:
+        return MAX_GRID_POINTS
+    try:
+        n = int(text)
+    except ValueError:
+        raise ValueError(f"ROTORJAX_MAX_POINTS must be a positive integer, got {text!r}") from None
+    if n < 1:
+        raise ValueError(f"ROTORJAX_MAX_POINTS must be a positive integer, got {text!r}")
+    return n
+
+
 class _Parser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose usage errors raise :class:`ValueError` instead of exiting."""
+    """An ``ArgumentParser`` whose usage errors raise :class:`ValueError` instead of exiting.
+
+    Values that start with a minus sign and a digit or a point (``--omega -10:10:3``,
+    ``--dt -1e-3``) are read as values, not options (no option of rotorjax starts with a
+    digit), so the validation of the value says what is wrong with it. An option that takes
+    one value given twice is an error (argparse would keep the last one silently)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
+        self._has_negative_number_optionals = []
 
     def error(self, message):
         """Raise ``ValueError(message)`` (argparse would print the usage and exit)."""
         raise ValueError(message)
+
+    def parse_known_args(self, args=None, namespace=None):
+        """As argparse, then refuse repeated single-value options (``--omega 1 --omega 2``)."""
+        ns, extra = super().parse_known_args(args, namespace)
+        _refuse_repeats(self, list(args) if args is not None else [])
+        return ns, extra
+
+
+def _single_value_options(parser) -> dict:
+    single = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            continue
+        if isinstance(action, (argparse._AppendAction, argparse._CountAction, argparse._HelpAction)):
+            continue
+        for opt in action.option_strings:
+            single[opt] = action.dest
+    return single
+
+
+def _refuse_repeats(parser, argv) -> None:
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    if sub is not None:
+        return  # the subcommand's own parser checks its options
+    single = _single_value_options(parser)
+    seen = {}
+    for token in argv:
+        if token == "--":
+            break
+        name = token.split("=", 1)[0] if token.startswith("--") else token
+        if name in single:
+            dest = single[name]
+            if dest in seen:
+                raise ValueError(f"option {name} given more than once ({seen[dest]} and {name})")
+            seen[dest] = name
 
 
 def finite_float(text: str) -> float:
@@ -48,6 +113,12 @@ def parse_range(text: str, what: str = "--omega") -> np.ndarray:
             n = int(parts[2])
             if n < 1:
                 raise ValueError(f"{what} {text}: empty grid (N must be >= 1)")
+            if not (math.isfinite(start) and math.isfinite(stop)):
+                raise ValueError(f"{what} {text}: values must be finite")
+            limit = max_grid_points()
+            if n > limit:
+                raise ValueError(f"{what} {text}: {n} points exceed the limit of {limit} "
+                                 "(set ROTORJAX_MAX_POINTS to raise it)")
             if n > 1 and not stop > start:
                 raise ValueError(f"{what} {text}: reversed or empty range (STOP must be > START)")
             values = np.linspace(start, stop, n)

@@ -8,7 +8,7 @@ from ..analysis import max_real_part, onset_sensitivity, onset_speeds
 from ..loop import ClosedLoop
 from ..models import get_model
 from ..params import set_params
-from ._output import emit
+from ._output import check_output_file, emit
 from ._parsing import add_common, parse_range, parse_sets
 
 
@@ -28,6 +28,8 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     """Print the largest real part per speed and the onset speeds (``--vary``: per parameter value)."""
     spec = get_model(args.model)
+    if args.out is not None:
+        check_output_file(args.out, "--out", ".npz")
     omegas = parse_range(args.omega)
     plant = spec.make_plant(args.preset, parse_sets(args.set))
     loop = ClosedLoop(plant)

@@ -193,6 +193,10 @@ def rotor_from_dict(d: Mapping[str, Any]) -> Rotor:
     return Rotor(sections=sections, material=default, disks=disks, bearings=bearings, **kw)
 
 
+MAX_TOML_BYTES = 16 * 2**20
+"""Largest rotor TOML file read, bytes (16 MiB)."""
+
+
 def load_rotor(path) -> Rotor:
     """Read a rotor description from a TOML file.
 
@@ -204,13 +208,25 @@ def load_rotor(path) -> Rotor:
         Invalid TOML or invalid description (message names the entry).
     """
     path = os.fspath(path)
-    if not os.path.isfile(path):
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"rotor file {path} is a directory")
+    if not os.path.exists(path):
         raise FileNotFoundError(f"rotor file not found: {path}")
+    if not os.path.isfile(path):
+        raise ValueError(f"rotor file {path} is not a regular file")
+    size = os.path.getsize(path)
+    if size > MAX_TOML_BYTES:
+        raise ValueError(f"rotor file {path} is {size} bytes, more than the {MAX_TOML_BYTES} a rotor description "
+                         "may have")
     with open(path, "rb") as f:
         try:
             d = tomllib.load(f)
         except tomllib.TOMLDecodeError as err:
             raise ValueError(f"{path}: invalid TOML: {err}") from None
+        except UnicodeDecodeError as err:
+            raise ValueError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+        except RecursionError:
+            raise ValueError(f"{path}: invalid TOML: nested too deeply") from None
     d = dict(d)
     try:
         rotor = rotor_from_dict(d)

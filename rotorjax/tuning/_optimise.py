@@ -147,6 +147,8 @@ def tune(
         if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"tune: {name} must be a finite number > 0, got {v!r}")
     horizons = tuple(float(h) for h in horizons)
+    if any(b <= a for a, b in zip(horizons, horizons[1:])):
+        raise ValueError(f"tune: a horizon continuation must be strictly increasing, got {list(horizons)}")
     names = tuple(names)
     if not names:
         raise ValueError("tune: give at least one parameter name")
