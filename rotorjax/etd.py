@@ -38,6 +38,49 @@ whole multiples of ``dt`` (all scenarios') switch exactly between steps. The ste
 must resolve the synchronous frequency and the adaptation; tests compare the
 results with tight adaptive diffrax solutions.
 
+Step guard (``status = step_unstable``)
+----------------------------------------
+A fixed step that does not resolve the loop can blow up while the physics
+stays bounded: with a very large adaptation weight (Jeffcott, fig6.3 at
+omega = 50 rad/s with dG = 1e12) the controller gains and the rotor exchange
+energy in a mode that stiffens as Gp grows; at 0.5 ms its ``h |lambda|``
+(an eigenvalue of the explicit part near the imaginary axis) passes RK4's
+bound 2.83 there near t = 0.1 s and the step jumps to the gap at
+0.1245 s, where diffrax and ETDRK4 at 0.1 ms stay inside at 1.2 mm. The
+guard uses the scheme's own stages: stage ``c`` above is a second-order
+approximation of ``x(t_n + h)`` (for the controller states it is the
+midpoint-type ``y + h k_3`` of classical RK4), so
+
+    eps_n = max_j |d_j(x_{n+1}) - d_j(c)| / max(clearance, max_j |d_j(x_n)|)
+
+(``d`` the displacement signals) is an O(h^3) estimate of the local error of
+the lower-order solution (for small h larger than the step's own, O(h^5)),
+measured in the quantity the verdict compares with the clearance and costing
+one difference per step (tests: the ratio is 8 per halving of dt). A step
+with ``eps_n > ETDRK4.max_step_error`` (default :data:`STEP_ERROR_TOL` = 0.1,
+a tenth of the clearance) is not taken: the run
+is frozen at the state before it with status ``step_unstable`` (never a
+touchdown), and ``dt_suggested`` = the largest step ``v 10^k``, ``v`` in
+{1, 1.25, 2, 2.5, 5}, that divides the bin and satisfies
+``dt_suggested <= min(dt / 2, STEP_TARGET / rho)``, ``rho`` the spectral
+radius of ``dN/dy`` at the start of the refused step's bin
+(:func:`spectral_radius`, once per run; the state just before the refused
+step can already carry the growth: for dG = 1e12 its Gp is up to 30x off the
+converged path) and :data:`STEP_TARGET` = 0.65 a quarter of the radius 2.6156
+of the largest left half-disk inside RK4's stability region (a quarter, not the
+whole: these loops stiffen on as Gp grows). Measured at 0.5 ms over every
+scenario and preset for 5 s (118 runs): the largest ``eps_n`` of a
+run the guard lets through is 4.5e-3 (fig6.17, thesis_code_conditioned, a
+physical touchdown at 2.5 ms that diffrax confirms). The dG = 1e12 run's
+estimate rises from 1e-7 to 2.2e-4 while its gains run away, then 1e18 in the
+blow-up step, which the guard refuses at t = 0.124 s with dt_suggested = 1e-4 s
+(stable there, as diffrax). The printed observers of fig6.10/6.11/6.16/6.17
+(presets thesis, thesis_code), whose loops reach the gap within 1.7e-5 ...
+1.2e-4 s (diffrax), give 9e12 ... 4e18 in their first step: ``step_unstable``
+at 0.5 ms, dt_suggested 2.5e-6 ... 1e-5 s, at which they reach the gap at
+1.75e-5 ... 1.2e-4 s. A loop that stiffens further later in the run may need
+the suggestion again.
+
 Memory
 ------
 The forward-only path (:func:`run`) keeps per run only the state, the
@@ -55,11 +98,34 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, Bool, Float
 
 from ._linalg import mv
 from ._validate import check_finite, check_positive
 from .metrics import BIN, Metrics, MetricsAccumulator
+
+STEP_ERROR_TOL = 0.1
+"""Default ``ETDRK4.max_step_error``: the largest embedded error estimate of one step's
+displacements a run accepts, as a fraction of ``max(clearance, max|d|)`` (module docstring)."""
+STEP_TARGET = 0.65
+"""``h rho`` that ``dt_suggested`` aims at: a quarter of the radius 2.6156 of the largest left
+half-disk inside the stability region of classical RK4 (room for a loop that stiffens on)."""
+_SQUARINGS = 16
+
+
+def _step_candidates():
+    out = []
+    for e in range(-9, -1):
+        for v in (1.0, 1.25, 2.0, 2.5, 5.0):
+            dt = float(f"{v:g}e{e}")  # 5e-06, not 5.0 * 10.0**-6 = 4.9999999999999996e-06
+            n = BIN / dt
+            if abs(n - round(n)) < 1e-9 * n:
+                out.append(dt)
+    return tuple(sorted(out))
+
+
+_STEP_CANDIDATES = _step_candidates()
 
 
 class ETDRK4(eqx.Module):
@@ -70,16 +136,24 @@ class ETDRK4(eqx.Module):
     dt : step = sample interval, s (default 5e-4). Must divide the metrics' bin
         of :data:`rotorjax.metrics.BIN` = 0.05 s into a whole number of steps.
     stop_at_clearance : freeze a run once a displacement reaches the clearance.
+    allow_short : accept runs shorter than the metrics' final second (t_end < 1 s):
+        status ``ok`` with ``short`` instead of ``too_short`` (:mod:`rotorjax.metrics`).
+    max_step_error : the step guard's bound on ``eps_n`` (module docstring), a
+        fraction of the clearance (> 0; ``inf`` switches the guard off).
     """
 
     dt: float = eqx.field(static=True, default=5e-4)
     stop_at_clearance: bool = eqx.field(static=True, default=True)
+    allow_short: bool = eqx.field(static=True, default=False)
+    max_step_error: float = eqx.field(static=True, default=STEP_ERROR_TOL)
 
     def __check_init__(self):
         check_positive("ETDRK4.dt", self.dt)
         ratio = BIN / self.dt
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise ValueError(f"ETDRK4.dt must divide {BIN} s into whole steps, got dt = {self.dt}")
+        if not float(self.max_step_error) > 0:
+            raise ValueError(f"ETDRK4.max_step_error must be > 0, got {self.max_step_error}")
 
     @property
     def steps_per_bin(self) -> int:
@@ -96,6 +170,10 @@ class ETDResult(eqx.Module):
     final_controller_state : controller state pytree at ``t_final``.
     stopped : bool, the run reached the clearance and was frozen there.
     steps : int, steps taken.
+    dt_suggested : s, the step to rerun with where ``metrics.status`` is ``step_unstable``
+        (module docstring, "Step guard"); NaN elsewhere.
+    step_error : the largest ``eps_n`` of the run (a fraction of the clearance), including
+        the step the guard refused.
     displacements : (N + 1, k) sampled displacements at ``k dt`` (only with
         ``save_series=True``, else None; held at the stop value after a stop).
     """
@@ -105,6 +183,8 @@ class ETDResult(eqx.Module):
     final_controller_state: object
     stopped: Bool[Array, "..."]
     steps: Array
+    dt_suggested: Float[Array, "..."]
+    step_error: Float[Array, "..."]
     displacements: Float[Array, "... N k"] | None = None
 
 
@@ -181,7 +261,9 @@ def _nonlinear_part(loop, L):
     return N_general
 
 
-def _make_step(loop, L, h):
+def _make_stages(loop, L, h):
+    """``step(t, x, c) -> (x1, c1, x_low)``: one ETDRK4 step and its stage ``c`` (x part), the
+    second-order approximation of ``x(t + h)`` the step guard compares with."""
     E, p1, p2, p3 = phi_functions(L * h)
     Eh, p1h, _, _ = phi_functions(L * (h / 2))
     F1 = p1 - 3.0 * p2 + 4.0 * p3
@@ -216,6 +298,17 @@ def _make_step(loop, L, h):
         nc_x, nc_c = N(t + h - eps, c_x, c_c)
         x1 = mv(E, x) + h * (mv(F1, nu_x) + mv(F2, na_x + nb_x) + mv(F3, nc_x))
         c1 = add(c, scale(h / 6, nu_c), scale(h / 3, na_c), scale(h / 3, nb_c), scale(h / 6, nc_c))
+        return x1, c1, c_x
+
+    return step
+
+
+def _make_step(loop, L, h):
+    """``step(t, x, c) -> (x1, c1)``: one ETDRK4 step of size ``h`` (module docstring)."""
+    stages = _make_stages(loop, L, h)
+
+    def step(t, x, c):
+        x1, c1, _ = stages(t, x, c)
         return x1, c1
 
     return step
@@ -254,24 +347,85 @@ def _guarded(loop, settings: ETDRK4):
     step from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`),
     with ``settings.stop_at_clearance`` the crossing step ended on the gap
     (:func:`_onto_gap`; ``frac`` its fraction of the step, 1 otherwise), and the
-    state held where ``stopped`` (``active = ~stopped``).
+    state held where ``stopped`` (``active = ~stopped``). Without the step guard;
+    :func:`_checked` adds its estimate.
+    """
+    checked = _checked(loop, settings)
+
+    def advance(k, x, c, stopped):
+        x1, c1, active, hit, frac, _, _ = checked(k, x, c, stopped)
+        return x1, c1, active, hit, frac
+
+    return advance
+
+
+def _checked(loop, settings: ETDRK4):
+    """:func:`_guarded`'s step with the step guard's inputs.
+
+    Returns ``advance(k, x, c, stopped) -> (x1, c1, active, hit, frac, err, finite)``:
+    as :func:`_guarded`, plus ``err`` the step's ``eps_n`` (module docstring, "Step
+    guard") and ``finite`` whether the step's new state (before any hold) is finite.
     """
     h = float(settings.dt)
     plant = loop.plant
-    step = _make_step(loop, _linear_part(loop), h)
+    stages = _make_stages(loop, _linear_part(loop), h)
     stop = settings.stop_at_clearance
 
     def advance(k, x, c, stopped):
-        x1, c1 = step(k.astype(x.dtype) * h, x, c)
+        x1, c1, x_low = stages(k.astype(x.dtype) * h, x, c)
+        scale = jnp.maximum(plant.clearance, jnp.max(jnp.abs(plant.displacements(x))))
+        err = jnp.max(jnp.abs(plant.displacements(x1) - plant.displacements(x_low))) / scale
+        finite = jnp.all(jnp.isfinite(x1))
+        for leaf in jax.tree.leaves(c1):
+            finite = finite & jnp.all(jnp.isfinite(leaf))
         if stop:
             x1, c1, hit, frac = _onto_gap(plant, x, c, x1, c1)
         else:
             hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
         active = ~stopped
         x1, c1 = jax.tree.map(lambda a, b: jnp.where(active, a, b), (x1, c1), (x, c))
-        return x1, c1, active, hit, frac
+        return x1, c1, active, hit, frac, err, finite
 
     return advance
+
+
+def spectral_radius(loop, t, x, c, squarings: int = _SQUARINGS):
+    """Spectral radius of ``dN/d(x, c)`` (the explicitly integrated part), 1/s.
+
+    ``loop`` :meth:`~rotorjax.ClosedLoop.prepared`; ``t`` s; ``x`` (n_states,), ``c`` the
+    controller state. The Jacobian ``J`` (forward mode, one Jacobian-vector product per
+    state) is squared ``squarings`` times with renormalisation, ``rho = |J^k|^(1/k)`` with
+    ``k = 2^squarings`` (Gelfand's formula; the constant of a non-normal ``J`` enters as
+    its k-th root). Unlike a power iteration it does not stall where eigenvalues of nearly
+    equal modulus have different phases (the printed hub observer's loop: a real 1.221e5
+    and a complex pair of modulus 1.224e5 1/s). Device-independent (no eigenvalue solver).
+    """
+    N = _nonlinear_part(loop, _linear_part(loop))
+    y0, unravel = ravel_pytree((x, c))
+
+    def f(y):
+        xx, cc = unravel(y)
+        return ravel_pytree(N(t, xx, cc))[0]
+
+    J = jax.jacfwd(f)(y0)
+    tiny = jnp.finfo(J.dtype).tiny
+
+    def square(carry, _):
+        B, log_rho, weight = carry
+        n = jnp.linalg.norm(B)
+        B = B / jnp.maximum(n, tiny)
+        log_rho = log_rho + weight * jnp.log(n)
+        return (B @ B, log_rho, weight / 2), None
+
+    (_, log_rho, _), _ = jax.lax.scan(square, (J, jnp.zeros((), J.dtype), jnp.ones((), J.dtype)), None,
+                                      length=int(squarings))
+    return jnp.where(jnp.isnan(log_rho), jnp.nan, jnp.exp(log_rho))
+
+
+def _nice_step(limit):
+    """The largest of :data:`_STEP_CANDIDATES` at or below ``limit`` s (the smallest one if none is)."""
+    cand = jnp.asarray(_STEP_CANDIDATES)
+    return jnp.max(jnp.where(cand <= limit, cand, cand[0]))
 
 
 def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False) -> ETDResult:
@@ -288,7 +442,9 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
 
     Returns
     -------
-    :class:`ETDResult`. Pure and traceable: ``jax.vmap`` runs grids.
+    :class:`ETDResult`. Pure and traceable: ``jax.vmap`` runs grids. A step whose new
+    state is not finite, or that the step guard refuses, is not taken: the run is
+    frozen before it (status ``nonfinite`` / ``step_unstable``, :mod:`rotorjax.metrics`).
     """
     check_positive("t_end", t_end)
     check_finite("initial state x0", x0)
@@ -299,33 +455,51 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     loop = loop.prepared()
     plant = loop.plant
     x, c = loop.initial_state(x0)
-    guarded = _guarded(loop, settings)
+    checked = _checked(loop, settings)
+    tol = float(settings.max_step_error)
     disp0 = plant.displacements(x)
     acc0 = MetricsAccumulator.start(disp0, settings.steps_per_bin, h, plant.synchronous_frequency, plant.clearance)
 
     def advance(carry):
-        k, x, c, acc, stopped = carry
-        x1, c1, active, hit, _ = guarded(k, x, c, stopped)
+        k, x, c, acc, stopped, refused, bad, err_max = carry
+        x1, c1, active, hit, _, err, finite = checked(k, x, c, stopped | refused | bad)
+        unresolved = active & (err > tol)  # NaN compares False: a NaN step is nonfinite, not unresolved
+        nonfinite = active & ~finite & ~unresolved
+        take = active & ~unresolved & ~nonfinite
+        x1, c1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), (x1, c1), (x, c))
         d1 = plant.displacements(x1)
-        acc1 = jax.tree.map(lambda a, b: jnp.where(active, a, b), acc.update(k + 1, d1), acc)
-        k1 = jnp.where(active, k + 1, k)
-        stopped1 = stopped | (active & hit)
-        return (k1, x1, c1, acc1, stopped1), d1
+        acc1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), acc.update(k + 1, d1), acc)
+        k1 = jnp.where(take, k + 1, k)
+        err_max1 = jnp.where(active & ~jnp.isnan(err), jnp.maximum(err_max, err), err_max)
+        carry1 = (k1, x1, c1, acc1, stopped | (take & hit), refused | unresolved, bad | nonfinite, err_max1)
+        return carry1, d1
 
-    carry0 = (jnp.asarray(0), x, c, acc0, jnp.asarray(False))
+    zero = jnp.zeros((), dtype=x.dtype)
+    carry0 = (jnp.asarray(0), x, c, acc0, jnp.asarray(False), jnp.asarray(False), jnp.asarray(False), zero)
     spb = settings.steps_per_bin
 
-    def one_bin(cr, _):
+    def one_bin(cr_snap, _):
+        cr, snap = cr_snap
+        k, x, c, acc, stopped, refused, bad, _ = cr
+        # the state at the start of the bin, kept from before a refused step (for dt_suggested)
+        snap = jax.tree.map(lambda a, b: jnp.where(stopped | refused | bad, a, b), snap, (k, x, c))
         # steps_per_bin steps touching only the current bin, then one shift of the history
         cr, ds = jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
-        k, x, c, acc, stopped = cr
-        return (k, x, c, acc.close_bin(), stopped), (ds if save_series else None)
+        k, x, c, acc, *flags = cr
+        return ((k, x, c, acc.close_bin(), *flags), snap), (ds if save_series else None)
 
     # A plain scan: a run frozen at the clearance costs the same as a live one.
-    carry, ds = jax.lax.scan(one_bin, carry0, None, length=n_steps // spb)
-    k, x, c, acc, stopped = carry
+    (carry, snap), ds = jax.lax.scan(one_bin, (carry0, (carry0[0], x, c)), None, length=n_steps // spb)
+    k, x, c, acc, stopped, refused, bad, err_max = carry
     series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0) if save_series else None
-    metrics = acc.finish(plant.clearance)
+    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=refused)
+    # the explicit part's stiffness at the start of the bin of the refused step sets the step
+    # (the held state itself may already carry the growth the guard saw)
+    k_s, x_s, c_s = jax.lax.stop_gradient(snap)  # a suggestion, not differentiated
+    rho = spectral_radius(loop, k_s.astype(x.dtype) * h, x_s, c_s)
+    limit = jnp.minimum(h / 2, STEP_TARGET / jnp.where(rho > 0, rho, jnp.inf))
+    dt_suggested = jnp.where(refused, _nice_step(limit), jnp.nan)
     return ETDResult(
-        metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k, displacements=series
+        metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k,
+        dt_suggested=dt_suggested, step_error=err_max, displacements=series,
     )

@@ -3,7 +3,8 @@
 Definitions (the only place they are defined; README "Verdict" repeats them)
 ---------------------------------------------------------------------------
 Let ``T`` be the end of the integrated interval (``t_end``, or the time the
-run was stopped because it reached the clearance), ``r(t)`` the largest
+run was stopped: it reached the clearance, or its next step was not finite or
+not resolved), ``r(t)`` the largest
 absolute displacement over the plant's displacement signals (per axis, m),
 and ``W = 0.5 s``.
 
@@ -16,9 +17,9 @@ and ``W = 0.5 s``.
   w the synchronous frequency; the largest ``hypot(a, b)``, m.
 - ``settling_time``: the last sample time at which r exceeds the settling
   band ``SETTLE_FRACTION * r(0)`` (5 % of the initial displacement; of the
-  clearance when the run starts at rest), s; 0 if it never does.
-  ``settled``: the run is stable and r stayed inside the band over the final
-  window (``settling_time <= T - W``).
+  clearance when the run starts at rest), s; 0 if it never does. Defined only
+  where ``settled``: the verdict is stable and r stayed inside the band over
+  the final window (``settling_time <= T - W``).
 - ``steady_settling_time`` (:func:`steady_state_settling`, from saved samples
   only): the settling time to the run's own synchronous steady state, for
   imbalance runs whose synchronous residual never enters the band above. With
@@ -28,12 +29,42 @@ and ``W = 0.5 s``.
   exceeds ``SETTLE_FRACTION * max_t e(t)`` (5 % of the largest deviation), s.
   ``steady_settled``: the run is stable and ``e`` stayed in that band over the
   final window.
-- ``verdict``: **unstable** when ``max_displacement >= clearance`` (the rotor
-  touches the air gap), or when the envelope still grows over the final
-  second: ``growth_rate > GROWTH_TOL`` while ``final_amplitude > AMPLITUDE_FLOOR``.
-  Otherwise **stable**. GROWTH_TOL = 0.1 1/s (10 % per second; slower growth
-  cannot be told from sampling error and slow transients in a 5 s run);
-  AMPLITUDE_FLOOR = 1e-9 m (motion below a nanometre is rest).
+- ``verdict``: **unstable** when the status is ``ok`` or ``reached_gap`` and
+  ``max_displacement >= clearance`` (the rotor touches the air gap), or when
+  the envelope still grows over the final second: ``growth_rate > GROWTH_TOL``
+  while ``final_amplitude > AMPLITUDE_FLOOR``.
+  **stable** only when the run's ``status`` is ``ok`` and every metric it
+  defines is finite. Otherwise **undetermined**. GROWTH_TOL = 0.1 1/s (10 % per
+  second; slower growth cannot be told from sampling error and slow transients
+  in a 5 s run); AMPLITUDE_FLOOR = 1e-9 m (motion below a nanometre is rest).
+
+Status of a run (``Metrics.status``, codes in :data:`STATUS_NAMES`)
+------------------------------------------------------------------
+Highest precedence first:
+
+- ``step_unstable`` (3): the fixed step of :mod:`rotorjax.etd` did not resolve
+  the loop (its embedded error estimate; see that module). Not physics.
+- ``nonfinite`` (2): a state, a parameter the metrics use (clearance,
+  synchronous frequency) or a metric is NaN or inf, e.g. a NaN set through
+  :func:`rotorjax.set_params` (which does not validate).
+- ``max_steps`` (4): the adaptive solver gave up before ``t_end``.
+- ``reached_gap`` (1): the rotor reached the clearance (verdict unstable).
+- ``too_short`` (5): the run ended before ``T = 2 W = 1 s`` without reaching
+  the gap, so the final second the verdict needs is not there; pass
+  ``allow_short=True`` to accept such a run: its status is then ``ok`` with
+  ``short = True``, and its verdict rests on the gap alone.
+- ``ok`` (0).
+
+``determined`` is ``status in (ok, reached_gap)``; ``unstable`` means "the
+physics is unstable" and is False for every undetermined run, so a consumer
+that counts ``unstable`` must also read ``determined``.
+
+Metrics a run cannot define are absent: NaN in the arrays, ``None`` in
+:meth:`Metrics.as_dict`. ``final_amplitude``, ``growth_rate`` and
+``sync_amplitude`` need the full final second inside the run (``T >= 2 W``;
+``sync_amplitude`` also a synchronous frequency > 0); ``settling_time`` is
+defined only where ``settled``; for ``nonfinite`` and ``step_unstable`` runs
+no amplitude is defined (``t_final`` still says where the run ended).
 
 The verdict depends only on the run itself, never on the grid it is part of.
 
@@ -52,7 +83,8 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int
 
 WINDOW = 0.5
 """Half of the final second over which envelopes are compared, s."""
@@ -67,9 +99,42 @@ BIN = 0.05
 _BINS_PER_WINDOW = int(round(WINDOW / BIN))
 _N_BINS = 2 * _BINS_PER_WINDOW
 
+STATUS_NAMES = ("ok", "reached_gap", "nonfinite", "step_unstable", "max_steps", "too_short")
+"""Names of the status codes: ``STATUS_NAMES[code]`` (module docstring, "Status of a run")."""
+STATUS = {name: code for code, name in enumerate(STATUS_NAMES)}
+"""Status code of each name, e.g. ``STATUS["step_unstable"] == 3``."""
+OK, REACHED_GAP, NONFINITE, STEP_UNSTABLE, MAX_STEPS, TOO_SHORT = range(len(STATUS_NAMES))
+_FULL_WINDOW = 2 * WINDOW * (1 - 1e-9)  # T >= 2 W, with room for T = k dt rounding
+
+
+def _python(a):
+    """A float array as Python floats (nested lists for arrays), NaN and inf as None."""
+    arr = np.asarray(a, dtype=float)
+    out = np.where(np.isfinite(arr), arr, None)
+    return out.item() if out.ndim == 0 else out.tolist()
+
+
+def _python_bool(a):
+    arr = np.asarray(a, dtype=bool)
+    return bool(arr) if arr.ndim == 0 else arr.tolist()
+
 
 class Metrics(eqx.Module):
-    """Per-run metrics (scalars, or arrays with the grid's shape)."""
+    """Per-run metrics (scalars, or arrays with the grid's shape); definitions in the module docstring.
+
+    Attributes
+    ----------
+    max_displacement, final_amplitude, sync_amplitude : m (NaN where the run cannot define them).
+    growth_rate : 1/s (NaN where undefined).
+    unstable : bool, the physics is unstable (reached the gap, or the envelope grows); False when undetermined.
+    t_final : s, where the run ended (``t_end``, the gap stop, or the last resolved / finite step).
+    settling_time : s (NaN unless ``settled``).
+    settled : bool.
+    status : int32 code, :data:`STATUS_NAMES` (``status_name`` gives the names).
+    determined : bool, the verdict is stable or unstable (status ``ok`` or ``reached_gap``).
+    short : bool, status ``ok`` from a run shorter than the final second (``allow_short=True``):
+        its verdict rests on the gap alone.
+    """
 
     max_displacement: Float[Array, "..."]
     final_amplitude: Float[Array, "..."]
@@ -79,28 +144,38 @@ class Metrics(eqx.Module):
     t_final: Float[Array, "..."]
     settling_time: Float[Array, "..."]
     settled: Bool[Array, "..."]
+    status: Int[Array, "..."]
+    determined: Bool[Array, "..."]
+    short: Bool[Array, "..."]
 
     @property
     def verdict(self):
-        """``"stable"``/``"unstable"`` (a str, or a numpy array of str for grids)."""
-        import numpy as np
-
+        """``"stable"``/``"unstable"``/``"undetermined"`` (a str, or a numpy array of str for grids)."""
         u = np.asarray(self.unstable)
-        if u.ndim == 0:
-            return "unstable" if bool(u) else "stable"
-        return np.where(u, "unstable", "stable")
+        d = np.asarray(self.determined)
+        v = np.where(u, "unstable", np.where(d, "stable", "undetermined"))
+        return str(v) if v.ndim == 0 else v
+
+    @property
+    def status_name(self):
+        """The status as a name of :data:`STATUS_NAMES` (a str, or a numpy array of str for grids)."""
+        v = np.asarray(STATUS_NAMES)[np.asarray(self.status)]
+        return str(v) if v.ndim == 0 else v
 
     def as_dict(self):
-        """Plain-Python dict for JSON (scalar runs)."""
+        """Plain-Python dict for JSON: floats (nested lists for grids), ``None`` where a metric is undefined."""
         return {
-            "max_displacement": float(self.max_displacement),
-            "final_amplitude": float(self.final_amplitude),
-            "sync_amplitude": float(self.sync_amplitude),
-            "growth_rate": float(self.growth_rate),
-            "t_final": float(self.t_final),
-            "settling_time": float(self.settling_time),
-            "settled": bool(self.settled),
-            "verdict": self.verdict,
+            "max_displacement": _python(self.max_displacement),
+            "final_amplitude": _python(self.final_amplitude),
+            "sync_amplitude": _python(self.sync_amplitude),
+            "growth_rate": _python(self.growth_rate),
+            "t_final": _python(self.t_final),
+            "settling_time": _python(self.settling_time),
+            "settled": _python_bool(self.settled),
+            "status": self.status_name if np.ndim(self.status) == 0 else self.status_name.tolist(),
+            "determined": _python_bool(self.determined),
+            "short": _python_bool(self.short),
+            "verdict": self.verdict if np.ndim(self.unstable) == 0 else self.verdict.tolist(),
         }
 
 
@@ -112,29 +187,58 @@ def _basis(sync_freq, t):
     return jnp.stack([jnp.sin(sync_freq * t), jnp.cos(sync_freq * t), jnp.ones_like(t)], axis=-1)
 
 
-def _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling_time, band) -> Metrics:
+def _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling_time, band, *,
+              allow_short=False, nonfinite=False, step_unstable=False, max_steps=False) -> Metrics:
+    """Metrics and status from the envelope maxima, the fit's normal equations and the integrator's flags.
+
+    ``nonfinite``, ``step_unstable``, ``max_steps``: bool (arrays of the run's shape), what the
+    integrator saw; the status adds what the numbers show (module docstring, "Status of a run").
+    """
     tiny = 1e-300
     growth = jnp.where(
         (e1 > 0) & (e2 > 0), jnp.log(jnp.maximum(e2, tiny) / jnp.maximum(e1, tiny)) / WINDOW, 0.0
     )
     coef = jnp.linalg.solve(normal + 1e-30 * jnp.eye(3), rhs)  # (3, k)
     sync = jnp.max(jnp.hypot(coef[0], coef[1]))
-    # A zero synchronous frequency makes sin == 0: the fit is then meaningless.
-    sync = jnp.where(sync_freq > 0, sync, 0.0)
-    unstable = (max_disp >= clearance) | ((growth > GROWTH_TOL) & (e2 > AMPLITUDE_FLOOR))
+    rotating = sync_freq > 0  # a zero synchronous frequency makes sin == 0: no fit
+
+    reached = max_disp >= clearance
+    window = T >= _FULL_WINDOW
+    finite = (jnp.isfinite(clearance) & jnp.isfinite(sync_freq) & jnp.isfinite(T) & jnp.isfinite(max_disp)
+              & jnp.isfinite(settling_time) & jnp.isfinite(band))
+    finite_window = jnp.isfinite(e1) & jnp.isfinite(e2) & (jnp.isfinite(sync) | ~rotating)
+    bad = jnp.asarray(nonfinite) | ~finite | (window & ~finite_window)
+
+    status = jnp.where(~reached & ~window & (not bool(allow_short)), TOO_SHORT, OK)
+    status = jnp.where(reached, REACHED_GAP, status)
+    status = jnp.where(max_steps, MAX_STEPS, status)
+    status = jnp.where(bad, NONFINITE, status)
+    status = jnp.where(step_unstable, STEP_UNSTABLE, status).astype(jnp.int32)
+
+    determined = (status == OK) | (status == REACHED_GAP)
+    grows = window & (growth > GROWTH_TOL) & (e2 > AMPLITUDE_FLOOR)
+    unstable = determined & (reached | grows)
+    stable = determined & ~unstable
+    settled = stable & (settling_time <= T - WINDOW)
+    numbers = (status != NONFINITE) & (status != STEP_UNSTABLE)
+    nan = jnp.nan
     return Metrics(
-        max_displacement=max_disp,
-        final_amplitude=e2,
-        sync_amplitude=sync,
-        growth_rate=growth,
+        max_displacement=jnp.where(numbers, max_disp, nan),
+        final_amplitude=jnp.where(numbers & window, e2, nan),
+        sync_amplitude=jnp.where(numbers & window & rotating, sync, nan),
+        growth_rate=jnp.where(numbers & window, growth, nan),
         unstable=unstable,
         t_final=T,
-        settling_time=settling_time,
-        settled=(~unstable) & (settling_time <= T - WINDOW),
+        settling_time=jnp.where(settled, settling_time, nan),
+        settled=settled,
+        status=status,
+        determined=determined,
+        short=(status == OK) & ~window,
     )
 
 
-def compute_metrics(ts, disp, valid, sync_freq, clearance) -> Metrics:
+def compute_metrics(ts, disp, valid, sync_freq, clearance, *, allow_short: bool = False,
+                    max_steps=False, nonfinite=False) -> Metrics:
     """Metrics of one run.
 
     Parameters
@@ -144,7 +248,15 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance) -> Metrics:
     valid : (N,) bool, samples inside the integrated interval.
     sync_freq : synchronous angular frequency, rad/s.
     clearance : m.
+    allow_short : accept a run shorter than the final second (status ``ok``, ``short``) instead of ``too_short``.
+    max_steps : bool, the solver stopped before ``t_end`` (status ``max_steps``).
+    nonfinite : bool, the integrator saw a NaN or inf (status ``nonfinite``); NaN/inf in the
+        valid samples count as well.
     """
+    ts = jnp.asarray(ts)
+    disp = jnp.asarray(disp)
+    valid = jnp.asarray(valid)
+    bad = jnp.any(valid[:, None] & ~jnp.isfinite(disp)) | jnp.asarray(nonfinite)
     disp = jnp.where(valid[:, None], disp, 0.0)
     r = jnp.max(jnp.abs(disp), axis=1)
     T = jnp.max(jnp.where(valid, ts, -jnp.inf))
@@ -163,14 +275,15 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance) -> Metrics:
     band = _band(r[0], clearance)
     exceed = valid & (r > band)
     settling = jnp.max(jnp.where(exceed, ts, 0.0))
-    return _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling, band)
+    return _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling, band,
+                     allow_short=allow_short, nonfinite=bad, max_steps=max_steps)
 
 
 class SteadySettling(eqx.Module):
     """Settling to the synchronous steady state (module docstring): scalars, or arrays of a grid's shape.
 
     time : s, the last sample time outside the band (0 if none).
-    settled : bool, stable and inside the band over the final window.
+    settled : bool, the verdict is stable and e stayed inside the band over the final window.
     band : the band's half-width, m (``SETTLE_FRACTION`` times the largest deviation).
     """
 
@@ -179,7 +292,7 @@ class SteadySettling(eqx.Module):
     band: Float[Array, "..."]
 
 
-def steady_state_settling(ts, disp, valid, sync_freq, clearance) -> SteadySettling:
+def steady_state_settling(ts, disp, valid, sync_freq, clearance, *, allow_short: bool = False) -> SteadySettling:
     """Settling time of one run to its own final synchronous orbit (``steady_settling_time``).
 
     Parameters
@@ -190,6 +303,7 @@ def steady_state_settling(ts, disp, valid, sync_freq, clearance) -> SteadySettli
     sync_freq : synchronous angular frequency, rad/s (> 0 for a meaningful fit;
         0 fits only the constant ``c_j``, i.e. settling to rest or an offset).
     clearance : m (for the verdict that ``settled`` requires).
+    allow_short : as :func:`compute_metrics` (the verdict ``settled`` requires).
 
     For a :class:`rotorjax.SimulationResult` ``r`` of loop ``l``:
     ``steady_state_settling(r.ts, r.displacements, r.valid, l.plant.synchronous_frequency, l.plant.clearance)``.
@@ -200,7 +314,7 @@ def steady_state_settling(ts, disp, valid, sync_freq, clearance) -> SteadySettli
     if ts.ndim != 1 or disp.ndim != 2 or disp.shape[0] != ts.shape[0] or valid.shape != ts.shape:
         raise ValueError(f"steady_state_settling: need ts (N,), disp (N, k), valid (N,); got {ts.shape}, "
                          f"{disp.shape}, {valid.shape}")
-    m = compute_metrics(ts, disp, valid, sync_freq, clearance)
+    m = compute_metrics(ts, disp, valid, sync_freq, clearance, allow_short=allow_short)
     T = m.t_final
     fit = valid & (ts > T - 2 * WINDOW)
     w = fit.astype(disp.dtype)[:, None]
@@ -211,7 +325,7 @@ def steady_state_settling(ts, disp, valid, sync_freq, clearance) -> SteadySettli
     band = SETTLE_FRACTION * jnp.max(e)
     exceed = valid & (e > band) & (band > AMPLITUDE_FLOOR * SETTLE_FRACTION)
     time = jnp.max(jnp.where(exceed, ts, 0.0))
-    return SteadySettling(time=time, settled=(~m.unstable) & (time <= T - WINDOW), band=band)
+    return SteadySettling(time=time, settled=m.determined & (~m.unstable) & (time <= T - WINDOW), band=band)
 
 
 class MetricsAccumulator(eqx.Module):
@@ -310,8 +424,12 @@ class MetricsAccumulator(eqx.Module):
             ),
         )
 
-    def finish(self, clearance) -> Metrics:
-        """The :class:`Metrics` of the samples added so far (``clearance`` in m)."""
+    def finish(self, clearance, *, allow_short: bool = False, nonfinite=False, step_unstable=False) -> Metrics:
+        """The :class:`Metrics` of the samples added so far.
+
+        ``clearance`` in m; ``allow_short`` as :func:`compute_metrics`; ``nonfinite``,
+        ``step_unstable``: bool, what the integrator saw (the run's status).
+        """
         acc = self.close_bin()
         T = acc.k_last.astype(acc.bin_max.dtype) * acc.dt
         exists = jnp.arange(_N_BINS) < acc.n_closed
@@ -320,4 +438,5 @@ class MetricsAccumulator(eqx.Module):
         e1 = jnp.max(jnp.where(exists[n:], acc.bin_max[n:], 0.0))
         normal = jnp.sum(jnp.where(exists[:, None, None], acc.bin_normal, 0.0), axis=0)
         rhs = jnp.sum(jnp.where(exists[:, None, None], acc.bin_rhs, 0.0), axis=0)
-        return _assemble(acc.r_max, e1, e2, normal, rhs, acc.sync_freq, clearance, T, acc.last_exceed, acc.band)
+        return _assemble(acc.r_max, e1, e2, normal, rhs, acc.sync_freq, clearance, T, acc.last_exceed, acc.band,
+                         allow_short=allow_short, nonfinite=nonfinite, step_unstable=step_unstable)

@@ -15,7 +15,22 @@ plants (the flexible shaft with its amplifier poles near -1.8e4 1/s) need a
 different stepping scheme; :class:`SolverSettings` takes any diffrax solver.
 
 Runs that reach the clearance are stopped by a ``diffrax.Event`` (their
-verdict is known); samples after the stop are marked invalid, never NaN.
+verdict is known); samples after the stop are marked invalid, never NaN. The
+event's condition is real-valued, ``max_j |d_j| - clearance`` (upward
+crossings only), and a bisection root finder (optimistix) puts the stop on the
+crossing inside the step, so the stop state lies on the gap and the stop time is
+the crossing time: against the closed-form trajectory of the linear Jeffcott
+loops of fig6.1, 6.2 and 6.6 the stop time is within 1e-9 s of the exact
+crossing (measured; the tests ask for 1e-7 s). A boolean condition stops at the end of the crossing step:
+there it reported max|d| 0.3 ... 2.2 % beyond the clearance, 0.2 ... 1.6 ms late.
+The stop state is then scaled onto the gap, ``max|d| = clearance (1 + 1e-12)``,
+as :mod:`rotorjax.etd` does, so that the verdict's ``max|d| >= clearance`` holds
+whatever the root finder's last digit.
+
+The run's status (:mod:`rotorjax.metrics`): ``max_steps`` where the solver gave
+up, ``nonfinite`` where the vector field at the initial state, a saved state or
+the stop state is not finite (e.g. a NaN parameter set through
+:func:`rotorjax.set_params`).
 """
 
 from __future__ import annotations
@@ -24,6 +39,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import optimistix as optx
 from jaxtyping import Array, Bool, Float
 
 from ._validate import check_finite, check_positive
@@ -43,6 +59,8 @@ class SolverSettings(eqx.Module):
     sample_rate : samples per second of the saved time series (Hz); metrics use them.
     stop_at_clearance : stop a run once a displacement reaches the clearance.
     adjoint : diffrax adjoint for gradients (default ``RecursiveCheckpointAdjoint``).
+    allow_short : accept runs shorter than the metrics' final second (t_end < 1 s):
+        status ``ok`` with ``short`` instead of ``too_short`` (:mod:`rotorjax.metrics`).
     """
 
     solver: diffrax.AbstractSolver = diffrax.Tsit5()
@@ -54,6 +72,7 @@ class SolverSettings(eqx.Module):
     sample_rate: float = eqx.field(static=True, default=2000.0)
     stop_at_clearance: bool = eqx.field(static=True, default=True)
     adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint()
+    allow_short: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
         for name in ("rtol", "atol", "sample_rate"):
@@ -72,8 +91,8 @@ class SimulationResult(eqx.Module):
     controller_states : pytree of controller states at ``ts`` (e.g. ADRState with Gp (N, m, p)).
     displacements : (N, k) displacement signals, m, labelled by ``labels``.
     valid : (N,) bool, samples inside the integrated interval.
-    metrics : :class:`rotorjax.Metrics`.
-    stopped : bool, the run reached the clearance and was stopped early.
+    metrics : :class:`rotorjax.Metrics` (with the run's status).
+    stopped : bool, the run reached the clearance and was stopped early (on the gap).
     steps : number of accepted solver steps.
     success : bool, the solver finished (or stopped on the clearance event).
     """
@@ -95,6 +114,13 @@ def default_initial_state(plant):
     listings' starts, e.g. (0.5e-3, -1.2e-3) m at rest for the Jeffcott rotor
     (jeff_fixed.m), flexhub10.m's and Model.m's for the hub and the shaft."""
     return jnp.asarray(plant.default_state(), dtype=float)
+
+
+def _finite_tree(tree):
+    out = jnp.asarray(True)
+    for leaf in jax.tree.leaves(tree):
+        out = out & jnp.all(jnp.isfinite(leaf))
+    return out
 
 
 def _check_run(loop, x0, t_end):
@@ -141,9 +167,12 @@ def simulate(
     if settings.stop_at_clearance:
 
         def cond(t, y, args, **kwargs):
-            return jnp.max(jnp.abs(plant.displacements(y[0]))) >= plant.clearance
+            return jnp.max(jnp.abs(plant.displacements(y[0]))) - plant.clearance
 
-        event = diffrax.Event(cond)
+        # bisection inside the step that triggered (diffrax passes its ends): the condition has
+        # kinks (a max over signals), where Newton cycled under jit (fig6.19, thesis_code)
+        root = optx.Bisection(rtol=1e-12, atol=1e-12 * t_end)
+        event = diffrax.Event(cond, root_finder=root, direction=True)
 
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(loop.vector_field),
@@ -164,7 +193,16 @@ def simulate(
     (xs, cs), (x_end, c_end) = sol.ys
     x_end = x_end[0]
     t_stop = sol.ts[1][0]
-    valid = ts <= t_stop
+    stopped = sol.result == diffrax.RESULTS.event_occurred
+    max_steps = sol.result == diffrax.RESULTS.max_steps_reached
+    success = (sol.result == diffrax.RESULTS.successful) | stopped
+    if settings.stop_at_clearance:
+        # onto the gap exactly (the root finder's last digits), as etd._onto_gap
+        r_end = jnp.max(jnp.abs(plant.displacements(x_end)))
+        onto = stopped & (r_end > 0)
+        x_end = jnp.where(onto, x_end * (plant.clearance * (1.0 + 1e-12) / jnp.where(onto, r_end, 1.0)), x_end)
+    reached = jnp.isfinite(sol.ts[0])  # samples the solver got to (inf where it gave up before them)
+    valid = reached & (ts <= t_stop)
     xs = jnp.where(valid[:, None], xs, x_end)
     cs = jax.tree.map(
         lambda a, e: jnp.where(valid.reshape((-1,) + (1,) * (a.ndim - 1)), a, e[0]), cs, c_end
@@ -174,9 +212,9 @@ def simulate(
     ts_m = jnp.concatenate([ts, t_stop[None]])
     disp_m = jnp.concatenate([disp, plant.displacements(x_end)[None]])
     valid_m = jnp.concatenate([valid, jnp.array([True])])
-    metrics = compute_metrics(ts_m, disp_m, valid_m, plant.synchronous_frequency, plant.clearance)
-    stopped = sol.result == diffrax.RESULTS.event_occurred
-    success = (sol.result == diffrax.RESULTS.successful) | stopped
+    finite = _finite_tree(loop.vector_field(0.0, y0)) & _finite_tree((xs, cs, x_end, c_end)) & jnp.isfinite(t_stop)
+    metrics = compute_metrics(ts_m, disp_m, valid_m, plant.synchronous_frequency, plant.clearance,
+                              allow_short=settings.allow_short, max_steps=max_steps, nonfinite=~finite)
     return SimulationResult(
         ts=ts,
         states=xs,

@@ -110,6 +110,9 @@ def sweep(
     :class:`SimulationResult` (SolverSettings) or :class:`rotorjax.etd.ETDResult`
     (ETDRK4) whose arrays have the grid's shape as leading axes (``len(grid[name])``
     per name, in the order given). The grid is sharded over all local devices.
+    Every field comes along, the run status too: ``metrics.status`` / ``determined`` /
+    ``short`` (:mod:`rotorjax.metrics`; count ``unstable`` only where ``determined``) and,
+    for ETDRK4, ``dt_suggested`` / ``step_error`` (:mod:`rotorjax.etd`, "Step guard").
     """
     flat, shape = grid_points(grid)
     _check_grid(loop, flat)

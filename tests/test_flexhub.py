@@ -327,10 +327,19 @@ def _run(sim, s, preset):
 @pytest.mark.parametrize("preset", ["thesis", "thesis_code"])
 @pytest.mark.parametrize("name", HUB)
 def test_verdict(sim, name, preset):
+    """Our verdict is the thesis' or the documented disagreement's; where a disagreement is
+    documented its cause check (closed forms: exact linear trajectory, eigenvalues, cond[C; T]
+    with scipy's Sylvester solver) holds on this run and the cause's numbers are the check's."""
     s = scenarios.get(name)
     r = _run(sim, s, preset)
     assert bool(r.success)
     assert r.metrics.verdict == s.expected_verdict(preset), (name, preset, r.metrics.as_dict())
+    d = s.disagreements.get(preset)
+    if d is not None:
+        assert r.metrics.verdict == d.verdict
+        c = d.evaluate(s.build(preset), r)
+        assert c.holds, c.text()
+        assert not d.stated_mismatches(c), d.stated_mismatches(c)
 
 
 def _forced_amplitude(plant):
@@ -362,6 +371,28 @@ def test_fig615_sync_rejected_while_unstable(sim):
 def test_thesis_imbalance_reaches_gap_by_linear_theory():
     """fig6.12 disagreement under `thesis`: the forced response alone exceeds the 2 mm clearance (numpy)."""
     assert _forced_amplitude(scenarios.get("fig6.12").build("thesis").plant) > 2e-3
+
+
+def test_imbalance_bias_check_vs_run(sim):
+    """The fig6.16 (thesis_code_conditioned) cause check's closed-form steady error of the rim
+    estimate against a run of the same observer with Gp frozen (dG = 0; Hp starts at 1 s): the
+    estimate's rim error over 0.3-0.4 s (observer error decayed as exp(-100 t)), with x_hat from
+    [C; T]^-1 [y; z] and T from scipy's Sylvester solver, within 3 %."""
+    s = scenarios.get("fig6.16")
+    d = s.disagreements["thesis_code_conditioned"]
+    loop = rotorjax.set_params(s.build("thesis_code_conditioned"), {"dG": 0.0})
+    r = sim(loop, SPEC.default_x0(loop.plant), 0.4, SolverSettings(stop_at_clearance=False))
+    c = d.check.evaluate(loop, r)
+    A = np.asarray(loop.plant.linearise()[0])
+    T = scipy.linalg.solve_sylvester(-np.diag([-100.0, -200.0, -300.0, -400.0]), A, C_MEAS)
+    M = np.vstack([C_MEAS, T])
+    ts = np.asarray(r.ts)
+    k = ts >= 0.3
+    x, z = np.asarray(r.states)[k], np.asarray(r.controller_states.z)[k]
+    x_hat = np.linalg.solve(M, np.concatenate([x @ C_MEAS.T, z], axis=1).T).T
+    err_mm = np.abs(x_hat[:, 2:4] - x[:, 2:4]).max() * 1e3
+    np.testing.assert_allclose(c.measured, err_mm, rtol=0.03)
+    assert c.measured > 100 * c.reference  # the bias dwarfs the true forced rim motion (0.011 mm)
 
 
 # ---- SPR --------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ import rotorjax.cli
 from rotorjax import scenarios
 from rotorjax.fem import load_rotor, thesis_shaft
 from rotorjax.models import get_model
+from rotorjax.models._causes import AdaptationTooSlow, GapBeforeControl
 from rotorjax.plants.flexshaft import (
     GAP,
     H1,
@@ -364,19 +365,25 @@ def runs(sim):
 @pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("name", scenarios.names("flexshaft"))
 def test_verdict(runs, name, preset):
+    """Our verdict is the thesis' or the documented disagreement's. Where a disagreement is
+    documented: its cause check holds on this run (the exact linear trajectory's gap time, or
+    the run's growth rate against numpy eigenvalues), the cause's numbers are the check's, and
+    where the adaptation is too slow the run's final Gp is the closed-form estimate (15 %)."""
     s, loop, r = runs(name, preset)
     m = r.metrics
     assert bool(r.success)
     assert m.verdict == s.expected_verdict(preset), (name, preset, m.as_dict())
-    why = s.disagreements.get(preset, "")
-    if "gap at t" in why:
-        # cause: the exact linear trajectory (ADR is off until 1 s) reaches the gap when our run stops
-        hit = _exact_hit_time(s.reference_loop(preset), SPEC.default_x0(loop.plant))
-        assert bool(r.stopped) and abs(float(m.t_final) - hit) < 2e-4, (hit, float(m.t_final))
-    if "Gp adapts" in why:  # cause: Gp stays tiny
-        assert float(np.max(np.abs(np.asarray(r.controller_states.Gp[-1])))) < 1e-2
-    if "Gp" in why:  # ... and the run grows at the rate of the loop without ADR (numpy eigenvalues)
-        np.testing.assert_allclose(float(m.growth_rate), _max_real(s.reference_loop(preset)), rtol=0.25)
+    d = s.disagreements.get(preset)
+    if d is not None:
+        assert m.verdict == d.verdict
+        c = d.evaluate(loop, r)
+        assert c.holds, c.text()
+        assert not d.stated_mismatches(c), d.stated_mismatches(c)
+        if isinstance(d.check, AdaptationTooSlow):
+            gp = float(np.max(np.abs(np.asarray(r.controller_states.Gp[-1]))))
+            np.testing.assert_allclose(gp, c.values["gain_linear"], rtol=0.15)
+        if isinstance(d.check, GapBeforeControl):  # the check's t_lin against this file's own expm stepping
+            assert abs(c.measured - _exact_hit_time(s.reference_loop(preset), SPEC.default_x0(loop.plant))) < 1.5e-5
     if s.controller == "none" and float(loop.plant.u) == 0.0:
         # without ADR and imbalance: the verdict follows the sign of the linear loop's max real part
         assert (_max_real(loop) > 0.1) == (m.verdict == "unstable")

@@ -1,10 +1,23 @@
-"""Settling to the synchronous steady state (rotorjax.metrics.steady_state_settling) vs closed forms."""
+"""Settling to the synchronous steady state (rotorjax.metrics.steady_state_settling), the run status and
+absent metrics, vs closed forms."""
 
+import json
+
+import jax
 import numpy as np
 import pytest
 
 import rotorjax
-from rotorjax.metrics import SETTLE_FRACTION, steady_state_settling
+from rotorjax.metrics import (
+    GROWTH_TOL,
+    SETTLE_FRACTION,
+    STATUS,
+    STATUS_NAMES,
+    WINDOW,
+    MetricsAccumulator,
+    compute_metrics,
+    steady_state_settling,
+)
 
 DT = 5e-4
 TS = np.arange(0.0, 5.0 + DT / 2, DT)
@@ -56,3 +69,107 @@ def test_invalid_tail_is_ignored_and_shapes_are_checked():
     assert abs(float(s.time) - _last_outside(TS[valid], tr[valid], SETTLE_FRACTION * A)) <= 1.5 * DT
     with pytest.raises(ValueError, match="need ts"):
         steady_state_settling(TS, d, valid, 150.0, 1.0)
+
+
+# --- status and absent metrics (rotorjax.metrics: "Status of a run") ---------------------------------
+
+def _decay(ts, A=1e-3, sigma=3.0, wn=40.0):
+    return (A * np.exp(-sigma * ts) * np.cos(wn * ts))[:, None]
+
+
+def test_status_names_and_codes():
+    assert STATUS_NAMES == ("ok", "reached_gap", "nonfinite", "step_unstable", "max_steps", "too_short")
+    assert all(STATUS_NAMES[STATUS[n]] == n for n in STATUS_NAMES)
+
+
+def test_full_run_is_ok_and_all_metrics_are_numbers():
+    m = compute_metrics(TS, _decay(TS), np.ones_like(TS, bool), 40.0, 2e-3)
+    d = m.as_dict()
+    assert d["status"] == "ok" and d["verdict"] == "stable" and d["determined"] and not d["short"]
+    # growth over the final second: closed form ln(E2/E1)/W of the sampled envelope (numpy)
+    r = np.abs(_decay(TS)[:, 0])
+    e2, e1 = r[TS > 5.0 - WINDOW].max(), r[(TS > 5.0 - 2 * WINDOW) & (TS <= 5.0 - WINDOW)].max()
+    np.testing.assert_allclose(d["growth_rate"], np.log(e2 / e1) / WINDOW, rtol=1e-12)
+    np.testing.assert_allclose(d["final_amplitude"], e2, rtol=1e-12)
+    # settled: the settling time is the closed-form last exit from 5 % of r(0)
+    assert d["settled"] and abs(d["settling_time"] - _last_outside(TS, r, SETTLE_FRACTION * 1e-3)) < 1e-12
+    json.dumps(d, allow_nan=False)
+
+
+def test_unsettled_run_has_no_settling_time_and_growth_is_unstable():
+    orbit = (1e-4 * np.sin(150.0 * TS))[:, None]  # never inside 5 % of r(0) = 0 -> band of the clearance
+    m = compute_metrics(TS, orbit + _decay(TS, A=3e-4), np.ones_like(TS, bool), 150.0, 1e-3)
+    assert m.verdict == "stable" and not bool(m.settled) and m.as_dict()["settling_time"] is None
+    assert np.isnan(float(m.settling_time))
+    grow = (1e-5 * np.exp(2 * GROWTH_TOL * TS) * np.sin(60.0 * TS))[:, None]
+    g = compute_metrics(TS, grow, np.ones_like(TS, bool), 60.0, 1.0)
+    assert g.status_name == "ok" and g.verdict == "unstable" and bool(g.unstable) and bool(g.determined)
+
+
+@pytest.mark.parametrize("t_end", [0.2, 0.95])
+def test_short_run_is_too_short_unless_allowed(t_end):
+    ts = TS[TS <= t_end + 1e-12]
+    valid = np.ones_like(ts, bool)
+    m = compute_metrics(ts, _decay(ts), valid, 40.0, 2e-3)
+    d = m.as_dict()
+    assert d["status"] == "too_short" and d["verdict"] == "undetermined" and not d["determined"]
+    assert not bool(m.unstable)
+    for key in ("final_amplitude", "growth_rate", "sync_amplitude", "settling_time"):
+        assert d[key] is None, key
+    assert d["max_displacement"] == pytest.approx(1e-3)
+    a = compute_metrics(ts, _decay(ts), valid, 40.0, 2e-3, allow_short=True)
+    assert a.status_name == "ok" and a.verdict == "stable" and bool(a.short)
+    assert a.as_dict()["final_amplitude"] is None
+
+
+def test_gap_before_the_final_second_is_unstable_with_no_window_metrics():
+    d = (1e-3 * np.exp(4.0 * TS) * np.cos(30.0 * TS))[:, None]
+    valid = TS <= TS[np.argmax(np.abs(d[:, 0]) >= 2e-3)]  # up to the first sample beyond the gap
+    m = compute_metrics(TS, d, valid, 30.0, 2e-3).as_dict()
+    assert m["status"] == "reached_gap" and m["verdict"] == "unstable" and m["t_final"] < 2 * WINDOW
+    assert m["final_amplitude"] is None and m["growth_rate"] is None and m["sync_amplitude"] is None
+
+
+@pytest.mark.parametrize("where", ["sample", "clearance", "sync_freq"])
+def test_nonfinite_inputs_are_never_stable(where):
+    d = _decay(TS)
+    clearance, w = 2e-3, 40.0
+    if where == "sample":
+        d = d.copy()
+        d[4000, 0] = np.nan
+    elif where == "clearance":
+        clearance = np.nan
+    else:
+        w = np.nan
+    m = compute_metrics(TS, d, np.ones_like(TS, bool), w, clearance)
+    out = m.as_dict()
+    assert out["status"] == "nonfinite" and out["verdict"] == "undetermined" and not bool(m.unstable)
+    assert all(out[k] is None for k in ("max_displacement", "final_amplitude", "sync_amplitude", "growth_rate"))
+    json.dumps(out, allow_nan=False)
+
+
+def test_zero_synchronous_frequency_has_no_synchronous_amplitude():
+    m = compute_metrics(TS, _decay(TS), np.ones_like(TS, bool), 0.0, 2e-3)
+    assert m.status_name == "ok" and m.as_dict()["sync_amplitude"] is None
+
+
+def test_accumulator_flags_and_grid_dicts():
+    dt, spb = 5e-4, 100
+    d = _decay(TS)
+    acc = MetricsAccumulator.start(d[0], spb, dt, 40.0, 2e-3)
+    for k in range(1, len(TS)):
+        acc = acc.update(k, d[k])
+        if k % spb == 0:
+            acc = acc.close_bin()
+    ref = compute_metrics(TS, d, np.ones_like(TS, bool), 40.0, 2e-3)
+    m = acc.finish(2e-3)
+    assert m.status_name == ref.status_name == "ok"
+    np.testing.assert_allclose(float(m.growth_rate), float(ref.growth_rate), rtol=1e-9)
+    assert acc.finish(2e-3, step_unstable=True).status_name == "step_unstable"
+    assert acc.finish(2e-3, nonfinite=True).status_name == "nonfinite"
+    # a grid of runs: arrays of names, nested lists with None
+    grid = jax.tree.map(lambda *a: np.stack(a), m, acc.finish(2e-3, step_unstable=True))
+    assert list(grid.verdict) == ["stable", "undetermined"] and list(grid.status_name) == ["ok", "step_unstable"]
+    gd = grid.as_dict()
+    assert gd["status"] == ["ok", "step_unstable"] and gd["max_displacement"][1] is None
+    json.dumps(gd, allow_nan=False)

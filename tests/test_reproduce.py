@@ -82,8 +82,10 @@ def test_json_schema(report):
     for r in d["scenarios"]:
         assert r["verdict"] in ("stable", "unstable") and isinstance(r["agree"], bool)
         assert r["agree"] == (r["verdict"] == r["thesis_verdict"])
-        for key in ("max_displacement_mm", "growth_rate", "t_final"):
+        for key in ("max_displacement_mm", "t_final"):
             assert isinstance(r[key], float)
+        # the growth rate needs the final second inside the run: absent (null) for earlier gap stops
+        assert (r["growth_rate"] is None) == (r["t_final"] < 1.0) and r["status"] in ("ok", "reached_gap")
         assert set(r["parameters"]) >= {"omega", "u"} and r["statement"]
         assert (r["gap_time"] is not None) == (r["max_displacement_mm"] >= 2.0)  # 2 mm air gap of both plants
         if not r["agree"] and r["matches_documented"]:

@@ -1,12 +1,88 @@
 """A named scenario of a model (for the thesis models: one figure of Chapter 6): plant settings,
-controller, and what the source says of it."""
+controller, and what the source says of it; where our verdict differs from the source's, a
+:class:`Disagreement` with its cause and a check of that cause (:mod:`rotorjax.models._causes`).
+An :class:`OnsetScenario` is a source's claim on the speed at which a model's non-adaptive loop
+becomes unstable (e.g. the hub's Figure 5.5)."""
 
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass, field
 
 from ..loop import ClosedLoop
+from ._causes import CauseCheck, Check
 from ._registry import get_model
+
+_VERDICTS = ("stable", "unstable")
+
+
+def printed_tolerance(number: str) -> float:
+    """Half a unit in the last digit a number is printed with: ``"0.017"`` -> 5e-4,
+    ``"2.9e9"`` -> 5e7, ``"91.39"`` -> 5e-3, ``"8.2e-11"`` -> 5e-13."""
+    mantissa, _, exponent = number.strip().lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 0.5 * 10.0 ** (int(exponent or 0) - decimals)
+
+
+@dataclass(frozen=True)
+class Disagreement:
+    """Our verdict under a preset where it differs from the source's, why, and a check of why.
+
+    Attributes
+    ----------
+    verdict : our verdict, ``"stable"`` or ``"unstable"`` (the opposite of the source's).
+    cause : the cause in words, with its numbers.
+    check : a :class:`rotorjax.models._causes.Check` whose ``evaluate(loop, run)`` compares an
+        independent computation with a reference (:class:`CauseCheck`).
+    stated : ``{quantity: number}``: numbers of ``cause`` that the check computes, as printed
+        in ``cause`` (strings); ``quantity`` is ``"measured"``, ``"reference"`` or a key of the
+        check's ``values``. :meth:`stated_mismatches` compares them with the check's result to
+        the digits printed.
+    """
+
+    verdict: str
+    cause: str
+    check: Check
+    stated: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.verdict not in _VERDICTS:
+            raise ValueError(f"Disagreement.verdict must be 'stable' or 'unstable', got {self.verdict!r}")
+        if not isinstance(self.check, Check):
+            raise ValueError(f"Disagreement.check must be a rotorjax.models._causes.Check, got {self.check!r}")
+        for key, number in self.stated.items():
+            if not isinstance(number, str) or not re.fullmatch(r"-?\d+(\.\d+)?(e-?\d+)?", number):
+                raise ValueError(f"Disagreement.stated[{key!r}] must be a number as printed, got {number!r}")
+            if not re.search(r"(?<![\d.])" + re.escape(number) + r"(?![\d])", self.cause):
+                raise ValueError(f"Disagreement.stated[{key!r}] = {number} does not appear in the cause text")
+
+    def evaluate(self, loop: ClosedLoop, run) -> CauseCheck:
+        """``self.check.evaluate(loop, run)`` (see :mod:`rotorjax.models._causes`)."""
+        return self.check.evaluate(loop, run)
+
+    def stated_values(self, result: CauseCheck) -> dict:
+        """Per stated number: ``{"stated": str, "computed": float, "agrees": bool}``, where it
+        agrees when ``|computed - stated|`` is at most half a unit in the last printed digit
+        (:func:`printed_tolerance`, plus 1e-9 relative)."""
+        out = {}
+        for key, number in self.stated.items():
+            value = float(result.quantity(key))
+            tol = printed_tolerance(number) + 1e-9 * abs(float(number))
+            ok = math.isfinite(value) and abs(value - float(number)) <= tol
+            out[key] = {"stated": number, "computed": value if math.isfinite(value) else None, "agrees": bool(ok)}
+        return out
+
+    def stated_mismatches(self, result: CauseCheck) -> list[str]:
+        """The stated numbers that the check's ``result`` does not reproduce to the digits
+        printed, one line each; empty when all agree (:meth:`stated_values`)."""
+        return [f"{k}: the cause states {v['stated']}, the check computes {v['computed']}"
+                for k, v in self.stated_values(result).items() if not v["agrees"]]
+
+    def as_dict(self, result: CauseCheck) -> dict:
+        """The check's ``result`` as a dict (:meth:`CauseCheck.as_dict`) with ``stated``
+        (:meth:`stated_values`)."""
+        return {**result.as_dict(), "stated": self.stated_values(result)}
 
 
 @dataclass(frozen=True)
@@ -26,8 +102,9 @@ class Scenario:
     dG, dH, t_on_G, t_on_H : ADR settings (thesis units of the model).
     design : plant overrides of the fixed-gain design point (default: ``params``).
     t_end : s. notes : our remarks (choices where the thesis is ambiguous).
-    disagreements : ``{preset: explanation}`` for presets under which our verdict
-        differs from the thesis' (documented, with numbers, in the README).
+    disagreements : ``{preset: Disagreement}`` for presets under which our verdict
+        differs from the thesis': our verdict, the cause with its numbers, and a check of
+        the cause (documented in the README).
     """
 
     name: str
@@ -46,11 +123,31 @@ class Scenario:
     notes: str = ""
     disagreements: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        if self.thesis_verdict is not None and self.thesis_verdict not in _VERDICTS:
+            raise ValueError(f"scenario {self.name}: thesis_verdict must be 'stable', 'unstable' or None (no claim)")
+        for preset, d in self.disagreements.items():
+            if not isinstance(d, Disagreement):
+                raise ValueError(f"scenario {self.name}: disagreements[{preset!r}] must be a Disagreement, "
+                                 f"got {type(d).__name__}")
+            if d.verdict == self.thesis_verdict:
+                raise ValueError(f"scenario {self.name}: the disagreement under {preset} gives the thesis' own "
+                                 f"verdict {d.verdict!r}")
+
     def expected_verdict(self, preset: str) -> str:
-        """The verdict we expect under ``preset``: the thesis' unless a disagreement is documented."""
-        if preset in self.disagreements:
-            return "stable" if self.thesis_verdict == "unstable" else "unstable"
-        return self.thesis_verdict
+        """The verdict we expect under ``preset``: the documented disagreement's ``verdict``,
+        else the thesis'."""
+        d = self.disagreements.get(preset)
+        return d.verdict if d is not None else self.thesis_verdict
+
+    def cause_check(self, preset: str, run, loop: ClosedLoop | None = None) -> CauseCheck | None:
+        """The check of the documented disagreement under ``preset`` evaluated on our ``run`` of
+        the scenario (anything with ``metrics``; ``loop``: ``self.build(preset)`` if not given);
+        None where nothing is documented."""
+        d = self.disagreements.get(preset)
+        if d is None:
+            return None
+        return d.evaluate(self.build(preset) if loop is None else loop, run)
 
     def build(
         self,
@@ -91,3 +188,39 @@ class Scenario:
         if self.controller == "fixed":
             return self.build(preset, dG=0.0, dH=0.0)
         return self.build(preset, controller="none")
+
+
+@dataclass(frozen=True)
+class OnsetScenario:
+    """A source's claim on the onset of instability of a model's loop without added control
+    (the plant's own levitation only) over rotor speed, e.g. the hub's Figure 5.5.
+
+    Attributes
+    ----------
+    name : row name (``"fig5.5"``), unique over scenarios and onset scenarios.
+    model : model name.
+    statement : what the source says.
+    thesis_verdict : the source's claim in a few words (``"onset near 70 rad/s"``).
+    bracket : ``(lo, hi)``, rad/s: a preset agrees when its first onset lies in it.
+    speeds : ``(start, stop, points)`` of the speed grid, rad/s.
+    report_speeds : speeds (rad/s) at which the report gives the largest real part.
+    title : figure title, with ``{preset}`` filled in.
+    """
+
+    name: str
+    model: str
+    statement: str
+    thesis_verdict: str
+    bracket: tuple
+    speeds: tuple = (0.0, 200.0, 401)
+    report_speeds: tuple = ()
+    title: str = "{preset}: largest real part of the loop's eigenvalues"
+
+    def __post_init__(self):
+        lo, hi = self.bracket
+        if not lo <= hi:
+            raise ValueError(f"onset scenario {self.name}: bracket must be (lo, hi) with lo <= hi")
+
+    def loop(self, preset: str | None = None) -> ClosedLoop:
+        """The model's plant under ``preset`` with no added controller."""
+        return ClosedLoop(get_model(self.model).make_plant(preset))

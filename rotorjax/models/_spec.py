@@ -49,6 +49,9 @@ class ModelSpec:
     onset_scenarios : the model's claims on the onset of instability of its loop without
         added control over speed (:class:`rotorjax.models.OnsetScenario`, e.g. the hub's
         Figure 5.5); ``rotorjax reproduce`` checks every registered model's.
+    source_discrepancies : ``(topic, what the source's text and listings say, what rotorjax
+        does)`` triples where the source disagrees with itself; ``rotorjax reproduce`` lists
+        those of every registered model (a topic once, first model first).
     tune_scenario : the scenario ``rotorjax tune MODEL`` starts from when none is
         given (None: the model's first ADR scenario).
     title_parameters : plant parameters shown in figure titles and reports
@@ -65,6 +68,7 @@ class ModelSpec:
     description: str = ""
     scenarios: tuple = ()
     onset_scenarios: tuple = ()
+    source_discrepancies: tuple = ()
     tune_scenario: str | None = None
     title_parameters: tuple[str, ...] = ("omega", "u")
 

@@ -50,9 +50,12 @@ Where the thesis is ambiguous:
 
 - Fig. 6.19/6.20 ("increased cH"): flexhub_fixed.m designs the fixed gain at
   cH = 4.84 and runs the plant with cH = 10; we do the same.
-- Each scenario's ``disagreements`` states, with numbers, why a preset's
-  verdict differs from the thesis'; they are measured, never tuned away
-  (``examples/flexhub_scenarios.py`` regenerates the numbers).
+- Each scenario's ``disagreements`` gives, per preset whose verdict differs
+  from the thesis', our verdict, the cause with its numbers and a check of
+  that cause (:mod:`rotorjax.models._causes`: exact linear trajectory,
+  eigenvalues, cond[C; T], the observer's closed-form steady imbalance error)
+  that the tests and ``rotorjax reproduce`` evaluate on our run; they are
+  measured, never tuned away.
 """
 
 from __future__ import annotations
@@ -65,7 +68,8 @@ import numpy as np
 
 from ..controllers import ADR
 from ..controllers.observer import ObservedADR, ReducedOrderObserver
-from ._scenario import Scenario
+from ._causes import GapBeforeControl, IllConditionedObserver, ImbalanceBiasedObserver, Subcritical
+from ._scenario import Disagreement, OnsetScenario, Scenario
 from ._spec import ModelSpec, Preset
 from ..plants.flexhub import FlexHubPlant
 
@@ -173,21 +177,57 @@ class FlexHubSpec(ModelSpec):
 
 _F = "flexhub"
 _U = 0.005
+_ILL = IllConditionedObserver(bound=1e8, early=1e-3)
 
-_PRINTED_OBS = (
-    "the printed observer (F = diag(-1000..-4000), L = I, z(0) = 0) has cond[C; T] ~ 2.9e9 (thesis) / "
-    "2.1e9 (thesis_code): its first rim estimate is off by metres (1.98 m under thesis_code), and Gp with "
-    "dG = {dG:g}e6 drives the rotor into the air gap within 2e-4 s. The conditioned observer (poles -100..-400, "
-    "started at the shaft) is stable here under both presets"
-)
-_IMB_OBS = (
-    "with the preset's printed observer Gp reaches the air gap within 1e-4 s (rim estimate of metres from z(0) = 0); "
-    "with the conditioned observer the unmodelled imbalance force is read as hub force, the rim estimate is "
-    "off by ~14 mm against a true rim motion below 0.6 mm (forced part 0.011 mm; thesis_code, 80 rad/s), "
-    "and the gap is reached at ~4 ms. Only an observer that models the synchronous force, with Gp bounded or started after the observer "
-    "has converged, gives a stable run (thesis_code; docs/flexhub_notes.md)"
-)
-_THESIS_IMB = "u Omega^2 = {f:.1f} N at Omega (Eq. 5.41) drives the rotor near resonance into the 2 mm gap at t = {t} s"
+
+def _printed_obs(cond: str, err: str, dG: float, extra: str = "") -> Disagreement:
+    """The printed observer's ``[C; T]`` (condition ``cond``) turns z(0) = 0 into a first
+    estimate off by ``err`` m; Gp with ``dG`` (caption units) then reaches the gap at once."""
+    return Disagreement(
+        "unstable",
+        f"the printed observer (F = diag(-1000..-4000), L = I, z(0) = 0) has cond[C; T] = {cond} (scipy Sylvester "
+        f"solve, numpy cond; above 1e8): its first estimate of the rim is off by {err} m, and Gp with "
+        f"dG = {dG:g}e6 drives the rotor into the air gap within 1 ms. The conditioned observer (poles -100..-400, "
+        f"started at the shaft) has cond ~1e6" + extra,
+        _ILL,
+        stated={"measured": cond, "first_estimate_error_m": err},
+    )
+
+
+_STABLE_CONDITIONED = " and is stable here under both presets"
+_IMB_AFTER = ("; with it the unmodelled imbalance still biases the rim estimate and the rotor reaches the gap "
+              "(the *_conditioned presets)")
+
+
+def _imb_obs(err: str, true: str, alone: str | None = None) -> Disagreement:
+    """The conditioned observer's model has no imbalance force: its rim estimate is biased by
+    ``err`` mm (closed-form steady state) against a true rim motion of ``true`` mm; ``alone``:
+    when the imbalance alone would reach the gap (s, exact linear loop), if it would soon."""
+    extra = "" if alone is None else (f"; the imbalance alone would reach the gap only at t = {alone} s "
+                                      "(exact linear loop without ADR, as in fig6.13)")
+    return Disagreement(
+        "unstable",
+        f"the observer's model has no imbalance force, so it reads that force as hub force: in the closed-form "
+        f"steady state the estimated rim position (eyG) is off by {err} mm against a true rim motion of "
+        f"{true} mm; Gp adapts on that bias and the rotor reaches the air gap within a few ms, long before Hp "
+        f"starts at 1 s{extra}. Only an observer that models the synchronous force, with Gp bounded or started "
+        f"after the observer has converged, gives a stable run (thesis_code; docs/flexhub_notes.md)",
+        ImbalanceBiasedObserver(),
+        stated={"measured": err, "reference": true, **({} if alone is None else {"linear_gap_time_s": alone})},
+    )
+
+
+def _thesis_imb(force: float, t: str, amp: str, how: str) -> Disagreement:
+    """Under ``thesis`` the imbalance force ``force`` N at Omega reaches the gap at ``t`` s
+    (exact linear loop without ADR; forced amplitude ``amp`` mm)."""
+    return Disagreement(
+        "unstable",
+        f"u Omega^2 = {force:.1f} N at Omega (Eq. 5.41) drives the rotor near resonance into the 2 mm gap at "
+        f"t = {t} s (exact trajectory of the loop without ADR; forced amplitude {amp} mm){how}",
+        GapBeforeControl(),
+        stated={"measured": t, "forced_amplitude_mm": amp},
+    )
+
 
 SCENARIOS = (
     Scenario(
@@ -198,23 +238,27 @@ SCENARIOS = (
         "fig6.9", _F, "Omega=80 rad/s, u=0, dG=0, dH=0: supercritical, internal damping drives the response "
         "unstable (onset near 70 rad/s, Fig. 5.5).",
         "unstable", params={"omega": 80.0, "u": 0.0},
-        disagreements={"thesis": "Table 5.2 in the Eq. 5.6 convention puts the onset at 91.39 rad/s (Fig. 5.5 "
-                       "analysis), so 80 rad/s is subcritical: max Re = -0.66 1/s"},
+        disagreements={"thesis": Disagreement(
+            "stable", "Table 5.2 in the Eq. 5.6 convention puts the onset at 91.39 rad/s (Fig. 5.5 analysis), so "
+            "80 rad/s is subcritical: max Re = -0.66 1/s (numpy eigenvalues of the PD loop)",
+            Subcritical(onset_search=(0.0, 200.0)), stated={"measured": "-0.66", "onset_rad_s": "91.39"})},
     ),
     Scenario(
         "fig6.10", _F, "Omega=80 rad/s, u=0, dG=500, dH=0: Gp with the observer's rim estimate stabilises it, slowly.",
         "stable", params={"omega": 80.0, "u": 0.0}, controller="adr", dG=500.0,
-        disagreements={"thesis": _PRINTED_OBS.format(dG=500), "thesis_code": _PRINTED_OBS.format(dG=500)},
+        disagreements={"thesis": _printed_obs("2.9e9", "2.7", 500, _STABLE_CONDITIONED),
+                       "thesis_code": _printed_obs("2.1e9", "1.98", 500, _STABLE_CONDITIONED)},
     ),
     Scenario(
         "fig6.11", _F, "Omega=80 rad/s, u=0, dG=1500, dH=0: stable, faster than with dG=500.",
         "stable", params={"omega": 80.0, "u": 0.0}, controller="adr", dG=1500.0,
-        disagreements={"thesis": _PRINTED_OBS.format(dG=1500), "thesis_code": _PRINTED_OBS.format(dG=1500)},
+        disagreements={"thesis": _printed_obs("2.9e9", "2.7", 1500, _STABLE_CONDITIONED),
+                       "thesis_code": _printed_obs("2.1e9", "1.98", 1500, _STABLE_CONDITIONED)},
     ),
     Scenario(
         "fig6.12", _F, "Omega=70 rad/s, u=0.005, dG=0, dH=0: subcritical; a persistent synchronous vibration.",
         "stable", params={"omega": 70.0, "u": _U}, claim="sync_persistent",
-        disagreements={"thesis": _THESIS_IMB.format(f=_U * 70.0**2, t="0.047")},
+        disagreements={"thesis": _thesis_imb(_U * 70.0**2, "0.047", "3.37", "")},
     ),
     Scenario(
         "fig6.13", _F, "Omega=80 rad/s, u=0.005, dG=0, dH=0: unstable (internal damping) with imbalance.",
@@ -223,7 +267,7 @@ SCENARIOS = (
     Scenario(
         "fig6.14", _F, "Omega=70 rad/s, u=0.005, dG=0, dH=100 (ADR on at 1 s): Hp cancels the synchronous disturbance.",
         "stable", params={"omega": 70.0, "u": _U}, controller="adr", dH=100.0, t_on_H=1.0, claim="sync_reduced",
-        disagreements={"thesis": _THESIS_IMB.format(f=_U * 70.0**2, t="0.047") + ", before Hp starts at 1 s"},
+        disagreements={"thesis": _thesis_imb(_U * 70.0**2, "0.047", "3.37", ", before Hp starts at 1 s")},
     ),
     Scenario(
         "fig6.15", _F, "Omega=80 rad/s, u=0.005, dG=0, dH=100 (on at 1 s): the synchronous part is rejected but "
@@ -233,14 +277,28 @@ SCENARIOS = (
     Scenario(
         "fig6.16", _F, "Omega=80 rad/s, u=0.005, dG=1500, dH=100: stable; Gp stabilises, Hp rejects the imbalance.",
         "stable", params={"omega": 80.0, "u": _U}, controller="adr", dG=1500.0, dH=100.0, t_on_H=1.0,
-        disagreements={"thesis": _IMB_OBS + "; under thesis u Omega^2 = 32 N alone reaches the gap at 9 ms (fig6.13)",
-                       "thesis_code": _IMB_OBS},
+        disagreements={
+            "thesis": _printed_obs("2.9e9", "2.7", 1500, _IMB_AFTER),
+            "thesis_code": _printed_obs("2.1e9", "1.98", 1500, _IMB_AFTER),
+            "thesis_conditioned": _imb_obs("16.1", "2.38", alone="0.009"),
+            "thesis_code_conditioned": _imb_obs("20.7", "0.011"),
+        },
     ),
     Scenario(
         "fig6.17", _F, "Omega=120 rad/s, u=0.005, dG=1500, dH=100: stable well above the critical speed with the "
         "same gains.",
         "stable", params={"omega": 120.0, "u": _U}, controller="adr", dG=1500.0, dH=100.0, t_on_H=1.0,
-        disagreements={"thesis": _IMB_OBS + "; under thesis u Omega^2 = 72 N at 120 rad/s", "thesis_code": _IMB_OBS},
+        disagreements={
+            "thesis": _printed_obs("2.8e9", "2.26", 1500, _IMB_AFTER),
+            "thesis_code": _printed_obs("2.0e9", "1.70", 1500, _IMB_AFTER),
+            "thesis_conditioned": Disagreement(
+                "unstable", "u Omega^2 = 72 N at Omega = 120 rad/s (Eq. 5.41) drives the rotor into the 2 mm gap at "
+                "t = 0.0026 s (exact trajectory of the loop without ADR; forced amplitude 4.31 mm): Gp, on from "
+                "t = 0, changes little before that (our run touches down at the same time within a sample) and Hp "
+                "starts at 1 s",
+                GapBeforeControl(), stated={"measured": "0.0026", "forced_amplitude_mm": "4.31"}),
+            "thesis_code_conditioned": _imb_obs("35.2", "0.0081"),
+        },
     ),
     Scenario(
         "fig6.18", _F, "Fixed gain (flexhub_fixed.m), Omega=80 rad/s, u=0, at the design point: stable.",
@@ -261,19 +319,44 @@ SCENARIOS = (
 
 def _with_conditioned(s: Scenario) -> Scenario:
     """The ``*_conditioned`` presets change only the observer (poles -100..-400, started at
-    the shaft). Where their verdict still differs from the thesis (measured by
-    ``rotorjax reproduce``, all 13 scenarios under all four presets), the cause is the
-    base preset's: the plant (6.9, 6.12, 6.14 under thesis) or the unmodelled imbalance
-    in any observer (6.16, 6.17, whose text above covers the conditioned observer)."""
+    the shaft). Where their verdict still differs from the thesis because of the plant
+    (6.9, 6.12, 6.14 under thesis: measured by ``rotorjax reproduce``, all 13 scenarios under
+    all four presets), they inherit the base preset's entry, whose check does not involve the
+    observer; the entries of 6.16 and 6.17 under the conditioned presets are their own."""
     from dataclasses import replace
 
-    same = {"fig6.9": ("thesis",), "fig6.12": ("thesis",), "fig6.14": ("thesis",),
-            "fig6.16": ("thesis", "thesis_code"), "fig6.17": ("thesis", "thesis_code")}.get(s.name, ())
-    extra = {f"{p}_conditioned": s.disagreements[p] for p in same}
+    same = {"fig6.9": ("thesis",), "fig6.12": ("thesis",), "fig6.14": ("thesis",)}.get(s.name, ())
+    extra = {f"{p}_conditioned": s.disagreements[p] for p in same if f"{p}_conditioned" not in s.disagreements}
     return replace(s, disagreements={**s.disagreements, **extra}) if extra else s
 
 
 SCENARIOS = tuple(_with_conditioned(s) for s in SCENARIOS)
+
+ONSET_SCENARIOS = (
+    OnsetScenario(
+        "fig5.5", _F,
+        "Fig. 5.5: the PD-levitated hub becomes unstable near 70 rad/s (70 rad/s is subcritical in "
+        "Fig. 6.12/6.14, 80 rad/s supercritical in Fig. 6.9/6.13).",
+        "onset near 70 rad/s",
+        bracket=(70.0, 80.0),  # the thesis' own subcritical (Fig. 6.12) and supercritical (Fig. 6.9) speeds
+        speeds=(0.0, 200.0, 401),
+        report_speeds=(60.0, 70.0, 80.0, 120.0),
+        title="Fig. 5.5 ({preset}): max real part of the hub's PD loop",
+    ),
+)
+"""Figure 5.5: onset of instability of the PD loop over speed (a preset agrees when its first
+onset lies in [70, 80] rad/s, the bracket of the thesis' own scenarios)."""
+
+
+SOURCE_DISCREPANCIES = (
+    ("hub Kd", "flexhub10.m assigns Kd twice (position stiffness 10 N/m, PD 1000/10): onset 74.6 rad/s; "
+     "Table 5.2 in the Eq. 5.6 convention: onset 91.4 rad/s", "thesis = Table 5.2, thesis_code = listing"),
+    ("hub dG, dH units", "flexhub10.m: DG = 1500e6, DH = -100; captions: 1500, 100",
+     "caption units, dG x 1e6, dH with the sign ADR theory asks for"),
+    ("hub observer", "Eq. 5.53/5.54 poles -1000..-4000 with L = I: cond[C; T] ~ 2e9; flexhub10.m feeds it the "
+     "total current", "printed observer in thesis / thesis_code; the *_conditioned presets use poles -100..-400"),
+)
+"""(topic, what the thesis' text and listings say, what rotorjax does) for the hub."""
 
 
 FLEXHUB = FlexHubSpec(
@@ -306,6 +389,8 @@ FLEXHUB = FlexHubSpec(
     adr_nd=3,
     description="rigid shaft and rim on a flexible hub, two PD-levitated AMBs, reduced-order observer (Section 5.2)",
     scenarios=SCENARIOS,
+    onset_scenarios=ONSET_SCENARIOS,
+    source_discrepancies=SOURCE_DISCREPANCIES,
     tune_scenario="fig6.16",
     title_parameters=("omega", "u", "cH"),
     preset_observer={

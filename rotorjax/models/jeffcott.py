@@ -31,10 +31,23 @@ import math
 import numpy as np
 
 from ..plants.jeffcott import JeffcottPlant
-from ._scenario import Scenario
+from ._causes import GapBeforeControl
+from ._scenario import Disagreement, Scenario
 from ._spec import ModelSpec, Preset
 
 _BASE = {"omega": 50.0, "ci": 60.0}
+
+
+def _gap(t: str, amp: str, how: str) -> Disagreement:
+    """Under ``thesis`` the imbalance at Omega reaches the 2 mm gap at ``t`` s (exact linear
+    loop), ``amp`` mm the closed-form forced amplitude; ``how``: why control does not prevent it."""
+    return Disagreement(
+        "unstable",
+        f"u = 5 mm eccentricity at Omega drives the rotor into the 2 mm gap at t = {t} s (exact trajectory of "
+        f"the loop without ADR; its forced amplitude is {amp} mm), {how}",
+        GapBeforeControl(),
+        stated={"measured": t, "forced_amplitude_mm": amp},
+    )
 
 SCENARIOS = (
     Scenario(
@@ -59,7 +72,8 @@ SCENARIOS = (
         "synchronous vibration.",
         "stable", params={**_BASE, "u": 0.005}, controller="adr", dG=5000.0, dH=500.0, t_on_H=1.0,
         claim="sync_reduced", notes="Hp active from t = 1 s as in jeff1.m.",
-        disagreements={"thesis": "u = 5 mm eccentricity at Omega drives the rotor into the 2 mm gap at t = 0.017 s"},
+        disagreements={"thesis": _gap("0.0165", "6.35", "before Gp (on from t = 0) changes the motion: "
+                                      "our run touches down at the same time")},
     ),
     Scenario(
         "fig6.5", "jeffcott",
@@ -76,11 +90,25 @@ SCENARIOS = (
         "fig6.7", "jeffcott",
         "Fixed gain, Omega=50 rad/s, u=0.005: the synchronous vibration is not suppressed.",
         "stable", params={**_BASE, "u": 0.005}, controller="fixed", claim="sync_persistent",
-        disagreements={"thesis": "u = 5 mm eccentricity at Omega drives the rotor into the 2 mm gap at t = 0.017 s"},
+        disagreements={"thesis": _gap("0.0163", "6.43", "with the fixed gain, which has no adaptation")},
         notes="The thesis shows a persistent (bounded) synchronous response; verdict 'stable' with the claim "
         "that the synchronous amplitude stays at least half of the forced response.",
     ),
 )
+
+SOURCE_DISCREPANCIES = (
+    ("Kx, Ki", "Eq. 3.6/3.9 carry a factor 4; the listings (and Table 5.2) use mu0 Ag N^2 ib^2/d^3 = 5508.1 N/m "
+     "and 11.02 N/A", "listings' values in every preset"),
+    ("Ag", "Table 5.2: 3.28e-4 m^2; listings: 3.22e-4", "3.22e-4 (gives Table 5.2's own Kx)"),
+    ("imbalance frequency", "Eq. 5.5/5.19/5.41: Omega; listings: cos(wd 2 pi t) with wd = Omega in rad/s, "
+     "i.e. 2 pi Omega", "Omega in thesis / fe / thesis_table; 2 pi Omega in thesis_code / listing / fe_listing"),
+    ("imbalance size", "Table 5.1: u = 0.05 kg m; captions and listings: 0.005, 0.001 as an eccentricity",
+     "captions' values; at Omega they give millimetre responses beyond the air gap (rows marked 'gap')"),
+    ("sampled data", "listings: ode45 per 1/5000 s sample, control held, Euler adaptation, finite-difference "
+     "velocities", "one continuous augmented ODE (design card)"),
+)
+"""(topic, what the thesis' text and listings say, what rotorjax does) for every model of the
+thesis: SEED_NOTES.md and the README's "Where the thesis disagrees" table, summarised."""
 
 _C_JEFF = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]])
 
@@ -107,6 +135,7 @@ JEFFCOTT = ModelSpec(
     adr_nd=3,
     description="Jeffcott rotor with internal damping on PD-levitated AMBs (Section 5.1)",
     scenarios=SCENARIOS,
+    source_discrepancies=SOURCE_DISCREPANCIES,
     tune_scenario="fig6.4",
     title_parameters=("omega", "u", "ci"),
 )

@@ -2,9 +2,10 @@
 
 What runs
 ---------
-Figure 5.5 (onset of instability of the hub's PD loop over speed, per hub preset)
-and every Chapter 6 scenario (:mod:`rotorjax.scenarios`, Figures 6.1-6.33)
-under the selected presets of its model (default: all of them). Scenarios with a
+Every registered model's onset scenarios (``ModelSpec.onset_scenarios``; for the thesis
+models Figure 5.5, the onset of instability of the hub's PD loop over speed) and every
+scenario (:mod:`rotorjax.scenarios`, Figures 6.1-6.33) under the selected presets of its
+model (default: all of them). Scenarios with a
 claim on the synchronous response also get the closed form or the reference
 run the claim is judged against (below). Nothing is tuned: each scenario runs
 exactly as :meth:`rotorjax.scenarios.Scenario.build` defines it, from the
@@ -36,12 +37,24 @@ Claims (``Scenario.claim``)
   phasor, ``D`` the displacement map). Holds when the run is stable and the
   ratio is at least 0.5.
 
-Figure 5.5
-----------
-The thesis puts the onset "near 70 rad/s" and uses it: 70 rad/s is subcritical
-(Fig. 6.12, 6.14), 80 rad/s supercritical (Fig. 6.9, 6.13). A preset agrees
-when its first onset lies in [70, 80] rad/s (this bracket comes from the
-thesis' own scenarios, not from our numbers).
+Documented disagreements (``Scenario.disagreements``)
+-----------------------------------------------------
+Where a scenario records a :class:`rotorjax.models.Disagreement` for the preset, the row
+carries its cause (``disagreement``) and ``cause_check``: the disagreement's check
+(:mod:`rotorjax.models._causes`) evaluated on the scenario's loop and this run, i.e. an
+independent closed form (matrix exponential, harmonic steady state, eigenvalues, condition
+numbers) against its reference, whether the relation holds, and whether the numbers the cause
+states are the ones the check computes. A row whose check does not hold is marked
+:data:`CAUSE_FAILS` in the table and the list and does not count as matching the documented
+verdict (``matches_documented``).
+
+Onset scenarios (Figure 5.5)
+----------------------------
+An :class:`rotorjax.models.OnsetScenario` gives a speed grid and a bracket: a preset agrees
+when the first onset of instability of the model's loop without added control lies in it.
+The thesis puts the hub's onset "near 70 rad/s" and uses it: 70 rad/s is subcritical
+(Fig. 6.12, 6.14), 80 rad/s supercritical (Fig. 6.9, 6.13), so Figure 5.5's bracket is
+[70, 80] rad/s (from the thesis' own scenarios, not from our numbers).
 
 Outputs (:func:`write_report`)
 ------------------------------
@@ -55,19 +68,20 @@ always shows one run.
 Layout
 ------
 ``_select`` (which rows run), ``_run`` (jobs, batching by loop structure, ETDRK4 or
-diffrax), ``_claims`` (verdicts, claims, the Figure 5.5 row), ``_report`` (the row and
+diffrax), ``_claims`` (verdicts, claims, cause checks, the onset rows), ``_report`` (the row and
 report types, ``verdicts.json`` read back), ``_render`` (Markdown, HTML, figures, files),
 ``_study`` (:func:`reproduce`, which ties them together).
 """
 
 from __future__ import annotations
 
-from ._claims import FIG55_BRACKET, FIG55_SPEEDS, FIG55_STATEMENT, PERSISTENT_FRACTION
-from ._render import TABLE_COLUMNS, VERDICT_NOTE, render_html, render_markdown, verdict_table_md, write_report
-from ._report import SEED_DISCREPANCIES, OnsetRow, Report, Row, load_report, versions
-from ._select import FIG55, select
+from ._claims import PERSISTENT_FRACTION
+from ._render import (CAUSE_FAILS, TABLE_COLUMNS, VERDICT_NOTE, render_html, render_markdown, verdict_table_md,
+                      write_report)
+from ._report import OnsetRow, Report, Row, load_report, seed_discrepancies, versions
+from ._select import onset_scenarios, select
 from ._study import reproduce
 
-__all__ = ["FIG55", "OnsetRow", "Report", "Row", "load_report", "reproduce", "select", "verdict_table_md",
-           "render_markdown", "render_html", "write_report", "versions", "FIG55_BRACKET", "FIG55_SPEEDS",
-           "FIG55_STATEMENT", "PERSISTENT_FRACTION", "SEED_DISCREPANCIES", "TABLE_COLUMNS", "VERDICT_NOTE"]
+__all__ = ["CAUSE_FAILS", "OnsetRow", "Report", "Row", "load_report", "onset_scenarios", "reproduce", "select",
+           "verdict_table_md", "render_markdown", "render_html", "write_report", "versions", "PERSISTENT_FRACTION",
+           "seed_discrepancies", "TABLE_COLUMNS", "VERDICT_NOTE"]

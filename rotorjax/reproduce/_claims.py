@@ -1,5 +1,6 @@
 """Verdicts and claims: a scenario run's row (verdict, synchronous-response claim against its
-reference) and the Figure 5.5 row (onset of instability of the hub's PD loop)."""
+reference, the check of a documented disagreement's cause) and the row of an onset scenario
+(onset of instability of a model's loop without added control over speed, e.g. Figure 5.5)."""
 
 from __future__ import annotations
 
@@ -14,14 +15,7 @@ from ..loop import ClosedLoop
 from ..models import get_model
 from ._report import OnsetRow, Row
 from ._run import _Outcome
-from ._select import FIG55
 
-FIG55_BRACKET = (70.0, 80.0)
-"""rad/s: the thesis' subcritical (Fig. 6.12) and supercritical (Fig. 6.9) speeds around its onset."""
-FIG55_STATEMENT = ("Fig. 5.5: the PD-levitated hub becomes unstable near 70 rad/s (70 rad/s is subcritical in "
-                   "Fig. 6.12/6.14, 80 rad/s supercritical in Fig. 6.9/6.13).")
-FIG55_SPEEDS = (0.0, 200.0, 401)
-"""Speed grid of Figure 5.5: start, stop (rad/s), points."""
 PERSISTENT_FRACTION = 0.5
 """``sync_persistent``: the synchronous amplitude is at least this fraction of the forced response."""
 
@@ -41,15 +35,27 @@ def _forced_amplitude(loop: ClosedLoop) -> float:
 
 
 def _plant_parameters(model: str, plant) -> dict:
-    """The plant parameters a row reports (speed ``omega`` rad/s, imbalance ``u`` and the model's damping)."""
-    keys = {"jeffcott": ("omega", "u", "ci"), "flexhub": ("omega", "u", "cH"),
-            "flexshaft": ("omega", "u", "zeta")}[model]
-    return {k: float(getattr(plant, k)) for k in keys}
+    """The plant parameters a row reports: the model's ``title_parameters`` (speed ``omega`` rad/s,
+    imbalance ``u`` and, for the thesis models, their damping), SI units."""
+    return {k: float(getattr(plant, k)) for k in get_model(model).title_parameters}
 
 
 def _verdict(values: dict) -> str:
-    """``"stable"``/``"unstable"`` from a run's metric values (:func:`_metrics_dict`)."""
+    """``"stable"``, ``"unstable"`` or ``"undetermined"`` (a run whose numbers cannot decide:
+    status other than ``ok``/``reached_gap``) from a run's metric values (:func:`_metrics_dict`)."""
+    if not values["determined"]:
+        return "undetermined"
     return "unstable" if values["unstable"] else "stable"
+
+
+def _mm(v):
+    """m -> mm, None for an undefined (NaN) value."""
+    return None if v is None or not math.isfinite(v) else v * 1e3
+
+
+def _num(v):
+    """A finite float or None."""
+    return None if v is None or not math.isfinite(v) else v
 
 
 def _judge_claim(s, preset, loop, o: _Outcome, results: dict):
@@ -68,9 +74,9 @@ def _judge_claim(s, preset, loop, o: _Outcome, results: dict):
         ref = results.get((s.name, s.model, preset, "no_hp"))
         ref_what = "same loop with dH = 0"
         if ref is not None:
-            ref_unstable = bool(ref.values["unstable"])
-            ref_mm = ref.values["sync_amplitude"] * 1e3 if ref.values["t_final"] >= 1.0 else None
-            if sync_ok and ref_mm:
+            ref_unstable = bool(ref.values["unstable"]) and bool(ref.values["determined"])
+            ref_mm = _mm(ref.values["sync_amplitude"]) if ref.values["t_final"] >= 1.0 else None
+            if sync_ok and ref_mm and math.isfinite(m["sync_amplitude"]):
                 claim_ratio = m["sync_amplitude"] * 1e3 / ref_mm
             claim_holds = verdict == "stable" and (ref_unstable or (claim_ratio is not None and claim_ratio < 1))
             if ref_unstable:
@@ -79,7 +85,7 @@ def _judge_claim(s, preset, loop, o: _Outcome, results: dict):
         ref_what = "closed-form forced response of the linear loop"
         forced = _forced_amplitude(loop)
         ref_mm = forced * 1e3
-        if sync_ok and forced > 0:
+        if sync_ok and forced > 0 and math.isfinite(m["sync_amplitude"]):
             claim_ratio = m["sync_amplitude"] / forced
         claim_holds = verdict == "stable" and claim_ratio is not None and claim_ratio >= PERSISTENT_FRACTION
     return claim_holds, claim_ratio, ref_mm, ref_what
@@ -93,42 +99,46 @@ def _scenario_row(s, preset, loop, o: _Outcome, results: dict, params: dict, fig
     verdict = _verdict(m)
     sync_ok = m["t_final"] >= 1.0  # the synchronous fit needs a second of run
     claim_holds, claim_ratio, ref_mm, ref_what = _judge_claim(s, preset, loop, o, results)
+    d = s.disagreements.get(preset)
+    cause = d.as_dict(d.evaluate(loop, o)) if d is not None else None
     return Row(
         scenario=s.name, model=s.model, preset=preset, statement=s.statement, thesis_verdict=s.thesis_verdict,
         verdict=verdict, agree=verdict == s.thesis_verdict,
-        matches_documented=verdict == s.expected_verdict(preset),
-        gap_time=round(m["t_final"], 6) if o.stopped else None, max_displacement_mm=m["max_displacement"] * 1e3,
-        final_amplitude_mm=m["final_amplitude"] * 1e3,
-        sync_amplitude_mm=m["sync_amplitude"] * 1e3 if sync_ok else None, growth_rate=m["growth_rate"],
+        matches_documented=verdict == s.expected_verdict(preset) and (cause is None or cause["holds"]),
+        gap_time=round(m["t_final"], 6) if o.stopped else None, max_displacement_mm=_mm(m["max_displacement"]),
+        final_amplitude_mm=_mm(m["final_amplitude"]),
+        sync_amplitude_mm=_mm(m["sync_amplitude"]) if sync_ok else None, growth_rate=_num(m["growth_rate"]),
         settling_time=m["settling_time"] if (m["settled"] and verdict == "stable") else None,
         t_final=m["t_final"], parameters=params,
         controller={"kind": s.controller, "dG": s.dG, "dH": s.dH, "t_on_G": s.t_on_G, "t_on_H": s.t_on_H},
         claim=s.claim, claim_holds=claim_holds, claim_ratio=claim_ratio, claim_reference_mm=ref_mm,
-        claim_reference=ref_what, disagreement=s.disagreements.get(preset), notes=s.notes, figure=figure,
+        claim_reference=ref_what, disagreement=d.cause if d is not None else None, notes=s.notes, figure=figure,
+        cause_check=cause, status=m["status"], solver=o.solver,
     )
 
 
-def _figure_55(preset, fig_dir) -> OnsetRow:
-    """The Figure 5.5 row of hub ``preset``: onset speeds (rad/s) of the PD loop on the
-    :data:`FIG55_SPEEDS` grid against :data:`FIG55_BRACKET`; the plot goes into ``fig_dir``
-    (None: no figure)."""
+def _onset_row(onset, preset, fig_dir) -> OnsetRow:
+    """The row of onset scenario ``onset`` (:class:`rotorjax.models.OnsetScenario`) under ``preset``:
+    onset speeds (rad/s) of the model's loop without added control on the scenario's speed grid,
+    against its bracket; the plot goes into ``fig_dir`` (None: no figure)."""
     from ..analysis import max_real_part, onset_speeds
 
-    loop = ClosedLoop(get_model("flexhub").make_plant(preset))
-    start, stop, n = FIG55_SPEEDS
-    ws = np.linspace(start, stop, n)
+    loop = onset.loop(preset)
+    start, stop, n = onset.speeds
+    ws = np.linspace(start, stop, int(n))
     mr = np.asarray(max_real_part(loop, ws))
     on = tuple(float(v) for v in onset_speeds(loop, ws).speeds)
-    lo, hi = FIG55_BRACKET
+    lo, hi = onset.bracket
     agree = bool(on) and lo <= on[0] <= hi
-    verdict = ("onset " + ", ".join(f"{v:.3f}" for v in on) + " rad/s") if on else "no onset in 0-200 rad/s"
-    at = {f"{w:g}": float(np.asarray(max_real_part(loop, [w]))[0]) for w in (60.0, 70.0, 80.0, 120.0)}
+    verdict = ("onset " + ", ".join(f"{v:.3f}" for v in on) + " rad/s") if on else (
+        f"no onset in {start:g}-{stop:g} rad/s")
+    at = {f"{w:g}": float(np.asarray(max_real_part(loop, [w]))[0]) for w in onset.report_speeds}
     figure = None
     if fig_dir is not None:
         from ..plotting import plot_stability
 
-        figure = f"figures/{FIG55}_{preset}.png"
-        plot_stability(ws, mr, on, f"Fig. 5.5 ({preset}): max real part of the hub's PD loop",
+        figure = f"figures/{onset.name}_{preset}.png"
+        plot_stability(ws, mr, on, onset.title.format(preset=preset),
                        os.path.join(fig_dir, os.path.basename(figure)))
-    return OnsetRow(FIG55, "flexhub", preset, FIG55_STATEMENT, "onset near 70 rad/s", verdict, agree, on, at,
+    return OnsetRow(onset.name, onset.model, preset, onset.statement, onset.thesis_verdict, verdict, agree, on, at,
                     figure)

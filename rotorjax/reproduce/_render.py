@@ -13,10 +13,9 @@ import numpy as np
 
 from .. import scenarios
 from ..models import MODELS, get_model
-from ._claims import FIG55_BRACKET
-from ._report import SEED_DISCREPANCIES, OnsetRow, Report
+from ._report import OnsetRow, Report, seed_discrepancies
 from ._run import _Outcome
-from ._select import FIG55
+from ._select import onset_scenarios
 
 
 def _title(name, preset, params, s) -> str:
@@ -55,7 +54,12 @@ def _growth(r):
 def _verdict_text(r) -> str:
     if isinstance(r, OnsetRow):
         return r.verdict
-    return r.verdict + (f" (gap at {r.gap_time:.4g} s)" if r.gap_time is not None else "")
+    text = r.verdict + (f" (gap at {r.gap_time:.4g} s)" if r.gap_time is not None else "")
+    if r.verdict == "undetermined":
+        text += f" ({r.status})"
+    if getattr(r, "solver", None):
+        text += " [diffrax rerun: ETDRK4 step refused]"
+    return text
 
 
 def _claim_text(r) -> str:
@@ -68,26 +72,74 @@ def _claim_text(r) -> str:
     return f"{r.claim}: {held}{ratio}{ref}"
 
 
+CAUSE_FAILS = "CAUSE CHECK DOES NOT HOLD"
+"""Marks a documented disagreement whose cause check fails (table, list, HTML)."""
 VERDICT_NOTE = ("Verdict: unstable when a displacement reaches the air gap ('gap at': when, dated as the solver "
                 "line says) or the envelope grows faster than 0.1 1/s over the last second (README, 'The verdict'). "
                 "Sync. amplitude and growth: over the last second ('-' for runs shorter than 1 s). Settling: 5 % band "
                 "of the initial displacement ('-' if not settled). Claims: sync_reduced against the same loop with "
-                "dH = 0, sync_persistent against the closed-form forced response (ratio >= 0.5).")
+                "dH = 0, sync_persistent against the closed-form forced response (ratio >= 0.5). A documented "
+                "disagreement's cause is checked against an independent closed form ('cause check': measured vs "
+                "reference, and whether the stated relation holds; '" + CAUSE_FAILS + "' where not).")
 TABLE_COLUMNS = ("scenario", "model", "preset", "thesis says", "our verdict", "agrees", "max disp. [mm]",
                  "sync amp. [mm]", "growth [1/s]", "settling [s]", "claim", "why it differs")
 
 
+def _onset_why(r) -> str:
+    """Why an onset row disagrees: its first onset outside the scenario's bracket, with the
+    largest real part at the bracket's upper speed (rad/s, 1/s)."""
+    onset = onset_scenarios().get(r.scenario)
+    if onset is None:
+        return "onset outside the thesis' bracket"
+    lo, hi = onset.bracket
+    at = r.max_real_at.get(f"{hi:g}")
+    tail = f" (max Re at {hi:g} rad/s: {at:.3f} 1/s)" if at is not None else ""
+    return f"onset outside the thesis' {lo:g}-{hi:g} rad/s bracket" + tail
+
+
+def _cause_text(r) -> str:
+    """The cause check of a row's documented disagreement in one line ('' without one):
+    ``NAME: measured M vs reference R UNIT (relation): holds``, naming any number of the cause
+    that the check does not reproduce."""
+    c = r.cause_check
+    if c is None:
+        return ""
+
+    def num(v):
+        return "none" if v is None else f"{v:.4g}"
+
+    unit = f" {c['unit']}" if c["unit"] else ""
+    text = (f"{c['name']}: measured {num(c['measured'])}{unit} vs reference {num(c['reference'])}{unit} "
+            f"({c['relation']}): " + ("holds" if c["holds"] else "does not hold"))
+    off = [f"{k} stated {v['stated']}, computed {num(v['computed'])}"
+           for k, v in c.get("stated", {}).items() if not v["agrees"]]
+    if off:
+        text += "; numbers of the cause not reproduced: " + ", ".join(off)
+    return text
+
+
+def _cause_label(r) -> str:
+    """``"cause check"``, or :data:`CAUSE_FAILS` for a row whose cause check does not hold."""
+    return CAUSE_FAILS if r.cause_fails else "cause check"
+
+
+def _why(r) -> str:
+    """The 'why it differs' text of a scenario row: the documented cause with its check, an
+    undocumented disagreement, or a documented one that the run did not show."""
+    check = f" [{_cause_label(r)}: {_cause_text(r)}]" if r.cause_check is not None else ""
+    if not r.agree:
+        return r.disagreement + check if r.disagreement else _undocumented(r)
+    if r.disagreement:
+        return "(documented disagreement not seen: " + r.disagreement + check + ")"
+    return ""
+
+
 def _table_cells(r) -> list[str]:
     if isinstance(r, OnsetRow):
-        why = "" if r.agree else (f"onset outside the thesis' {FIG55_BRACKET[0]:g}-{FIG55_BRACKET[1]:g} rad/s bracket "
-                                  f"(max Re at 80 rad/s: {r.max_real_at['80']:.3f} 1/s)")
+        why = "" if r.agree else _onset_why(r)
         return [r.scenario, r.model, r.preset, r.thesis_verdict, r.verdict, "yes" if r.agree else "**no**",
                 "", "", "", "", "", why]
-    why = ""
-    if not r.agree:
-        why = r.disagreement or _undocumented(r)
-    elif r.disagreement:
-        why = "(documented disagreement not seen: " + r.disagreement + ")"
+    why = _why(r)
     return [r.scenario, r.model, r.preset, r.thesis_verdict, _verdict_text(r), "yes" if r.agree else "**no**",
             _f(r.max_displacement_mm), _f(r.sync_amplitude_mm, "{:.4f}"), _f(_growth(r)),
             _f(r.settling_time, "{:.2f}"), _claim_text(r), why]
@@ -99,12 +151,12 @@ def _undocumented(r) -> str:
     other = scenarios.get(r.scenario).disagreements
     text = "NOT DOCUMENTED for this preset in Scenario.disagreements"
     if other:
-        text += "; recorded for " + "; ".join(f"{p}: {t}" for p, t in other.items())
+        text += "; recorded for " + "; ".join(f"{p}: {d.cause}" for p, d in other.items())
     return text
 
 
 def _ordered(report):
-    """Rows in thesis order: Figure 5.5 first, then each scenario with its presets."""
+    """Rows in thesis order: the onset rows (Figure 5.5) first, then each scenario with its presets."""
     return list(report.onsets) + list(report.rows)
 
 
@@ -120,14 +172,19 @@ def verdict_table_md(report: Report) -> str:
 def _summary_lines(report: Report) -> list[str]:
     n_doc = sum(r.matches_documented for r in report.rows)
     bad = [r for r in _ordered(report) if not r.agree]
-    undocumented = [r for r in report.rows if not r.matches_documented]
+    undocumented = [r for r in report.rows if not r.matches_documented and not r.cause_fails]
+    checked = [r for r in report.rows if r.cause_check is not None]
+    failing = [r for r in checked if r.cause_fails]
     lines = [
         f"{report.n_agree} of {report.n_total} rows agree with the thesis' verdict; "
         f"{len(bad)} do not (listed below with the numbers and the cause we documented).",
         f"{n_doc} of {len(report.rows)} scenario rows give the verdict `Scenario.expected_verdict` records "
-        "(the thesis' one, or the documented disagreement); "
+        "(the thesis' one, or the documented disagreement, whose cause check holds); "
         + ("none differ from it." if not undocumented else
            "these differ from it: " + ", ".join(f"{r.scenario} ({r.preset})" for r in undocumented) + "."),
+        f"{len(checked)} documented disagreements have their cause checked against an independent closed form; "
+        + ("every check holds." if not failing else
+           f"{CAUSE_FAILS} for: " + ", ".join(f"{r.scenario} ({r.preset})" for r in failing) + "."),
     ]
     return lines
 
@@ -155,12 +212,14 @@ def render_markdown(report: Report, figures=True) -> str:
         else:
             out.append(f"- **{r.scenario} ({r.preset})**: thesis: {r.thesis_verdict}; ours: {_verdict_text(r)}, "
                        f"max displacement {_f(r.max_displacement_mm)} mm, growth {_f(_growth(r))} 1/s. "
-                       f"Why: {r.disagreement or _undocumented(r)}.")
+                       f"Why: {r.disagreement or _undocumented(r)}."
+                       + (f" {'Cause check' if not r.cause_fails else CAUSE_FAILS}: {_cause_text(r)}."
+                          if r.cause_check is not None else ""))
     out += ["", "## Presets used", "", "| model/preset | what it reads the thesis as |", "|---|---|"]
     out += [f"| {k} | {_md_escape(v)} |" for k, v in report.presets.items()]
     out += ["", "## Where the thesis disagrees with itself (seed notes), and what each preset does", "",
             "| topic | thesis text / listings | rotorjax |", "|---|---|---|"]
-    out += [f"| {t} | {_md_escape(a)} | {_md_escape(b)} |" for t, a, b in SEED_DISCREPANCIES]
+    out += [f"| {t} | {_md_escape(a)} | {_md_escape(b)} |" for t, a, b in seed_discrepancies()]
     out += ["", "## Versions", "", "| package | version |", "|---|---|"]
     out += [f"| {k} | {v} |" for k, v in report.versions.items()]
     out += ["", f"Run time: {report.run_time_s:.1f} s.", ""]
@@ -174,7 +233,8 @@ def render_markdown(report: Report, figures=True) -> str:
 
 _CSS = """body{font-family:sans-serif;margin:1.5em;max-width:1600px}table{border-collapse:collapse;font-size:12px}
 td,th{border:1px solid #bbb;padding:3px 5px;vertical-align:top}th{background:#eee;position:sticky;top:0}
-tr.no td{background:#fde8e8}td.why{max-width:420px}img{max-width:700px;border:1px solid #ddd}
+tr.no td{background:#fde8e8}td.why{max-width:420px}td.cause-fails{color:#a00;font-weight:bold}
+img{max-width:700px;border:1px solid #ddd}
 .figs{display:flex;flex-wrap:wrap;gap:10px}.fig{width:710px}.fig p{margin:2px;font-size:12px}"""
 
 
@@ -195,17 +255,20 @@ def render_html(report: Report, out_dir: str | None = None) -> str:
         anchor = f"{r.scenario}_{r.preset}"
         h.append(f"<tr class='{'yes' if r.agree else 'no'}' data-scenario='{e(r.scenario)}' "
                  f"data-preset='{e(r.preset)}'>")
+        fails = getattr(r, "cause_fails", False)
         for i, c in enumerate(cells):
             if i == 0 and r.figure:
                 h.append(f"<td><a href='#fig-{e(anchor)}'>{e(c)}</a></td>")
+            elif i == len(cells) - 1:
+                h.append(f"<td class='{'why cause-fails' if fails else 'why'}'>{e(c)}</td>")
             else:
-                h.append(f"<td{' class=why' if i == len(cells) - 1 else ''}>{e(c)}</td>")
+                h.append(f"<td>{e(c)}</td>")
         h.append("</tr>")
     h += ["</tbody></table>", "<h2>Presets used</h2><table><tr><th>model/preset</th><th>reading</th></tr>"]
     h += [f"<tr><td>{e(k)}</td><td>{e(v)}</td></tr>" for k, v in report.presets.items()]
     h += ["</table>", "<h2>Where the thesis disagrees with itself (seed notes)</h2>",
           "<table><tr><th>topic</th><th>thesis text / listings</th><th>rotorjax</th></tr>"]
-    h += [f"<tr><td>{e(t)}</td><td>{e(a)}</td><td>{e(b)}</td></tr>" for t, a, b in SEED_DISCREPANCIES]
+    h += [f"<tr><td>{e(t)}</td><td>{e(a)}</td><td>{e(b)}</td></tr>" for t, a, b in seed_discrepancies()]
     h += ["</table>", "<h2>Versions</h2><table>"]
     h += [f"<tr><td>{e(k)}</td><td>{e(str(v))}</td></tr>" for k, v in report.versions.items()]
     h += ["</table>", f"<p>Run time: {report.run_time_s:.1f} s.</p>", "<h2>Figures</h2><div class='figs'>"]
@@ -238,7 +301,7 @@ def _remove_stale_figures(report: Report, out_dir: str) -> list:
     if not os.path.isdir(fig_dir):
         return []
     keep = {os.path.basename(r.figure) for r in report.rows + report.onsets if r.figure}
-    known = set(scenarios.names()) | {FIG55}
+    known = set(scenarios.names()) | set(onset_scenarios())
     presets = {p for m in MODELS for p in get_model(m).presets}
     removed = []
     for name in sorted(os.listdir(fig_dir)):

@@ -16,29 +16,18 @@ import numpy as np
 _SCHEMA = "rotorjax.reproduce/1"
 """``schema`` of ``verdicts.json``."""
 
-SEED_DISCREPANCIES = (
-    ("Kx, Ki", "Eq. 3.6/3.9 carry a factor 4; the listings (and Table 5.2) use mu0 Ag N^2 ib^2/d^3 = 5508.1 N/m "
-     "and 11.02 N/A", "listings' values in every preset"),
-    ("Ag", "Table 5.2: 3.28e-4 m^2; listings: 3.22e-4", "3.22e-4 (gives Table 5.2's own Kx)"),
-    ("imbalance frequency", "Eq. 5.5/5.19/5.41: Omega; listings: cos(wd 2 pi t) with wd = Omega in rad/s, "
-     "i.e. 2 pi Omega", "Omega in thesis / fe / thesis_table; 2 pi Omega in thesis_code / listing / fe_listing"),
-    ("imbalance size", "Table 5.1: u = 0.05 kg m; captions and listings: 0.005, 0.001 as an eccentricity",
-     "captions' values; at Omega they give millimetre responses beyond the air gap (rows marked 'gap')"),
-    ("hub Kd", "flexhub10.m assigns Kd twice (position stiffness 10 N/m, PD 1000/10): onset 74.6 rad/s; "
-     "Table 5.2 in the Eq. 5.6 convention: onset 91.4 rad/s", "thesis = Table 5.2, thesis_code = listing"),
-    ("hub dG, dH units", "flexhub10.m: DG = 1500e6, DH = -100; captions: 1500, 100",
-     "caption units, dG x 1e6, dH with the sign ADR theory asks for"),
-    ("hub observer", "Eq. 5.53/5.54 poles -1000..-4000 with L = I: cond[C; T] ~ 2e9; flexhub10.m feeds it the "
-     "total current", "printed observer in thesis / thesis_code; the *_conditioned presets use poles -100..-400"),
-    ("shaft modes", "Table 5.3: flexible modes 39.6 and 95.6 rad/s; an FE of the ANSYS input (Appendix I) gives "
-     "95.7 and 233.9", "fe / fe_listing: our FE; thesis_table / listing: Table 5.3"),
-    ("shaft AMB on flexible modes", "Eq. 5.66: AMB forces on all modes; Model.m: rigid-body modes only",
-     "fe / thesis_table: all modes; listing / fe_listing: rigid only"),
-    ("sampled data", "listings: ode45 per 1/5000 s sample, control held, Euler adaptation, finite-difference "
-     "velocities", "one continuous augmented ODE (design card)"),
-)
-"""(topic, what the thesis' text and listings say, what rotorjax does): SEED_NOTES.md and the README's
-"Where the thesis disagrees" table, summarised."""
+def seed_discrepancies() -> tuple:
+    """``(topic, what the source's text and listings say, what rotorjax does)`` over every
+    registered model (``ModelSpec.source_discrepancies``), each topic once, in registration order."""
+    from ..models import get_model, model_names
+
+    seen, out = set(), []
+    for m in model_names():
+        for topic, source, ours in get_model(m).source_discrepancies:
+            if topic not in seen:
+                seen.add(topic)
+                out.append((topic, source, ours))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -61,16 +50,23 @@ class Row(_Checked):
 
     Lengths in mm, rates in 1/s, times in s. ``gap_time``: when the run reached the
     air gap (None if it did not). ``claim_ratio``: see :mod:`rotorjax.reproduce`.
-    ``matches_documented``: our verdict equals :meth:`Scenario.expected_verdict`, i.e.
-    any disagreement with the thesis is the documented one.
+    ``disagreement``: the documented cause (:attr:`rotorjax.models.Disagreement.cause`) where
+    the scenario records one for this preset; ``cause_check``: its check evaluated on this run
+    (:meth:`rotorjax.models.Disagreement.as_dict`: ``name``, ``measured``, ``reference``,
+    ``holds``, ``relation``, ``unit``, ``values``, ``stated``; None without a disagreement).
+    ``status``: the run's status (:data:`rotorjax.metrics.STATUS_NAMES`); ``solver``: how the run
+    was integrated where it differs from the study's solver (None: the study's).
+    ``matches_documented``: our verdict equals :meth:`Scenario.expected_verdict` and, where a
+    disagreement is documented, its cause check holds: any disagreement with the thesis is
+    the documented one, for the documented reason.
     """
 
     matches_documented: bool
     gap_time: float | None
-    max_displacement_mm: float
-    final_amplitude_mm: float
+    max_displacement_mm: float | None
+    final_amplitude_mm: float | None
     sync_amplitude_mm: float | None
-    growth_rate: float
+    growth_rate: float | None
     settling_time: float | None
     t_final: float
     parameters: dict
@@ -83,11 +79,21 @@ class Row(_Checked):
     disagreement: str | None = None
     notes: str = ""
     figure: str | None = None
+    cause_check: dict | None = None
+    status: str = "ok"
+    solver: str | None = None
+
+    @property
+    def cause_fails(self) -> bool:
+        """A disagreement is documented for this row and its cause check does not hold."""
+        return self.cause_check is not None and not self.cause_check["holds"]
 
 
 @dataclass(frozen=True)
 class OnsetRow(_Checked):
-    """Figure 5.5 under one hub preset: onset speeds (rad/s) of the PD loop, agreement with the thesis."""
+    """An onset scenario (:class:`rotorjax.models.OnsetScenario`, e.g. Figure 5.5) under one preset
+    of its model: onset speeds (rad/s) of the loop without added control, agreement with the thesis;
+    ``max_real_at``: ``{speed: largest real part, 1/s}`` at the scenario's report speeds."""
 
     onset_speeds: tuple
     max_real_at: dict
@@ -110,12 +116,12 @@ class Report:
 
     @property
     def n_agree(self) -> int:
-        """Rows (scenario and Figure 5.5) whose verdict agrees with the thesis'."""
+        """Rows (scenario and onset) whose verdict agrees with the thesis'."""
         return sum(r.agree for r in self.rows + self.onsets)
 
     @property
     def n_total(self) -> int:
-        """All rows, scenario and Figure 5.5."""
+        """All rows, scenario and onset."""
         return len(self.rows) + len(self.onsets)
 
     def as_dict(self) -> dict:
@@ -129,10 +135,12 @@ class Report:
             "selection": self.selection,
             "presets": self.presets,
             "summary": {"rows": self.n_total, "agree": self.n_agree, "scenario_rows": len(self.rows),
-                        "matches_documented": sum(r.matches_documented for r in self.rows)},
+                        "matches_documented": sum(r.matches_documented for r in self.rows),
+                        "cause_checks": sum(r.cause_check is not None for r in self.rows),
+                        "cause_checks_failing": sum(r.cause_fails for r in self.rows)},
             "figure_5_5": [dataclasses.asdict(r) for r in self.onsets],
             "scenarios": [dataclasses.asdict(r) for r in self.rows],
-            "seed_discrepancies": [{"topic": t, "thesis": a, "rotorjax": b} for t, a, b in SEED_DISCREPANCIES],
+            "seed_discrepancies": [{"topic": t, "thesis": a, "rotorjax": b} for t, a, b in seed_discrepancies()],
         }
 
 

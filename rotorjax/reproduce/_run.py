@@ -13,8 +13,8 @@ import numpy as np
 
 from .. import etd
 from ..loop import ClosedLoop
-from ..metrics import Metrics
-from ..simulate import simulate
+from ..metrics import STATUS_NAMES, Metrics
+from ..simulate import SolverSettings, simulate
 from ._select import _all_names
 
 
@@ -36,7 +36,7 @@ class _Outcome:
     valid: np.ndarray
     labels: tuple
     stopped: bool
-    finite: bool
+    solver: str | None = None
 
 
 @dataclass
@@ -51,12 +51,15 @@ class _Job:
 
 
 _METRIC_NAMES = ("max_displacement", "final_amplitude", "sync_amplitude", "growth_rate", "unstable", "t_final",
-                 "settling_time", "settled")
+                 "settling_time", "settled", "determined")
 
 
 def _metrics_dict(m: Metrics) -> dict:
-    """The scalar metrics of one run as Python floats and bools."""
-    return {k: np.asarray(getattr(m, k)).item() for k in _METRIC_NAMES}
+    """The scalar metrics of one run as Python floats and bools (NaN where undefined), with
+    ``status`` its name (:data:`rotorjax.metrics.STATUS_NAMES`)."""
+    out = {k: np.asarray(getattr(m, k)).item() for k in _METRIC_NAMES}
+    out["status"] = STATUS_NAMES[int(np.asarray(m.status))]
+    return out
 
 
 def _structure_key(job: _Job):
@@ -81,36 +84,36 @@ def _run_group_etd(jobs, settings) -> list[_Outcome]:
     for i, j in enumerate(jobs):
         mi = jax.tree.map(lambda a: a[i], metrics)
         m = _metrics_dict(mi)
-        # a run frozen at the gap after a few steps has no synchronous fit (NaN); it is not used then
-        finite = bool(np.all(np.isfinite(disp[i]))) and all(
-            np.isfinite(v) for k, v in m.items() if k != "sync_amplitude" or m["t_final"] >= 1.0)
         out.append(_Outcome(mi, m, ts, disp[i], ts <= m["t_final"] + 0.5 * float(settings.dt),
-                            j.loop.plant.displacement_labels, bool(stopped[i]), finite))
+                            j.loop.plant.displacement_labels, bool(stopped[i])))
     return out
 
 
 _SIM = jax.jit(simulate, static_argnums=(2, 3))
 
 
-def _run_group_diffrax(jobs, settings) -> list[_Outcome]:
+def _run_group_diffrax(jobs, settings, solver: str | None = None) -> list[_Outcome]:
     out = []
     for j in jobs:
         r = _SIM(j.loop, jnp.asarray(j.x0, dtype=float), float(j.t_end), settings)
-        if not bool(r.success):
-            raise RuntimeError(f"diffrax did not finish {j.key} (max_steps reached)")
         metrics = jax.tree.map(np.asarray, r.metrics)
-        disp = np.asarray(r.displacements)
-        out.append(_Outcome(metrics, _metrics_dict(metrics), np.asarray(r.ts), disp, np.asarray(r.valid),
-                            j.loop.plant.displacement_labels, bool(r.stopped), bool(np.all(np.isfinite(disp)))))
+        out.append(_Outcome(metrics, _metrics_dict(metrics), np.asarray(r.ts), np.asarray(r.displacements),
+                            np.asarray(r.valid), j.loop.plant.displacement_labels, bool(r.stopped), solver))
     return out
+
+
+RERUN_SETTINGS = SolverSettings()
+"""The adaptive reference (diffrax Tsit5, rtol 1e-8, atol 1e-12) a study falls back to for a run
+whose fixed ETDRK4 step the step guard refused (status ``step_unstable``)."""
 
 
 def _run_jobs(jobs, settings, progress, done0, total, t0) -> dict:
     """Run ``jobs`` grouped by loop structure (one compiled program per group); ``{job.key: _Outcome}``.
 
     ``progress(done, total, message)`` (or None) hears of each group, counting on from ``done0``;
-    ``t0``: the study's start (``time.perf_counter()``, s). Raises ``RuntimeError`` for a run that
-    produced NaN or inf.
+    ``t0``: the study's start (``time.perf_counter()``, s). Runs whose fixed ETDRK4 step is
+    refused (status ``step_unstable``) are rerun with :data:`RERUN_SETTINGS`; a run that is still
+    not determined (``nonfinite``, ``max_steps``) keeps its status and verdict ``undetermined``.
     """
     groups: dict = {}
     for j in jobs:
@@ -124,9 +127,17 @@ def _run_jobs(jobs, settings, progress, done0, total, t0) -> dict:
         label = f"{group[0].key[1]} batch {gi + 1}/{len(groups)}: {len(group)} runs ({names[0]}..{names[-1]})"
         if progress is not None:
             progress(done, total, "running " + label)
-        for j, o in zip(group, runner(group, settings)):
-            if not o.finite:
-                raise RuntimeError(f"{j.key[0]} ({j.key[2]}): the run produced NaN or inf; use a smaller step")
+        outcomes = runner(group, settings)
+        refused = [k for k, o in enumerate(outcomes) if o.values["status"] == "step_unstable"]
+        if refused:
+            # a numerical failure is never a verdict: rerun with the adaptive reference
+            note = "diffrax Tsit5 (the fixed ETDRK4 step was refused by the step guard)"
+            if progress is not None:
+                progress(done, total, f"rerunning {len(refused)} run(s) of {label} with diffrax: "
+                                      "ETDRK4 step refused")
+            for k, o in zip(refused, _run_group_diffrax([group[k] for k in refused], RERUN_SETTINGS, note)):
+                outcomes[k] = o
+        for j, o in zip(group, outcomes):
             results[j.key] = o
         done += len(group)
         if progress is not None:

@@ -5,10 +5,13 @@ from __future__ import annotations
 import fnmatch
 
 from .. import scenarios
-from ..models import MODELS, get_model
+from ..models import MODELS, get_model, model_names
 
-FIG55 = "fig5.5"
-"""Name of the Figure 5.5 row (hub onset of instability)."""
+
+def onset_scenarios() -> dict:
+    """``{name: OnsetScenario}`` over every registered model (``ModelSpec.onset_scenarios``),
+    in registration order."""
+    return {o.name: o for m in model_names() for o in get_model(m).onset_scenarios}
 
 
 def _matches(name: str, patterns) -> bool:
@@ -23,8 +26,8 @@ def _matches(name: str, patterns) -> bool:
 
 
 def _all_names() -> tuple[str, ...]:
-    """Every row name in thesis order: Figure 5.5, then the scenarios."""
-    return (FIG55,) + scenarios.names()
+    """Every row name in thesis order: the onset scenarios (Figure 5.5), then the scenarios."""
+    return tuple(onset_scenarios()) + scenarios.names()
 
 
 def _split(values) -> list[str]:
@@ -54,17 +57,19 @@ def select(presets=None, only=None) -> list[tuple[str, str, str]]:
         if p not in known:
             raise ValueError(f"unknown preset {p!r}; known: {', '.join(known)}")
     patterns = _split(only)
+    onsets = onset_scenarios()
     out = []
     for name in _all_names():
         if patterns and not _matches(name, patterns):
             continue
-        model = "flexhub" if name == FIG55 else scenarios.get(name).model
+        model = onsets[name].model if name in onsets else scenarios.get(name).model
         spec = get_model(model)
         for preset in spec.presets:
             if not wanted or preset in wanted:
                 out.append((name, model, preset))
     if not out:
         what = f"--only {','.join(patterns)!s}" if patterns else "the study"
+        names = _all_names()
         raise ValueError(f"nothing to run: {what} with presets {','.join(wanted) or 'all'} matches no scenario; "
-                         f"names: {FIG55}, fig6.1 ... fig6.33")
+                         f"names: {names[0]}, {names[1]} ... {names[-1]}")
     return out

@@ -14,11 +14,11 @@ from .. import etd, scenarios
 from ..models import get_model
 from ..params import parameter_names, set_params
 from ..simulate import SolverSettings
-from ._claims import _figure_55, _plant_parameters, _scenario_row
+from ._claims import _onset_row, _plant_parameters, _scenario_row
 from ._render import _plot_run, write_report
 from ._report import Report, versions
 from ._run import _Job, _run_jobs, _solver_text
-from ._select import FIG55, _split, select
+from ._select import _split, onset_scenarios, select
 
 
 def _prepare_out_dir(out_dir: str) -> str:
@@ -40,7 +40,8 @@ def reproduce(
     settings: etd.ETDRK4 | SolverSettings = etd.ETDRK4(),
     progress: Callable[[int, int, str], None] | None = None,
 ) -> Report:
-    """Run Figure 5.5 and the Chapter 6 scenarios; write figures and reports into ``out_dir``.
+    """Run the onset scenarios (Figure 5.5) and the scenarios (Chapter 6) of every registered
+    model; write figures and reports into ``out_dir``.
 
     Parameters
     ----------
@@ -66,8 +67,9 @@ def reproduce(
 
     jobs, rows_in = [], []
     onsets = []
+    onset_table = onset_scenarios()
     for name, model, preset in chosen:
-        if name == FIG55:
+        if name in onset_table:
             continue
         s = scenarios.get(name)
         spec = get_model(model)
@@ -77,15 +79,15 @@ def reproduce(
         if s.claim == "sync_reduced" and "dH" in parameter_names(loop):
             jobs.append(_Job((name, model, preset, "no_hp"), set_params(loop, {"dH": 0.0}), x0, s.t_end))
         rows_in.append((s, preset, loop))
-    total = len(jobs) + sum(1 for n, *_ in chosen if n == FIG55)
+    total = len(jobs) + sum(1 for n, *_ in chosen if n in onset_table)
     if progress is not None:
         progress(0, total, f"built {len(jobs)} runs in {time.perf_counter() - t0:.0f} s")
     done = 0
     for name, model, preset in chosen:
-        if name == FIG55:
+        if name in onset_table:
             if progress is not None:
-                progress(done, total, f"Figure 5.5: onset speeds of the hub's PD loop ({preset})")
-            onsets.append(_figure_55(preset, fig_dir))
+                progress(done, total, f"{name}: onset speeds of the {model} loop without added control ({preset})")
+            onsets.append(_onset_row(onset_table[name], preset, fig_dir))
             done += 1
     results = _run_jobs(jobs, settings, progress, done, total, t0)
 
