@@ -39,6 +39,7 @@ from .models import MODELS, ModelSpec, Preset, Scenario, fe_rotor_model, get_mod
 from .params import get_param, parameter_names, set_params
 from .plants import AbstractPlant, FlexHubPlant, FlexShaftPlant, JeffcottPlant, ParamSpec
 from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate
+from ._solution import AbstractIntegrator, Solution
 from .etd import ETDRK4, ETDResult
 from .sweep import grid_points, run_points, sweep
 from . import reproduce, tuning  # noqa: E402  (submodules: rotorjax.tuning.tune, rotorjax.reproduce.reproduce)

@@ -95,15 +95,17 @@ displacements (for plots, gradients through ``lax.scan``).
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
-from jaxtyping import Array, Bool, Float
 
 from ._linalg import mv
+from ._solution import AbstractIntegrator, Solution
 from ._validate import check_finite, check_positive
-from .metrics import BIN, Metrics, MetricsAccumulator
+from .metrics import BIN, MetricsAccumulator
 
 STEP_ERROR_TOL = 0.1
 """Default ``ETDRK4.max_step_error``: the largest embedded error estimate of one step's
@@ -128,7 +130,7 @@ def _step_candidates():
 _STEP_CANDIDATES = _step_candidates()
 
 
-class ETDRK4(eqx.Module):
+class ETDRK4(AbstractIntegrator):
     """Settings of the fixed-step exponential integrator (see module docstring).
 
     Parameters
@@ -159,33 +161,20 @@ class ETDRK4(eqx.Module):
     def steps_per_bin(self) -> int:
         return int(round(BIN / self.dt))
 
+    batched: ClassVar[bool] = True
 
-class ETDResult(eqx.Module):
-    """Outcome of :func:`run` (leading batch axes under ``vmap``).
+    def run(self, loop, x0, t_end: float, save_series: bool = False) -> Solution:
+        """:func:`rotorjax.etd.run` with these settings."""
+        return run(loop, x0, t_end, self, save_series)
 
-    Attributes
-    ----------
-    metrics : :class:`rotorjax.Metrics` (accumulated during the run).
-    final_state : (n_states,) plant state at ``t_final`` (the stop state of a stopped run).
-    final_controller_state : controller state pytree at ``t_final``.
-    stopped : bool, the run reached the clearance and was frozen there.
-    steps : int, steps taken.
-    dt_suggested : s, the step to rerun with where ``metrics.status`` is ``step_unstable``
-        (module docstring, "Step guard"); NaN elsewhere.
-    step_error : the largest ``eps_n`` of the run (a fraction of the clearance), including
-        the step the guard refused.
-    displacements : (N + 1, k) sampled displacements at ``k dt`` (only with
-        ``save_series=True``, else None; held at the stop value after a stop).
-    """
+    def describe(self) -> str:
+        """``"ETDRK4, fixed step ... ms"`` and the step guard's bound."""
+        return f"ETDRK4, fixed step {self.dt * 1e3:g} ms, step guard at {self.max_step_error:g}"
 
-    metrics: Metrics
-    final_state: Float[Array, "... n"]
-    final_controller_state: object
-    stopped: Bool[Array, "..."]
-    steps: Array
-    dt_suggested: Float[Array, "..."]
-    step_error: Float[Array, "..."]
-    displacements: Float[Array, "... N k"] | None = None
+
+ETDResult = Solution
+"""The result of :func:`run`: a :class:`rotorjax.Solution` (``ts``/``displacements``/``valid``
+only with ``save_series=True``; ``states`` and ``controller_states`` are not kept)."""
 
 
 def phi_functions(Z):
@@ -442,7 +431,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
 
     Returns
     -------
-    :class:`ETDResult`. Pure and traceable: ``jax.vmap`` runs grids. A step whose new
+    :class:`rotorjax.Solution`. Pure and traceable: ``jax.vmap`` runs grids. A step whose new
     state is not finite, or that the step guard refuses, is not taken: the run is
     frozen before it (status ``nonfinite`` / ``step_unstable``, :mod:`rotorjax.metrics`).
     """
@@ -499,7 +488,12 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     rho = spectral_radius(loop, k_s.astype(x.dtype) * h, x_s, c_s)
     limit = jnp.minimum(h / 2, STEP_TARGET / jnp.where(rho > 0, rho, jnp.inf))
     dt_suggested = jnp.where(refused, _nice_step(limit), jnp.nan)
-    return ETDResult(
+    ts = valid = None
+    if save_series:
+        ts = jnp.arange(n_steps + 1, dtype=x.dtype) * h
+        valid = ts <= k.astype(x.dtype) * h + 0.5 * h
+    return Solution(
         metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k,
-        dt_suggested=dt_suggested, step_error=err_max, displacements=series,
+        dt_suggested=dt_suggested, step_error=err_max, displacements=series, ts=ts, valid=valid,
+        labels=plant.displacement_labels,
     )

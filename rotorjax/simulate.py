@@ -40,14 +40,14 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import optimistix as optx
-from jaxtyping import Array, Bool, Float
 
+from ._solution import AbstractIntegrator, Solution, no_value
 from ._validate import check_finite, check_positive
 from .loop import ClosedLoop
-from .metrics import Metrics, compute_metrics
+from .metrics import compute_metrics
 
 
-class SolverSettings(eqx.Module):
+class SolverSettings(AbstractIntegrator):
     """How the augmented ODE is integrated.
 
     Parameters
@@ -80,33 +80,18 @@ class SolverSettings(eqx.Module):
         if int(self.max_steps) < 1:
             raise ValueError(f"SolverSettings.max_steps must be >= 1, got {self.max_steps}")
 
+    def run(self, loop, x0, t_end: float, save_series: bool = True) -> Solution:
+        """The adaptive diffrax run (:func:`simulate`); the sampled series is always saved."""
+        return _run_diffrax(self, loop, x0, t_end)
 
-class SimulationResult(eqx.Module):
-    """One run (or a grid of runs, with leading batch axes on every array).
+    def describe(self) -> str:
+        """``"diffrax <solver>, rtol ..., atol ..."``."""
+        return (f"diffrax {type(self.solver).__name__}, adaptive steps (PID {self.pcoeff:g}/{self.icoeff:g}), "
+                f"rtol {self.rtol:g}, atol {self.atol:g} m")
 
-    Attributes
-    ----------
-    ts : (N,) sample times, s.
-    states : (N, n_states) plant states at ``ts`` (held at the stop state after a stop).
-    controller_states : pytree of controller states at ``ts`` (e.g. ADRState with Gp (N, m, p)).
-    displacements : (N, k) displacement signals, m, labelled by ``labels``.
-    valid : (N,) bool, samples inside the integrated interval.
-    metrics : :class:`rotorjax.Metrics` (with the run's status).
-    stopped : bool, the run reached the clearance and was stopped early (on the gap).
-    steps : number of accepted solver steps.
-    success : bool, the solver finished (or stopped on the clearance event).
-    """
 
-    ts: Float[Array, "... N"]
-    states: Float[Array, "... N n"]
-    controller_states: object
-    displacements: Float[Array, "... N k"]
-    valid: Bool[Array, "... N"]
-    metrics: Metrics
-    stopped: Bool[Array, "..."]
-    steps: Array
-    success: Bool[Array, "..."]
-    labels: tuple[str, ...] = eqx.field(static=True)
+SimulationResult = Solution
+"""The result of :func:`simulate`: a :class:`rotorjax.Solution`."""
 
 
 def default_initial_state(plant):
@@ -134,8 +119,8 @@ def simulate(
     loop: ClosedLoop,
     x0=None,
     t_end: float = 5.0,
-    settings: SolverSettings = SolverSettings(),
-) -> SimulationResult:
+    settings: AbstractIntegrator = None,
+) -> Solution:
     """Integrate the augmented closed-loop ODE from ``t = 0`` to ``t_end``.
 
     Parameters
@@ -145,17 +130,27 @@ def simulate(
         :func:`default_initial_state`. Controller states start at their
         ``init_state`` (zero gains for ADR).
     t_end : end time, s (> 0, static: a grid shares one ``t_end``).
-    settings : :class:`SolverSettings`.
+    settings : the integrator (:class:`rotorjax.AbstractIntegrator`): :class:`SolverSettings`
+        (adaptive diffrax, default) or :class:`rotorjax.ETDRK4` (fixed step; the series is saved).
 
     Returns
     -------
-    :class:`SimulationResult` with metrics and the verdict.
+    :class:`rotorjax.Solution` with the sampled series, metrics and the verdict.
 
     The function is pure and traceable: ``jax.vmap`` over a batch of loops
     (see :func:`rotorjax.sweep`) and ``jax.grad`` of any metric work.
     """
+    settings = SolverSettings() if settings is None else settings
+    if not isinstance(settings, AbstractIntegrator):
+        raise ValueError(f"simulate: settings must be an integrator (SolverSettings, ETDRK4), "
+                         f"got {type(settings).__name__}")
     if x0 is None:
         x0 = default_initial_state(loop.plant)
+    return settings.run(loop, x0, t_end, True)
+
+
+def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float) -> Solution:
+    """The adaptive diffrax run of :class:`SolverSettings` (see :func:`simulate`)."""
     _check_run(loop, x0, t_end)
     t_end = float(t_end)
     n = int(round(t_end * settings.sample_rate))
@@ -215,7 +210,8 @@ def simulate(
     finite = _finite_tree(loop.vector_field(0.0, y0)) & _finite_tree((xs, cs, x_end, c_end)) & jnp.isfinite(t_stop)
     metrics = compute_metrics(ts_m, disp_m, valid_m, plant.synchronous_frequency, plant.clearance,
                               allow_short=settings.allow_short, max_steps=max_steps, nonfinite=~finite)
-    return SimulationResult(
+    del success  # the status carries it (Solution.success)
+    return Solution(
         ts=ts,
         states=xs,
         controller_states=cs,
@@ -224,6 +220,9 @@ def simulate(
         metrics=metrics,
         stopped=stopped,
         steps=sol.stats["num_accepted_steps"],
-        success=success,
+        final_state=x_end,
+        final_controller_state=jax.tree.map(lambda e: e[0], c_end),
+        dt_suggested=no_value(t_stop),
+        step_error=no_value(t_stop),
         labels=plant.displacement_labels,
     )

@@ -7,11 +7,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import etd
 from ._devices import _default_batch_size, _gather, _map_points, _over_devices, _shard, use_cpu_cores  # noqa: F401
 from .loop import ClosedLoop
 from .params import set_params, validated
-from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate
+from .simulate import SolverSettings, default_initial_state
 
 
 def grid_points(grid: dict) -> tuple[dict, tuple[int, ...]]:
@@ -33,15 +32,8 @@ def grid_points(grid: dict) -> tuple[dict, tuple[int, ...]]:
 
 @eqx.filter_jit
 def _run_batch(loop, flat, x0, t_end, settings, save_series, batch_size):
-    if isinstance(settings, etd.ETDRK4):
-
-        def one(values):
-            return etd.run(set_params(loop, values), x0, t_end, settings, save_series)
-
-    else:
-
-        def one(values):
-            return simulate(set_params(loop, values), x0, t_end, settings)
+    def one(values):
+        return settings.run(set_params(loop, values), x0, t_end, save_series)
 
     return _over_devices(lambda pts: _map_points(one, pts, batch_size), flat)
 
@@ -56,15 +48,15 @@ def run_points(
     takes a slice of the grid and advances ``batch_size`` points at a
     time (``None``: :data:`rotorjax._devices.BATCH_SIZE_CPU` on CPUs, all of a device's points in one
     ``vmap`` on GPUs/TPUs); the results do not depend on it.
-    Returns the per-point results with a leading axis P (``ETDResult`` for
-    :class:`ETDRK4` settings, ``SimulationResult`` for :class:`SolverSettings`).
+    Returns the per-point :class:`rotorjax.Solution` with a leading axis P (``settings``: any
+    :class:`rotorjax.AbstractIntegrator`).
     """
     n = len(next(iter(flat.values())))
     if batch_size is not None and int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1 or None, got {batch_size}")
     arrays = _shard(flat, n)
     x0 = jnp.asarray(x0, float)
-    save = bool(save_series) and isinstance(settings, etd.ETDRK4)
+    save = bool(save_series)
     bs = _default_batch_size() if batch_size is None else int(batch_size)
     res = _gather(_run_batch(loop, arrays, x0, float(t_end), settings, save, bs))
     return jax.tree.map(lambda a: a[:n], res)
@@ -107,8 +99,7 @@ def sweep(
 
     Returns
     -------
-    :class:`SimulationResult` (SolverSettings) or :class:`rotorjax.etd.ETDResult`
-    (ETDRK4) whose arrays have the grid's shape as leading axes (``len(grid[name])``
+    :class:`rotorjax.Solution` whose arrays have the grid's shape as leading axes (``len(grid[name])``
     per name, in the order given). The grid is sharded over all local devices.
     Every field comes along, the run status too: ``metrics.status`` / ``determined`` /
     ``short`` (:mod:`rotorjax.metrics`; count ``unstable`` only where ``determined``) and,

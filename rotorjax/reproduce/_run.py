@@ -11,7 +11,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import etd
 from ..loop import ClosedLoop
 from ..metrics import STATUS_NAMES, Metrics
 from ..simulate import SolverSettings, simulate
@@ -68,31 +67,31 @@ def _structure_key(job: _Job):
 
 
 @eqx.filter_jit
-def _etd_batch(loops, x0s, t_end, settings):
-    return jax.vmap(lambda lp, x: etd.run(lp, x, t_end, settings, True))(loops, x0s)
+def _batch(loops, x0s, t_end, settings):
+    return jax.vmap(lambda lp, x: settings.run(lp, x, t_end, True))(loops, x0s)
 
 
-def _run_group_etd(jobs, settings) -> list[_Outcome]:
+def _run_group_batched(jobs, settings) -> list[_Outcome]:
+    """One vmapped program for jobs of one loop structure (integrators with ``batched``)."""
     loops = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, dtype=float) for x in xs]), *[j.loop for j in jobs])
     x0s = jnp.stack([jnp.asarray(j.x0, dtype=float) for j in jobs])
-    res = _etd_batch(loops, x0s, float(jobs[0].t_end), settings)
-    disp = np.asarray(res.displacements)
+    res = _batch(loops, x0s, float(jobs[0].t_end), settings)
+    disp, ts, valid = np.asarray(res.displacements), np.asarray(res.ts), np.asarray(res.valid)
     stopped = np.asarray(res.stopped)
-    ts = np.arange(disp.shape[1]) * float(settings.dt)
     metrics = jax.tree.map(np.asarray, res.metrics)
     out = []
     for i, j in enumerate(jobs):
         mi = jax.tree.map(lambda a: a[i], metrics)
-        m = _metrics_dict(mi)
-        out.append(_Outcome(mi, m, ts, disp[i], ts <= m["t_final"] + 0.5 * float(settings.dt),
-                            j.loop.plant.displacement_labels, bool(stopped[i])))
+        out.append(_Outcome(mi, _metrics_dict(mi), ts[i], disp[i], valid[i], j.loop.plant.displacement_labels,
+                            bool(stopped[i])))
     return out
 
 
 _SIM = jax.jit(simulate, static_argnums=(2, 3))
 
 
-def _run_group_diffrax(jobs, settings, solver: str | None = None) -> list[_Outcome]:
+def _run_group_each(jobs, settings, solver: str | None = None) -> list[_Outcome]:
+    """The jobs one jitted run at a time (adaptive integrators); ``solver``: the rows' note."""
     out = []
     for j in jobs:
         r = _SIM(j.loop, jnp.asarray(j.x0, dtype=float), float(j.t_end), settings)
@@ -120,7 +119,7 @@ def _run_jobs(jobs, settings, progress, done0, total, t0) -> dict:
         groups.setdefault(_structure_key(j), []).append(j)
     results = {}
     done = done0
-    runner = _run_group_etd if isinstance(settings, etd.ETDRK4) else _run_group_diffrax
+    runner = _run_group_batched if settings.batched else _run_group_each
     for gi, group in enumerate(groups.values()):
         order = _all_names()
         names = sorted({j.key[0] for j in group}, key=order.index)
@@ -135,7 +134,7 @@ def _run_jobs(jobs, settings, progress, done0, total, t0) -> dict:
             if progress is not None:
                 progress(done, total, f"rerunning {len(refused)} run(s) of {label} with diffrax: "
                                       "ETDRK4 step refused")
-            for k, o in zip(refused, _run_group_diffrax([group[k] for k in refused], RERUN_SETTINGS, note)):
+            for k, o in zip(refused, _run_group_each([group[k] for k in refused], RERUN_SETTINGS, note)):
                 outcomes[k] = o
         for j, o in zip(group, outcomes):
             results[j.key] = o
@@ -146,10 +145,7 @@ def _run_jobs(jobs, settings, progress, done0, total, t0) -> dict:
 
 
 def _solver_text(settings) -> str:
-    """The report's one-line description of the solver ``settings``."""
-    if isinstance(settings, etd.ETDRK4):
-        return (f"ETDRK4, fixed step {settings.dt * 1e3:g} ms, runs of one loop structure batched with jax.vmap "
-                "(rotorjax.etd); a stop at the air gap is dated to the first step at or after the crossing")
-    return (f"diffrax {type(settings.solver).__name__}, adaptive (rtol {settings.rtol:g}, atol {settings.atol:g}), "
-            f"samples at {settings.sample_rate:g} Hz (rotorjax.simulate); a stop at the air gap is dated to the end "
-            "of the solver step that crossed it")
+    """The report's one-line description of the solver ``settings`` (any integrator)."""
+    how = ("runs of one loop structure batched with jax.vmap" if settings.batched else "one jitted run at a time")
+    return (f"{settings.describe()}; {how}; a stop at the air gap is dated to the crossing; runs whose fixed "
+            "step the step guard refused are rerun with diffrax Tsit5 (rtol 1e-8)")

@@ -1,0 +1,95 @@
+"""One integrator interface and one solution type for every way a closed loop is run.
+
+    solution = integrator.run(loop, x0, t_end, save_series)
+
+- :class:`rotorjax.SolverSettings`: adaptive diffrax (the accurate reference; saves the
+  sampled series always);
+- :class:`rotorjax.ETDRK4`: the fixed-step exponential integrator (metrics streamed, series
+  on request), the one sweeps, tuning and reproduce batch.
+
+A sampled-data (digital controller) mode plugs in as a third :class:`AbstractIntegrator`:
+a fixed sample period, the control held over it, discrete controller updates, returning the
+same :class:`Solution`. Generic code (``simulate``, ``sweep``, ``reproduce``) calls only
+``run``, ``describe`` and ``batched``; it never asks which integrator it holds.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float
+
+from .metrics import STATUS, Metrics
+
+
+class Solution(eqx.Module):
+    """Outcome of one run (or of a grid of runs: leading batch axes on every array).
+
+    Attributes
+    ----------
+    metrics : :class:`rotorjax.Metrics` (status and verdict included).
+    stopped : bool, the run reached the clearance and was stopped (frozen) there.
+    steps : int, accepted steps.
+    final_state : (n_states,) plant state at ``metrics.t_final`` (the stop state of a stopped run).
+    final_controller_state : controller state pytree at ``metrics.t_final``.
+    dt_suggested : s, the step to rerun a fixed-step run with where ``metrics.status`` is
+        ``step_unstable`` (:mod:`rotorjax.etd`, "Step guard"); NaN elsewhere and for adaptive runs.
+    step_error : the largest embedded error estimate of a fixed-step run (a fraction of the
+        clearance); NaN for adaptive runs.
+    ts : (N,) sample times, s (None where the series was not saved).
+    displacements : (N, k) displacement signals at ``ts``, m, named by ``labels`` (None if not saved;
+        held at the stop value after a stop).
+    valid : (N,) bool, samples inside the integrated interval (None if not saved).
+    states : (N, n_states) plant states at ``ts`` (adaptive runs; None otherwise).
+    controller_states : controller-state pytree at ``ts`` (adaptive runs; None otherwise).
+    labels : names of the displacement signals (static).
+    """
+
+    metrics: Metrics
+    stopped: Bool[Array, "..."]
+    steps: Array
+    final_state: Float[Array, "... n"]
+    final_controller_state: object
+    dt_suggested: Float[Array, "..."]
+    step_error: Float[Array, "..."]
+    ts: Float[Array, "... N"] | None = None
+    displacements: Float[Array, "... N k"] | None = None
+    valid: Bool[Array, "... N"] | None = None
+    states: Float[Array, "... N n"] | None = None
+    controller_states: object = None
+    labels: tuple[str, ...] = eqx.field(static=True, default=())
+
+    @property
+    def success(self):
+        """The integrator finished the run (or stopped it at the clearance): status is neither
+        ``max_steps`` nor ``nonfinite``. A bool, or an array of a grid's shape."""
+        s = self.metrics.status
+        return (s != STATUS["max_steps"]) & (s != STATUS["nonfinite"])
+
+
+class AbstractIntegrator(eqx.Module):
+    """How a :class:`rotorjax.ClosedLoop` is integrated: one method, :meth:`run`.
+
+    Subclasses are settings objects (frozen, hashable: static arguments of ``jit``)."""
+
+    batched: ClassVar[bool] = False
+    """Whether many runs of one loop structure are best run as one ``jax.vmap`` (fixed-step
+    integrators: every member takes the same steps) or one at a time (adaptive ones)."""
+
+    @abc.abstractmethod
+    def run(self, loop, x0, t_end: float, save_series: bool = False) -> Solution:
+        """Integrate ``loop`` from the plant state ``x0`` (n_states,), SI units, over ``[0, t_end]``
+        (s, static). ``save_series``: also return the sampled displacements (integrators that
+        always keep them ignore it). Pure and traceable (``jax.vmap``, ``jax.grad``)."""
+
+    @abc.abstractmethod
+    def describe(self) -> str:
+        """One line for reports: the method and its settings."""
+
+
+def no_value(like):
+    """A NaN of ``like``'s dtype (a field a solution of this integrator does not have)."""
+    return jnp.full((), jnp.nan, dtype=jnp.result_type(like, float))
