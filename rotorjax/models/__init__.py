@@ -20,7 +20,16 @@ from ._registry import (
     register_model,
     unregister_model,
 )
-from ._scenario import Scenario
+from ._causes import (
+    AdaptationTooSlow,
+    CauseCheck,
+    Check,
+    GapBeforeControl,
+    IllConditionedObserver,
+    ImbalanceBiasedObserver,
+    Subcritical,
+)
+from ._scenario import Disagreement, OnsetScenario, Scenario
 from ._spec import ModelSpec, Preset
 from .flexhub import FLEXHUB
 from .fe_rotor import FERotorSpec, fe_rotor_model
@@ -35,6 +44,15 @@ MODELS = MappingProxyType(_MODELS)
 their first lookup; :func:`model_names` loads them)."""
 
 __all__ = [
+    "AdaptationTooSlow",
+    "CauseCheck",
+    "Check",
+    "Disagreement",
+    "GapBeforeControl",
+    "IllConditionedObserver",
+    "ImbalanceBiasedObserver",
+    "OnsetScenario",
+    "Subcritical",
     "ENTRY_POINT_GROUP",
     "FLEXHUB",
     "FERotorSpec",
