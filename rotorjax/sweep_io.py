@@ -16,8 +16,9 @@ Layout for an output ``OUT.npz``:
   (``__sha256``, see :func:`arrays_sha256`).
 - ``OUT.npz`` (when complete): ``grid_<name>`` axes and one array per field of
   :class:`rotorjax.Metrics` (every field, so new metrics are saved too;
-  ``verdict`` as 0 stable / 1 unstable in ``unstable``), plus ``stopped`` and
-  ``steps``, each with the grid's shape.
+  ``verdict`` as ``unstable`` together with ``determined`` and ``status``), plus the
+  run result's :data:`RESULT_KEYS` (``stopped``, ``steps``, ``dt_suggested``,
+  ``step_error``), each with the grid's shape.
 
 The grid hash is the sha256 of everything that determines the results: the
 grid (names and values), the caller's ``meta`` (model, preset, parameters,
@@ -77,8 +78,12 @@ from .sweep import _check_grid, grid_points, run_points
 #: field of :class:`rotorjax.Metrics`, in declaration order.
 METRIC_KEYS = tuple(f.name for f in dataclasses.fields(Metrics))
 
-#: Arrays stored besides the metrics (from the run result).
-RESULT_KEYS = ("stopped", "steps")
+#: Arrays stored besides the metrics, fields of the run result (:class:`rotorjax.etd.ETDResult`):
+#: ``stopped``, ``steps``, and the step guard's ``dt_suggested`` (s, NaN unless it refused a step)
+#: and ``step_error`` (the run's largest error estimate); a result without the last two (the
+#: adaptive solver's :class:`rotorjax.SimulationResult`, which has no step guard) stores NaN there.
+RESULT_KEYS = ("stopped", "steps", "dt_suggested", "step_error")
+_GUARD_KEYS = ("dt_suggested", "step_error")
 
 _RECORD = ("__grid_sha256", "__chunk_index", "__chunk_range", "__sha256")
 _VERSION_KEYS = ("rotorjax_version", "jax_version")
@@ -152,11 +157,15 @@ def atomic_json(path: str, payload: dict) -> None:
 
 def chunk_arrays(res) -> dict:
     """Numpy arrays of a (batched) run result: every :class:`rotorjax.Metrics` field,
-    plus ``stopped`` and ``steps``; each with the result's batch shape."""
+    plus :data:`RESULT_KEYS`; each with the result's batch shape (``dt_suggested`` and
+    ``step_error`` NaN for a result that lacks them)."""
     m = res.metrics
     out = {f.name: np.asarray(getattr(m, f.name)) for f in dataclasses.fields(m)}
     for k in RESULT_KEYS:
-        out[k] = np.asarray(getattr(res, k))
+        value = getattr(res, k, None)
+        if value is None and k in _GUARD_KEYS:
+            value = np.full(np.shape(res.stopped), np.nan)
+        out[k] = np.asarray(value)
     return out
 
 

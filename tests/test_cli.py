@@ -75,6 +75,16 @@ def test_stability_json_matches_closed_form(capsys):
     (["simulate", "jeffcott", "--plot", "/"], "is a directory"),
     (["scenarios", "nosuch"], "unknown model"),
     (["tune", "jeffcott", "--omega", "50", "--t-end", "0.2,0.1"], "strictly increasing"),
+    (["simulate", "jeffcott", "--x0", "3e-3,0"], "not inside the clearance"),
+    (["simulate", "jeffcott", "--set", "clearance=1e-3"], "give --x0 inside the clearance"),
+    (["sweep", "jeffcott", "--omega", "50", "--x0=0,-1e300"], "not inside the clearance"),
+    (["simulate", "jeffcott", "--set", "ci=3", "--set", "ci=4"], "--set ci given more than once"),
+    (["simulate", "jeffcott", "--omega", "5", "--set", "omega=3"], "omega given twice"),
+    (["sweep", "jeffcott", "--omega", "5", "--set", "omega=3"], "omega given twice"),
+    (["spr", "jeffcott", "--omega", "5", "--set", "omega=3"], "omega given twice"),
+    (["simulate", "jeffcott", "--observer-poles="], "--observer-poles expects"),
+    ([], "no command given"),
+    (["tune", "jeffcott", "--omega", "50", "--scan", "dG=1:1e300:1000000000"], "ROTORJAX_MAX_POINTS"),
 ])
 def test_bad_input_one_line_error(capsys, argv, needle):
     code, out, err = run(capsys, *argv)
@@ -114,3 +124,109 @@ def test_rotor_file_errors_one_line(capsys, tmp_path, content, needle):
 def test_device_file_is_not_a_rotor(capsys):
     code, _, err = run(capsys, "modes", "--rotor", "/dev/null")
     assert code == 2 and "not a regular file" in err
+
+
+def _strict(text):
+    """JSON without NaN / Infinity tokens."""
+    def refuse(token):
+        raise AssertionError(f"non-strict JSON token {token}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_sweep_step_guard_names_the_step_and_the_finer_step_agrees_with_diffrax(capsys):
+    """The fixed 0.5 ms step blows up at omega 50, dG 1e12 (rotorjax.etd, "Step guard"): not a touchdown
+    but step_unstable with the step to use; at that step (and short runs allowed) the run is stable, as the
+    adaptive diffrax run of simulate is."""
+    base = ["sweep", "jeffcott", "--omega", "50", "--dG", "1e12", "--t-end", "0.2"]
+    code, out, _ = run(capsys, *base)
+    assert code == 0 and "step_unstable" in out and "rerun with --dt 0.0001" in out
+    assert "reached" not in out and "nan" not in out
+    assert "stable: 0, unstable: 0, undetermined: 1" in out
+    code, out, _ = run(capsys, *base, "--json")
+    d = _strict(out)
+    assert d["status"] == [["step_unstable"]] and d["verdict"] == [["undetermined"]]
+    assert d["dt_suggested"] == [[1e-4]] and d["max_displacement"] == [[None]]
+    assert 0.1 < d["t_final"][0][0] < 0.1245 and d["step_error"][0][0] > 0.1  # refused before the gap
+
+    code, out, _ = run(capsys, *base, "--dt", "1e-4", "--allow-short", "--json")
+    fine = _strict(out)
+    assert code == 0 and fine["verdict"] == [["stable"]] and fine["status"] == [["ok"]] and fine["short"] == [[True]]
+    assert fine["dt_suggested"] == [[None]] and fine["step_error"][0][0] < 0.1
+    code, out, _ = run(capsys, "simulate", "jeffcott", "--omega", "50", "--dG", "1e12", "--t-end", "0.2",
+                       "--allow-short", "--json")
+    ref = _strict(out)
+    assert code == 0 and ref["verdict"] == "stable" and ref["status"] == "ok" and ref["short"]
+    clearance = rotorjax.JeffcottPlant().clearance
+    assert ref["max_displacement"] < clearance and fine["max_displacement"][0][0] < clearance
+    np.testing.assert_allclose(fine["max_displacement"][0][0], ref["max_displacement"], rtol=1e-6)
+
+
+def test_simulate_short_horizon_undetermined_unless_allowed(capsys):
+    """Under 1 s the final second is missing: verdict undetermined (too_short) with a note naming
+    --allow-short; with it status ok, short, judged by the gap; undefined metrics are null / 'undefined'."""
+    argv = ["simulate", "jeffcott", "--t-end", "0.5"]
+    code, out, _ = run(capsys, *argv)
+    assert code == 0 and "too_short" in out and "undetermined" in out and "--allow-short" in out
+    assert "nan" not in out.lower() and "final_amplitude    undefined" in out
+    code, out, _ = run(capsys, *argv, "--json")
+    d = _strict(out)
+    assert d["status"] == "too_short" and d["verdict"] == "undetermined" and not d["determined"]
+    assert d["final_amplitude"] is None and d["growth_rate"] is None and d["sync_amplitude"] is None
+    assert d["max_displacement"] == pytest.approx(1.2e-3, rel=1e-9)  # the default start, decaying after it
+    code, out, _ = run(capsys, *argv, "--allow-short", "--json")
+    d = _strict(out)
+    assert d["status"] == "ok" and d["short"] and d["verdict"] == "stable" and d["final_amplitude"] is None
+    code, out, _ = run(capsys, "simulate", "jeffcott", "--scenario", "fig6.3", "--t-end", "0.5", "--json")
+    d = _strict(out)
+    assert d["verdict"] == "undetermined" and d["agrees_with_thesis"] is None
+
+
+def test_sweep_counts_stable_unstable_undetermined(capsys):
+    """Four runs of 1 s: stable (omega 40), touchdown (omega 60; the non-adaptive loop's onset lies
+    between, 45 rad/s) and two runs the 0.5 ms step cannot resolve (dG 1e12)."""
+    code, out, _ = run(capsys, "sweep", "jeffcott", "--omega", "40:60:2", "--dG", "0:1e12:2", "--t-end", "1")
+    assert code == 0 and "stable: 1, unstable: 1, undetermined: 2 (step_unstable: 2)" in out
+    assert "nan" not in out.lower() and "reached_gap at" in out
+    code, out, _ = run(capsys, "stability", "jeffcott", "--omega", "40:60:201", "--json")
+    onset = _strict(out)["onset_speeds"]
+    assert len(onset) == 1 and 40 < onset[0] < 60
+
+
+def test_sweep_save_series_checks_the_output_first(capsys, tmp_path, monkeypatch):
+    """--save-series validates --out and takes the sweep's lock before computing."""
+    import rotorjax.cli._sweep as cli_sweep
+
+    computed = []
+    real = cli_sweep.sweep
+    monkeypatch.setattr(cli_sweep, "sweep", lambda *a, **k: (computed.append(1), real(*a, **k))[1])
+    argv = ["sweep", "jeffcott", "--omega", "40", "--t-end", "0.05", "--allow-short", "--save-series"]
+    for out, needle in ((tmp_path / "x.txt", "must be a .npz"), (tmp_path / "no" / "x.npz", "does not exist")):
+        code, _, err = run(capsys, *argv, "--out", str(out))
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, err
+    out = tmp_path / "s.npz"
+    (tmp_path / "s.npz.lock").write_text(json.dumps({"pid": 1, "host": "elsewhere"}))
+    code, _, err = run(capsys, *argv, "--out", str(out))
+    assert code == 2 and "another sweep holds" in err
+    code, _, err = run(capsys, *argv, "--out", str(out), "--resume")
+    assert code == 2 and "--resume" in err
+    assert not computed
+    (tmp_path / "s.npz.lock").unlink()
+    code, _, err = run(capsys, *argv, "--out", str(out))
+    assert code == 0 and computed and not (tmp_path / "s.npz.lock").exists()
+    with np.load(out) as z:
+        assert z["series_displacements"].shape == (1, 101, 2) and np.isnan(z["dt_suggested"]).all()
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["sweep", "jeffcott", "--omega", "50", "--t-end", "1e300"], "<= 1000 s"),
+    (["sweep", "jeffcott", "--omega", "50", "--t-end", "0.33"], "whole multiple of 0.05"),
+    (["sweep", "jeffcott", "--omega", "50", "--t-end", "1", "--dt", "1e-300"], "exceed the limit"),
+    (["sweep", "jeffcott", "--omega", "50", "--dt", "3e-4"], "--dt 0.0003"),
+    (["sweep", "jeffcott", "--omega", "50", "--chunk", "0"], "--chunk must be >= 1"),
+    (["simulate", "jeffcott", "--t-end", "1e300"], "<= 1000 s"),
+    (["tune", "jeffcott", "--omega", "50", "--t-end", "1,5000"], "<= 1000 s"),
+])
+def test_horizon_and_step_refused_up_front(capsys, argv, needle):
+    code, _, err = run(capsys, *argv)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("rotorjax: error:") and needle in lines[0], err

@@ -74,7 +74,8 @@ def test_every_metrics_field_is_stored(job, reference):
     _, full = reference
     names = [f.name for f in dataclasses.fields(rotorjax.Metrics)]
     assert sweep_io.METRIC_KEYS == tuple(names)
-    assert set(names) | {"stopped", "steps"} <= set(full)
+    assert set(names) | {"stopped", "steps", "dt_suggested", "step_error"} <= set(full)
+    assert sweep_io.RESULT_KEYS == ("stopped", "steps", "dt_suggested", "step_error")
 
     @dataclasses.dataclass
     class NewMetrics:  # a Metrics with a field added later is saved whole
@@ -82,13 +83,18 @@ def test_every_metrics_field_is_stored(job, reference):
         status: np.ndarray
 
     @dataclasses.dataclass
-    class Result:
+    class Result:  # a result without a step guard (the adaptive solver's): NaN there
         metrics: NewMetrics
         stopped: np.ndarray
         steps: np.ndarray
 
     arrays = sweep_io.chunk_arrays(Result(NewMetrics(np.ones(2), np.array([0, 3])), np.zeros(2, bool), np.ones(2)))
-    assert sorted(arrays) == ["final_amplitude", "status", "steps", "stopped"]
+    assert sorted(arrays) == ["dt_suggested", "final_amplitude", "status", "step_error", "steps", "stopped"]
+    assert arrays["dt_suggested"].shape == arrays["step_error"].shape == (2,)
+    assert np.all(np.isnan(arrays["dt_suggested"])) and np.all(np.isnan(arrays["step_error"]))
+    # the step guard's fields: an error estimate for every run, a suggestion only where it refused a step
+    assert np.all(np.isfinite(full["step_error"])) and np.all(full["step_error"] < etd.STEP_ERROR_TOL)
+    assert np.all(np.isnan(full["dt_suggested"][full["status"] != 3]))
     assert sweep_io._chunk_arrays is sweep_io.chunk_arrays
 
 
@@ -188,7 +194,8 @@ def test_chunk_of_another_grid_or_bad_checksum_detected(job, reference, tmp_path
     path = os.path.join(parts, "chunk_00003.npz")  # altered values, record kept
     with np.load(path) as z:
         data = {k: z[k] for k in z.files}
-    data["final_amplitude"] = data["final_amplitude"] * 2
+    data["max_displacement"] = data["max_displacement"] * 2  # defined at every point (final_amplitude is not)
+    assert np.all(np.isfinite(data["max_displacement"]))
     np.savez(path, **data)
     runs.clear()
     with warnings.catch_warnings(record=True) as caught:

@@ -43,14 +43,19 @@ def _is_user_error(exc: BaseException) -> bool:
 def main(argv=None) -> int:
     """Run ``rotorjax ARGV...`` (default ``sys.argv[1:]``); return the exit status.
 
-    0 on success; 2 (one line ``rotorjax: error: ...`` on stderr) for a usage or input error,
-    or without a command (after the help text). Other exceptions propagate.
+    0 on success (``--help`` included: its exit status is returned, not raised); 2 (one line
+    ``rotorjax: error: ...`` on stderr) for a usage or input error, or without a command (after
+    the help text). Other exceptions propagate.
     """
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help
+            return exc.code if isinstance(exc.code, int) else EXIT_USAGE
         if not getattr(args, "command", None):
             parser.print_help()
+            error("no command given (the commands are listed above)")
             return EXIT_USAGE
         if getattr(args, "plot", None) is not None:
             check_output_file(args.plot, "--plot")

@@ -11,6 +11,18 @@ from ..models import get_model
 from ._parsing import parse_sets
 
 
+OPTION_OF = {"omega": "--omega", "u": "--imbalance", "dG": "--dG", "dH": "--dH"}
+"""The command-line option that sets each of these parameters."""
+
+
+def refuse_set_and_option(overrides: dict, given: dict) -> None:
+    """ValueError where a parameter comes both from ``--set NAME=...`` and from its own option
+    (``given``: {parameter: the option's value, None where not given})."""
+    for name, value in given.items():
+        if value is not None and name in overrides:
+            raise ValueError(f"{name} given twice: by {OPTION_OF.get(name, name)} and by --set {name}=")
+
+
 def build_loop(args):
     """The loop of ``simulate``, ``sweep`` and ``sensitivity``: model, preset, ``--set``, scenario,
     controller and adaptation settings from ``args``.
@@ -19,6 +31,7 @@ def build_loop(args):
     """
     spec = get_model(args.model)
     overrides = parse_sets(args.set)
+    refuse_set_and_option(overrides, {"omega": args.omega, "u": args.imbalance})
     if args.omega is not None:
         overrides["omega"] = args.omega
     if args.imbalance is not None:
@@ -46,31 +59,97 @@ def build_loop(args):
 def initial_state(args, plant) -> np.ndarray:
     """The model's default initial state, or, with ``--x0 D1,D2,...``, the plant at rest with
     those displacements (m) at its displacement signals (``plant.displacement_labels``, e.g.
-    the Jeffcott rotor's x, y; :meth:`rotorjax.AbstractPlant.state_from_displacements`)."""
+    the Jeffcott rotor's x, y; :meth:`rotorjax.AbstractPlant.state_from_displacements`).
+
+    ValueError unless every displacement of the start lies inside the clearance (a rotor cannot
+    start beyond its touchdown bearing)."""
     text = getattr(args, "x0", None)
     if text is None:
-        return np.array(get_model(args.model).default_x0(plant), dtype=float)
-    labels = ", ".join(plant.displacement_labels)
-    try:
-        values = [float(p) for p in text.split(",")]
-    except ValueError:
-        raise ValueError(f"--x0 expects {len(plant.displacement_labels)} displacements in metres ({labels}), "
-                         f"got {text!r}") from None
-    if len(values) != len(plant.displacement_labels):
-        raise ValueError(f"--x0 expects {len(plant.displacement_labels)} displacements in metres ({labels}), "
-                         f"got {len(values)}")
-    if not all(math.isfinite(v) for v in values):
-        raise ValueError(f"--x0 values must be finite, got {text!r}")
-    return np.asarray(plant.state_from_displacements(values), dtype=float)
+        x0 = np.array(get_model(args.model).default_x0(plant), dtype=float)
+    else:
+        labels = ", ".join(plant.displacement_labels)
+        try:
+            values = [float(p) for p in text.split(",")]
+        except ValueError:
+            raise ValueError(f"--x0 expects {len(plant.displacement_labels)} displacements in metres ({labels}), "
+                             f"got {text!r}") from None
+        if len(values) != len(plant.displacement_labels):
+            raise ValueError(f"--x0 expects {len(plant.displacement_labels)} displacements in metres ({labels}), "
+                             f"got {len(values)}")
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"--x0 values must be finite, got {text!r}")
+        x0 = np.asarray(plant.state_from_displacements(values), dtype=float)
+    start = float(np.max(np.abs(np.asarray(plant.displacements(x0)))))
+    clearance = float(plant.clearance)
+    if not start < clearance:
+        where = "--x0" if text is not None else "the model's start; give --x0 inside the clearance"
+        raise ValueError(f"the initial displacement {start:.6g} m is not inside the clearance {clearance:.6g} m "
+                         f"({where})")
+    return x0
 
 
 DEFAULT_T_END = 5.0
 """End time of a run without ``--t-end`` or scenario, s."""
+MAX_T_END = 1000.0
+"""Longest horizon the commands accept, s (2e6 samples at the metrics' 2 kHz; a guard against typos)."""
+MAX_STEPS = 1e9
+"""Most fixed steps (``t_end / dt``) one run of ``sweep`` may take."""
+
+
+def check_t_end(t_end: float, option: str = "--t-end") -> None:
+    """ValueError unless ``0 < t_end <= MAX_T_END`` (s)."""
+    if not 0 < t_end <= MAX_T_END:
+        raise ValueError(f"{option} must be > 0 and <= {MAX_T_END:g} s, got {t_end:g}")
 
 
 def t_end_or_default(args, scenario) -> float:
-    """``--t-end``, else the scenario's ``t_end``, else :data:`DEFAULT_T_END` (s); ValueError unless > 0."""
+    """``--t-end``, else the scenario's ``t_end``, else :data:`DEFAULT_T_END` (s); ValueError unless
+    ``0 < t_end <= MAX_T_END``."""
     t_end = args.t_end if args.t_end is not None else (scenario.t_end if scenario else DEFAULT_T_END)
-    if not t_end > 0:
-        raise ValueError(f"--t-end must be > 0, got {t_end}")
+    check_t_end(t_end)
     return t_end
+
+
+ALLOW_SHORT_HELP = ("accept a horizon under 1 s: the verdict then rests on the air gap alone (without it such a run "
+                    "is 'undetermined', status too_short: the verdict needs the final second)")
+
+
+def add_allow_short(sp) -> None:
+    """``--allow-short`` (the solver settings' ``allow_short``)."""
+    sp.add_argument("--allow-short", dest="allow_short", action="store_true", help=ALLOW_SHORT_HELP)
+
+
+def shown(value, scale: float = 1.0, unit: str = "", spec: str = ".6g") -> str:
+    """``value * scale`` formatted with ``spec`` and ``unit``; ``"undefined"`` for ``None``, NaN or inf."""
+    if value is None or not math.isfinite(float(value)):
+        return "undefined"
+    return f"{float(value) * scale:{spec}}" + (f" {unit}" if unit else "")
+
+
+def step_text(dt) -> str:
+    """A step in s as the user would type it after ``--dt``."""
+    return f"{float(dt):.6g}"
+
+
+def status_notes(statuses, dt_suggested=None) -> list[str]:
+    """What to do about undetermined runs: one line per status present among ``statuses`` (names).
+
+    ``dt_suggested``: the steps the step guard suggests (s; NaN where it did not fire), one per
+    entry of ``statuses``; the smallest one is named for ``step_unstable``.
+    """
+    names = list(np.asarray(statuses, dtype=str).reshape(-1))
+    notes = []
+    if "step_unstable" in names:
+        dts = np.asarray(dt_suggested if dt_suggested is not None else [np.nan], dtype=float).reshape(-1)
+        dts = dts[np.isfinite(dts)]
+        rerun = f"; rerun with --dt {step_text(dts.min())}" if dts.size else "; rerun with a smaller --dt"
+        notes.append("step_unstable: the fixed step cannot resolve this loop" + rerun)
+    if "too_short" in names:
+        notes.append("too_short: the verdict needs t_end >= 1 s (its final second); pass --allow-short to judge "
+                     "a shorter run by the air gap alone")
+    if "nonfinite" in names:
+        notes.append("nonfinite: a state, a parameter or a metric is not finite (check the parameters)")
+    if "max_steps" in names:
+        notes.append("max_steps: the adaptive solver gave up before t_end (too many steps: a very stiff or fast "
+                     "loop; check the parameters, or run it with the fixed step of `rotorjax sweep`)")
+    return notes

@@ -134,13 +134,15 @@ def parse_range(text: str, what: str = "--omega") -> np.ndarray:
 
 
 def parse_sets(items) -> dict:
-    """``["m=10", "ci=60"]`` -> ``{"m": 10.0, "ci": 60.0}``."""
+    """``["m=10", "ci=60"]`` -> ``{"m": 10.0, "ci": 60.0}``; a name given twice is refused."""
     out = {}
     for item in items or []:
         if "=" not in item:
             raise ValueError(f"--set expects NAME=VALUE, got {item!r}")
         name, _, value = item.partition("=")
         name = name.strip()
+        if name in out:
+            raise ValueError(f"--set {name} given more than once")
         try:
             v = float(value)
         except ValueError:
@@ -182,6 +184,9 @@ def parse_scan(text: str):
         raise ValueError(f"--scan expects NAME=START:STOP:N (geometric), got {text!r}") from None
     if not (math.isfinite(a) and math.isfinite(b) and 0 < a < b and n >= 2):
         raise ValueError(f"--scan needs 0 < START < STOP and N >= 2, got {text!r}")
+    limit = max_grid_points()
+    if n > limit:
+        raise ValueError(f"--scan {text}: {n} points exceed the limit of {limit} (set ROTORJAX_MAX_POINTS to raise it)")
     return name.strip(), np.geomspace(a, b, n).tolist()
 
 

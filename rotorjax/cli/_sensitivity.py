@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..etd import ETDRK4
 from ..tuning import METRICS, sensitivity, tunable_names
-from ._common import build_loop, initial_state, t_end_or_default
+from ._common import build_loop, initial_state, shown, t_end_or_default
 from ._output import emit
 from ._parsing import X0_HELP, add_common, finite_float, parse_names, parse_range
 
@@ -55,10 +55,13 @@ def run(args) -> int:
                "scenario": scenario.name if scenario else None, "metric": args.metric,
                "metric_definition": METRICS[args.metric], "t_end": t_end, "value": res.value,
                "derivatives": deriv, "parameter_units": {n: units.get(n, "thesis units (as simulate)") for n in names}}
+
+    def text(v):
+        return ", ".join(shown(x) for x in v) if isinstance(v, (list, tuple)) else shown(v)
+
     lines = [f"{spec.name} ({payload['preset']})" + (f", scenario {scenario.name}" if scenario else "")
-             + f": {args.metric} = {res.value}"]
+             + f": {args.metric} = {text(res.value)}"]
     for n, d in deriv.items():
-        shown = ", ".join(f"{v:.6g}" for v in d) if isinstance(d, list) else f"{d:.6g}"
-        lines.append(f"  d({args.metric})/d({n}) = {shown}   [per {units.get(n, f'unit of simulate --{n}')}]")
+        lines.append(f"  d({args.metric})/d({n}) = {text(d)}   [per {units.get(n, f'unit of simulate --{n}')}]")
     emit(args, payload, "\n".join(lines))
     return 0

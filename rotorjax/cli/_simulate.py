@@ -6,7 +6,7 @@ import jax
 
 from ..simulate import SolverSettings, simulate
 from ..tuning import set_tunable
-from ._common import build_loop, initial_state, t_end_or_default
+from ._common import add_allow_short, build_loop, initial_state, shown, status_notes, t_end_or_default
 from ._output import emit
 from ._parsing import OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list
 
@@ -26,6 +26,7 @@ def add_parser(sub) -> None:
     sp.add_argument("--x0", help=X0_HELP)
     sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
+    add_allow_short(sp)
     sp.add_argument("--plot", metavar="FILE", help="write a PNG of the displacements")
     sp.add_argument("--observer", metavar="NAME", help=OBSERVER_HELP)
     sp.add_argument("--observer-poles", dest="observer_poles", metavar="P1,P2,...",
@@ -37,19 +38,17 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     """Simulate the loop, print its metrics (and the thesis' verdict for a scenario); ``--plot`` a PNG."""
     spec, scenario, loop, ctrl_info = build_loop(args)
-    if getattr(args, "observer_poles", None):  # e.g. from `rotorjax tune ... --param observer_poles --json`
+    if args.observer_poles is not None:  # e.g. from `rotorjax tune ... --param observer_poles --json`
         poles = parse_list(args.observer_poles, "--observer-poles")
         loop = set_tunable(loop, {"observer_poles": poles})
         ctrl_info["observer_poles"] = poles
     t_end = t_end_or_default(args, scenario)
-    if not t_end > 0:
-        raise ValueError(f"--t-end must be > 0, got {t_end}")
     x0 = initial_state(args, loop.plant)
-    settings = SolverSettings(stop_at_clearance=not args.no_stop)
+    settings = SolverSettings(stop_at_clearance=not args.no_stop, allow_short=args.allow_short)
     result = jax.jit(simulate, static_argnums=(2, 3))(loop, x0, float(t_end), settings)
-    if not bool(result.success):
-        raise ValueError("the solver did not finish (max_steps reached); try a shorter --t-end")
     metrics = result.metrics.as_dict()
+    if not bool(result.success) and metrics["status"] not in ("max_steps", "nonfinite"):
+        raise ValueError("the adaptive solver did not finish; try a shorter --t-end")
     plant_values = {p.name: float(getattr(loop.plant, p.name)) for p in type(loop.plant).PARAMETERS}
     payload = {
         "model": spec.name,
@@ -66,14 +65,22 @@ def run(args) -> int:
     if scenario is not None:
         payload["thesis_statement"] = scenario.statement
         payload["thesis_verdict"] = scenario.thesis_verdict
-        payload["agrees_with_thesis"] = metrics["verdict"] == scenario.thesis_verdict
+        # null where this run has no verdict to compare
+        payload["agrees_with_thesis"] = (metrics["verdict"] == scenario.thesis_verdict
+                                         if metrics["determined"] else None)
     lines = [f"{spec.name} ({payload['preset']})" + (f", scenario {scenario.name}" if scenario else "")]
     lines.append(f"  Omega = {plant_values['omega']:g} rad/s, u = {plant_values.get('u', 0):g}, "
                  f"dG = {ctrl_info['dG']:g}, dH = {ctrl_info['dH']:g}, controller = {ctrl_info['controller']}")
     for key in ("max_displacement", "final_amplitude", "sync_amplitude"):
-        lines.append(f"  {key:<18} {metrics[key] * 1e3:12.6g} mm")
-    lines.append(f"  {'growth_rate':<18} {metrics['growth_rate']:12.6g} 1/s")
-    lines.append(f"  {'verdict':<18} {metrics['verdict']}" + (" (reached the air gap)" if result.stopped else ""))
+        lines.append(f"  {key:<18} {shown(metrics[key], 1e3, 'mm')}")
+    lines.append(f"  {'growth_rate':<18} {shown(metrics['growth_rate'], 1.0, '1/s')}")
+    lines.append(f"  {'settling_time':<18} {shown(metrics['settling_time'], 1.0, 's')}")
+    status = metrics["status"]
+    t_final = shown(metrics["t_final"], 1.0, "s")
+    where = {"reached_gap": f" (reached the air gap at {t_final})", "max_steps": f" (at t = {t_final})"}.get(status, "")
+    lines.append(f"  {'status':<18} {status}{where}" + (" (shorter than the final second)" if metrics["short"] else ""))
+    lines.append(f"  {'verdict':<18} {metrics['verdict']}")
+    lines.extend(f"  note: {n}" for n in status_notes([status]))
     if scenario is not None:
         lines.append(f"  thesis: {scenario.thesis_verdict} -- {scenario.statement}")
     emit(args, payload, "\n".join(lines))

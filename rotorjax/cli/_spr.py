@@ -6,6 +6,7 @@ import numpy as np
 
 from ..analysis import spr_check
 from ..models import get_model
+from ._common import refuse_set_and_option
 from ._output import emit
 from ._parsing import add_common, finite_float, parse_sets
 
@@ -22,6 +23,7 @@ def run(args) -> int:
     """Check each of the model's ADR outputs for ASPR at the given speed and print the report."""
     spec = get_model(args.model)
     overrides = parse_sets(args.set)
+    refuse_set_and_option(overrides, {"omega": args.omega})
     if args.omega is not None:
         overrides["omega"] = args.omega
     plant = spec.make_plant(args.preset, overrides)

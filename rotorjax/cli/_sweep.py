@@ -13,13 +13,17 @@ import jax
 import numpy as np
 
 from .. import __version__
+from .. import sweep_io
 from ..etd import ETDRK4
+from ..metrics import BIN, STATUS_NAMES
 from ..params import parameter_names
 from ..sweep import grid_points, sweep, use_cpu_cores
-from ..sweep_io import METRIC_KEYS, atomic_json, atomic_savez, chunk_arrays, run_sweep_to_disk, sidecar_path
-from ._common import build_loop, initial_state, t_end_or_default
+from ..sweep_io import (METRIC_KEYS, RESULT_KEYS, atomic_json, atomic_savez, chunk_arrays, run_sweep_to_disk,
+                        sidecar_path)
+from ._common import (MAX_STEPS, add_allow_short, build_loop, initial_state, refuse_set_and_option, shown,
+                      status_notes, step_text, t_end_or_default)
 from ._output import Progress, emit
-from ._parsing import X0_HELP, add_common, finite_float, parse_range
+from ._parsing import X0_HELP, add_common, finite_float, parse_range, parse_sets
 
 
 def add_parser(sub) -> None:
@@ -38,6 +42,7 @@ def add_parser(sub) -> None:
     sp.add_argument("--x0", help=X0_HELP)
     sp.add_argument("--dt", type=finite_float, default=5e-4, help="ETDRK4 step = sample interval, s (default 5e-4)")
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
+    add_allow_short(sp)
     sp.add_argument("--chunk", type=int, default=1000, help="grid points per compiled batch / file chunk")
     sp.add_argument("--out", metavar="FILE.npz", help="write arrays (+ FILE.json sidecar), chunk by chunk")
     sp.add_argument("--resume", action="store_true", help="continue an interrupted sweep into --out")
@@ -82,6 +87,7 @@ class _StdoutToStderr:
 
 def _grid(args, spec, loop, ctrl_info) -> dict:
     """The grid in the library's units: ``omega`` always; ``dG``, ``dH`` and ``u`` where given."""
+    refuse_set_and_option(parse_sets(args.set), {"omega": args.omega, "u": args.imbalance})
     grid = {"omega": parse_range(args.omega, "--omega")}
     for opt, name in (("dG", "dG"), ("dH", "dH"), ("imbalance", "u")):
         text = getattr(args, opt)
@@ -96,20 +102,32 @@ def _grid(args, spec, loop, ctrl_info) -> dict:
 
 
 def _run_with_series(args, loop, grid, x0, t_end, settings, meta, quiet):
-    """``--save-series``: one in-memory sweep keeping every displacement series; ``None`` off process 0."""
-    with quiet:
-        res = sweep(loop, grid, x0, t_end, settings, save_series=True)
-    arrays = chunk_arrays(res)
-    arrays["series_displacements"] = np.asarray(res.displacements)
-    for k, v in grid.items():
-        arrays[f"grid_{k}"] = np.asarray(v)
-    if jax.process_index() != 0:
-        return None
-    if args.out:
-        atomic_savez(args.out, **arrays)
-        atomic_json(sidecar_path(args.out), {**meta, "grid": {k: list(map(float, v)) for k, v in grid.items()},
-                                              "t_end": t_end, "status": "complete", "series": True})
-    return arrays
+    """``--save-series``: one in-memory sweep keeping every displacement series; ``None`` off process 0.
+
+    With ``--out`` the path is checked and the sweep's lock taken (process 0) before anything is
+    computed, as for the chunked sweep."""
+    lead = jax.process_index() == 0
+    holder = None
+    if args.out and lead:
+        sweep_io.check_output_path(args.out)
+        holder = sweep_io.acquire_lock(args.out)
+    try:
+        with quiet:
+            res = sweep(loop, grid, x0, t_end, settings, save_series=True)
+        arrays = chunk_arrays(res)
+        arrays["series_displacements"] = np.asarray(res.displacements)
+        for k, v in grid.items():
+            arrays[f"grid_{k}"] = np.asarray(v)
+        if not lead:
+            return None
+        if args.out:
+            atomic_savez(args.out, **arrays)
+            atomic_json(sidecar_path(args.out), {**meta, "grid": {k: list(map(float, v)) for k, v in grid.items()},
+                                                  "t_end": t_end, "status": "complete", "series": True})
+        return arrays
+    finally:
+        if holder is not None:
+            sweep_io.release_lock(args.out, holder)
 
 
 def _run_chunked(args, loop, grid, x0, t_end, settings, meta, quiet):
@@ -122,11 +140,47 @@ def _run_chunked(args, loop, grid, x0, t_end, settings, meta, quiet):
     try:
         with quiet, Progress("sweep", "points", lines=False) as progress:
             return run_sweep_to_disk(loop, grid, out, x0=x0, t_end=t_end, settings=settings, meta=meta,
-                                     chunk=args.chunk, resume=args.resume,
+                                     chunk=_chunk_size(args.chunk, grid), resume=args.resume,
                                      progress=lambda done, total, _elapsed: progress(done, total))
     finally:
         if tmpdir is not None:
             shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def _chunk_size(chunk: int, grid: dict) -> int:
+    """``--chunk``, at most the grid's size (a small grid is not padded to a large chunk)."""
+    return max(1, min(int(chunk), int(np.prod([len(v) for v in grid.values()]))))
+
+
+def _check_horizon(t_end: float, dt: float) -> None:
+    """ValueError unless ``t_end`` is a whole number of the metrics' bins (``--dt`` divides them)
+    and the run takes at most :data:`MAX_STEPS` steps."""
+    n = round(t_end / BIN)
+    if n < 1 or abs(n * BIN - t_end) > 1e-9 * t_end:
+        raise ValueError(f"--t-end {t_end:g}: must be a whole multiple of {BIN} s (the metrics' bins)")
+    if t_end / dt > MAX_STEPS:
+        raise ValueError(f"--t-end {t_end:g} with --dt {step_text(dt)}: {t_end / dt:.3g} steps per run exceed "
+                         f"the limit of {MAX_STEPS:.0e}")
+
+
+def _verdicts(arrays) -> np.ndarray:
+    """stable / unstable / undetermined per point (``unstable`` counts only where ``determined``)."""
+    unstable = np.asarray(arrays["unstable"]).astype(bool)
+    determined = np.asarray(arrays["determined"]).astype(bool)
+    return np.where(determined & unstable, "unstable", np.where(determined, "stable", "undetermined"))
+
+
+def _point_text(verdict, status, short, t_final, dt_suggested, peak, final, settling) -> str:
+    """One grid point as the text table shows it."""
+    text = f"{verdict:<12}"
+    if status != "ok":
+        text += f" {status} at {shown(t_final, 1.0, 's', '.4g')}"
+        if status == "step_unstable" and np.isfinite(dt_suggested):
+            text += f" (rerun with --dt {step_text(dt_suggested)})"
+    elif short:
+        text += " (short run: judged by the air gap alone)"
+    return text + (f"  max {shown(peak, 1e3, 'mm', '.4g')}  final {shown(final, 1e3, 'mm', '.4g')}"
+                   f"  settling {shown(settling, 1.0, 's', '.3g')}")
 
 
 def run(args) -> int:
@@ -141,9 +195,15 @@ def run(args) -> int:
     )
     grid = _grid(args, spec, loop, ctrl_info)
     t_end = t_end_or_default(args, scenario)
-    if not t_end > 0:
-        raise ValueError(f"--t-end must be > 0, got {t_end}")
-    settings = ETDRK4(dt=args.dt, stop_at_clearance=not args.no_stop)
+    try:
+        settings = ETDRK4(dt=args.dt, stop_at_clearance=not args.no_stop, allow_short=args.allow_short)
+    except ValueError as err:
+        raise ValueError(f"--dt {args.dt:g}: {err}") from None
+    _check_horizon(t_end, args.dt)
+    if args.chunk < 1:
+        raise ValueError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.save_series and args.resume:
+        raise ValueError("--resume continues a chunked sweep; it does not apply to --save-series")
     x0 = initial_state(args, loop.plant)
     meta = {
         "model": spec.name,
@@ -163,27 +223,36 @@ def run(args) -> int:
         return 0
     # report in CLI units
     grid_cli = {k: (v / spec.adr_scale(k) if k in ("dG", "dH") else v) for k, v in grid.items()}
-    unstable = np.asarray(arrays["unstable"]).astype(bool)
+    verdict = _verdicts(arrays)
+    status = np.asarray(STATUS_NAMES)[np.asarray(arrays["status"]).astype(int)]
+    dt_suggested = np.asarray(arrays["dt_suggested"], dtype=float)
     payload = {
         **meta,
         "grid": {k: [float(x) for x in v] for k, v in grid_cli.items()},
-        "shape": list(unstable.shape),
+        "shape": list(verdict.shape),
         "t_end": t_end,
-        "verdict": np.where(unstable, "unstable", "stable").tolist(),
-        **{k: np.asarray(arrays[k]).tolist() for k in METRIC_KEYS if k not in ("unstable",)},
+        "dt": args.dt,
+        "allow_short": args.allow_short,
+        "verdict": verdict.tolist(),
+        **{k: np.asarray(arrays[k]).tolist() for k in METRIC_KEYS + RESULT_KEYS if k not in ("unstable",)},
+        "status": status.tolist(),  # names (STATUS_NAMES), not codes
         "out": args.out,
     }
-    n_st = int((~unstable).sum())
-    lines = [f"{spec.name} ({payload['preset']}): {unstable.size} runs of {t_end:g} s, grid "
+    counts = {v: int((verdict == v).sum()) for v in ("stable", "unstable", "undetermined")}
+    why = ", ".join(f"{name}: {int((status == name).sum())}" for name in STATUS_NAMES
+                    if name not in ("ok", "reached_gap") and (status == name).any())
+    lines = [f"{spec.name} ({payload['preset']}): {verdict.size} runs of {t_end:g} s, grid "
              + " x ".join(f"{k}[{len(v)}]" for k, v in grid_cli.items()),
-             f"  stable: {n_st}, unstable: {unstable.size - n_st}"]
-    if unstable.size <= 50:
+             f"  stable: {counts['stable']}, unstable: {counts['unstable']}, undetermined: {counts['undetermined']}"
+             + (f" ({why})" if why else "")]
+    if verdict.size <= 50:
         flatgrid, _ = grid_points(grid_cli)
-        fm = np.asarray(arrays["final_amplitude"]).reshape(-1)
-        st = np.asarray(arrays["settling_time"]).reshape(-1)
-        for i, u in enumerate(unstable.reshape(-1)):
+        flat = {k: np.asarray(arrays[k]).reshape(-1)
+                for k in ("short", "t_final", "dt_suggested", "max_displacement", "final_amplitude", "settling_time")}
+        for i, (v, st) in enumerate(zip(verdict.reshape(-1), status.reshape(-1))):
             pt = ", ".join(f"{k}={flatgrid[k][i]:g}" for k in grid_cli)
-            lines.append(f"  {pt:<40} {'unstable' if u else 'stable':<9} final {fm[i] * 1e3:.4g} mm  settling {st[i]:.3g} s")
+            lines.append(f"  {pt:<40} " + _point_text(v, st, *(flat[k][i] for k in flat)))
+    lines.extend(f"  note: {n}" for n in status_notes(status, dt_suggested))
     if args.out:
         lines.append(f"  written: {args.out} (+ sidecar .json)")
     emit(args, payload, "\n".join(lines))
@@ -205,4 +274,7 @@ def _plot(args, spec, loop, grid, grid_cli, arrays, preset) -> None:
             onset = onset_speeds(ClosedLoop(loop.plant), omegas).speeds
     except ValueError:
         onset = None
-    plot_sweep(grid_cli, arrays, onset, f"{spec.name} ({preset})", args.plot)
+    # verdict map: 1 unstable, 0 stable, blank (NaN) undetermined
+    determined = np.asarray(arrays["determined"]).astype(bool)
+    shown_arrays = {**arrays, "unstable": np.where(determined, np.asarray(arrays["unstable"], float), np.nan)}
+    plot_sweep(grid_cli, shown_arrays, onset, f"{spec.name} ({preset})", args.plot)

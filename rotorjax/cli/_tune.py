@@ -14,7 +14,7 @@ from ..params import set_params
 from ..plotting import plot_loss_history
 from ..tuning import (DEFAULT_CURRENT_PENALTY, DEFAULT_EFFORT_WEIGHT, DEFAULT_TOUCHDOWN_WEIGHT, OBSERVER_POLES,
                       Objective, bias_current, grid_start, set_tunable, summarize, tunable_names, tune)
-from ._common import initial_state
+from ._common import add_allow_short, check_t_end, initial_state, refuse_set_and_option, shown, status_notes
 from ._output import emit
 from ._parsing import OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list, parse_names, parse_scan, parse_sets
 
@@ -56,6 +56,7 @@ def add_parser(sub) -> None:
                     help="start NAME (dG or dH, simulate's units) at the lowest loss of N geometrically spaced "
                          "values, evaluated in one vmapped program, instead of the thesis' value")
     sp.add_argument("--x0", help=X0_HELP)
+    add_allow_short(sp)
     sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")
     sp.set_defaults(func=run)
 
@@ -87,6 +88,7 @@ def run(args) -> int:
         if v < 0:
             raise ValueError(f"{opt} must be >= 0, got {v}")
     current_max = _current_max(args.current_max)
+    refuse_set_and_option(parse_sets(args.set), {"omega": args.omega, "u": args.imbalance})
     base = scenario.build(args.preset, parse_sets(args.set), observer=args.observer)
     tunable = tunable_names(base)
     for n in names:
@@ -100,6 +102,8 @@ def run(args) -> int:
             spec.make_plant(args.preset, {**scenario.params, **parse_sets(args.set), **over})  # validates
             loops.append(set_params(base, over))
     horizons = parse_list(args.t_end, "--t-end")  # one horizon, or a continuation
+    for h in horizons:
+        check_t_end(h)
     t_end = horizons[-1]
     x0 = initial_state(args, base.plant)
     objective = Objective(effort_weight=args.effort_weight, current_max=current_max,
@@ -115,7 +119,8 @@ def run(args) -> int:
                learning_rate=args.learning_rate, start=None if scan is None else {scan.name: scan.best},
                **dataclasses.asdict(objective))
     points = [(w, u) for w in omegas for u in imbalances]  # the order of `loops`
-    fine = ETDRK4(dt=res.dt)  # the step tuning ended with (after its discretisation check)
+    # the step tuning ended with (after its discretisation check)
+    fine = ETDRK4(dt=res.dt, allow_short=args.allow_short)
     checks = [(summarize(lp, x0, t_end, fine, res.objective),
                summarize(set_tunable(lp, res.tuned), x0, t_end, fine, res.objective)) for lp in loops]
 
@@ -144,8 +149,8 @@ def run(args) -> int:
                "check": [{"omega": w, **({} if u is None else {"imbalance": u}),
                           "initial": a.as_dict(), "tuned": b.as_dict()}
                          for (w, u), (a, b) in zip(points, checks)]}
-    shown = " -> ".join(f"{h:g}" for h in horizons)
-    lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {shown} s:"]
+    horizons_text = " -> ".join(f"{h:g}" for h in horizons)
+    lines = [f"{spec.name} ({payload['preset']}), from {scenario.name}, {len(loops)} operating points, {horizons_text} s:"]
     if scan is not None:
         lines.append(f"  start: {scan.name} = {scan.best / spec.adr_scale(scan.name):.6g}, the lowest loss of a "
                      f"{scan.values.size}-point scan ({np.min(scan.losses):.6g}); 'initial' = the thesis' gains")
@@ -164,16 +169,22 @@ def run(args) -> int:
 
     def settle(r):
         """Settling time to the synchronous orbit, as shown."""
-        return f"{r.steady_settling_time:.3g} s" + ("" if r.steady_settled else " (not settled)")
+        return shown(r.steady_settling_time, 1.0, "s", ".3g") + ("" if r.steady_settled else " (not settled)")
 
     def gap(r):
-        """When an unstable run reached the air gap before the horizon, as shown."""
-        return "" if r.verdict == "stable" or r.t_final >= t_end - 1e-9 else f" (gap at {r.t_final:.3g} s)"
+        """The run's status where it is not plainly ok, as shown."""
+        if r.status == "reached_gap":
+            return f" (gap at {r.t_final:.3g} s)"
+        if r.status == "ok":
+            return " (short run: judged by the air gap alone)" if r.short else ""
+        return f" ({r.status} at {shown(r.t_final, 1.0, 's', '.3g')})"
 
     for (w, u), (a, b) in zip(points, checks):
         lines.append(f"  omega {w:g}" + ("" if u is None else f", imbalance {u:g}") + f": {a.verdict}{gap(a)} -> "
                      f"{b.verdict}{gap(b)}; settling to the synchronous orbit {settle(a)} -> {settle(b)}; "
-                     f"peak current {a.peak_current:.3g} -> {b.peak_current:.3g} A")
+                     f"peak current {shown(a.peak_current, 1.0, 'A', '.3g')} -> {shown(b.peak_current, 1.0, 'A', '.3g')}")
+    lines.extend(f"  note: {n}" for n in status_notes([r.status for pair in checks for r in pair],
+                                                      [r.dt_suggested for pair in checks for r in pair]))
     if OBSERVER_POLES in names:
         poles = ",".join(f"{p:.10g}" for p in tuned[OBSERVER_POLES])
         lines.append(f"  (feed back with: rotorjax simulate ... --observer-poles={poles})")
