@@ -1,9 +1,14 @@
-"""ADR law (Eq. 5.12-5.19): against an independent scipy solve_ivp and finite differences."""
+"""ADR law (Eq. 5.12-5.19) on the Jeffcott rotor.
+
+References: Eq. 5.3-5.19 written out with numpy and integrated by scipy's solve_ivp (DOP853,
+rtol 1e-11), the closed-form response of the linear loop (scipy expm plus the harmonic particular
+solution), Eq. 5.19 and jeff1.m's phi_d typed in, and central finite differences.
+"""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import rotorjax
@@ -12,14 +17,21 @@ from rotorjax import ADR, ClosedLoop, JeffcottPlant, phi_d
 C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
 
 
-def numpy_adr_rhs(p, dG, dH, t_on_H):
-    """Eq. 5.3-5.19 written out with numpy (independent of rotorjax's modules)."""
-    A = np.array([
+def numpy_adr_matrix(p):
+    """Eq. 5.10 typed in from the thesis."""
+    return np.array([
         [0, 0, 1, 0], [0, 0, 0, 1],
         [(p.Kx + p.Ki * p.Kp) / p.m, -p.omega * p.ci / p.m, (p.Ki * p.Kd - p.ci) / p.m, 0],
         [p.omega * p.ci / p.m, (p.Kx + p.Ki * p.Kp) / p.m, 0, (p.Ki * p.Kd - p.ci) / p.m]])
+
+
+def numpy_adr_rhs(p, dG, dH, t_on_H):
+    """Eq. 5.3-5.19 written out with numpy (independent of rotorjax's modules); ``dG`` a scalar or
+    a 2 x 2 matrix (dGp/dt = -eyG eyG^T dG)."""
+    A = numpy_adr_matrix(p)
     B = np.array([[0, 0], [0, 0], [1, 0], [0, 1.0]])
     w = p.omega
+    W = np.asarray(dG, float) if np.ndim(dG) == 2 else float(dG) * np.eye(2)
 
     def rhs(t, s):
         q, Gp, Hp = s[:4], s[4:8].reshape(2, 2), s[8:].reshape(2, 3)
@@ -28,7 +40,7 @@ def numpy_adr_rhs(p, dG, dH, t_on_H):
         u = Gp @ ey + Hp @ phi
         imb = w**2 * p.u * np.array([0, 0, np.cos(w * t), np.sin(w * t)])
         dq = A @ q + B @ u + imb
-        dGp = -np.outer(ey, ey) * dG
+        dGp = -np.outer(ey, ey) @ W
         dHp = -np.outer(ey, phi) * dH * (t >= t_on_H)
         return np.concatenate([dq, dGp.ravel(), dHp.ravel()])
 
@@ -37,6 +49,7 @@ def numpy_adr_rhs(p, dG, dH, t_on_H):
 
 @pytest.mark.parametrize("u,dG,dH,t_on_H", [(0.0, 5000.0, 0.0, 0.0), (2e-4, 5000.0, 500.0, 0.5)])
 def test_adaptive_run_vs_scipy(sim, u, dG, dH, t_on_H):
+    """Reference: scipy solve_ivp (DOP853, rtol 1e-11) of numpy_adr_rhs: displacements and Gp."""
     p = JeffcottPlant(u=u)
     loop = ClosedLoop(p, ADR(CG=C, CH=C, dG=dG, dH=dH, t_on_H=t_on_H))
     x0 = np.array([0.5e-3, -1.2e-3, 0, 0])
@@ -52,6 +65,7 @@ def test_adaptive_run_vs_scipy(sim, u, dG, dH, t_on_H):
 
 
 def test_phi_d_matches_eq_5_19_and_listing():
+    """Reference: Eq. 5.19 and jeff1.m's frequencies typed in (numpy sin/cos)."""
     t, w = 0.37, 50.0
     np.testing.assert_allclose(phi_d(t, w, 3), [np.sin(w * t), np.cos(w * t), 1.0], rtol=1e-15)
     # jeff1.m: frequencies wd - (n-1) wd/(nd-1), n = 1..(nd-1)/2
@@ -61,22 +75,41 @@ def test_phi_d_matches_eq_5_19_and_listing():
     np.testing.assert_allclose(phi_d(t, w, nd), expected, rtol=1e-14)
 
 
-def test_zero_weights_equal_no_control(sim):
-    p = JeffcottPlant(omega=30.0, u=1e-5)
-    a = sim(ClosedLoop(p, ADR(CG=C, CH=C)), None, 1.0, rotorjax.SolverSettings())
-    b = sim(ClosedLoop(p), None, 1.0, rotorjax.SolverSettings())
-    # Same equations; only the step sequence differs (the Gp/Hp states enter the error norm).
-    np.testing.assert_allclose(a.states, b.states, rtol=0, atol=1e-7 * 1.2e-3)
+def test_zero_weights_follow_the_closed_form_linear_response(sim):
+    """Reference: with dG = dH = 0 the loop is linear, x' = A x + Re(f e^{i w t}) with Eq. 5.10's A:
+    its exact solution e^{A t} (x0 - Re xp) + Re(xp e^{i w t}), xp = (i w I - A)^-1 f (scipy expm)."""
+    w, u = 30.0, 1e-5
+    p = JeffcottPlant(omega=w, u=u)
+    r = sim(ClosedLoop(p, ADR(CG=C, CH=C)), None, 1.0, rotorjax.SolverSettings())
+    A = numpy_adr_matrix(p)
+    f = w**2 * u * np.array([0, 0, 1, -1j])
+    xp = np.linalg.solve(1j * w * np.eye(4) - A, f)
+    x0 = np.array([0.5e-3, -1.2e-3, 0.0, 0.0])  # jeff_fixed.m's initial state
+    ts = np.asarray(r.ts)[::100]
+    ref = np.stack([scipy.linalg.expm(A * t) @ (x0 - xp.real) + (xp * np.exp(1j * w * t)).real for t in ts])
+    np.testing.assert_allclose(np.asarray(r.states)[::100], ref, rtol=0, atol=1e-7 * 1.2e-3)
+    assert np.all(np.asarray(r.controller_states.Gp) == 0.0) and np.all(np.asarray(r.controller_states.Hp) == 0.0)
 
 
-def test_matrix_weights_equal_scalar_weights(sim):
+def test_matrix_weight_vs_scipy(sim):
+    """A full (non-diagonal) SPD weight dG: dGp/dt = -eyG eyG^T dG (Eq. 5.14 with a matrix Delta_G).
+    Reference: scipy solve_ivp (DOP853, rtol 1e-11) of numpy_adr_rhs with the same matrix."""
     p = JeffcottPlant()
-    a = sim(ClosedLoop(p, ADR(CG=C, CH=C, dG=5000.0)), None, 1.0, rotorjax.SolverSettings())
-    b = sim(ClosedLoop(p, ADR(CG=C, CH=C, dG=5000.0 * jnp.eye(2))), None, 1.0, rotorjax.SolverSettings())
-    np.testing.assert_allclose(a.states, b.states, rtol=1e-12, atol=1e-16)
+    dG = np.array([[5000.0, 1500.0], [1500.0, 3000.0]])
+    x0 = np.array([0.5e-3, -1.2e-3, 0, 0])
+    r = sim(ClosedLoop(p, ADR(CG=C, CH=C, dG=dG)), x0, 1.0, rotorjax.SolverSettings())
+    t_eval = np.asarray(r.ts)[::50]
+    ref = solve_ivp(numpy_adr_rhs(p, dG, 0.0, 0.0), (0, 1.0), np.concatenate([x0, np.zeros(10)]),
+                    method="DOP853", rtol=1e-11, atol=1e-14, t_eval=t_eval, max_step=0.01)
+    np.testing.assert_allclose(np.asarray(r.states)[::50, :2], ref.y[:2].T, atol=1e-6 * np.max(np.abs(ref.y[:2])))
+    Gp_ref = ref.y[4:8].T
+    assert np.max(np.abs(Gp_ref[:, 1])) > 0.1 * np.max(np.abs(Gp_ref))  # the off-diagonal weight couples the axes
+    np.testing.assert_allclose(np.asarray(r.controller_states.Gp)[::50].reshape(-1, 4), Gp_ref,
+                               atol=1e-6 * np.max(np.abs(Gp_ref)))
 
 
 def test_grad_final_amplitude_wrt_dG_vs_central_difference():
+    """Reference: central difference (h = 1) of the same jitted simulation."""
     p = JeffcottPlant()
 
     def f(dG):
@@ -95,11 +128,14 @@ def test_grad_final_amplitude_wrt_dG_vs_central_difference():
 @pytest.mark.parametrize("kwargs", [dict(dG=-1.0), dict(dH=np.nan), dict(nd=4), dict(dG=np.array([[1.0, 2.0], [0.0, 1.0]])),
                                     dict(dG=np.array([[-1.0, 0.0], [0.0, 1.0]])), dict(dH=np.eye(2))])
 def test_bad_adr_input(kwargs):
+    """Input validation (no numerical reference): negative, NaN, even nd, non-symmetric, indefinite
+    or wrongly sized weights are refused."""
     with pytest.raises(ValueError):
         ADR(CG=C, CH=C, **kwargs)
 
 
 def test_adr_shape_mismatch_with_plant():
+    """Input validation (no numerical reference): CG, CH that do not fit the plant are refused."""
     loop = ClosedLoop(JeffcottPlant(), ADR(CG=np.ones((2, 3)), CH=np.ones((2, 3))))
     with pytest.raises(ValueError, match="shape"):
         rotorjax.simulate(loop)

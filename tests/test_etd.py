@@ -1,6 +1,14 @@
-"""ETDRK4 (fixed-step exponential integrator) and streaming metrics vs independent references."""
+"""ETDRK4 (fixed-step exponential integrator) and streaming metrics.
+
+References (named per test): scipy expm and the phi-function series; scipy solve_ivp (DOP853,
+rtol 1e-11) of the Jeffcott loop with ADR written out in numpy (Eq. 5.3-5.19); the closed-form
+response of linear loops (scipy expm plus the harmonic particular solution); the metric
+definitions of rotorjax.metrics written out in numpy; convergence orders. Chunking, sharding,
+processes and batching are invariants: the numbers may not depend on them.
+"""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -11,17 +19,62 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.linalg
+from scipy.integrate import solve_ivp
 
 import rotorjax
 from rotorjax import etd, get_model, scenarios
 from rotorjax.cli import main
-from rotorjax.metrics import compute_metrics
 from rotorjax.sweep_io import run_sweep_to_disk
 
 RUN = jax.jit(etd.run, static_argnums=(2, 3, 4))
+C_JEFF = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
+KX_LISTING = 4e-7 * math.pi * 3.22e-4 * 330**2 / 2e-3**3  # jeff1.m: mu0 Ag N^2 ib^2/d^3 (Ki = Kx d / ib)
+SETTLE, WINDOW = 0.05, 0.5  # rotorjax.metrics' definitions: 5 % band, 0.5 s windows
+
+
+def eq_5_10(m, ci, Kx, Ki, Kp, Kd, w):
+    """Eq. 5.10 typed in from the thesis."""
+    k, c, g = (Kx + Ki * Kp) / m, (Ki * Kd - ci) / m, w * ci / m
+    return np.array([[0, 0, 1, 0], [0, 0, 0, 1], [k, -g, c, 0], [g, k, 0, c]])
+
+
+def jeffcott_adr_rhs(p, dG, dH, t_on_H):
+    """Eq. 5.3-5.19 in numpy (independent of rotorjax's modules): imbalance w^2 u (cos, sin)(ws t)
+    and phi_d = (sin, cos, 1)(ws t) at ws = freq_factor Omega, Gp' = -eyG eyG^T dG,
+    Hp' = -eyH phi^T dH for t >= t_on_H, eyG = eyH = q + q'."""
+    A = eq_5_10(*(float(getattr(p, n)) for n in ("m", "ci", "Kx", "Ki", "Kp", "Kd", "omega")))
+    w, ws, u = float(p.omega), float(p.freq_factor * p.omega), float(p.u)
+
+    def rhs(t, s):
+        q, Gp, Hp = s[:4], s[4:8].reshape(2, 2), s[8:].reshape(2, 3)
+        phi = np.array([math.sin(ws * t), math.cos(ws * t), 1.0])
+        ey = C_JEFF @ q
+        dq = A @ q
+        dq[2:] += Gp @ ey + Hp @ phi + w**2 * u * np.array([math.cos(ws * t), math.sin(ws * t)])
+        return np.concatenate([dq, (-np.outer(ey, ey) * dG).ravel(), (-np.outer(ey, phi) * dH * (t >= t_on_H)).ravel()])
+
+    return rhs
+
+
+def numpy_metrics(ts, d, w):
+    """rotorjax.metrics' definitions in numpy for a run that reaches t_end: max r, final amplitude
+    E2, growth ln(E2/E1)/W, the least-squares synchronous amplitude over the last second, the last
+    exit from 5 % of r(0) (and whether it is before T - W)."""
+    r = np.abs(d).max(axis=1)
+    T = ts[-1]
+    e2, e1 = r[ts > T - WINDOW].max(), r[(ts > T - 2 * WINDOW) & (ts <= T - WINDOW)].max()
+    fit = ts > T - 2 * WINDOW
+    basis = np.stack([np.sin(w * ts[fit]), np.cos(w * ts[fit]), np.ones(fit.sum())], axis=1)
+    coef = np.linalg.lstsq(basis, d[fit], rcond=None)[0]
+    out = r > SETTLE * r[0]
+    settling = ts[out].max() if out.any() else 0.0
+    return dict(max_displacement=r.max(), final_amplitude=e2, growth_rate=np.log(e2 / e1) / WINDOW,
+                sync_amplitude=np.hypot(coef[0], coef[1]).max(), settling_time=settling,
+                settled=bool(settling <= T - WINDOW))
 
 
 def test_phi_functions_vs_scipy_expm_and_series():
+    """Reference: scipy expm and the closed forms phi_k(Z) = Z^-k (e^Z - sum_{j<k} Z^j/j!)."""
     rng = np.random.default_rng(0)
     Z = rng.normal(size=(5, 5)) * 3.0 - 4.0 * np.eye(5)
     E, p1, p2, p3 = (np.asarray(a) for a in etd.phi_functions(Z))
@@ -38,20 +91,29 @@ def test_phi_functions_vs_scipy_expm_and_series():
 
 
 @pytest.mark.parametrize("name,preset", [("fig6.4", "thesis_code"), ("fig6.3", "thesis")])
-def test_etd_matches_tight_diffrax(sim, name, preset):
-    loop = scenarios.get(name).build(preset)
-    x0 = rotorjax.default_initial_state(loop.plant)
-    ref = sim(loop, x0, 5.0, rotorjax.SolverSettings(rtol=1e-10, atol=1e-14))
+def test_etd_matches_scipy(name, preset):
+    """Reference: scipy solve_ivp (DOP853, rtol 1e-11) of jeffcott_adr_rhs with the scenario's
+    settings, sampled at 2 kHz, and numpy_metrics of that trajectory."""
+    s = scenarios.get(name)
+    loop = s.build(preset)
+    x0 = np.asarray(rotorjax.default_initial_state(loop.plant))
     r = RUN(loop, x0, 5.0, etd.ETDRK4(), True)
-    scale = float(np.max(np.abs(ref.displacements)))
-    assert np.max(np.abs(np.asarray(r.displacements) - np.asarray(ref.displacements))) < 2e-5 * scale
+    ts = np.arange(r.displacements.shape[0]) * 5e-4
+    ref = solve_ivp(jeffcott_adr_rhs(loop.plant, s.dG, s.dH, s.t_on_H), (0, 5.0), np.concatenate([x0, np.zeros(10)]),
+                    method="DOP853", rtol=1e-11, atol=1e-14, t_eval=ts, max_step=2e-3)
+    assert ref.success
+    d_ref = ref.y[:2].T
+    scale = float(np.max(np.abs(d_ref)))
+    assert np.max(np.abs(np.asarray(r.displacements) - d_ref)) < 2e-5 * scale
+    m_ref = numpy_metrics(ts, d_ref, float(loop.plant.synchronous_frequency))
     for key in ("max_displacement", "final_amplitude", "sync_amplitude"):
-        np.testing.assert_allclose(getattr(r.metrics, key), getattr(ref.metrics, key), rtol=1e-3)
-    assert r.metrics.verdict == ref.metrics.verdict
+        np.testing.assert_allclose(float(getattr(r.metrics, key)), m_ref[key], rtol=1e-3, err_msg=key)
+    assert r.metrics.verdict == "stable" and m_ref["max_displacement"] < 2e-3 and m_ref["growth_rate"] < 0.1
 
 
 def test_activation_at_step_boundary_keeps_fourth_order():
-    """fig6.4 switches Hp on at t = 1 s; halving dt must cut the error ~16x (not 2x)."""
+    """Reference: the convergence order (a run at dt/8 as the limit): fig6.4 switches Hp on at t = 1 s;
+    halving dt must cut the error ~16x (not 2x)."""
     loop = scenarios.get("fig6.4").build("thesis_code")
     x0 = rotorjax.default_initial_state(loop.plant)
     fine = np.asarray(RUN(loop, x0, 1.5, etd.ETDRK4(dt=1.25e-4), True).displacements)[::8]
@@ -61,17 +123,21 @@ def test_activation_at_step_boundary_keeps_fourth_order():
 
 
 def test_streaming_metrics_equal_sample_metrics():
+    """Reference: numpy_metrics (the definitions in numpy) of the run's own saved 2 kHz samples."""
     loop = scenarios.get("fig6.4").build("thesis_code")
     x0 = rotorjax.default_initial_state(loop.plant)
     r = RUN(loop, x0, 3.0, etd.ETDRK4(), True)
-    ts = np.arange(r.displacements.shape[0]) * 5e-4
-    ref = compute_metrics(ts, r.displacements, np.ones(len(ts), bool), loop.plant.synchronous_frequency, loop.plant.clearance)
-    for key in ("max_displacement", "final_amplitude", "sync_amplitude", "growth_rate", "settling_time"):
-        np.testing.assert_allclose(getattr(r.metrics, key), getattr(ref, key), rtol=1e-9, atol=1e-15)
-    assert bool(r.metrics.settled) == bool(ref.settled)
+    d = np.asarray(r.displacements)
+    ref = numpy_metrics(np.arange(d.shape[0]) * 5e-4, d, float(loop.plant.synchronous_frequency))
+    for key in ("max_displacement", "final_amplitude", "sync_amplitude", "growth_rate"):
+        np.testing.assert_allclose(float(getattr(r.metrics, key)), ref[key], rtol=1e-9, atol=1e-15, err_msg=key)
+    # the synchronous orbit stays above 5 % of r(0): never settled, so no settling time
+    assert not ref["settled"] and not bool(r.metrics.settled) and np.isnan(float(r.metrics.settling_time))
 
 
 def test_stopped_run_is_frozen_without_nan():
+    """Behaviour (no numerical reference; the gap time itself: test_verdict_status): a run stopped
+    at the gap keeps its state from the crossing on, finite."""
     loop = scenarios.get("fig6.1").build("thesis")
     r = RUN(loop, rotorjax.default_initial_state(loop.plant), 5.0, etd.ETDRK4(), True)
     assert bool(r.stopped) and r.metrics.verdict == "unstable"
@@ -82,17 +148,33 @@ def test_stopped_run_is_frozen_without_nan():
     assert np.max(np.abs(d[k])) >= loop.plant.clearance
 
 
-def test_stiff_shaft_matches_diffrax(sim):
-    """Flexible shaft (amplifier poles ~ -1.8e4 1/s): ETDRK4 at 0.5 ms vs adaptive Tsit5."""
-    loop = scenarios.get("fig6.23").build("fe")
-    x0 = get_model("flexshaft").default_x0(loop.plant)
-    ref = sim(loop, x0, 1.0, rotorjax.SolverSettings())
+def test_stiff_shaft_forced_response_vs_closed_form():
+    """Flexible shaft (amplifier poles ~ -1.8e4 1/s, h |lambda| = 9 at 0.5 ms) with the imbalance at
+    2 pi Omega = 942 rad/s (fig6.30, fe_listing, no ADR). Reference: the exact trajectory
+    e^{A t} (x0 - Re X) + Re(X e^{i w t}), X = (i w I - A)^-1 F, of the linear loop (scipy expm)."""
+    loop = scenarios.get("fig6.30").build("fe_listing", controller="none")
+    p = loop.plant
+    x0 = np.asarray(get_model("flexshaft").default_x0(p))
     r = RUN(loop, x0, 1.0, etd.ETDRK4(), True)
-    scale = float(np.max(np.abs(ref.displacements)))
-    assert np.max(np.abs(np.asarray(r.displacements) - np.asarray(ref.displacements))) < 1e-6 * scale
+    A = np.asarray(loop.linear_matrix())
+    w = float(p.synchronous_frequency)
+    F = np.asarray(p.forcing(0.0)) - 1j * np.asarray(p.forcing(math.pi / (2 * w)))
+    np.testing.assert_allclose((F * np.exp(1j * w * 0.0123)).real, np.asarray(p.forcing(0.0123)), atol=1e-12)
+    X = np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, F)
+    D = np.asarray(p.displacement_matrix())
+    Phi, h = scipy.linalg.expm(A * 5e-4), x0 - X.real
+    ref = []
+    for k in range(r.displacements.shape[0]):
+        ref.append(D @ (h + (X * np.exp(1j * w * k * 5e-4)).real))
+        h = Phi @ h
+    ref = np.array(ref)
+    scale = float(np.max(np.abs(ref)))
+    assert np.max(np.abs(np.asarray(r.displacements) - ref)) < 3e-5 * scale  # 1.2e-5 measured (4th order in dt)
 
 
 def test_etd_sweep_point_equals_single_run():
+    """Invariant (no numerical reference; the single runs are checked against scipy above): a grid
+    point of an ETDRK4 sweep equals the single run with its parameters."""
     base = scenarios.get("fig6.3").build("thesis")
     grid = {"omega": [40.0, 60.0], "dG": [0.0, 5000.0]}
     res = rotorjax.sweep(base, grid, t_end=1.0, settings=etd.ETDRK4())
@@ -105,6 +187,7 @@ def test_etd_sweep_point_equals_single_run():
 
 
 def test_bad_settings():
+    """Input validation (no numerical reference)."""
     with pytest.raises(ValueError, match="dt must divide"):
         etd.ETDRK4(dt=3e-4)
     with pytest.raises(ValueError, match="whole multiple"):
@@ -116,6 +199,8 @@ class _Kill(Exception):
 
 
 def test_chunked_sweep_resume_equals_uninterrupted(tmp_path):
+    """Invariant (no numerical reference): a sweep killed after two chunks and resumed is bitwise
+    the uninterrupted one; only the missing chunks run; a different grid is refused."""
     base = scenarios.get("fig6.3").build("thesis")
     grid = {"omega": np.linspace(30, 70, 5), "dG": [0.0, 5000.0]}
     x0 = np.asarray(rotorjax.default_initial_state(base.plant))
@@ -143,6 +228,9 @@ def test_chunked_sweep_resume_equals_uninterrupted(tmp_path):
 
 
 def test_cli_sweep_json_and_errors(tmp_path, capsys):
+    """Reference: for the dG = 0 points the closed-form linear response e^{A t} x0 (scipy expm of
+    Eq. 5.10 typed in) gives max_displacement and final_amplitude; the rest is plumbing (JSON, the
+    file, absent metrics as NaN) and input validation."""
     out = str(tmp_path / "s.npz")
     rc = main(["sweep", "jeffcott", "--scenario", "fig6.3", "--omega", "40:60:2", "--dG", "0:5000:2",
                "--t-end", "1", "--out", out, "--json"])
@@ -155,6 +243,22 @@ def test_cli_sweep_json_and_errors(tmp_path, capsys):
     assert data["final_amplitude"].shape == (2, 2) and full.any()
     assert np.all(np.isfinite(data["final_amplitude"][full])) and np.all(np.isnan(data["final_amplitude"][~full]))
     assert np.all(data["unstable"][~full])
+    # the dG = 0 column is the linear loop x(t) = e^{A t} x0 (Eq. 5.10 typed in, scipy expm)
+    ts = np.arange(2001) * 5e-4
+    x0 = np.array([0.5e-3, -1.2e-3, 0.0, 0.0])
+    for i, w in enumerate((40.0, 60.0)):
+        A = eq_5_10(10.0, 60.0, KX_LISTING, KX_LISTING * 2e-3, -1000.0, -5.0, w)
+        Phi, x, r = scipy.linalg.expm(A * 5e-4), x0.copy(), []
+        for _ in ts:
+            r.append(np.abs(x[:2]).max())
+            x = Phi @ x
+        r = np.array(r)
+        if r.max() < 2e-3:
+            np.testing.assert_allclose(data["max_displacement"][i, 0], r.max(), rtol=1e-6)
+            np.testing.assert_allclose(data["final_amplitude"][i, 0], r[ts > 0.5].max(), rtol=1e-6)
+        else:  # stopped at the first sample at or beyond the gap, its displacement put on the gap
+            assert data["t_final"][i, 0] == pytest.approx(ts[np.argmax(r >= 2e-3)], abs=1e-9)
+            assert data["max_displacement"][i, 0] == pytest.approx(2e-3, rel=1e-9)
     for argv, msg in (
         (["sweep", "jeffcott", "--omega", "10:5:3"], "reversed"),
         (["sweep", "jeffcott", "--omega", "0:1:0"], "empty"),
@@ -167,7 +271,8 @@ def test_cli_sweep_json_and_errors(tmp_path, capsys):
 
 
 def test_sharded_sweep_over_two_cpu_devices():
-    """The grid is sharded over 2 forced host devices; results equal the 1-device run."""
+    """Invariant (no numerical reference): the grid sharded over 2 forced host devices gives the
+    1-device run's numbers."""
     code = (
         "import numpy as np, jax, rotorjax\n"
         "from rotorjax import scenarios, etd\n"
@@ -194,7 +299,8 @@ def _free_port():
 
 
 def test_two_process_distributed_sweep(tmp_path):
-    """`rotorjax sweep --distributed` as 2 jax.distributed processes (1 CPU device each, gloo):
+    """Invariant (no numerical reference): `rotorjax sweep --distributed` as 2 jax.distributed
+    processes (1 CPU device each, gloo):
     the grid is sharded over both processes, process 0 writes the file, and the
     result equals the same sweep in one process."""
     port = _free_port()
@@ -227,7 +333,8 @@ def test_two_process_distributed_sweep(tmp_path):
 @pytest.mark.parametrize("model", ["jeffcott", "flexhub", "flexshaft"])
 def test_plants_claiming_linearity_are_linear(model):
     """`is_linear` lets ETDRK4 skip the plant's linear part: free_dynamics must equal
-    A x + B u at random states, inputs and times (numpy), for every preset."""
+    A x + B u at random states, inputs and times (numpy), for every preset. Reference: linearity
+    itself (the Jacobian at the origin reproduces the field everywhere)."""
     spec = rotorjax.get_model(model)
     rng = np.random.default_rng(3)
     for preset in spec.presets:
@@ -243,7 +350,8 @@ def test_plants_claiming_linearity_are_linear(model):
 
 
 def test_anisotropic_hub_is_not_claimed_linear():
-    """The anisotropic hub's damping rotates with the shaft (A depends on t): no shortcut."""
+    """The anisotropic hub's damping rotates with the shaft (A depends on t): no shortcut.
+    Reference: the time-invariant A x differs from the field at t = 0.3 s."""
     p = rotorjax.FlexHubPlant(omega=70.0, dcH=1.3, form="anisotropic")
     assert not p.is_linear
     x = np.array([1.0, -0.5, 0.3, 0.8, 2.0, -1.0, 0.5, 1.5]) * 1e-3
@@ -254,7 +362,8 @@ def test_anisotropic_hub_is_not_claimed_linear():
 @pytest.mark.parametrize("preset", ["thesis_code", "thesis_code_conditioned"])
 def test_prepared_observer_gives_the_same_vector_field(preset):
     """ObservedADR.prepare caches T, B and the LU factors of [C; T]: the loop's vector field
-    (and its gradient in an observer pole) equals the uncached one."""
+    (and its gradient in an observer pole) equals the uncached one. Invariant (no numerical
+    reference)."""
     loop = scenarios.get("fig6.16").build(preset)
     prep = loop.prepared()
     assert prep.controller.cache is not None and loop.controller.cache is None
@@ -279,7 +388,7 @@ def test_prepared_observer_gives_the_same_vector_field(preset):
 def test_library_default_state_is_the_listings(model):
     """simulate/sweep without x0 start where the listings (and the CLI) start: jeff_fixed.m's
     (0.5, -1.2) mm, flexhub10.m's shaft at (1.5, -1.0) mm with the rim at rest at the origin,
-    Model.m's q(1) = 5e-4, q(5) = -1e-4 (typed in here)."""
+    Model.m's q(1) = 5e-4, q(5) = -1e-4. Reference: the listings' numbers, typed in here."""
     p = rotorjax.get_model(model).make_plant()
     want = np.zeros(p.n_states)
     if model == "jeffcott":
@@ -294,7 +403,7 @@ def test_library_default_state_is_the_listings(model):
 
 def test_step_guard_estimate_is_third_order():
     """The guard's eps_n (ETDRK4 minus its second-order stage c, displacements) is O(h^3):
-    halving dt divides the run's largest estimate by ~8."""
+    halving dt divides the run's largest estimate by ~8. Reference: the convergence order."""
     loop = scenarios.get("fig6.4").build("thesis_code")
     x0 = rotorjax.default_initial_state(loop.plant)
     errs = [float(RUN(loop, x0, 1.0, etd.ETDRK4(dt=dt), False).step_error) for dt in (1e-3, 5e-4, 2.5e-4)]

@@ -63,6 +63,7 @@ OMEGA_FF = BETA_FF**2 * math.sqrt(EI / (STEEL.rho * A * L**4))
 
 
 def test_free_free_uniform_beam_closed_form():
+    """Reference: the free-free Euler-Bernoulli closed form OMEGA_FF (Blevins, Table 8-1)."""
     pm = planar_modes(uniform(40), 5)
     om = np.asarray(pm.omega)
     assert pm.n_rigid == 2
@@ -71,7 +72,8 @@ def test_free_free_uniform_beam_closed_form():
 
 
 def test_convergence_with_element_count():
-    # same closed form; consistent-mass Hermite elements converge from above, O(h^4)
+    """Reference: the closed form OMEGA_FF (Blevins); consistent-mass Hermite elements converge to it
+    from above, O(h^4)."""
     errs = []
     for n_el in (10, 20, 40):
         om = np.asarray(planar_modes(uniform(n_el), 5).omega[2:5])
@@ -83,6 +85,7 @@ def test_convergence_with_element_count():
 
 # Reference: simply supported Euler-Bernoulli beam, omega_n = (n pi)^2 sqrt(EI / (rho A L^4))
 def test_simply_supported_stiff_bearings_closed_form():
+    """Reference: simply supported Euler-Bernoulli beam, omega_n = (n pi)^2 sqrt(EI / (rho A L^4))."""
     k = 1e13
     r = uniform(40, bearings=[Bearing(0, k, k), Bearing(40, k, k)])
     pm = planar_modes(r, 3)
@@ -106,8 +109,9 @@ def timoshenko_ss(n, length, d, kappa):
 
 
 def test_timoshenko_simply_supported_closed_form_stubby():
-    # L/d = 4. The interdependent-interpolation element has a constant shear strain
-    # per element, so shear-dominated modes converge as O(h^2) (not h^4).
+    """Reference: timoshenko_ss (Timoshenko's dispersion relation) at L/d = 4. The interdependent-
+    interpolation element has a constant shear strain per element, so shear-dominated modes converge
+    as O(h^2) (not h^4); Rayleigh and Euler-Bernoulli bound it from above."""
     length, d, kappa, k = 0.4, 0.1, 0.9, 1e14
     ref = np.array([timoshenko_ss(n, length, d, kappa) for n in (1, 2, 3)])
     errs = []
@@ -124,8 +128,8 @@ def test_timoshenko_simply_supported_closed_form_stubby():
 
 
 def test_timoshenko_tends_to_euler_bernoulli_for_slender_beam():
-    # reference: the free-free Euler-Bernoulli closed form above (L/d = 20 -> 1 %,
-    # L/d = 200 -> Timoshenko within 1e-4 of it)
+    """Reference: the free-free Euler-Bernoulli closed form above (L/d = 20 -> 1 %, L/d = 200 ->
+    Timoshenko within 1e-4 of it)."""
     slender = np.asarray(planar_modes(uniform(20, "timoshenko", d=0.005), 3).omega[2])
     ref = 4.73004074**2 * math.sqrt(STEEL.E * 0.005**2 / 16 / (STEEL.rho * L**4))
     assert rel(slender, ref) < 1e-4
@@ -135,8 +139,8 @@ def test_timoshenko_tends_to_euler_bernoulli_for_slender_beam():
 
 # --------------------------------------------------------- conventions, M, K, G
 def test_rigid_body_kernel_and_symmetry():
-    # reference: rigid motions in the documented convention carry no strain:
-    # tilt about y: x = beta z, ry = beta; tilt about x: y = -alpha z, rx = alpha
+    """Reference: rigid motions in the documented convention carry no strain: tilt about y: x = beta z,
+    ry = beta; tilt about x: y = -alpha z, rx = alpha; the total mass in closed form."""
     r = Rotor(
         [ShaftSection(0.3, 0.04, n_elements=3), ShaftSection(0.5, 0.06, 0.02, n_elements=4)],
         material=STEEL,
@@ -172,12 +176,11 @@ def _shaft_ip_part(r, i):
 
 
 def test_cantilever_disk_massless_shaft_closed_form_and_whirl_sign():
-    # reference: rigid disk at the tip of a massless Euler-Bernoulli cantilever.
-    # For circular whirl at w > 0 the forward frequencies are the positive roots of
-    # (k11 - m w^2)(k22 - Id w^2 + Ip Omega w) - k12^2 = 0 and the backward ones those
-    # of the same with -Omega (gyroscopic stiffening of forward whirl; Friswell et
-    # al., Dynamics of Rotating Machines, sec. 3.6). k11 = 12EI/l^3, k12 = -6EI/l^2,
-    # k22 = 4EI/l.
+    """Reference: rigid disk at the tip of a massless Euler-Bernoulli cantilever. For circular whirl at
+    w > 0 the forward frequencies are the positive roots of (k11 - m w^2)(k22 - Id w^2 + Ip Omega w)
+    - k12^2 = 0 and the backward ones those of the same with -Omega (gyroscopic stiffening of
+    forward whirl; Friswell et al., Dynamics of Rotating Machines, sec. 3.6). k11 = 12EI/l^3, k12 =
+    -6EI/l^2, k22 = 4EI/l."""
     l, m, Ip, Id, Om = 0.6, 4.0, 0.08, 0.05, 400.0
     r = Rotor(
         [ShaftSection(l, D, material=Material(E=STEEL.E, G=STEEL.G, rho=0.0))],
@@ -214,9 +217,9 @@ def rigid_rotor(k=2e5, l=0.5, m=10.0, Ip=0.2, Id=0.12):
 
 
 def test_rigid_rotor_on_bearings_closed_form_with_condensation():
-    # reference: rigid rotor, CoM at midspan, bearings k at +-l/2 (Friswell et al.
-    # sec. 3.5): cylindrical w = sqrt(2k/m), conical Id w^2 -+ Ip Omega w - k l^2/2 = 0.
-    # The bearing nodes have no mass: exercises the static condensation.
+    """Reference: rigid rotor, CoM at midspan, bearings k at +-l/2 (Friswell et al. sec. 3.5):
+    cylindrical w = sqrt(2k/m), conical Id w^2 -+ Ip Omega w - k l^2/2 = 0. The bearing nodes have
+    no mass: exercises the static condensation."""
     k, l, m, Ip, Id, Om = 2e5, 0.5, 10.0, 0.2, 0.12, 300.0
     cm = complex_modes(rigid_rotor(k, l, m, Ip, Id), Om)
     kt = k * l**2 / 2
@@ -237,8 +240,8 @@ def test_rigid_rotor_on_bearings_closed_form_with_condensation():
 
 
 def test_free_rigid_body_nutation():
-    # reference: Euler's equations of a free axisymmetric body: small nutation at
-    # w = Omega Ip / Id in the inertial frame, forward.
+    """Reference: Euler's equations of a free axisymmetric body: small nutation at w = Omega Ip / Id in
+    the inertial frame, forward."""
     r = rigid_rotor(k=0.0)
     r = Rotor(r.sections, disks=r.disks, beam=r.beam)  # free-free
     cm = complex_modes(r, 500.0)
@@ -248,8 +251,9 @@ def test_free_rigid_body_nutation():
 
 
 def test_gyroscopic_splitting_grows_with_speed():
-    # overhung disk rotor: forward branch rises, backward falls, split grows
-    # monotonically; at rest both equal the planar (non-rotating) frequency.
+    """Reference: gyroscopic stiffening of an overhung disk rotor (forward branch rises, backward
+    falls, the split grows monotonically); at rest both equal the planar (non-rotating) frequency;
+    a 6-mode reduced basis against the full model."""
     r = Rotor(
         [ShaftSection(0.8, 0.04, n_elements=8), ShaftSection(0.3, 0.04, n_elements=3)],
         material=STEEL,
@@ -270,8 +274,8 @@ def test_gyroscopic_splitting_grows_with_speed():
 
 
 def test_anisotropic_bearings_planar_at_rest_and_whirl_at_speed():
-    # reference: at rest the x and y problems are independent (kxx in x, kyy in y),
-    # so the lateral eigenvalues are the union of the two planar sets.
+    """Reference: at rest the x and y problems are independent (kxx in x, kyy in y), so the lateral
+    eigenvalues are the union of the two planar sets."""
     r = Rotor(
         [ShaftSection(1.0, 0.04, n_elements=8)],
         material=STEEL,
@@ -298,6 +302,8 @@ def test_anisotropic_bearings_planar_at_rest_and_whirl_at_speed():
 
 # ------------------------------------------------------------ modes, gradients
 def test_mass_normalisation_and_massless_condensation():
+    """Reference: V^T M V = I with the assembled planar M; the closed form of a massless simply
+    supported beam with a central point mass, w = sqrt(48 EI/(m L^3)), centre deflection 1/sqrt(m)."""
     r = Rotor(
         [ShaftSection(0.4, 0.05, n_elements=4), ShaftSection(0.6, 0.08, 0.03, n_elements=5)],
         material=STEEL,
@@ -325,8 +331,8 @@ def test_mass_normalisation_and_massless_condensation():
 
 
 def test_gradient_of_frequency():
-    # reference: Euler-Bernoulli frequencies scale exactly as sqrt(E), so
-    # d omega / dE = omega / (2 E); d omega / d(diameter) against a central difference
+    """Reference: Euler-Bernoulli frequencies scale exactly as sqrt(E), so d omega / dE = omega / (2
+    E); d omega / d(diameter) against a central difference."""
     def first_flexible(E, d):
         r = Rotor(
             [ShaftSection(L, d, n_elements=10)],
@@ -346,6 +352,8 @@ def test_gradient_of_frequency():
 
 # ----------------------------------------------------------------- thesis shaft
 def test_thesis_shaft_structure():
+    """Reference: FlexShaft2.inp's numbers (73 nodes, 1.5 m, the listing's mTot plus 2 mP + 2 mB, the
+    lumped mass and inertia of a lamination node computed by hand)."""
     r = thesis_shaft()
     assert r.n_nodes == 73 and r.n_elements == 72
     assert float(r.node_positions()[-1]) == pytest.approx(1.5)
@@ -361,20 +369,56 @@ def test_thesis_shaft_structure():
     assert np.count_nonzero(M - np.diag(np.diag(M))) == 0  # massless beams: lumped M only
 
 
-# our FE of FlexShaft2.inp (see rotorjax/fem/_thesis_shaft.py); the first value is
-# checked against Table 5.3's omega_4 = 95.6 rad/s, the rest against themselves
-THESIS_EB = [95.7014, 233.8886, 500.5470, 915.2500, 1304.0482, 1729.6864]
-THESIS_TIMO = [95.6960, 233.8376, 500.3402, 914.6280, 1302.6868, 1726.7434]
+def numpy_thesis_shaft(beam):
+    """Free-free flexible frequencies (rad/s, the first six) of FlexShaft2.inp rebuilt in numpy:
+    72 massless beam elements (R,221: A = 7.53828e-5 m^2, I = 4.52204e-10 m^4, E = 2e11 Pa,
+    G = 8e10 Pa) between 73 nodes, the MASS21 masses and diametral inertias lumped at the nodes
+    (shaft r = 5 mm, rho = 7800: interior mS, Id = mS (4 r^2 + l^2)/12, ends mS/2 with
+    Id = mS/2 (4 r^2 + l^2/4)/12; sensors 0.1211 kg, 0.1196e-4 kg m^2 at ANSYS nodes 30, 51;
+    laminations 0.5414 kg, 0.1425e-3 kg m^2 at 34, 54). Planar DOF (w, theta) per node; the
+    shear-deformable element stiffness of Przemieniecki (Theory of Matrix Structural Analysis, 1968) with
+    Phi = 12 E I/(kappa G A l^2), Cowper's kappa = 6 (1 + nu)/(7 + 6 nu) for Timoshenko, Phi = 0
+    for Euler-Bernoulli; scipy eigh of (K, M)."""
+    import scipy.linalg
+
+    n_nodes, length, r, rho = 73, 1.5, 0.005, 7800.0
+    E, G, area, inertia = 2.0e11, 8.0e10, 7.53828e-5, 4.52204e-10
+    le = length / (n_nodes - 1)
+    nu = E / (2 * G) - 1
+    phi = 12 * E * inertia / (6 * (1 + nu) / (7 + 6 * nu) * G * area * le**2) if beam == "timoshenko" else 0.0
+    k = E * inertia / ((1 + phi) * le**3) * np.array([
+        [12, 6 * le, -12, 6 * le],
+        [6 * le, (4 + phi) * le**2, -6 * le, (2 - phi) * le**2],
+        [-12, -6 * le, 12, -6 * le],
+        [6 * le, (2 - phi) * le**2, -6 * le, (4 + phi) * le**2]])
+    K = np.zeros((2 * n_nodes, 2 * n_nodes))
+    for e in range(n_nodes - 1):
+        K[2 * e:2 * e + 4, 2 * e:2 * e + 4] += k
+    mS = math.pi * r**2 * length * rho / (n_nodes - 1)
+    mass = np.full(n_nodes, mS)
+    Id = np.full(n_nodes, mS * (4 * r**2 + le**2) / 12)
+    mass[[0, -1]] = mS / 2
+    Id[[0, -1]] = mS / 2 * (4 * r**2 + le**2 / 4) / 12
+    for node, m_extra, id_extra in ((30, 0.1211, 0.1196e-4), (51, 0.1211, 0.1196e-4),
+                                    (34, 0.5414, 0.1425e-3), (54, 0.5414, 0.1425e-3)):
+        mass[node - 1] += m_extra
+        Id[node - 1] += id_extra
+    M = np.diag(np.stack([mass, Id], axis=1).ravel())
+    w2 = scipy.linalg.eigh(K, M, eigvals_only=True)
+    assert np.all(np.abs(w2[:2]) < 1e-6 * w2[2])  # translation and tilt: the rigid-body modes
+    return np.sqrt(w2[2:8])
 
 
-@pytest.mark.parametrize("beam,ref", [("euler-bernoulli", THESIS_EB), ("timoshenko", THESIS_TIMO)])
-def test_thesis_shaft_free_free_frequencies(beam, ref):
+@pytest.mark.parametrize("beam", ["euler-bernoulli", "timoshenko"])
+def test_thesis_shaft_free_free_frequencies(beam):
+    """Reference: numpy_thesis_shaft (FlexShaft2.inp rebuilt in numpy) for the six flexible modes,
+    and Table 5.3's omega_4 = 95.6 rad/s for the first one (0.5 %)."""
     pm = free_free_modes(thesis_shaft(beam), 8)
     om = np.asarray(pm.omega)
     assert pm.n_rigid == 2 and np.all(om[:2] == 0.0)
+    np.testing.assert_allclose(om[2:], numpy_thesis_shaft(beam), rtol=1e-8)
     # Table 5.3: omega_4 = 95.6 rad/s; we find the FIRST flexible free-free mode there
     assert rel(om[2], 95.6) < 5e-3
-    assert np.allclose(om[2:], ref, rtol=1e-5)
     # Table 5.3's omega_3 = 39.6 rad/s does not exist in this model
     assert not np.any((om > 1.0) & (om < 90.0))
     g = np.asarray(pm.gamma)
@@ -382,6 +426,8 @@ def test_thesis_shaft_free_free_frequencies(beam, ref):
 
 
 def test_thesis_toml_data_file_matches_builder(tmp_path):
+    """Invariant (no numerical reference): the shipped TOML file builds the same matrices as the
+    Python builder, bit for bit."""
     from importlib import resources
 
     path = resources.files("rotorjax") / "data" / "thesis_shaft.toml"
@@ -432,6 +478,8 @@ kyy = 1e6
 
 
 def test_toml_round_trip(tmp_path):
+    """Invariant (no numerical reference): load -> save -> load gives the same rotor and matrices;
+    per-section material overrides are read."""
     p = tmp_path / "rotor.toml"
     p.write_text(EXAMPLE)
     r = load_rotor(p)
@@ -480,6 +528,7 @@ def _example_dict():
     ],
 )
 def test_toml_bad_input(edit, message):
+    """Input validation (no numerical reference): one line naming the bad key."""
     d = _example_dict()
     edit(d)
     with pytest.raises(ValueError) as err:
@@ -489,6 +538,7 @@ def test_toml_bad_input(edit, message):
 
 
 def test_toml_file_errors(tmp_path):
+    """Input validation (no numerical reference): missing file, bad TOML, the file named in the error."""
     with pytest.raises(FileNotFoundError, match="rotor file not found"):
         load_rotor(tmp_path / "missing.toml")
     p = tmp_path / "bad.toml"
@@ -501,6 +551,7 @@ def test_toml_file_errors(tmp_path):
 
 
 def test_python_api_validation():
+    """Input validation (no numerical reference)."""
     with pytest.raises(ValueError, match="length must be > 0"):
         ShaftSection(-1.0, 0.05)
     with pytest.raises(ValueError, match="Id must be >= 0"):
@@ -513,12 +564,14 @@ def test_python_api_validation():
 
 # ---------------------------------------------------------------- CLI back end
 def test_modes_command_default_thesis_shaft():
+    """Reference: numpy_thesis_shaft for the frequencies (each twice: backward, forward at rest); at
+    300 rad/s the first Timoshenko pair splits around its rest value (gyroscopic stiffening)."""
     out = modes_command(None, 0.0, "euler-bernoulli", 6)
     json.dumps(out)
     assert out["rotor"] == "thesis_shaft" and out["boundary"] == "free-free"
     f = out["natural_frequencies_rad_s"]
     assert len(f) == 6 and f == sorted(f)
-    assert np.allclose(f[0::2], f[1::2]) and np.allclose(f[0::2], THESIS_EB[:3], rtol=1e-5)
+    assert np.allclose(f[0::2], f[1::2]) and np.allclose(f[0::2], numpy_thesis_shaft("euler-bernoulli")[:3], rtol=1e-8)
     assert out["whirl"] == ["backward", "forward"] * 3
     assert out["rigid_body_modes"] == [0.0, 0.0, 0.0, 0.0]
     spin = modes_command(None, 300.0, "timoshenko", 4)
@@ -526,14 +579,24 @@ def test_modes_command_default_thesis_shaft():
     # rigid tilt becomes a forward nutation mode; first flexible pair splits
     assert spin["whirl"][0] == "forward" and spin["natural_frequencies_rad_s"][0] < 5.0
     fb = dict(zip(spin["whirl"][1:3], spin["natural_frequencies_rad_s"][1:3]))
-    assert fb["backward"] < THESIS_TIMO[0] < fb["forward"]
+    assert fb["backward"] < numpy_thesis_shaft("timoshenko")[0] < fb["forward"]
 
 
 def test_modes_command_rotor_file_with_bearings(tmp_path):
+    """Reference: |Im s| of numpy's eigenvalues of the rotor's damped state matrix
+    [[0, I], [-M^-1 K, -M^-1 C]] (its assembled M, C, K with the bearings, Euler-Bernoulli)."""
     p = tmp_path / "r.toml"
     p.write_text(EXAMPLE.replace("kyy = 2e6", "kyy = 1e6"))
     out = modes_command(str(p), 0.0, "euler-bernoulli", 4)
     assert out["boundary"] == "bearings" and out["rigid_body_modes"] == []
     assert out["beam"] == "euler-bernoulli" and len(out["natural_frequencies_rad_s"]) == 4
+    mats = load_rotor(p).with_beam("euler-bernoulli").matrices()
+    M, C, K = (np.asarray(a) for a in (mats.M, mats.C, mats.K))
+    n = M.shape[0]
+    s = np.linalg.eigvals(np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]]))
+    ref = np.sort(s.imag[s.imag > 0])[:4]
+    # sorted here: the x and y modes (3.6e-7 apart, cxx damps only x) share one of complex_modes'
+    # frequency bins (1e-9 of the largest frequency), inside which the damped one is listed first
+    np.testing.assert_allclose(np.sort(out["natural_frequencies_rad_s"]), ref, rtol=1e-8)
     with pytest.raises(FileNotFoundError):
         modes_command(str(tmp_path / "nope.toml"), 0.0, "timoshenko", 4)

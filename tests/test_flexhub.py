@@ -75,6 +75,7 @@ def _onsets(fn):
 
 # ---- plant --------------------------------------------------------------------------
 def test_linear_part_matches_listing_and_thesis():
+    """Reference: flexhub10.m's A + B KK and Eq. 5.37-5.40/5.49 typed in (listing_matrices, thesis_matrix)."""
     for w in (0.0, 60.0, 80.0, 137.0):
         A, B = SPEC.make_plant("thesis_code", {"omega": w}).linearise()
         Aref, Bref = listing_matrices(w)
@@ -86,6 +87,8 @@ def test_linear_part_matches_listing_and_thesis():
 
 
 def test_isotropic_and_anisotropic_forms_agree():
+    """Invariant: without anisotropy the time-periodic form (checked against Eq. 5.33-5.36 below)
+    gives the isotropic form's vector field at random states, inputs and times."""
     rng = np.random.default_rng(0)
     iso = FlexHubPlant(omega=80.0)
     aniso = FlexHubPlant(omega=80.0, form="anisotropic")
@@ -96,7 +99,7 @@ def test_isotropic_and_anisotropic_forms_agree():
 
 
 def test_anisotropic_form_vs_eq_5_33_to_5_36():
-    """Rim equations 5.30/5.31 with Q3, Q4 of Eq. 5.35/5.36 typed in from the thesis."""
+    """Reference: rim equations 5.30/5.31 with Q3, Q4 of Eq. 5.35/5.36 typed in from the thesis."""
     rng = np.random.default_rng(1)
     p = FlexHubPlant(omega=70.0, kH=2000.0, dkH=150.0, cH=4.84, dcH=1.3, form="anisotropic")
     cX, cY, kX, kY, W = 6.14, 3.54, 2150.0, 1850.0, 70.0
@@ -116,12 +119,15 @@ def test_anisotropic_form_vs_eq_5_33_to_5_36():
 
 
 def test_isotropic_form_rejects_anisotropy():
+    """Input validation (no numerical reference)."""
     with pytest.raises(ValueError, match="anisotropic"):
         FlexHubPlant(dcH=1.0)
 
 
 # ---- Figure 5.5 -------------------------------------------------------------------------
 def test_eigenvalues_and_onsets_vs_numpy():
+    """Reference: numpy eigenvalues of the typed-in matrices and scipy brentq onsets (_onsets);
+    the SEED_NOTES' brackets (about 91 and 74.5 rad/s)."""
     ws = np.linspace(0, 200, 21)
     for preset, ref in (("thesis", thesis_matrix), ("thesis_code", lambda w: listing_matrices(w)[0])):
         loop = ClosedLoop(SPEC.make_plant(preset))
@@ -136,6 +142,7 @@ def test_eigenvalues_and_onsets_vs_numpy():
 
 @pytest.mark.parametrize("preset", ["thesis", "thesis_code"])
 def test_cli_stability(preset, capsys):
+    """Reference: the brentq onsets of the typed-in matrices (_onsets)."""
     assert rotorjax.cli.main(["stability", "flexhub", "--omega", "0:200:41", "--preset", preset, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert len(out["omega"]) == len(out["max_real"]) == 41
@@ -145,6 +152,8 @@ def test_cli_stability(preset, capsys):
 
 # ---- observer ---------------------------------------------------------------------------
 def test_sylvester_row_solve_vs_scipy():
+    """Reference: scipy.linalg.solve_sylvester of -F T + T A = L C (Eq. 5.55), and the SEED_NOTES'
+    cond[C; T] ~ 2e9."""
     A, _ = SPEC.make_plant("thesis_code").linearise()
     obs = SPEC.make_adr("thesis_code", SPEC.make_plant("thesis_code")).observer
     T = np.asarray(obs.solve_T(A))
@@ -165,7 +174,7 @@ def _observer_run(sim, poles, z0, t_end, preset="thesis_code", omega=60.0):
 
 
 def test_observer_error_decays_as_exp_Ft(sim):
-    """Matching model, no noise: e = z - T x obeys de/dt = F e (analytic rate)."""
+    """Matching model, no noise: e = z - T x obeys de/dt = F e. Reference: the analytic e(0) exp(F t)."""
     poles = (-20.0, -30.0, -45.0, -60.0)
     plant, ctrl, r = _observer_run(sim, poles, "zero", 0.2)
     T = np.asarray(ctrl.observer.solve_T(plant.linearise()[0]))
@@ -180,6 +189,8 @@ def test_observer_error_decays_as_exp_Ft(sim):
 
 
 def test_estimate_equals_true_rim_once_converged(sim):
+    """Reference: the run's true rim position and velocity, once the observer error (poles -100..-400)
+    has decayed."""
     plant, ctrl, r = _observer_run(sim, (-100.0, -200.0, -300.0, -400.0), "shaft", 0.5)
     k = np.searchsorted(np.asarray(r.ts), 0.3)
     xs = np.asarray(r.states)[k:]
@@ -192,7 +203,8 @@ def test_estimate_equals_true_rim_once_converged(sim):
 
 
 def test_gradient_wrt_observer_pole_vs_fd():
-    """d/d f_1 of the rim estimate (algebraic) and of a simulated ADR loss, vs central differences."""
+    """d/d f_1 of the rim estimate (algebraic) and of a simulated ADR loss. Reference: central
+    differences."""
     plant = SPEC.make_plant("thesis_code")
     A, _ = plant.linearise()
     y = jnp.array([1e-3, -2e-4, 0.05, 0.01])
@@ -244,7 +256,8 @@ def test_imbalance_aware_observer_removes_the_bias(sim):
 
 # ---- ADR vs scipy -----------------------------------------------------------------------
 def test_observed_adr_run_vs_scipy(sim):
-    """thesis_code, Omega=80, dG=1500 (x1e6), dH=100 from 0.3 s, conditioned observer, written out in numpy."""
+    """thesis_code, Omega=80, dG=1500 (x1e6), dH=100 from 0.3 s, conditioned observer. Reference:
+    scipy solve_ivp (DOP853, rtol 1e-11) of the loop written out in numpy (T from scipy's Sylvester solver)."""
     w, dG, dH, t_on = 80.0, 1500e6, 100.0, 0.3
     AA, B = listing_matrices(w)
     F = np.diag([-100.0, -200.0, -300.0, -400.0])
@@ -283,6 +296,8 @@ def test_observed_adr_run_vs_scipy(sim):
 
 # ---- guard ------------------------------------------------------------------------------
 def test_guards_rates_vs_numpy():
+    """Reference: sigma-modification as the plain rate minus sigma Gp (numpy); projection removes the
+    radial (outward) part of the rate on the ball's boundary (a geometric identity)."""
     adr = SPEC.make_adr("thesis", SPEC.make_plant("thesis"), dG=1.0, dH=2.0).adr
     plant = SPEC.make_plant("thesis")
     rng = np.random.default_rng(3)
@@ -307,6 +322,8 @@ def test_guards_rates_vs_numpy():
 
 
 def test_projection_bounds_gp_in_a_run(sim):
+    """Invariant (no numerical reference): with projection, ||Gp|| never exceeds G_max in a run that
+    would go beyond it."""
     s = scenarios.get("fig6.11")
     plant = s.build("thesis_code").plant
     ctrl = SPEC.make_adr("thesis_code", plant, s.dG, s.dH, observer="conditioned", guard=Projection(G_max=50.0))
@@ -324,57 +341,119 @@ def _run(sim, s, preset):
     return sim(loop, SPEC.default_x0(loop.plant), s.t_end, SolverSettings())
 
 
+def _printed_tolerance(number):
+    """Half a unit in the last digit a number is printed with ("0.047" -> 5e-4, "2.9e9" -> 5e7)."""
+    mantissa, _, exponent = number.lower().partition("e")
+    return 0.5 * 10.0 ** (int(exponent or 0) - len(mantissa.partition(".")[2]))
+
+
+def _hub_A(preset, w):
+    """The non-adaptive loop's A typed in: Eq. 5.37-5.40 (thesis) or flexhub10.m (thesis_code)."""
+    return thesis_matrix(w) if preset == "thesis" else listing_matrices(w)[0]
+
+
+def _hub_forced(preset, w, u):
+    """Imbalance phasor F (forcing = Re(F e^{i ws t})), its frequency ws and the closed-form forced
+    response X = (i ws I - A)^-1 F: Eq. 5.41's u Omega^2 at Omega on the shaft (thesis), flexhub10.m's
+    2 u Omega^2 at 2 pi Omega with phase pi (thesis_code), per unit shaft mass 0.238 kg."""
+    scale, ws, phase = (1.0, w, 0.0) if preset == "thesis" else (2.0, 2 * math.pi * w, math.pi)
+    a = scale * u * w**2 / 0.238 * np.exp(1j * phase)
+    F = np.zeros(8, complex)
+    F[4], F[5] = a, -1j * a
+    return F, ws, np.linalg.solve(1j * ws * np.eye(8) - _hub_A(preset, w), F)
+
+
+def _hub_gap_time(preset, w, u, t_max=0.25, dt=1e-5):
+    """First time (1e-5 s grid) the exact trajectory e^{A t} (x0 - Re X) + Re(X e^{i ws t}) of the
+    non-adaptive loop from flexhub10.m's x0 puts a shaft or rim coordinate on the 2 mm gap (scipy expm)."""
+    _, ws, X = _hub_forced(preset, w, u)
+    Phi = scipy.linalg.expm(_hub_A(preset, w) * dt)
+    h = np.array([1.5e-3, -1.0e-3, 0, 0, 0, 0, 0, 0]) - X.real
+    for k in range(int(t_max / dt) + 1):
+        if np.abs(h[:4] + (X[:4] * np.exp(1j * ws * k * dt)).real).max() >= 2e-3:
+            return k * dt
+        h = Phi @ h
+    return math.inf
+
+
+def _independent_cause(s, preset, r):
+    """The documented cause of a disagreement under ``preset``, computed here (numpy/scipy, this
+    file's matrices); asserts the cause's relation on our run ``r`` and returns the quantities the
+    cause text prints ({key of Disagreement.stated: value})."""
+    d = s.disagreements[preset]
+    kind = type(d.check).__name__
+    w, u = float(s.params["omega"]), float(s.params.get("u", 0.0))
+    m = r.metrics
+    if kind == "Subcritical":  # the loop without ADR is stable at Omega: numpy eigenvalues
+        re = float(np.max(np.linalg.eigvals(_hub_A(preset, w)).real))
+        assert re < 0 and s.controller == "none" and float(m.growth_rate) == pytest.approx(re, rel=0.1)
+        return {"measured": re, "onset_rad_s": _onsets(lambda v: _hub_A(preset, v))[0]}
+    if kind == "GapBeforeControl":  # the exact trajectory without adaptation reaches the gap when our run does
+        t_lin = _hub_gap_time(preset, w, u)
+        t_act = min([t for t, g in ((s.t_on_G, s.dG), (s.t_on_H, s.dH)) if g] or [math.inf])
+        assert bool(r.stopped) and abs(float(m.t_final) - t_lin) <= 5e-4 + 0.05 * t_lin and t_lin < t_act
+        return {"measured": t_lin, "forced_amplitude_mm": float(np.abs(_hub_forced(preset, w, u)[2][:4]).max()) * 1e3}
+    if kind == "IllConditionedObserver":  # the printed observer (F = diag(-1000..-4000), L = I, z(0) = 0)
+        T = scipy.linalg.solve_sylvester(-np.diag([-1000.0, -2000.0, -3000.0, -4000.0]), _hub_A(preset, w), C_MEAS)
+        M = np.vstack([C_MEAS, T])
+        x0 = np.array([1.5e-3, -1.0e-3, 0, 0, 0, 0, 0, 0])
+        x_hat = np.linalg.solve(M, np.concatenate([C_MEAS @ x0, np.zeros(4)]))
+        cond = float(np.linalg.cond(M))
+        assert cond > 1e8 and bool(r.stopped) and float(m.t_final) <= 1e-3
+        return {"measured": cond, "first_estimate_error_m": float(np.abs(x_hat[:4] - x0[:4]).max())}
+    raise AssertionError(f"{s.name} {preset}: no independent check of a {kind} cause in this file")
+
+
 @pytest.mark.parametrize("preset", ["thesis", "thesis_code"])
 @pytest.mark.parametrize("name", HUB)
 def test_verdict(sim, name, preset):
-    """Our verdict is the thesis' or the documented disagreement's; where a disagreement is
-    documented its cause check (closed forms: exact linear trajectory, eigenvalues, cond[C; T]
-    with scipy's Sylvester solver) holds on this run and the cause's numbers are the check's."""
+    """Reference: the thesis' verdict (Chapter 6), except where a disagreement is documented: there
+    the verdict is the opposite and its cause is computed here independently (_independent_cause:
+    numpy eigenvalues and brentq onset, the exact linear trajectory with scipy expm, cond[C; T] with
+    scipy's Sylvester solver), holds on this run, and reproduces the numbers the cause prints."""
     s = scenarios.get(name)
     r = _run(sim, s, preset)
     assert bool(r.success)
-    assert r.metrics.verdict == s.expected_verdict(preset), (name, preset, r.metrics.as_dict())
     d = s.disagreements.get(preset)
-    if d is not None:
-        assert r.metrics.verdict == d.verdict
-        c = d.evaluate(s.build(preset), r)
-        assert c.holds, c.text()
-        assert not d.stated_mismatches(c), d.stated_mismatches(c)
-
-
-def _forced_amplitude(plant):
-    """Closed-form steady forced response of the non-adaptive loop (numpy): max over the four displacements."""
-    A = np.asarray(plant.linearise()[0])
-    w = float(plant.synchronous_frequency)
-    f = float(plant.u_scale * plant.u * plant.omega**2 / plant.mS) * np.exp(1j * float(plant.phase))
-    rhs = np.zeros(8, complex)
-    rhs[4], rhs[5] = f, -1j * f
-    xp = np.linalg.solve(1j * w * np.eye(8) - A, rhs)
-    return np.abs(xp[:4]).max()
+    if d is None:
+        assert r.metrics.verdict == s.thesis_verdict, (name, preset, r.metrics.as_dict())
+        return
+    assert r.metrics.verdict == d.verdict != s.thesis_verdict, (name, preset, r.metrics.as_dict())
+    computed = _independent_cause(s, preset, r)
+    for key, number in d.stated.items():
+        tol = _printed_tolerance(number) + 1e-9 * abs(float(number))
+        assert abs(computed[key] - float(number)) <= tol, (name, preset, key, number, computed[key])
 
 
 def test_fig612_persistent_sync_and_fig614_hp_cancels(sim):
-    """thesis_code: 6.12's sync amplitude equals the closed-form forced response; Hp (6.14) removes > 95 % of it."""
+    """thesis_code: 6.12's sync amplitude equals the closed-form forced response; Hp (6.14) removes > 95 % of it.
+    Reference: (i ws I - A)^-1 F with flexhub10.m's A typed in (_hub_forced)."""
     s12, s14 = scenarios.get("fig6.12"), scenarios.get("fig6.14")
     r12, r14 = _run(sim, s12, "thesis_code"), _run(sim, s14, "thesis_code")
-    steady = _forced_amplitude(s12.build("thesis_code").plant)
+    steady = float(np.abs(_hub_forced("thesis_code", 70.0, 0.005)[2][:4]).max())
     np.testing.assert_allclose(float(r12.metrics.sync_amplitude), steady, rtol=0.05)
     assert float(r14.metrics.sync_amplitude) < 0.05 * float(r12.metrics.sync_amplitude)
 
 
 def test_fig615_sync_rejected_while_unstable(sim):
-    r13, r15 = _run(sim, scenarios.get("fig6.13"), "thesis_code"), _run(sim, scenarios.get("fig6.15"), "thesis_code")
+    """thesis_code, 80 rad/s: with Hp the run is still unstable (no Gp) but its synchronous amplitude is
+    below a tenth of the loop's forced response without ADR. Reference: the closed-form forced
+    response (i ws I - A)^-1 F with flexhub10.m's A typed in (0.54 mm, what fig6.13 measures)."""
+    r15 = _run(sim, scenarios.get("fig6.15"), "thesis_code")
     assert r15.metrics.verdict == "unstable" and float(r15.metrics.growth_rate) > 0.1
-    assert float(r15.metrics.sync_amplitude) < 0.1 * float(r13.metrics.sync_amplitude)
+    forced = float(np.abs(_hub_forced("thesis_code", 80.0, 0.005)[2][:4]).max())
+    assert float(r15.metrics.sync_amplitude) < 0.1 * forced
 
 
 def test_thesis_imbalance_reaches_gap_by_linear_theory():
-    """fig6.12 disagreement under `thesis`: the forced response alone exceeds the 2 mm clearance (numpy)."""
-    assert _forced_amplitude(scenarios.get("fig6.12").build("thesis").plant) > 2e-3
+    """fig6.12 disagreement under `thesis`: the forced response alone exceeds the 2 mm clearance.
+    Reference: _hub_forced (Eq. 5.37-5.41 typed in, numpy solve)."""
+    assert np.abs(_hub_forced("thesis", 70.0, 0.005)[2][:4]).max() > 2e-3
 
 
 def test_imbalance_bias_check_vs_run(sim):
-    """The fig6.16 (thesis_code_conditioned) cause check's closed-form steady error of the rim
+    """Reference: the estimate recomputed in numpy from the run. The fig6.16 (thesis_code_conditioned)
+    cause check's closed-form steady error of the rim
     estimate against a run of the same observer with Gp frozen (dG = 0; Hp starts at 1 s): the
     estimate's rim error over 0.3-0.4 s (observer error decayed as exp(-100 t)), with x_hat from
     [C; T]^-1 [y; z] and T from scipy's Sylvester solver, within 3 %."""
@@ -405,6 +484,8 @@ def _pencil_zeros(A, B, C):
 
 
 def test_spr_cxb_and_zeros(capsys):
+    """Reference: Eq. 5.63's printed Cx B = 92.57 I; scipy's generalized eigenvalues of the Rosenbrock
+    pencil for the zeros; the thesis' "some zeros ... are 0"."""
     assert rotorjax.cli.main(["spr", "flexhub", "--omega", "80", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(out["Cx"]["CB"], [[92.57, 0], [0, 92.57]], atol=0.01)  # Eq. 5.63 as printed
@@ -423,6 +504,7 @@ def test_spr_cxb_and_zeros(capsys):
 
 # ---- CLI --------------------------------------------------------------------------------
 def test_cli_plot_fig616(tmp_path):
+    """Smoke test (no numerical reference): a PNG is written, with the thesis' signal labels."""
     path = tmp_path / "fig616.png"
     assert rotorjax.cli.main(["simulate", "flexhub", "--scenario", "fig6.16", "--plot", str(path)]) == 0
     data = path.read_bytes()
@@ -437,12 +519,14 @@ def test_cli_plot_fig616(tmp_path):
     (["simulate", "flexhub", "--scenario", "fig6.3"], "belongs to model"),
 ])
 def test_cli_bad_input(argv, msg, capsys):
+    """Input validation (no numerical reference): one line, exit status 2."""
     assert rotorjax.cli.main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("rotorjax: error:") and msg in err and "\n" not in err
 
 
 def test_bad_input_one_line_value_errors():
+    """Input validation (no numerical reference): one-line ValueErrors."""
     cases = [
         lambda: FlexHubPlant(mR=0.0),
         lambda: FlexHubPlant(form="wobbly"),
@@ -459,7 +543,8 @@ def test_bad_input_one_line_value_errors():
 
 
 def test_named_parameters_reach_the_wrapped_adr():
-    """rotorjax.set_params/get_param find the ADR inside ObservedADR (SI weight: caption dG x 1e6)."""
+    """rotorjax.set_params/get_param find the ADR inside ObservedADR. Reference: Table 5.2's dG = 1500
+    in flexhub10.m's SI weight (DG = 1500*1e6)."""
     loop = scenarios.get("fig6.11").build("thesis_code")
     assert float(rotorjax.get_param(loop, "dG")) == 1500e6
     assert float(rotorjax.get_param(rotorjax.set_params(loop, {"dG": 5e8}), "dG")) == 5e8

@@ -23,7 +23,6 @@ import rotorjax.cli
 from rotorjax import scenarios
 from rotorjax.fem import load_rotor, thesis_shaft
 from rotorjax.models import get_model
-from rotorjax.models._causes import AdaptationTooSlow, GapBeforeControl
 from rotorjax.plants.flexshaft import (
     GAP,
     H1,
@@ -222,10 +221,13 @@ def test_amb_constants_vs_finite_differences_of_eq_5_72():
 
 
 def test_amplifier_time_constants():
-    """Table 5.3's tau = 2.53e-5 s is 1/(2 pi (h2 + h1 d)); Model.m's pole rk3 = kA 2 pi (h2 + h1 d)."""
+    """Reference: Table 5.3's printed tau = 2.53e-5 s, and Model.m's lines typed in: rk2 = 2 pi (rba2 +
+    rba1 rd) = 1/tau, rk3 = rka rk2 (rba1 = 2.87e6, rba2 = 2700, rd = 1.25e-3 m, rka = 0.45)."""
+    rk2 = 2.0 * math.pi * (2700.0 + 2.87e6 * 1.25e-3)
     np.testing.assert_allclose(TAU_TABLE, 2.53e-5, rtol=2e-3)
-    np.testing.assert_allclose(1.0 / TAU_LISTING, KA * 2 * math.pi * (H2 + H1 * 1.25e-3), rtol=1e-14)
-    np.testing.assert_allclose(1.0 / TAU_LISTING, 17777.487, rtol=1e-6)
+    np.testing.assert_allclose(1.0 / TAU_TABLE, rk2, rtol=1e-14)
+    np.testing.assert_allclose(1.0 / TAU_LISTING, 0.45 * rk2, rtol=1e-14)
+    np.testing.assert_allclose(IB_LISTING, 0.5 * 0.45, rtol=1e-14)  # rib = rvb rka, rvb = 0.5 V
 
 
 @pytest.mark.parametrize("preset", ("fe", "listing"))
@@ -312,10 +314,17 @@ def test_adr_run_vs_scipy(sim):
 
 
 # ---- scenarios ----------------------------------------------------------------------------------------
+def _loop_matrix(plant):
+    """The loop without ADR (levitation only), ``ac - b1 KF``, with Model.m's ac, b1 typed in
+    (model_m) and the plant's levitation gain KF."""
+    ac, b1 = model_m(plant, float(plant.zeta), float(plant.omega))
+    return ac - b1 @ np.asarray(plant.KF)
+
+
 def _forced_amplitude(loop):
-    """Closed-form steady imbalance response at the sensors of the non-adaptive loop (numpy solve), m."""
+    """Closed-form steady imbalance response at the sensors of the loop without ADR (numpy solve), m."""
     p = loop.plant
-    A = np.asarray(loop.linear_matrix())
+    A = _loop_matrix(p)
     w = float(p.synchronous_frequency)
     F = np.asarray(p.forcing(0.0)) - 1j * np.asarray(p.forcing(math.pi / (2 * w)))
     X = np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, F)
@@ -323,12 +332,12 @@ def _forced_amplitude(loop):
 
 
 def _exact_hit_time(loop, x0, t_max=0.05, dt=1e-5):
-    """First time the exact trajectory of the non-adaptive linear loop (matrix exponential of the
+    """First time the exact trajectory of the loop without ADR (matrix exponential of the
     homogeneous part plus the harmonic particular solution, numpy/scipy) reaches the clearance."""
     import scipy.linalg
 
     p = loop.plant
-    A = np.asarray(loop.linear_matrix())
+    A = _loop_matrix(p)
     w = float(p.synchronous_frequency)
     F = np.asarray(p.forcing(0.0)) - 1j * np.asarray(p.forcing(math.pi / (2 * w)))
     X = np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, F)
@@ -344,7 +353,8 @@ def _exact_hit_time(loop, x0, t_max=0.05, dt=1e-5):
 
 
 def _max_real(loop):
-    return float(np.max(np.linalg.eigvals(np.asarray(loop.linear_matrix())).real))
+    """Largest real part of the eigenvalues of the loop without ADR (numpy, _loop_matrix)."""
+    return float(np.max(np.linalg.eigvals(_loop_matrix(loop.plant)).real))
 
 
 @pytest.fixture(scope="module")
@@ -362,30 +372,82 @@ def runs(sim):
     return run
 
 
+def _printed_tolerance(number):
+    """Half a unit in the last digit a number is printed with ("0.0045" -> 5e-5, "8.2e-11" -> 5e-13)."""
+    mantissa, _, exponent = number.lower().partition("e")
+    return 0.5 * 10.0 ** (int(exponent or 0) - len(mantissa.partition(".")[2]))
+
+
+def _linear_states(plant, ts):
+    """The exact trajectory e^{A t} (x0 - Re X) + Re(X e^{i w t}) of the non-adaptive loop on the
+    uniform grid ``ts`` (scipy expm, A = _loop_matrix; X the harmonic response to the forcing)."""
+    import scipy.linalg
+
+    A = _loop_matrix(plant)
+    w = float(plant.synchronous_frequency)
+    F = np.asarray(plant.forcing(0.0)) - 1j * np.asarray(plant.forcing(math.pi / (2 * w)))
+    X = np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, F)
+    h = scipy.linalg.expm(A * ts[0]) @ (np.asarray(SPEC.default_x0(plant), float) - X.real)
+    Phi = scipy.linalg.expm(A * (ts[1] - ts[0]))
+    out = np.empty((ts.size, A.shape[0]))
+    for k in range(ts.size):
+        out[k] = h
+        h = Phi @ h
+    return out + (np.exp(1j * w * ts)[:, None] * X[None, :]).real, X
+
+
+def _independent_cause(s, preset, loop, r):
+    """The documented cause of a disagreement under ``preset``, computed here (numpy/scipy with
+    Model.m typed in); asserts the cause's relation on our run ``r`` and returns the quantities the
+    cause text prints ({key of Disagreement.stated: value})."""
+    d = s.disagreements[preset]
+    kind = type(d.check).__name__
+    m, p = r.metrics, loop.plant
+    C = np.asarray(p.sensor_matrix())
+    t_act = min([t for t, g in ((s.t_on_G, s.dG), (s.t_on_H, s.dH)) if g] or [math.inf])
+    if kind == "GapBeforeControl":  # the exact trajectory without ADR reaches the gap when our run does
+        t_lin = _exact_hit_time(loop, SPEC.default_x0(p))
+        assert bool(r.stopped) and abs(float(m.t_final) - t_lin) <= 5e-4 + 0.05 * t_lin and t_lin < t_act
+        _, X = _linear_states(p, np.array([0.0, 1e-5]))
+        return {"measured": t_lin, "forced_amplitude_mm": float(np.abs(C @ X).max()) * 1e3}
+    if kind == "AdaptationTooSlow":  # the run grows at the rate of the loop without ADR; Gp stays small
+        re = float(np.max(np.linalg.eigvals(_loop_matrix(p)).real))
+        g = float(m.growth_rate)
+        assert re > 0 and not bool(r.stopped) and float(m.t_final) == s.t_end and abs(g - re) <= 0.25 * re
+        # Gp(T) = -dG int eyG eyG^T dt along the exact linear trajectory (trapezoid, 2e-4 s) from t_on_G
+        ts = np.linspace(s.t_on_G, s.t_end, int(round((s.t_end - s.t_on_G) / 2e-4)) + 1)
+        CG = np.asarray(loop.controller.CG)
+        e = _linear_states(p, ts)[0] @ CG.T
+        G = float(rotorjax.get_param(loop, "dG")) * np.trapezoid(e[:, :, None] * e[:, None, :], ts, axis=0)
+        gain = float(np.abs(G).max())
+        gp = float(np.max(np.abs(np.asarray(r.controller_states.Gp[-1]))))
+        np.testing.assert_allclose(gp, gain, rtol=0.15)
+        return {"measured": g, "reference": re, "gain_linear": gain}
+    raise AssertionError(f"{s.name} {preset}: no independent check of a {kind} cause in this file")
+
+
 @pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("name", scenarios.names("flexshaft"))
 def test_verdict(runs, name, preset):
-    """Our verdict is the thesis' or the documented disagreement's. Where a disagreement is
-    documented: its cause check holds on this run (the exact linear trajectory's gap time, or
-    the run's growth rate against numpy eigenvalues), the cause's numbers are the check's, and
-    where the adaptation is too slow the run's final Gp is the closed-form estimate (15 %)."""
+    """Reference: the thesis' verdict (Chapter 6), except where a disagreement is documented: there
+    the verdict is the opposite and its cause is computed here independently (_independent_cause:
+    the exact linear trajectory's gap time, or the run's growth rate against numpy eigenvalues and
+    the final Gp against its closed-form value along that trajectory, 15 %), holds on this run, and
+    reproduces the numbers the cause prints. Without ADR and imbalance the verdict also follows the
+    sign of the linear loop's largest real part (numpy)."""
     s, loop, r = runs(name, preset)
     m = r.metrics
     assert bool(r.success)
-    assert m.verdict == s.expected_verdict(preset), (name, preset, m.as_dict())
     d = s.disagreements.get(preset)
-    if d is not None:
-        assert m.verdict == d.verdict
-        c = d.evaluate(loop, r)
-        assert c.holds, c.text()
-        assert not d.stated_mismatches(c), d.stated_mismatches(c)
-        if isinstance(d.check, AdaptationTooSlow):
-            gp = float(np.max(np.abs(np.asarray(r.controller_states.Gp[-1]))))
-            np.testing.assert_allclose(gp, c.values["gain_linear"], rtol=0.15)
-        if isinstance(d.check, GapBeforeControl):  # the check's t_lin against this file's own expm stepping
-            assert abs(c.measured - _exact_hit_time(s.reference_loop(preset), SPEC.default_x0(loop.plant))) < 1.5e-5
+    if d is None:
+        assert m.verdict == s.thesis_verdict, (name, preset, m.as_dict())
+    else:
+        assert m.verdict == d.verdict != s.thesis_verdict, (name, preset, m.as_dict())
+        computed = _independent_cause(s, preset, loop, r)
+        for key, number in d.stated.items():
+            tol = _printed_tolerance(number) + 1e-9 * abs(float(number))
+            assert abs(computed[key] - float(number)) <= tol, (name, preset, key, number, computed[key])
     if s.controller == "none" and float(loop.plant.u) == 0.0:
-        # without ADR and imbalance: the verdict follows the sign of the linear loop's max real part
         assert (_max_real(loop) > 0.1) == (m.verdict == "unstable")
 
 
@@ -481,6 +543,7 @@ def test_example_rotor_plant():
 
 
 def test_cli_simulate_fig630_plot(tmp_path, capsys):
+    """Plumbing (no numerical reference): the plot is written and the JSON names the model."""
     out = tmp_path / "out.png"
     rc = rotorjax.cli.main(["simulate", "flexshaft", "--scenario", "fig6.30", "--plot", str(out), "--json"])
     assert rc == 0 and out.stat().st_size > 1000
@@ -488,10 +551,25 @@ def test_cli_simulate_fig630_plot(tmp_path, capsys):
 
 
 def test_cli_spr_and_modes(capsys):
+    """Reference: CG_ver B = (zeta/400)(2 IB/tau) I in closed form (Flex_Damp20_ver.m's output, the
+    preset's IB and tau); the example rotor's free-free frequencies from scipy eigh of its assembled
+    (K, M), each twice (x and y), after the four rigid-body modes."""
+    import json
+
+    import scipy.linalg
+
     assert rotorjax.cli.main(["spr", "flexshaft", "--set", "zeta=0.05", "--json"]) == 0
-    assert '"CG_ver"' in capsys.readouterr().out
+    out = json.loads(capsys.readouterr().out)
+    p = SPEC.make_plant(None, {"zeta": 0.05})
+    np.testing.assert_allclose(out["CG_ver"]["CB"], 0.05 / 400 * 2 * float(p.IB) / float(p.tau) * np.eye(4), rtol=1e-12)
+    assert out["CG_ver"]["CB_positive_definite"]
     assert rotorjax.cli.main(["modes", "--rotor", EXAMPLE, "--json"]) == 0
-    assert "natural_frequencies_rad_s" in capsys.readouterr().out
+    modes = json.loads(capsys.readouterr().out)
+    mats = load_rotor(EXAMPLE).matrices()
+    w2 = scipy.linalg.eigh(np.asarray(mats.K), np.asarray(mats.M), eigvals_only=True)
+    ref = np.sqrt(w2[4:4 + len(modes["natural_frequencies_rad_s"])])
+    assert np.all(np.abs(w2[:4]) < 1e-9 * w2[4])
+    np.testing.assert_allclose(modes["natural_frequencies_rad_s"], ref, rtol=1e-8)
 
 
 @pytest.mark.parametrize(
@@ -505,11 +583,13 @@ def test_cli_spr_and_modes(capsys):
     ],
 )
 def test_bad_parameters(overrides, message):
+    """Input validation (no numerical reference)."""
     with pytest.raises(ValueError, match=message):
         SPEC.make_plant("fe", overrides)
 
 
 def test_bad_construction(shaft):
+    """Input validation (no numerical reference)."""
     with pytest.raises(ValueError, match="out of range"):
         FlexShaftPlant.from_rotor(shaft, (80, 33), (50, 29), design=False)
     with pytest.raises(ValueError, match="no node named"):

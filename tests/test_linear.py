@@ -19,6 +19,7 @@ def eq_5_10(m, ci, Kx, Ki, Kp, Kd, w):
 
 
 def test_linearisation_is_eq_5_10_and_5_11():
+    """Reference: Eq. 5.10 and 5.11 typed in (numpy) at a non-default point."""
     p = JeffcottPlant(m=7.0, ci=33.0, omega=71.0)
     A, B = p.linearise()
     np.testing.assert_allclose(A, eq_5_10(7.0, 33.0, p.Kx, p.Ki, p.Kp, p.Kd, 71.0), rtol=1e-14)
@@ -26,6 +27,7 @@ def test_linearisation_is_eq_5_10_and_5_11():
 
 
 def test_eigenvalues_vs_numpy():
+    """Reference: numpy eigenvalues of Eq. 5.10 typed in, over 31 speeds."""
     p = JeffcottPlant()
     w = np.linspace(0, 150, 31)
     ev = rotorjax.eigenvalues(ClosedLoop(p), w)
@@ -35,6 +37,8 @@ def test_eigenvalues_vs_numpy():
 
 
 def test_onset_speed_matches_closed_form_random_parameters():
+    """Reference: the closed-form onset Omega_th = omega_n (1 + ce/ci), omega_n = sqrt(-(Kx + Ki Kp)/m),
+    ce = -Ki Kd, computed here from the random parameters."""
     rng = np.random.default_rng(1)
     for _ in range(12):
         m = rng.uniform(1, 50)
@@ -51,6 +55,7 @@ def test_onset_speed_matches_closed_form_random_parameters():
 
 
 def test_spr_jeffcott_cgb_and_zeros():
+    """Reference: Eq. 5.20's printed CG B = I, and the closed-form zeros of y = x + x' (s = -1, twice)."""
     p = JeffcottPlant()
     A, B = p.linearise()
     C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
@@ -62,6 +67,7 @@ def test_spr_jeffcott_cgb_and_zeros():
 
 
 def test_transmission_zeros_vs_scipy_pencil():
+    """Reference: scipy's generalized eigenvalues of the Rosenbrock pencil (random 5-state system)."""
     rng = np.random.default_rng(3)
     A = rng.normal(size=(5, 5))
     B = rng.normal(size=(5, 2))
@@ -76,6 +82,7 @@ def test_transmission_zeros_vs_scipy_pencil():
 
 
 def test_free_response_vs_matrix_exponential(sim):
+    """Reference: scipy expm of Eq. 5.10 typed in, x(t) = e^{A t} x0."""
     p = JeffcottPlant(omega=30.0)  # subcritical, stable
     loop = ClosedLoop(p)
     x0 = np.array([0.5e-3, -1.2e-3, 0.0, 0.0])
@@ -88,6 +95,8 @@ def test_free_response_vs_matrix_exponential(sim):
 
 
 def test_forced_response_vs_closed_form(sim):
+    """Reference: the exact solution e^{A t} (x0 - Re xp) + Re(xp e^{i w t}), xp = (i w I - A)^-1 f
+    (scipy expm, numpy solve) with Eq. 5.10 typed in and Eq. 5.5's imbalance forcing."""
     w, u = 30.0, 1e-5
     p = JeffcottPlant(omega=w, u=u)
     A = eq_5_10(p.m, p.ci, p.Kx, p.Ki, p.Kp, p.Kd, w)
@@ -102,14 +111,16 @@ def test_forced_response_vs_closed_form(sim):
 
 
 def test_bad_speed_grids():
+    """Input validation (no numerical reference): empty, descending and non-finite grids are refused
+    with a message that says which."""
     loop = ClosedLoop(JeffcottPlant())
-    for bad in ([], [3.0, 1.0], [0.0, np.nan]):
-        with pytest.raises(ValueError):
+    for bad, msg in (([], "empty"), ([3.0, 1.0], "ascending"), ([0.0, np.nan], "NaN or inf")):
+        with pytest.raises(ValueError, match=msg):
             rotorjax.max_real_part(loop, bad)
 
 
 def test_zeros_with_singular_CB_via_pencil_closed_form():
-    """Relative degree 2: G(s) = C (sI - A)^-1 B for a double integrator with C = [1, a] has
+    """Reference: a closed form. Relative degree 2: G(s) = C (sI - A)^-1 B for a double integrator with C = [1, a] has
     C B = a; with a = 0 (CB singular) and output x1 + x1 delayed by a real pole the zero is known.
     System: x1' = x2, x2' = -2 x1 - 3 x2 + u, x3' = -5 x3 + x1; y = x3 + 4 x1 -> CB = 0,
     G(s) = (4 + 1/(s+5)) / (s^2 + 3 s + 2) has the zero s = -21/4."""

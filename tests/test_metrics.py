@@ -4,6 +4,7 @@ absent metrics, vs closed forms."""
 import json
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -31,6 +32,8 @@ def _last_outside(ts, transient, band):
 
 @pytest.mark.parametrize("two_signals", [False, True])
 def test_decaying_transient_on_a_synchronous_orbit(two_signals):
+    """Reference: the closed-form transient A e^{-sigma t} cos(wn t): its last exit from 5 % of A
+    (numpy), once the fit has removed the synchronous orbit and the offset."""
     A, sigma, wn, B, W, C = 1e-3, 3.0, 2 * np.pi * 7.3, 2e-4, 150.0, 3e-5
     transient = A * np.exp(-sigma * TS) * np.cos(wn * TS)
     d = transient + B * np.sin(W * TS + 0.4) + C
@@ -49,6 +52,8 @@ def test_decaying_transient_on_a_synchronous_orbit(two_signals):
 
 
 def test_growing_run_is_not_settled_and_zero_frequency_means_an_offset():
+    """Reference: closed forms: an envelope e^{0.8 t} never settles; with w = 0 the settling time is
+    the last exit of the closed-form transient 2e-4 e^{-4 t} from 5 % of its start (numpy)."""
     grow = 1e-5 * np.exp(0.8 * TS) * np.sin(60.0 * TS)
     s = steady_state_settling(TS, grow[:, None], np.ones_like(TS, bool), 150.0, 1.0)
     assert not bool(s.settled) and float(s.time) > 4.5
@@ -60,6 +65,8 @@ def test_growing_run_is_not_settled_and_zero_frequency_means_an_offset():
 
 
 def test_invalid_tail_is_ignored_and_shapes_are_checked():
+    """Reference: the closed-form last exit computed on the valid samples only (numpy); the shape
+    check is input validation."""
     A, sigma = 1e-3, 4.0
     tr = A * np.exp(-sigma * TS) * np.cos(40.0 * TS)
     d = tr + 1e-4 * np.sin(150.0 * TS)
@@ -77,12 +84,27 @@ def _decay(ts, A=1e-3, sigma=3.0, wn=40.0):
     return (A * np.exp(-sigma * ts) * np.cos(wn * ts))[:, None]
 
 
-def test_status_names_and_codes():
-    assert STATUS_NAMES == ("ok", "reached_gap", "nonfinite", "step_unstable", "max_steps", "too_short")
-    assert all(STATUS_NAMES[STATUS[n]] == n for n in STATUS_NAMES)
+def test_status_precedence():
+    """Reference: the precedence list of rotorjax.metrics ("Status of a run": step_unstable >
+    nonfinite > max_steps > reached_gap > too_short > ok), case by case; no numerical reference.
+    ``STATUS`` inverts ``STATUS_NAMES``."""
+    v = np.ones_like(TS, bool)
+    d, big = _decay(TS), 3 * _decay(TS)  # big starts beyond the 2 mm gap
+    assert compute_metrics(TS, d, v, 40.0, 2e-3).status_name == "ok"
+    assert compute_metrics(TS, big, v, 40.0, 2e-3).status_name == "reached_gap"
+    assert compute_metrics(TS, big, v, 40.0, 2e-3, max_steps=True).status_name == "max_steps"
+    assert compute_metrics(TS, big, v, 40.0, 2e-3, max_steps=True, nonfinite=True).status_name == "nonfinite"
+    short = TS <= 0.5
+    assert compute_metrics(TS[short], d[short], v[short], 40.0, 2e-3).status_name == "too_short"
+    assert compute_metrics(TS[short], big[short], v[short], 40.0, 2e-3).status_name == "reached_gap"
+    acc = MetricsAccumulator.start(d[0], 100, 5e-4, 40.0, 2e-3)
+    assert acc.finish(2e-3, nonfinite=True, step_unstable=True).status_name == "step_unstable"
+    assert all(STATUS_NAMES[STATUS[n]] == n for n in STATUS_NAMES) and len(STATUS) == len(STATUS_NAMES)
 
 
 def test_full_run_is_ok_and_all_metrics_are_numbers():
+    """Reference: the windows, growth rate and settling time of the sampled closed-form decay,
+    computed with numpy from the definitions."""
     m = compute_metrics(TS, _decay(TS), np.ones_like(TS, bool), 40.0, 2e-3)
     d = m.as_dict()
     assert d["status"] == "ok" and d["verdict"] == "stable" and d["determined"] and not d["short"]
@@ -97,6 +119,8 @@ def test_full_run_is_ok_and_all_metrics_are_numbers():
 
 
 def test_unsettled_run_has_no_settling_time_and_growth_is_unstable():
+    """Reference: closed forms: a 1e-4 m orbit never enters the band (5 % of the clearance from
+    rest); the growth rate is ln(E2/E1)/W of the sampled envelope (numpy), 2 GROWTH_TOL to 5 %."""
     orbit = (1e-4 * np.sin(150.0 * TS))[:, None]  # never inside 5 % of r(0) = 0 -> band of the clearance
     m = compute_metrics(TS, orbit + _decay(TS, A=3e-4), np.ones_like(TS, bool), 150.0, 1e-3)
     assert m.verdict == "stable" and not bool(m.settled) and m.as_dict()["settling_time"] is None
@@ -104,10 +128,16 @@ def test_unsettled_run_has_no_settling_time_and_growth_is_unstable():
     grow = (1e-5 * np.exp(2 * GROWTH_TOL * TS) * np.sin(60.0 * TS))[:, None]
     g = compute_metrics(TS, grow, np.ones_like(TS, bool), 60.0, 1.0)
     assert g.status_name == "ok" and g.verdict == "unstable" and bool(g.unstable) and bool(g.determined)
+    r = np.abs(grow[:, 0])
+    e2, e1 = r[TS > 5.0 - WINDOW].max(), r[(TS > 5.0 - 2 * WINDOW) & (TS <= 5.0 - WINDOW)].max()
+    np.testing.assert_allclose(float(g.growth_rate), np.log(e2 / e1) / WINDOW, rtol=1e-12)
+    np.testing.assert_allclose(float(g.growth_rate), 2 * GROWTH_TOL, rtol=0.05)  # the sampled peaks' phase
 
 
 @pytest.mark.parametrize("t_end", [0.2, 0.95])
 def test_short_run_is_too_short_unless_allowed(t_end):
+    """Behaviour of ``too_short`` (module docstring; no numerical reference except the closed-form
+    max_displacement r(0) = 1e-3 m)."""
     ts = TS[TS <= t_end + 1e-12]
     valid = np.ones_like(ts, bool)
     m = compute_metrics(ts, _decay(ts), valid, 40.0, 2e-3)
@@ -123,15 +153,20 @@ def test_short_run_is_too_short_unless_allowed(t_end):
 
 
 def test_gap_before_the_final_second_is_unstable_with_no_window_metrics():
+    """Behaviour (module docstring): the envelope 1e-3 e^{4 t} crosses the 2 mm gap at ln(2)/4 = 0.17 s
+    (closed form), before the final second exists, so the window metrics are absent."""
     d = (1e-3 * np.exp(4.0 * TS) * np.cos(30.0 * TS))[:, None]
     valid = TS <= TS[np.argmax(np.abs(d[:, 0]) >= 2e-3)]  # up to the first sample beyond the gap
     m = compute_metrics(TS, d, valid, 30.0, 2e-3).as_dict()
     assert m["status"] == "reached_gap" and m["verdict"] == "unstable" and m["t_final"] < 2 * WINDOW
+    assert np.log(2.0) / 4.0 <= m["t_final"] < 0.25  # the first sample at or after the envelope's crossing
     assert m["final_amplitude"] is None and m["growth_rate"] is None and m["sync_amplitude"] is None
 
 
 @pytest.mark.parametrize("where", ["sample", "clearance", "sync_freq"])
 def test_nonfinite_inputs_are_never_stable(where):
+    """Behaviour (module docstring, no numerical reference): a NaN sample, clearance or frequency
+    makes the run ``nonfinite``, never stable, and JSON stays strict."""
     d = _decay(TS)
     clearance, w = 2e-3, 40.0
     if where == "sample":
@@ -149,22 +184,45 @@ def test_nonfinite_inputs_are_never_stable(where):
 
 
 def test_zero_synchronous_frequency_has_no_synchronous_amplitude():
+    """Behaviour (module docstring, no numerical reference): w = 0 defines no synchronous fit."""
     m = compute_metrics(TS, _decay(TS), np.ones_like(TS, bool), 0.0, 2e-3)
     assert m.status_name == "ok" and m.as_dict()["sync_amplitude"] is None
 
 
+def _numpy_metrics(ts, d, w):
+    """The module docstring's definitions written out in numpy: max r, E1, E2, growth ln(E2/E1)/W,
+    the least-squares synchronous amplitude over the last second, and the last exit from 5 % of r(0)."""
+    r = np.abs(d).max(axis=1)
+    T = ts[-1]
+    e2, e1 = r[ts > T - WINDOW].max(), r[(ts > T - 2 * WINDOW) & (ts <= T - WINDOW)].max()
+    fit = ts > T - 2 * WINDOW
+    basis = np.stack([np.sin(w * ts[fit]), np.cos(w * ts[fit]), np.ones(fit.sum())], axis=1)
+    coef = np.linalg.lstsq(basis, d[fit], rcond=None)[0]
+    sync = np.hypot(coef[0], coef[1]).max()
+    return dict(max_displacement=r.max(), final_amplitude=e2, growth_rate=np.log(e2 / e1) / WINDOW,
+                sync_amplitude=sync, settling_time=_last_outside(ts, r, SETTLE_FRACTION * r[0]))
+
+
 def test_accumulator_flags_and_grid_dicts():
-    dt, spb = 5e-4, 100
-    d = _decay(TS)
-    acc = MetricsAccumulator.start(d[0], spb, dt, 40.0, 2e-3)
-    for k in range(1, len(TS)):
-        acc = acc.update(k, d[k])
-        if k % spb == 0:
-            acc = acc.close_bin()
-    ref = compute_metrics(TS, d, np.ones_like(TS, bool), 40.0, 2e-3)
+    """Reference: _numpy_metrics (the definitions in numpy) for the streaming accumulator's metrics
+    of a decaying transient plus a synchronous orbit; its integrator flags and the grid dicts are
+    behaviour (no numerical reference)."""
+    dt, spb, w = 5e-4, 100, 150.0
+    d = np.concatenate([_decay(TS), _decay(TS, A=5e-4, sigma=1.0, wn=25.0)], axis=1)
+    d = d + 2e-5 * np.stack([np.sin(w * TS + 0.3), np.cos(w * TS)], axis=1)
+    def stream(d):  # sample by sample, a bin closed every spb samples (as rotorjax.etd does)
+        def step(a, k):
+            a = a.update(k, d[k])
+            return jax.lax.cond(k % spb == 0, lambda b: b.close_bin(), lambda b: b, a), None
+
+        a0 = MetricsAccumulator.start(d[0], spb, dt, w, 2e-3)
+        return jax.lax.scan(step, a0, jnp.arange(1, d.shape[0]))[0]
+
+    acc = jax.jit(stream)(jnp.asarray(d))
     m = acc.finish(2e-3)
-    assert m.status_name == ref.status_name == "ok"
-    np.testing.assert_allclose(float(m.growth_rate), float(ref.growth_rate), rtol=1e-9)
+    assert m.status_name == "ok" and m.verdict == "stable" and bool(m.settled)
+    for key, value in _numpy_metrics(TS, d, w).items():
+        np.testing.assert_allclose(float(getattr(m, key)), value, rtol=1e-9, err_msg=key)
     assert acc.finish(2e-3, step_unstable=True).status_name == "step_unstable"
     assert acc.finish(2e-3, nonfinite=True).status_name == "nonfinite"
     # a grid of runs: arrays of names, nested lists with None

@@ -20,19 +20,24 @@ def _linear_jeffcott():
 
 
 def _harmonic_amplitude(plant, name, value):
-    """Closed-form synchronous amplitude max_j |X_j|, X = (i w I - A)^-1 F, numpy."""
-    import equinox as eqx
-
-    p = eqx.tree_at(lambda q: getattr(q, name), plant, value)
-    A = np.asarray(p.linearise()[0])
-    w = float(p.synchronous_frequency)
-    a = float(p.omega) ** 2 * float(p.u)
+    """Closed-form synchronous amplitude max_j |X_j|, X = (i w I - A)^-1 F, numpy, with Eq. 5.10's A
+    typed in (the plant's parameters, ``name`` set to ``value``)."""
+    q = {n: float(getattr(plant, n)) for n in ("m", "ci", "Kx", "Ki", "Kp", "Kd", "omega", "u")}
+    q[name] = float(value)
+    k = (q["Kx"] + q["Ki"] * q["Kp"]) / q["m"]
+    c = (q["Ki"] * q["Kd"] - q["ci"]) / q["m"]
+    g = q["omega"] * q["ci"] / q["m"]
+    A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [k, -g, c, 0], [g, k, 0, c]])
+    w = q["omega"]  # preset thesis: the forcing at Omega
+    a = q["omega"] ** 2 * q["u"]
     F = np.array([0, 0, a, -1j * a])  # Re(F e^{iwt}) = (0, 0, a cos wt, a sin wt), Eq. 5.5
     X = np.linalg.solve(1j * w * np.eye(4) - A, F)
     return np.max(np.abs(X[:2]))
 
 
 def test_sync_amplitude_and_its_derivative_match_the_harmonic_response():
+    """Reference: the closed-form harmonic amplitude max |X|, X = (i w I - A)^-1 F (numpy), and its
+    central differences in Kd and m; d/d ci = 0 in closed form (forward synchronous whirl)."""
     loop = _linear_jeffcott()
     assert rotorjax.max_real_part(loop, [30.0])[0] < -5.0
     names = ("Kd", "m", "ci")
@@ -50,7 +55,7 @@ def test_sync_amplitude_and_its_derivative_match_the_harmonic_response():
 
 def test_metric_derivatives_vs_central_difference():
     """ADR loop of Figure 6.4 (thesis_code, Hp from 0): d metric / d(ci, Kd, dH) of final_amplitude,
-    mean_square and objective (one run, one jitted Jacobian) against central differences."""
+    mean_square and objective (one run, one jitted Jacobian). Reference: central differences."""
     loop = scenarios.get("fig6.4").build("thesis_code", t_on_H=0.0)
     x0 = rotorjax.default_initial_state(loop.plant)
     names, metrics, t_end = ("ci", "Kd", "dH"), ("final_amplitude", "mean_square", "objective"), 0.5
@@ -71,6 +76,7 @@ def test_metric_derivatives_vs_central_difference():
 
 
 def test_onset_speed_sensitivity_matches_the_closed_form():
+    """Reference: Omega_th = omega_n (1 + ce/ci) and d Omega_th/d ci = -omega_n ce/ci^2 (closed form)."""
     loop = scenarios.get("fig6.4").build("thesis")
     res = sensitivity(loop, "onset_speed", "ci", omegas=np.linspace(20, 80, 13))
     p = loop.plant
@@ -80,6 +86,7 @@ def test_onset_speed_sensitivity_matches_the_closed_form():
 
 
 def test_sensitivity_bad_input():
+    """Input validation (no numerical reference): each bad argument is named in the error."""
     loop = _linear_jeffcott()
     with pytest.raises(ValueError, match="unknown metric"):
         sensitivity(loop, "nope", "ci")
@@ -94,12 +101,23 @@ def test_sensitivity_bad_input():
 
 
 def test_cli_sensitivity(capsys):
+    """Reference: the closed-form onset and d Omega_th/d ci = -omega_n ce/ci^2 for --metric onset_speed;
+    the mean_square call is plumbing (names and units reach the JSON), the bad-input cases input
+    validation."""
     from rotorjax.cli import main
 
     assert main(["sensitivity", "jeffcott", "--scenario", "fig6.4", "--preset", "thesis_code", "--param", "ci,dG",
                  "--metric", "mean_square", "--t-end", "0.1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["derivatives"]) == {"ci", "dG"} and out["value"] > 0
+    assert out["parameter_units"]["ci"] == "N s/m" and out["t_end"] == 0.1
+    assert main(["sensitivity", "jeffcott", "--param", "ci", "--metric", "onset_speed", "--speeds", "20:80:13",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    p = get_model("jeffcott").make_plant()
+    wn, ce, ci = float(p.natural_frequency), float(p.external_damping), float(p.ci)
+    np.testing.assert_allclose(out["value"], [wn * (1 + ce / ci)], rtol=1e-8)
+    np.testing.assert_allclose(out["derivatives"]["ci"], [-wn * ce / ci**2], rtol=1e-6)
     assert main(["sensitivity", "jeffcott", "--param", "ci", "--metric", "onset_speed", "--speeds", "20:80:13"]) == 0
     assert "d(onset_speed)/d(ci)" in capsys.readouterr().out
     for argv, msg in ((["sensitivity", "jeffcott", "--param", "nope"], "--param"),

@@ -1,17 +1,22 @@
-"""Stability maps over (Omega, parameter), onset sensitivities, Campbell CLI."""
+"""Stability maps over (Omega, parameter), onset sensitivities, Campbell CLI.
+
+References: the closed-form Jeffcott onset Omega_th = omega_n (1 + ce/ci) and its derivatives
+d/dci = -omega_n ce/ci^2, d/dm = -Omega_th/(2 m); central differences of the hub's onset; numpy
+eigenvalues of the thesis shaft's gyroscopic state matrix for the Campbell diagram.
+"""
 
 import json
 
 import numpy as np
-import pytest
+import scipy.linalg
 
-import rotorjax
 from rotorjax import ClosedLoop, JeffcottPlant, get_model
 from rotorjax.analysis import onset_sensitivity, onset_speeds
 from rotorjax.cli import main
 
 
 def test_onset_sensitivity_vs_closed_form():
+    """Reference: d Omega_th/d ci = -omega_n ce/ci^2 and d Omega_th/d m = -Omega_th/(2 m) (closed form)."""
     p = JeffcottPlant()
     loop = ClosedLoop(p)
     w_star = float(p.onset_speed_closed_form())
@@ -21,6 +26,7 @@ def test_onset_sensitivity_vs_closed_form():
 
 
 def test_onset_sensitivity_vs_finite_difference_hub():
+    """Reference: central difference (h = 1e-4 cH) of the hub's refined onset speed."""
     spec = get_model("flexhub")
     grid = np.linspace(50, 120, 15)
 
@@ -35,6 +41,8 @@ def test_onset_sensitivity_vs_finite_difference_hub():
 
 
 def test_cli_vary_map_and_sensitivity(tmp_path, capsys):
+    """Reference: the closed-form onset for each ci of the map and -omega_n ce/ci^2 for --sensitivity;
+    the bad-input cases are input validation."""
     assert main(["stability", "jeffcott", "--omega", "0:200:41", "--vary", "ci=20:120:3", "--json",
                  "--plot", str(tmp_path / "m.png"), "--out", str(tmp_path / "m.npz")]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -45,7 +53,10 @@ def test_cli_vary_map_and_sensitivity(tmp_path, capsys):
     assert (tmp_path / "m.png").stat().st_size > 0
     assert main(["stability", "jeffcott", "--omega", "0:200:41", "--sensitivity", "ci", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert len(out["onset_sensitivity"]["ci"]) == 1
+    p = JeffcottPlant()
+    wn, ce, ci = float(p.natural_frequency), float(p.external_damping), float(p.ci)
+    np.testing.assert_allclose(out["onset_speeds"], [wn * (1 + ce / ci)], rtol=1e-8)
+    np.testing.assert_allclose(out["onset_sensitivity"]["ci"], [-wn * ce / ci**2], rtol=1e-6)
     for argv, msg in ((["stability", "jeffcott", "--omega", "0:200:5", "--vary", "nope=1:2:2"], "--vary"),
                       (["stability", "jeffcott", "--omega", "0:200:5", "--vary", "m=-1:2:2"], "m must be > 0"),
                       (["stability", "jeffcott", "--omega", "0:200:5", "--sensitivity", "zz"], "unknown parameter"),
@@ -54,12 +65,28 @@ def test_cli_vary_map_and_sensitivity(tmp_path, capsys):
         assert msg in capsys.readouterr().err
 
 
-def test_cli_campbell_matches_modes(capsys):
-    assert main(["campbell", "--speed", "0:200:3", "--n", "4", "--json"]) == 0
+def test_cli_campbell_vs_numpy_eigenvalues(capsys):
+    """Reference: numpy eigenvalues of the thesis shaft's state matrix [[0, I], [-M^-1 K, -Omega M^-1 G]]
+    (its assembled M, K, G; free-free; scipy eigh of (K, M) at rest): the four lowest positive
+    frequencies above 1 rad/s per speed (below it: the rigid-body modes and the nutation at
+    Omega Ip/Id < 0.05 rad/s)."""
+    from rotorjax.fem import thesis_shaft
+
+    assert main(["campbell", "--speed", "0:200:2", "--n", "4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert main(["modes", "--n", "4", "--json"]) == 0
-    modes = json.loads(capsys.readouterr().out)
-    np.testing.assert_allclose(out["frequencies_rad_s"][0], modes["natural_frequencies_rad_s"], rtol=1e-6)
-    # gyroscopic splitting grows with speed (forward up, backward down)
     f = np.asarray(out["frequencies_rad_s"], dtype=float)
-    assert f[2, 1] - f[2, 0] > f[1, 1] - f[1, 0] > 0
+    mats = thesis_shaft().matrices()
+    M, K, G = (np.asarray(a) for a in (mats.M, mats.K, mats.G))
+    n = M.shape[0]
+    MiK, MiG = np.linalg.solve(M, K), np.linalg.solve(M, G)
+    assert out["speeds_rad_s"] == [0.0, 200.0]
+    for i, om in enumerate(out["speeds_rad_s"]):
+        if om == 0.0:  # no gyroscopics: the symmetric problem K v = w^2 M v, each frequency twice (x, y)
+            w2 = scipy.linalg.eigh(K, M, eigvals_only=True)
+            im = np.sqrt(np.clip(w2, 0.0, None))
+        else:
+            im = np.linalg.eigvals(np.block([[np.zeros((n, n)), np.eye(n)], [-MiK, -om * MiG]])).imag
+        ref = np.sort(im[im > 1.0])[:4]
+        np.testing.assert_allclose(f[i], ref, rtol=1e-7, err_msg=str(om))
+    # gyroscopic splitting: the forward branch above the backward one, both around the rest value
+    assert f[1, 0] < f[0, 0] < f[1, 1] and out["whirl"][1][:2] == ["backward", "forward"]

@@ -1,26 +1,65 @@
-"""A grid point of sweep() equals a single simulate() call with the same parameters."""
+"""Grids of runs (rotorjax.sweep).
+
+References: every grid point against scipy solve_ivp (DOP853, rtol 1e-11) of the Jeffcott loop with
+ADR written out in numpy (Eq. 5.3-5.19), so that each point's parameters are shown to reach the
+plant and controller they name; batching is an invariant (the numbers may not depend on it).
+"""
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 import rotorjax
 from rotorjax import ClosedLoop, JeffcottPlant, scenarios
 
+C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
 
-def test_sweep_matches_single_runs(sim):
+
+def jeffcott_adr_rhs(m, ci, Kx, Ki, Kp, Kd, w, u, dG):
+    """Eq. 5.3-5.19 in numpy: x'' = (Kx x + Ki (Kp x + Kd x') - ci x' - w ci y)/m + u_ADR + w^2 u cos(w t),
+    likewise y; u_ADR = Gp (q + q'), dGp/dt = -eyG eyG^T dG (Hp off)."""
+    k, c, g = (Kx + Ki * Kp) / m, (Ki * Kd - ci) / m, w * ci / m
+    A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [k, -g, c, 0], [g, k, 0, c]])
+
+    def rhs(t, s):
+        q, Gp = s[:4], s[4:].reshape(2, 2)
+        ey = C @ q
+        dq = A @ q
+        dq[2:] += Gp @ ey + w**2 * u * np.array([np.cos(w * t), np.sin(w * t)])
+        return np.concatenate([dq, (-np.outer(ey, ey) * dG).ravel()])
+
+    return rhs
+
+
+def test_sweep_points_vs_scipy():
+    """Reference: scipy solve_ivp of jeffcott_adr_rhs with each point's (omega, dG, u), from
+    jeff_fixed.m's (0.5, -1.2) mm; the verdict is the one of the numpy trajectory's amplitude."""
     base = scenarios.get("fig6.3").build("thesis")
     grid = {"omega": [40.0, 50.0], "dG": [0.0, 5000.0], "u": [0.0, 1e-4]}
     res = rotorjax.sweep(base, grid, t_end=1.5)
     assert res.metrics.max_displacement.shape == (2, 2, 2)
+    p = JeffcottPlant()
+    x0 = np.array([0.5e-3, -1.2e-3, 0.0, 0.0])
+    ts = np.asarray(res.ts)[0, 0, 0]  # the 2 kHz samples the metrics are computed on
     for i, w in enumerate(grid["omega"]):
         for j, dG in enumerate(grid["dG"]):
             for k, u in enumerate(grid["u"]):
-                one = sim(rotorjax.set_params(base, {"omega": w, "dG": dG, "u": u}), None, 1.5, rotorjax.SolverSettings())
-                np.testing.assert_allclose(res.states[i, j, k], one.states, rtol=1e-10, atol=1e-15)
-                assert res.metrics.verdict[i, j, k] == one.metrics.verdict
+                rhs = jeffcott_adr_rhs(10.0, 60.0, float(p.Kx), float(p.Ki), -1000.0, -5.0, w, u, dG)
+                ref = solve_ivp(rhs, (0, 1.5), np.concatenate([x0, np.zeros(4)]), method="DOP853", rtol=1e-11,
+                                atol=1e-14, t_eval=ts, max_step=0.01)
+                got = np.asarray(res.states[i, j, k])
+                np.testing.assert_allclose(got[:, :2], ref.y[:2].T, atol=1e-6 * 1.2e-3, err_msg=str((w, dG, u)))
+                np.testing.assert_allclose(np.asarray(res.controller_states.Gp[i, j, k]).reshape(-1, 4),
+                                           ref.y[4:].T, atol=1e-6 * max(1.0, np.abs(ref.y[4:]).max()))
+                peak = np.abs(ref.y[:2]).max()
+                np.testing.assert_allclose(float(res.metrics.max_displacement[i, j, k]), peak, rtol=1e-6)
+    # 40 rad/s is below the closed-form onset (45.0 rad/s), 50 above: without Gp only 50 grows
+    assert res.metrics.verdict[0, 0, 0] == "stable" and res.metrics.verdict[1, 0, 0] == "unstable"
 
 
 def test_sweep_bad_grid():
+    """Input validation (no numerical reference): empty axes, unknown names and invalid values are
+    refused with messages that name them."""
     base = ClosedLoop(JeffcottPlant())
     with pytest.raises(ValueError, match="empty"):
         rotorjax.sweep(base, {"omega": []})
@@ -31,7 +70,8 @@ def test_sweep_bad_grid():
 
 
 def test_batch_size_does_not_change_results():
-    """lax.map over batches of 2 (with a remainder) gives the same numbers as one vmap."""
+    """Invariant (no numerical reference): lax.map over batches of 2 (with a remainder) gives the
+    same numbers as one vmap; batch_size 0 is refused."""
     base = scenarios.get("fig6.3").build("thesis")
     grid = {"omega": [35.0, 42.0, 50.0, 58.0, 65.0]}
     one = rotorjax.sweep(base, grid, t_end=0.2, settings=rotorjax.ETDRK4(), batch_size=100)

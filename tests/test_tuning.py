@@ -1,24 +1,77 @@
-"""Gradient-based tuning: jax.grad through ETDRK4 vs central differences; tuned gains checked
-by an independent forward simulation (adaptive diffrax)."""
+"""Gradient-based tuning of ADR weights and observer poles.
+
+References: central differences of the loss (jax.grad through ETDRK4); scipy solve_ivp (DOP853,
+rtol 1e-10) of the Jeffcott loop with ADR written out in numpy (Eq. 5.3-5.19), with the objective's
+terms, the metrics and the control current (Eq. 5.11: i = m u / Ki) computed from that trajectory
+in numpy; the gradient through diffrax (an independent discretisation). The optimiser's bookkeeping
+(histories, continuation, grid start) is checked as invariants.
+"""
+
+import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 import rotorjax
 from rotorjax import scenarios
-from rotorjax.tuning import D_REF, Objective, _loss, control_current, set_tunable, terms_from_series, tune
+from rotorjax.tuning import D_REF, Objective, _loss, set_tunable, terms_from_series, tune
 
 T = 1.0
+C_JEFF = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
 
 
 def _loop():
     return scenarios.get("fig6.4").build("thesis_code", t_on_H=0.0)
 
 
+def jeffcott_adr(p, dG, dH, t_on_H, t_end, events=None):
+    """scipy solve_ivp (DOP853, rtol 1e-10) of Eq. 5.3-5.19 in numpy from jeff_fixed.m's (0.5, -1.2) mm,
+    sampled at 2 kHz: ``(ts, displacements (N, 2), control currents (N, 2) A, solution)``. Imbalance
+    w^2 u (cos, sin)(ws t) and phi_d = (sin, cos, 1)(ws t) at ws = freq_factor Omega; u_ADR = Gp eyG
+    + Hp phi_d (m/s^2), the coil current m u_ADR / Ki (Eq. 5.11)."""
+    m, ci, Kx, Ki, Kp, Kd, w = (float(getattr(p, n)) for n in ("m", "ci", "Kx", "Ki", "Kp", "Kd", "omega"))
+    ws, u = float(p.freq_factor) * w, float(p.u)
+    k, c, g = (Kx + Ki * Kp) / m, (Ki * Kd - ci) / m, w * ci / m
+    A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [k, -g, c, 0], [g, k, 0, c]])
+
+    def command(t, s):
+        phi = np.array([math.sin(ws * t), math.cos(ws * t), 1.0])
+        return s[4:8].reshape(2, 2) @ (C_JEFF @ s[:4]) + s[8:14].reshape(2, 3) @ phi, phi
+
+    def rhs(t, s):
+        ua, phi = command(t, s)
+        ey = C_JEFF @ s[:4]
+        dq = A @ s[:4]
+        dq[2:] += ua + w**2 * u * np.array([math.cos(ws * t), math.sin(ws * t)])
+        return np.concatenate([dq, (-np.outer(ey, ey) * dG).ravel(), (-np.outer(ey, phi) * dH * (t >= t_on_H)).ravel()])
+
+    ts = np.arange(int(round(t_end / 5e-4)) + 1) * 5e-4
+    x0 = np.array([0.5e-3, -1.2e-3, 0.0, 0.0])
+    sol = solve_ivp(rhs, (0, t_end), np.concatenate([x0, np.zeros(10)]), method="DOP853", rtol=1e-10, atol=1e-13,
+                    t_eval=ts, max_step=2e-3, events=events)
+    assert sol.success
+    ts = sol.t
+    cur = np.array([command(t, y)[0] for t, y in zip(ts, sol.y.T)]) * m / Ki
+    return ts, sol.y[:2].T, cur, sol
+
+
+def numpy_terms(disp, cur, objective, bias=1.0):
+    """The objective's terms (rotorjax.tuning) in numpy for a run that did not touch down:
+    mean |d|^2 / D_REF^2, mean |i|^2 (per 1 A^2), mean squared excess of |i| over the bound."""
+    bound = bias if objective.current_max is None else objective.current_max
+    d2 = np.mean(np.sum(disp**2, -1)) / 1e-3**2
+    effort = np.mean(np.sum(cur**2, -1))
+    penalty = np.mean(np.sum(np.maximum(np.abs(cur) - bound, 0.0) ** 2, -1))
+    return {"displacement": d2, "effort": effort, "penalty": penalty,
+            "total": d2 + objective.effort_weight * effort + objective.current_penalty * penalty}
+
+
 def test_gradient_vs_central_difference():
-    """Jeffcott, dG and dH, effort and penalty on (the bound 0.3 A is active): grad vs central differences."""
+    """Jeffcott, dG and dH, effort and penalty on (the bound 0.3 A is active). Reference: central
+    differences of the loss."""
     loop = _loop()
     x0 = rotorjax.default_initial_state(loop.plant)
     obj = Objective(effort_weight=0.1, current_max=0.3, current_penalty=10.0)
@@ -30,22 +83,16 @@ def test_gradient_vs_central_difference():
     assert float(terms["penalty"]) > 0 and float(terms["effort"]) > 0
 
 
-def _diffrax_terms(sim, loop, values, objective):
-    """The objective from an independent adaptive diffrax run (Tsit5, rtol 1e-8) of the same loop."""
-    lp = set_tunable(loop, values)
-    r = sim(lp, None, T, rotorjax.SolverSettings())
-    cur = jax.vmap(lambda t, x, c: control_current(lp.plant, lp.controller.output(t, c, x, lp.plant)))(
-        r.ts, r.states, r.controller_states)
-    return {k: float(v) for k, v in terms_from_series(r.displacements, cur, lp.plant, objective).items()}
-
-
-def test_tune_lowers_the_loss_checked_by_diffrax(sim):
+def test_tune_lowers_the_loss_checked_by_scipy():
+    """Reference: numpy_terms of jeffcott_adr (scipy) at the initial and the tuned gains: the loss
+    before and after tuning and its terms, to 1e-4."""
     loop = _loop()
     res = tune([loop], ("dG", "dH"), t_end=T, steps=6, learning_rate=0.3)
     assert res.loss_tuned < res.loss_initial
     assert res.terms_initial["penalty"] > 0  # the thesis' Hp needs more than the 1 A bias current
-    before = _diffrax_terms(sim, loop, res.initial, res.objective)
-    after = _diffrax_terms(sim, loop, res.tuned, res.objective)
+    p = loop.plant
+    before = numpy_terms(*jeffcott_adr(p, res.initial["dG"], res.initial["dH"], 0.0, T)[1:3], res.objective)
+    after = numpy_terms(*jeffcott_adr(p, res.tuned["dG"], res.tuned["dH"], 0.0, T)[1:3], res.objective)
     np.testing.assert_allclose(before["total"], res.loss_initial, rtol=1e-4)
     np.testing.assert_allclose(after["total"], res.loss_tuned, rtol=1e-4)
     assert after["total"] < before["total"]
@@ -64,7 +111,8 @@ def _fd_check(loss, theta, h=1e-5, rtol=1e-4):
 
 
 def test_gradient_hub_observer_poles_vs_central_difference():
-    """Hub (6.16 settings, Hp from 0): dG, dH and all four observer poles, effort and bound on."""
+    """Hub (6.16 settings, Hp from 0): dG, dH and all four observer poles, effort and bound on.
+    Reference: central differences of the loss."""
     loop = scenarios.get("fig6.16").build("thesis_code_conditioned", t_on_H=0.0)
     x0 = rotorjax.get_model("flexhub").default_x0(loop.plant)
     obj = Objective(effort_weight=0.1, current_max=0.05, current_penalty=10.0)
@@ -77,6 +125,7 @@ def test_gradient_hub_observer_poles_vs_central_difference():
 
 
 def test_tune_bad_input():
+    """Input validation (no numerical reference)."""
     loop = _loop()
     with pytest.raises(ValueError, match="unknown parameter"):
         tune([loop], ("nope",), steps=1)
@@ -99,6 +148,8 @@ def test_tune_bad_input():
 
 
 def test_cli_tune_json_units_and_errors(tmp_path, capsys):
+    """Plumbing and input validation (no numerical reference beyond Figure 6.4's caption gains
+    dG = 5000, dH = 500 as the start): the tuned values are in simulate's units."""
     import json
 
     from rotorjax.cli import main
@@ -129,7 +180,8 @@ def test_cli_tune_json_units_and_errors(tmp_path, capsys):
 
 def test_cli_tune_observer_poles_feed_back_into_simulate(capsys):
     """--observer picks the hub's observer variant (Scenario.build(observer=...)); the tuned poles, fed
-    back with --observer-poles, are what simulate runs; models without an observer are one-line errors."""
+    back with --observer-poles, are what simulate runs; models without an observer are one-line errors.
+    Plumbing (no numerical reference beyond Table 5.2's dG = 1500 as the start)."""
     import json
 
     from rotorjax.cli import main
@@ -162,7 +214,8 @@ def test_cli_tune_observer_poles_feed_back_into_simulate(capsys):
 
 def test_etdrk4_gradient_agrees_with_the_gradient_through_diffrax():
     """Reverse mode through the ETDRK4 scan vs reverse mode through diffrax (Tsit5, rtol 1e-8,
-    RecursiveCheckpointAdjoint): two independent discretisations of the same continuous derivative."""
+    RecursiveCheckpointAdjoint): two independent discretisations of the same continuous derivative.
+    Reference: the value and gradient through diffrax."""
     loop = _loop()
     x0 = rotorjax.default_initial_state(loop.plant)
 
@@ -186,16 +239,21 @@ def test_etdrk4_gradient_agrees_with_the_gradient_through_diffrax():
 
 
 def test_touchdown_term_time_and_gradient():
-    """A run that reaches the gap (Jeffcott, `thesis` preset: the 5 mm eccentricity at Omega): t_stop
-    vs the diffrax event time, the term's value from it, and grad vs central differences."""
+    """A run that reaches the gap (Jeffcott, `thesis` preset: the 5 mm eccentricity at Omega).
+    Reference: the gap-crossing time of jeffcott_adr (scipy, a terminal event at |x| = 2 mm) for
+    t_stop; the term's definition (share of the horizon after t_stop); central differences."""
     loop = scenarios.get("fig6.4").build("thesis")
     x0 = rotorjax.default_initial_state(loop.plant)
     d, c, t_stop = jax.jit(rotorjax.tuning.trajectory, static_argnums=(2,))(loop, x0, 0.05)
-    r = rotorjax.simulate(loop, x0, 0.05, rotorjax.SolverSettings(rtol=1e-10, atol=1e-14))
-    assert bool(r.stopped)
-    t_event = float(np.max(np.asarray(r.ts)[np.asarray(r.valid)]))
-    # diffrax's last valid sample is on the 0.5 ms grid before the event; the event is within one sample
-    assert 0.0 <= float(t_stop) - t_event < 5e-4 + 1e-9
+
+    def gap(t, s):
+        return max(abs(s[0]), abs(s[1])) - 2e-3
+
+    gap.terminal = True
+    sol = jeffcott_adr(loop.plant, 5000.0, 500.0, 1.0, 0.05, events=gap)[3]
+    t_event = float(sol.t_events[0][0])
+    # t_stop is interpolated inside the 0.5 ms crossing step
+    assert abs(float(t_stop) - t_event) < 2e-6, (float(t_stop), t_event)  # 2.3e-7 s measured
     terms = terms_from_series(d, c, loop.plant, Objective(), 5e-4, t_stop)
     np.testing.assert_allclose(float(terms["touchdown"]), (0.05 - float(t_stop)) / 0.05, rtol=1e-12)
     obj = Objective(effort_weight=0.0, current_max=float("inf"), touchdown_weight=100.0)
@@ -208,7 +266,8 @@ def test_touchdown_term_time_and_gradient():
 
 def test_growth_term_value_and_gradient():
     """The growth term: value vs numpy (ln of the rms ratio of the last two 0.5 s windows) and
-    grad vs central differences, on a run that grows (Jeffcott fig6.3 with a slow Gp, dG = 20: 0.52 1/s)."""
+    grad vs central differences, on a run that grows (Jeffcott fig6.3 with a slow Gp, dG = 20: 0.52 1/s).
+    Reference: numpy from the run's samples, and central differences."""
     loop = scenarios.get("fig6.3").build("thesis_code", dG=20.0, dH=5.0)
     x0 = rotorjax.default_initial_state(loop.plant)
     settings = rotorjax.ETDRK4(stop_at_clearance=False)
@@ -228,27 +287,32 @@ def test_growth_term_value_and_gradient():
         tune([loop], ("dG",), t_end=0.5, steps=1, growth_weight=1.0)
 
 
-def test_summarize_agrees_with_a_diffrax_run(sim):
-    """tune's forward check (ETDRK4) vs the same quantities from an adaptive diffrax run."""
-    from rotorjax.metrics import steady_state_settling
-
+def test_summarize_agrees_with_scipy():
+    """tune's forward check (ETDRK4). Reference: jeffcott_adr (scipy) over 2 s and, from its samples
+    in numpy, the max displacement, the least-squares synchronous amplitude over the last second,
+    the settling time to that orbit (rotorjax.metrics' steady_settling_time: last exit of
+    max_j |d_j - s_j| from 5 % of its maximum) and the peak control current."""
     loop = _loop()
     x0 = rotorjax.default_initial_state(loop.plant)
     s = rotorjax.tuning.summarize(loop, x0, 2.0)
-    r = sim(loop, x0, 2.0, rotorjax.SolverSettings())
-    st = steady_state_settling(r.ts, r.displacements, r.valid, loop.plant.synchronous_frequency, loop.plant.clearance)
-    assert s.verdict == r.metrics.verdict == "stable"
-    np.testing.assert_allclose(s.max_displacement, float(r.metrics.max_displacement), rtol=1e-4)
-    np.testing.assert_allclose(s.sync_amplitude, float(r.metrics.sync_amplitude), rtol=1e-3)
-    assert abs(s.steady_settling_time - float(st.time)) <= 1e-3 and 0.1 < s.steady_settling_time < 2.0
-    cur = jax.vmap(lambda t, x, c: control_current(loop.plant, loop.controller.output(t, c, x, loop.plant)))(
-        r.ts, r.states, r.controller_states)
-    np.testing.assert_allclose(s.peak_current, float(np.max(np.abs(np.asarray(cur)))), rtol=1e-3)
+    ts, d, cur, _ = jeffcott_adr(loop.plant, 5000.0, 500.0, 0.0, 2.0)
+    w = float(loop.plant.synchronous_frequency)
+    fit = ts > 1.0
+    basis = np.stack([np.sin(w * ts), np.cos(w * ts), np.ones_like(ts)], axis=1)
+    coef = np.linalg.lstsq(basis[fit], d[fit], rcond=None)[0]
+    e = np.abs(d - basis @ coef).max(axis=1)
+    settle = ts[e > 0.05 * e.max()].max()
+    assert s.verdict == "stable" and np.abs(d).max() < 2e-3
+    np.testing.assert_allclose(s.max_displacement, np.abs(d).max(), rtol=1e-4)
+    np.testing.assert_allclose(s.sync_amplitude, np.hypot(coef[0], coef[1]).max(), rtol=1e-3)
+    assert abs(s.steady_settling_time - settle) <= 1e-3 and 0.1 < s.steady_settling_time < 2.0
+    np.testing.assert_allclose(s.peak_current, np.abs(cur).max(), rtol=1e-3)
 
 
 def test_discretisation_check_refines_the_step():
     """With a coarse step (5 ms) the tuned loss differs from its value at dt/2: tune halves dt and goes on
-    until they agree to refine_tol (or max_refinements); loss_check is the loss at the final dt/2."""
+    until they agree to refine_tol (or max_refinements); loss_check is the loss at the final dt/2.
+    Reference: the loss recomputed at dt/2 (a finer discretisation of the same loss)."""
     loop = _loop()
     x0 = rotorjax.default_initial_state(loop.plant)
     coarse = rotorjax.ETDRK4(dt=5e-3)
@@ -269,7 +333,8 @@ def test_discretisation_check_refines_the_step():
 
 def test_grid_start_and_cli_scan(capsys):
     """grid_start's vmapped losses vs one-by-one forward evaluations; --scan picks its best as the start
-    and the before/after table still compares against the thesis' gains; --t-end with a list."""
+    and the before/after table still compares against the thesis' gains; --t-end with a list.
+    Invariant (no numerical reference): the vmapped scan equals the loop of single evaluations."""
     import json
 
     from rotorjax.cli import main
@@ -297,7 +362,8 @@ def test_grid_start_and_cli_scan(capsys):
 
 def test_horizon_continuation_equals_successive_tunes():
     """t_end=(0.25, 0.5): the same iterates as tuning on 0.25 s and then, from that result, on 0.5 s;
-    loss_initial is the starting gains' loss on the last horizon (the CLI's --t-end 0.25,0.5: the scan test)."""
+    loss_initial is the starting gains' loss on the last horizon (the CLI's --t-end 0.25,0.5: the scan test).
+    Invariant (no numerical reference)."""
     loop = _loop()
     both = tune([loop], ("dG", "dH"), t_end=(0.25, 0.5), steps=2, max_refinements=0)
     a = tune([loop], ("dG", "dH"), t_end=0.25, steps=2, max_refinements=0)

@@ -32,6 +32,8 @@ def _stiff_adaptation():
 
 
 def test_fixed_step_blow_up_is_step_unstable_not_a_touchdown(sim):
+    """Reference: adaptive diffrax (Tsit5, rtol 1e-10, atol 1e-14) of the same loop says stable inside
+    the gap; ETDRK4 at the suggested step and at 1e-4 s agrees with it (max displacement, 1e-9)."""
     loop = _stiff_adaptation()
     x0 = loop.plant.default_state()
     r = RUN(loop, x0, 0.2, etd.ETDRK4(allow_short=True), False)
@@ -61,6 +63,7 @@ def test_fixed_step_blow_up_is_step_unstable_not_a_touchdown(sim):
 
 
 def test_sweep_keeps_status_and_suggested_step():
+    """Plumbing (no numerical reference): a sweep keeps each point's status and suggested step."""
     base = scenarios.get("fig6.3").build()
     res = rotorjax.sweep(base, {"omega": [50.0], "dG": [5000.0, 1e12]}, t_end=0.2,
                          settings=etd.ETDRK4(allow_short=True))
@@ -73,7 +76,8 @@ def test_sweep_keeps_status_and_suggested_step():
 
 def test_printed_observer_first_step_is_unresolved(sim):
     """fig6.10 (thesis): the printed observer's loop reaches the gap within 3e-5 s (diffrax); one step of
-    0.5 ms cannot say so. The suggested step resolves it and finds the touchdown diffrax finds."""
+    0.5 ms cannot say so. The suggested step resolves it and finds the touchdown diffrax finds.
+    Reference: adaptive diffrax's touchdown time."""
     loop = scenarios.get("fig6.10").build("thesis")
     x0 = loop.plant.default_state()
     r = RUN(loop, x0, 0.05, etd.ETDRK4(allow_short=True), False)
@@ -95,6 +99,8 @@ def test_printed_observer_first_step_is_unresolved(sim):
     ("fig6.17", "thesis_code_conditioned"),  # the largest step error of all scenarios: touchdown at 2.5 ms
 ])
 def test_normal_scenarios_are_not_step_unstable(sim, name, preset):
+    """Reference: adaptive diffrax (Tsit5, rtol 1e-8) gives the same verdict and status; the step
+    guard's estimate stays a decade below its tolerance."""
     loop = scenarios.get(name).build(preset)
     x0 = loop.plant.default_state()
     r = RUN(loop, x0, 5.0, etd.ETDRK4(), False)
@@ -126,6 +132,9 @@ def _closed_form_crossing(loop):
 
 @pytest.mark.parametrize("name", ["fig6.1", "fig6.6"])
 def test_gap_stop_lies_on_the_gap_in_both_integrators(sim, name):
+    """Reference: _closed_form_crossing (scipy expm plus the harmonic particular solution, brentq to
+    1e-14 s): diffrax's event within 1e-7 s, ETDRK4's stop at the first step at or after it; both
+    put the stopped displacement on the gap."""
     loop = scenarios.get(name).build("thesis")
     cl = float(loop.plant.clearance)
     t_exact = _closed_form_crossing(loop)
@@ -143,6 +152,8 @@ def test_gap_stop_lies_on_the_gap_in_both_integrators(sim, name):
 
 @pytest.mark.parametrize("name", ["m", "dG"])
 def test_nan_parameters_are_nonfinite(sim, name):
+    """Behaviour (no numerical reference): concrete NaNs are refused, unvalidated and traced ones give
+    status nonfinite in both integrators, never a verdict."""
     base = scenarios.get("fig6.3").build()
     with pytest.raises(ValueError):
         rotorjax.set_params(base, {name: np.nan})  # concrete values are validated
@@ -157,12 +168,15 @@ def test_nan_parameters_are_nonfinite(sim, name):
 
 
 def test_nan_clearance_is_nonfinite_in_simulate(sim):
+    """Behaviour (no numerical reference): a NaN clearance gives status nonfinite."""
     loop = rotorjax.set_params(scenarios.get("fig6.3").build(), {"clearance": np.nan}, validate=False)
     m = sim(loop, None, 1.0, rotorjax.SolverSettings()).metrics
     assert m.status_name == "nonfinite" and m.verdict == "undetermined"
 
 
 def test_solver_that_gives_up_is_undetermined(sim):
+    """Behaviour: a solver that runs out of steps is max_steps, undetermined. Reference for the one
+    number: max_displacement is the initial state's |y| = 1.2 mm (jeff_fixed.m)."""
     loop = scenarios.get("fig6.3").build()
     r = sim(loop, None, 1.0, rotorjax.SolverSettings(max_steps=20))
     assert not bool(r.success) and r.metrics.status_name == "max_steps" and r.metrics.verdict == "undetermined"
