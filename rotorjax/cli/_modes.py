@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from ..fem import check_rotor_file as _check_file
+
 import math
-import os
 
 from ..fem import modes_command
 from ._output import emit
@@ -22,16 +23,9 @@ def add_parser(sub) -> None:
 
 
 def check_rotor_file(path) -> None:
-    """FileNotFoundError / IsADirectoryError / ValueError unless ``path`` (``--rotor``) is ``None``
-    or an existing regular file (checked before any work)."""
-    if path is None:
-        return
-    if os.path.isdir(path):
-        raise IsADirectoryError(f"rotor file {path} is a directory")
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"rotor file not found: {path}")
-    if not os.path.isfile(path):
-        raise ValueError(f"rotor file {path} is not a regular file")
+    """Nothing for ``path`` (``--rotor``) None; else :func:`rotorjax.fem.check_rotor_file` (before any work)."""
+    if path is not None:
+        _check_file(path)
 
 
 def run(args) -> int:

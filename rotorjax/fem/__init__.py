@@ -32,7 +32,7 @@ from ._thesis_shaft import (
     ansys_node_index,
     thesis_shaft,
 )
-from ._toml import load_rotor, rotor_from_dict, rotor_to_dict, rotor_to_toml, save_rotor
+from ._toml import check_rotor_file, load_rotor, rotor_from_dict, rotor_to_dict, rotor_to_toml, save_rotor
 
 __all__ = [
     "BEAM_THEORIES",
@@ -57,6 +57,7 @@ __all__ = [
     "cowper_shear_coefficient",
     "free_free_modes",
     "generalized_eigh",
+    "check_rotor_file",
     "load_rotor",
     "modes_command",
     "planar_element_matrices",

@@ -197,6 +197,18 @@ MAX_TOML_BYTES = 16 * 2**20
 """Largest rotor TOML file read, bytes (16 MiB)."""
 
 
+def check_rotor_file(path) -> None:
+    """``IsADirectoryError`` / ``FileNotFoundError`` / ``ValueError`` unless ``path`` names an
+    existing regular file (a rotor TOML may then be read from it)."""
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"rotor file {path} is a directory")
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"rotor file not found: {path}")
+    if not os.path.isfile(path):
+        raise ValueError(f"rotor file {path} is not a regular file")
+
+
 def load_rotor(path) -> Rotor:
     """Read a rotor description from a TOML file.
 
@@ -208,12 +220,7 @@ def load_rotor(path) -> Rotor:
         Invalid TOML or invalid description (message names the entry).
     """
     path = os.fspath(path)
-    if os.path.isdir(path):
-        raise IsADirectoryError(f"rotor file {path} is a directory")
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"rotor file not found: {path}")
-    if not os.path.isfile(path):
-        raise ValueError(f"rotor file {path} is not a regular file")
+    check_rotor_file(path)
     size = os.path.getsize(path)
     if size > MAX_TOML_BYTES:
         raise ValueError(f"rotor file {path} is {size} bytes, more than the {MAX_TOML_BYTES} a rotor description "

@@ -10,7 +10,6 @@ calls the methods declared here.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import jax.numpy as jnp
@@ -101,14 +100,19 @@ class ModelSpec:
         Scalar values are converted to float; array values (modal data of FE
         plants) are passed through unchanged.
         """
-        preset = self.check_preset(preset)
-        values = dict(self.presets[preset].overrides)
+        values = self.preset_values(preset, overrides)
+        return self.plant_cls(**{k: _scalar_or_array(v) for k, v in values.items()})
+
+    def preset_values(self, preset: str | None = None, overrides: dict | None = None) -> dict:
+        """``{name: value}``: the preset's overrides updated with ``overrides`` (ValueError for an
+        unknown preset or a name not in the parameter table)."""
+        values = dict(self.presets[self.check_preset(preset)].overrides)
         for name, value in (overrides or {}).items():
             if name not in self.parameter_names():
                 known = ", ".join(self.parameter_names())
                 raise ValueError(f"unknown parameter {name!r} for model {self.name}; known: {known}")
             values[name] = value
-        return self.plant_cls(**{k: _scalar_or_array(v) for k, v in values.items()})
+        return values
 
     def check_preset(self, preset: str | None) -> str:
         """``preset`` or the default one; ValueError naming the known presets if unknown."""

@@ -45,13 +45,7 @@ class FERotorSpec(ModelSpec):
     def make_plant(self, preset=None, overrides=None) -> FlexShaftPlant:
         """The rotor's plant under ``preset`` with scalar ``overrides`` (validated), ``KF``
         designed at its speed."""
-        preset = self.check_preset(preset)
-        values = dict(self.presets[preset].overrides)
-        for name, value in (overrides or {}).items():
-            if name not in self.parameter_names():
-                raise ValueError(f"unknown parameter {name!r} for model {self.name}; "
-                                 f"known: {', '.join(self.parameter_names())}")
-            values[name] = value
+        values = self.preset_values(preset, overrides)
         for name, value in values.items():
             if np.ndim(value) != 0 or not np.isfinite(float(value)):
                 raise ValueError(f"{self.name} parameter {name} must be a finite scalar, got {value!r}")

@@ -130,12 +130,7 @@ class FlexShaftModelSpec(ModelSpec):
         overrides : ``{name: value}`` of :attr:`FlexShaftPlant.PARAMETERS` (SI units).
         """
         preset = self.check_preset(preset)
-        values = dict(self.presets[preset].overrides)
-        for name, value in (overrides or {}).items():
-            if name not in self.parameter_names():
-                known = ", ".join(self.parameter_names())
-                raise ValueError(f"unknown parameter {name!r} for model {self.name}; known: {known}")
-            values[name] = value
+        values = self.preset_values(preset, overrides)
         base = _base_plant(_STRUCTURE[preset]["frequencies"])
         for name, value in values.items():
             v = np.asarray(value, dtype=float)
