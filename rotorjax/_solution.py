@@ -45,6 +45,10 @@ class Solution(eqx.Module):
     valid : (N,) bool, samples inside the integrated interval (None if not saved).
     states : (N, n_states) plant states at ``ts`` (adaptive runs; None otherwise).
     controller_states : controller-state pytree at ``ts`` (adaptive runs; None otherwise).
+    outputs : a fixed-step run's per-step samples of a caller's ``outputs(t, x, c)``
+        (:func:`rotorjax.etd.run`; None where none were asked for).
+    t_stop : s, when the run reached the clearance, interpolated inside the crossing step
+        (differentiable), or ``t_end`` for a run that did not (None where not computed).
     labels : names of the displacement signals (static).
     """
 
@@ -60,6 +64,8 @@ class Solution(eqx.Module):
     valid: Bool[Array, "... N"] | None = None
     states: Float[Array, "... N n"] | None = None
     controller_states: object = None
+    outputs: object = None
+    t_stop: Float[Array, "..."] | None = None
     labels: tuple[str, ...] = eqx.field(static=True, default=())
 
     @property

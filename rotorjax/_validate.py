@@ -39,6 +39,14 @@ def check_positive(name: str, value, allow_zero: bool = False) -> None:
         raise ValueError(f"{name} must be {rel}, got {_show(arr)}")
 
 
+def check_at_most(name: str, value, maximum: float, unit: str = "") -> None:
+    """Raise ``ValueError`` if any entry of ``value`` exceeds ``maximum`` (its physical range)."""
+    arr = _concrete(value)
+    if arr is not None and np.any(arr > maximum):
+        unit = f" {unit}" if unit and unit != "-" else ""
+        raise ValueError(f"{name} must be <= {maximum:g}{unit} (physical range), got {_show(arr)}")
+
+
 def _show(arr: np.ndarray) -> str:
     if arr.ndim == 0:
         return repr(float(arr))

@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .loop import ClosedLoop
+from .plants._params import MAX_SPEED
 
 
 def _check_speeds(omegas):
@@ -30,6 +31,8 @@ def _check_speeds(omegas):
         raise ValueError("the speed grid contains NaN or inf")
     if np.any(w < 0):
         raise ValueError(f"speeds must be >= 0 rad/s, got {w.min():g}")
+    if np.any(w > MAX_SPEED):
+        raise ValueError(f"speeds must be <= {MAX_SPEED:g} rad/s (physical range), got {w.max():g}")
     if w.size > 1 and np.any(np.diff(w) <= 0):
         raise ValueError("the speed grid must be strictly ascending")
     return w

@@ -329,31 +329,16 @@ def _onto_gap(plant, x, c, x1, c1):
     return x1, c1, hit, s
 
 
-def _guarded(loop, settings: ETDRK4):
-    """The one step both stepping loops take (:func:`run`, :func:`rotorjax.tuning.trajectory`).
-
-    Returns ``advance(k, x, c, stopped) -> (x1, c1, active, hit, frac)``: an ETDRK4
-    step from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`),
-    with ``settings.stop_at_clearance`` the crossing step ended on the gap
-    (:func:`_onto_gap`; ``frac`` its fraction of the step, 1 otherwise), and the
-    state held where ``stopped`` (``active = ~stopped``). Without the step guard;
-    :func:`_checked` adds its estimate.
-    """
-    checked = _checked(loop, settings)
-
-    def advance(k, x, c, stopped):
-        x1, c1, active, hit, frac, _, _ = checked(k, x, c, stopped)
-        return x1, c1, active, hit, frac
-
-    return advance
-
-
 def _checked(loop, settings: ETDRK4):
-    """:func:`_guarded`'s step with the step guard's inputs.
+    """The step of :func:`run` with the step guard's inputs.
 
-    Returns ``advance(k, x, c, stopped) -> (x1, c1, active, hit, frac, err, finite)``:
-    as :func:`_guarded`, plus ``err`` the step's ``eps_n`` (module docstring, "Step
-    guard") and ``finite`` whether the step's new state (before any hold) is finite.
+    Returns ``advance(k, x, c, stopped) -> (x1, c1, active, hit, frac, err, finite)``: an
+    ETDRK4 step from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`),
+    with ``settings.stop_at_clearance`` the crossing step ended on the gap
+    (:func:`_onto_gap`; ``frac`` its fraction of the step, 1 otherwise), and the state held
+    where ``stopped`` (``active = ~stopped``); ``err`` the step's ``eps_n`` (module
+    docstring, "Step guard") and ``finite`` whether the step's new state (before any hold)
+    is finite.
     """
     h = float(settings.dt)
     plant = loop.plant
@@ -417,8 +402,12 @@ def _nice_step(limit):
     return jnp.max(jnp.where(cand <= limit, cand, cand[0]))
 
 
-def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False) -> ETDResult:
+def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False, *,
+        outputs=None, checkpoint: bool = False) -> ETDResult:
     """Integrate ``loop`` from ``x0`` over ``[0, t_end]`` with ETDRK4, metrics on the way.
+
+    The one step loop of every fixed-step run: sweeps, reproduce, and tuning's
+    differentiable objective (:func:`rotorjax.tuning.trajectory`, through ``outputs``).
 
     Parameters
     ----------
@@ -428,12 +417,20 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     settings : :class:`ETDRK4`.
     save_series : also return the sampled displacements (memory O(t_end / dt));
         this path is a plain ``lax.scan`` and reverse-mode differentiable.
+    outputs : optional ``outputs(t, x, c) -> pytree`` of arrays (``loop`` already
+        :meth:`~rotorjax.ClosedLoop.prepared`), sampled at ``t = k dt``, k = 0..N, into
+        :attr:`Solution.outputs` (leading axis N + 1); after a stop, a refused or a
+        non-finite step, held at the last taken step's value.
+    checkpoint : wrap each 0.05 s bin in ``jax.checkpoint`` (reverse mode stores O(bins)
+        instead of O(steps)).
 
     Returns
     -------
     :class:`rotorjax.Solution`. Pure and traceable: ``jax.vmap`` runs grids. A step whose new
     state is not finite, or that the step guard refuses, is not taken: the run is
     frozen before it (status ``nonfinite`` / ``step_unstable``, :mod:`rotorjax.metrics`).
+    ``t_stop`` is the time the run reached the clearance, interpolated inside the crossing
+    step (differentiable), or ``t_end`` for a run that did not.
     """
     check_positive("t_end", t_end)
     check_finite("initial state x0", x0)
@@ -449,38 +446,59 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     disp0 = plant.displacements(x)
     acc0 = MetricsAccumulator.start(disp0, settings.steps_per_bin, h, plant.synchronous_frequency, plant.clearance)
 
+    def sample(t, x, c):
+        return None if outputs is None else outputs(t, x, c)
+
+    def held(take, new, old):
+        return jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
+
     def advance(carry):
-        k, x, c, acc, stopped, refused, bad, err_max = carry
-        x1, c1, active, hit, _, err, finite = checked(k, x, c, stopped | refused | bad)
+        k, x, c, acc, out, t_stop, stopped, refused, bad, err_max = carry
+        x1, c1, active, hit, frac, err, finite = checked(k, x, c, stopped | refused | bad)
         unresolved = active & (err > tol)  # NaN compares False: a NaN step is nonfinite, not unresolved
         nonfinite = active & ~finite & ~unresolved
         take = active & ~unresolved & ~nonfinite
-        x1, c1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), (x1, c1), (x, c))
+        x1, c1 = held(take, (x1, c1), (x, c))
         d1 = plant.displacements(x1)
-        acc1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), acc.update(k + 1, d1), acc)
+        acc1 = held(take, acc.update(k + 1, d1), acc)
+        kf = k.astype(x.dtype)
+        out1 = held(take, sample((kf + 1.0) * h, x1, c1), out)
+        t_stop1 = jnp.where(take & hit, (kf + frac) * h, t_stop)
         k1 = jnp.where(take, k + 1, k)
         err_max1 = jnp.where(active & ~jnp.isnan(err), jnp.maximum(err_max, err), err_max)
-        carry1 = (k1, x1, c1, acc1, stopped | (take & hit), refused | unresolved, bad | nonfinite, err_max1)
-        return carry1, d1
+        carry1 = (k1, x1, c1, acc1, out1, t_stop1, stopped | (take & hit), refused | unresolved, bad | nonfinite,
+                  err_max1)
+        return carry1, ((d1 if save_series else None), out1)
 
     zero = jnp.zeros((), dtype=x.dtype)
-    carry0 = (jnp.asarray(0), x, c, acc0, jnp.asarray(False), jnp.asarray(False), jnp.asarray(False), zero)
+    out0 = sample(zero, x, c)
+    false = jnp.asarray(False)
+    carry0 = (jnp.asarray(0), x, c, acc0, out0, jnp.asarray(n_steps * h, dtype=x.dtype), false, false, false, zero)
     spb = settings.steps_per_bin
+
+    def steps(cr):
+        return jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
+
+    if checkpoint:
+        steps = jax.checkpoint(steps)
 
     def one_bin(cr_snap, _):
         cr, snap = cr_snap
-        k, x, c, acc, stopped, refused, bad, _ = cr
+        stopped, refused, bad = cr[6:9]
         # the state at the start of the bin, kept from before a refused step (for dt_suggested)
-        snap = jax.tree.map(lambda a, b: jnp.where(stopped | refused | bad, a, b), snap, (k, x, c))
+        snap = held(stopped | refused | bad, snap, cr[:3])
         # steps_per_bin steps touching only the current bin, then one shift of the history
-        cr, ds = jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
-        k, x, c, acc, *flags = cr
-        return ((k, x, c, acc.close_bin(), *flags), snap), (ds if save_series else None)
+        cr, ys = steps(cr)
+        return ((*cr[:3], cr[3].close_bin(), *cr[4:]), snap), ys
 
     # A plain scan: a run frozen at the clearance costs the same as a live one.
-    (carry, snap), ds = jax.lax.scan(one_bin, (carry0, (carry0[0], x, c)), None, length=n_steps // spb)
-    k, x, c, acc, stopped, refused, bad, err_max = carry
+    (carry, snap), (ds, outs) = jax.lax.scan(one_bin, (carry0, (carry0[0], x, c)), None, length=n_steps // spb)
+    k, x, c, acc, _, t_stop, stopped, refused, bad, err_max = carry
     series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0) if save_series else None
+    sampled = None
+    if outputs is not None:
+        sampled = jax.tree.map(lambda a0, a: jnp.concatenate([a0[None], a.reshape(-1, *a.shape[2:])], axis=0),
+                               out0, outs)
     metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=refused)
     # the explicit part's stiffness at the start of the bin of the refused step sets the step
     # (the held state itself may already carry the growth the guard saw)
@@ -495,5 +513,5 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     return Solution(
         metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k,
         dt_suggested=dt_suggested, step_error=err_max, displacements=series, ts=ts, valid=valid,
-        labels=plant.displacement_labels,
+        outputs=sampled, t_stop=t_stop, labels=plant.displacement_labels,
     )

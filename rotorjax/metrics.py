@@ -68,6 +68,13 @@ no amplitude is defined (``t_final`` still says where the run ended).
 
 The verdict depends only on the run itself, never on the grid it is part of.
 
+Smooth metrics, for gradients (:mod:`rotorjax.tuning`'s objective):
+
+- ``smooth_growth_rate`` (:func:`smooth_growth_rate`): ``ln(R2/R1)/(2 W)`` with R1, R2
+  the mean of ``sum_j d_j^2`` over ``(T - 2W, T - W]`` and ``(T - W, T]``, 1/s: the rms
+  envelope's growth rate, differentiable where ``growth_rate`` (envelope maxima) is not;
+  0 for a run at rest.
+
 Two ways to get them: :func:`compute_metrics` from saved samples (the diffrax
 path), and :class:`MetricsAccumulator`, updated sample by sample inside a
 fixed-step run (:mod:`rotorjax.etd`) so that a sweep never stores time series.
@@ -82,6 +89,7 @@ rounded to 0.05 s.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
@@ -277,6 +285,26 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance, *, allow_short: bool 
     settling = jnp.max(jnp.where(exceed, ts, 0.0))
     return _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling, band,
                      allow_short=allow_short, nonfinite=bad, max_steps=max_steps)
+
+
+def smooth_growth_rate(disp, dt: float):
+    """Smooth envelope growth rate of sampled displacements, 1/s (module docstring).
+
+    ``disp`` (N, k) m sampled at interval ``dt`` s; its last ``2 W`` (1 s) are used:
+    ``0.5 ln(R2/R1) / W`` with ``R1, R2`` the mean of ``sum_j d_j^2`` over the last two
+    windows of ``W`` = :data:`WINDOW`. 0 when either is 0. Differentiable in ``disp``.
+    ``ValueError`` if there is less than 1 s of samples.
+    """
+    n = int(round(WINDOW / float(dt)))
+    if disp.shape[0] < 2 * n:
+        raise ValueError(f"the smooth growth rate needs at least {2 * WINDOW:g} s of samples, got "
+                         f"{disp.shape[0]} samples at {dt} s")
+    scale = jnp.maximum(jnp.max(jnp.abs(jax.lax.stop_gradient(disp))), AMPLITUDE_FLOOR)  # no underflow
+    r2 = jnp.sum((disp / scale) ** 2, axis=-1)
+    m1, m2 = jnp.mean(r2[-2 * n:-n]), jnp.mean(r2[-n:])
+    tiny = 1e-300
+    safe1, safe2 = jnp.where(m1 > tiny, m1, 1.0), jnp.where(m2 > tiny, m2, 1.0)
+    return jnp.where((m1 > tiny) & (m2 > tiny), 0.5 * jnp.log(safe2 / safe1) / WINDOW, 0.0)
 
 
 class SteadySettling(eqx.Module):

@@ -85,6 +85,12 @@ def test_stability_json_matches_closed_form(capsys):
     (["simulate", "jeffcott", "--observer-poles="], "--observer-poles expects"),
     ([], "no command given"),
     (["tune", "jeffcott", "--omega", "50", "--scan", "dG=1:1e300:1000000000"], "ROTORJAX_MAX_POINTS"),
+    # 4 mu0 Ag N^2 IB^2 / d^3 overflows float64 for each of these (1e400 N/m and more)
+    (["spr", "flexshaft", "--set", "N=1e200"], "Kx = 4 mu0 Ag N^2 IB^2 / d^3 = inf"),
+    (["spr", "flexshaft", "--set", "IB=1e200"], "Kx = 4 mu0 Ag N^2 IB^2 / d^3 = inf"),
+    (["spr", "flexshaft", "--set", "d=1e-200"], "must be finite and Ki > 0"),
+    (["stability", "jeffcott", "--omega", "0:1e300:3"], "speeds must be <= 1e+06 rad/s"),
+    (["sweep", "jeffcott", "--omega", "2e6", "--t-end", "1"], "omega must be <= 1e+06 rad/s"),
 ])
 def test_bad_input_one_line_error(capsys, argv, needle):
     code, out, err = run(capsys, *argv)
@@ -119,6 +125,18 @@ def test_rotor_file_errors_one_line(capsys, tmp_path, content, needle):
         path.write_bytes(content)
     code, _, err = run(capsys, "modes", "--rotor", str(path))
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_bearing_stiffness_outside_physical_range(capsys, tmp_path):
+    """kxx = 1e300 N/m would give natural frequencies of ~1e150 rad/s: refused with the entry named."""
+    path = tmp_path / "r.toml"
+    path.write_text(
+        "[material]\nE = 2.0e11\nG = 8.0e10\nrho = 7800\n"
+        "[[shaft]]\nlength = 0.5\nouter_diameter = 0.05\nn_elements = 2\n"
+        "[[bearing]]\nnode = 0\nkxx = 1e300\nkyy = 1e6\n[[bearing]]\nnode = 2\nkxx = 1e6\nkyy = 1e6\n"
+    )
+    code, _, err = run(capsys, "modes", "--rotor", str(path))
+    assert code == 2 and "bearing[0].kxx must be within +-1e+12" in err and len(err.strip().splitlines()) == 1
 
 
 def test_device_file_is_not_a_rotor(capsys):

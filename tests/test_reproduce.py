@@ -198,6 +198,22 @@ def test_figure_55_onsets(report):
         ref = brentq(max_re, 72.0, 95.0, xtol=1e-10)
         np.testing.assert_allclose(rows[preset]["onset_speeds"][0], ref, rtol=1e-7)
         assert rows[preset]["agree"] is agree
+        if not agree:
+            # the documented cause: flexhub10.m's bearing constants (Kx = -10 N/m, Kd = -10) move the
+            # onset into 70-80 rad/s; brentq on numpy eigenvalues of the plant with them set
+            moved = eqx.tree_at(lambda p: (p.Kx, p.Kd), plant, (-10.0, -10.0))
+
+            def max_re_moved(w):
+                A = np.asarray(eqx.tree_at(lambda p: p.omega, moved, w).linearise()[0])
+                return np.max(np.linalg.eigvals(A).real)
+
+            ref_moved = brentq(max_re_moved, 60.0, 90.0, xtol=1e-10)
+            c = rows[preset]["cause_check"]
+            assert c["holds"] and 70.0 <= ref_moved <= 80.0
+            np.testing.assert_allclose(c["measured"], ref_moved, rtol=1e-5)
+            np.testing.assert_allclose(c["reference"], ref, rtol=1e-5)
+        else:
+            assert rows[preset]["cause_check"] is None
 
 
 @pytest.mark.parametrize(

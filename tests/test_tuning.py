@@ -197,7 +197,9 @@ def test_cli_tune_observer_poles_feed_back_into_simulate(capsys):
     np.testing.assert_allclose(out["initial"]["observer_poles"], poles0)
     assert out["initial"]["dG"] == 1500.0 and out["current_max"] == 2.0 and out["effort_weight"] == 0.01
     assert set(out["terms_tuned"]) == {"displacement", "effort", "penalty", "touchdown", "total"}
-    assert out["touchdown_weight"] == 100.0 and out["check"][0]["tuned"]["verdict"] in ("stable", "unstable")
+    tuned = out["check"][0]["tuned"]  # a 0.05 s run: it reaches the gap or is too short for a verdict
+    assert out["touchdown_weight"] == 100.0 and (tuned["verdict"], tuned["status"]) in (
+        ("unstable", "reached_gap"), ("undetermined", "too_short"))
     assert len(out["tuned"]["observer_poles"]) == 8 and all(p < 0 for p in out["tuned"]["observer_poles"])
     poles = ",".join(str(p) for p in out["tuned"]["observer_poles"])
     assert main(["simulate", "flexhub", "--scenario", "fig6.16", "--preset", "thesis_code", "--observer",

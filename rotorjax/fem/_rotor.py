@@ -77,7 +77,7 @@ def _concrete(value) -> Optional[float]:
     return float(arr)
 
 
-def _check(name: str, value, *, positive=False, nonneg=False, optional=False):
+def _check(name: str, value, *, positive=False, nonneg=False, optional=False, bound=None):
     if value is None:
         if optional:
             return
@@ -96,6 +96,8 @@ def _check(name: str, value, *, positive=False, nonneg=False, optional=False):
         raise ValueError(f"{name} must be > 0, got {v!r}")
     if nonneg and not v >= 0:
         raise ValueError(f"{name} must be >= 0, got {v!r}")
+    if bound is not None and abs(v) > bound:
+        raise ValueError(f"{name} must be within +-{bound:g} (physical range), got {v!r}")
 
 
 def _check_int(name: str, value, minimum: int):
@@ -109,6 +111,15 @@ def _is_zero(value) -> bool:
     """True only for a concrete value equal to 0 (tracers count as nonzero)."""
     v = _concrete(value)
     return v is not None and v == 0.0
+
+
+MAX_BEARING_STIFFNESS = 1.0e12
+"""Largest bearing stiffness magnitude accepted, N/m (stiff rolling-element bearings are
+~1e9 N/m; beyond 1e12 the bearing dominates the shaft's stiffness by so much that the
+modal problem is ill-conditioned and a rigid support is the better model)."""
+
+MAX_BEARING_DAMPING = 1.0e9
+"""Largest bearing damping magnitude accepted, N s/m (squeeze-film dampers are ~1e4-1e6)."""
 
 
 # ---------------------------------------------------------------- components
@@ -246,10 +257,11 @@ class Bearing(eqx.Module):
     node : int
         Node index (0-based, static).
     kxx, kyy : float
-        Direct stiffness in ``x`` and ``y``, N/m (finite; may be negative,
-        e.g. the open-loop stiffness of a magnetic bearing).
+        Direct stiffness in ``x`` and ``y``, N/m (finite, magnitude at most
+        :data:`MAX_BEARING_STIFFNESS`; may be negative, e.g. the open-loop stiffness
+        of a magnetic bearing).
     cxx, cyy : float, default 0
-        Direct damping, N s/m.
+        Direct damping, N s/m (magnitude at most :data:`MAX_BEARING_DAMPING`).
     name : str
         Optional label (static).
     """
@@ -263,8 +275,10 @@ class Bearing(eqx.Module):
 
     def __check_init__(self):
         _check_int("node", self.node, 0)
-        for f in ("kxx", "kyy", "cxx", "cyy"):
-            _check(f, getattr(self, f))
+        for f in ("kxx", "kyy"):
+            _check(f, getattr(self, f), bound=MAX_BEARING_STIFFNESS)
+        for f in ("cxx", "cyy"):
+            _check(f, getattr(self, f), bound=MAX_BEARING_DAMPING)
 
 
 class RotorMatrices(eqx.Module):

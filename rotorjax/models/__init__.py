@@ -27,9 +27,10 @@ from ._causes import (
     GapBeforeControl,
     IllConditionedObserver,
     ImbalanceBiasedObserver,
+    OnsetMovedByParameters,
     Subcritical,
 )
-from ._scenario import Disagreement, OnsetScenario, Scenario
+from ._scenario import Disagreement, OnsetDisagreement, OnsetScenario, Scenario
 from ._spec import ModelSpec, Preset
 from .flexhub import FLEXHUB
 from .fe_rotor import FERotorSpec, fe_rotor_model
@@ -51,6 +52,8 @@ __all__ = [
     "GapBeforeControl",
     "IllConditionedObserver",
     "ImbalanceBiasedObserver",
+    "OnsetDisagreement",
+    "OnsetMovedByParameters",
     "OnsetScenario",
     "Subcritical",
     "ENTRY_POINT_GROUP",

@@ -35,6 +35,7 @@ __all__ = [
     "GapBeforeControl",
     "IllConditionedObserver",
     "ImbalanceBiasedObserver",
+    "OnsetMovedByParameters",
     "Subcritical",
     "activation_time",
     "forcing_phasor",
@@ -344,6 +345,42 @@ class Subcritical(Check):
             values["onset_rad_s"] = _onset(loop, *self.onset_search)
         return CauseCheck(self.name, re, 0.0, bool(re < 0.0),
                           "max Re eig(A - B K) of the loop without adaptation < 0", "1/s", values)
+
+
+@dataclass(frozen=True)
+class OnsetMovedByParameters(Check):
+    """The loop's first onset of instability lies outside the source's bracket because of
+    parameter values: with ``parameters`` (``((name, value), ...)``, set with
+    :func:`rotorjax.set_params`) it moves into ``bracket``.
+
+    ``measured`` = the first onset (rad/s) of the loop with ``parameters``, ``reference`` = the
+    first onset of the loop as given, both from numpy eigenvalues over ``search`` (rad/s; see
+    :class:`Subcritical` for the grid and refinement). ``evaluate(loop, onsets)`` takes our
+    onset speeds (rad/s, ascending). Holds when the reference lies outside ``bracket``, agrees
+    with our first onset to ``rtol``, and ``measured`` lies inside ``bracket``.
+    ``values``: ``onset_ours_rad_s``, ``bracket_lo_rad_s``, ``bracket_hi_rad_s``.
+    """
+
+    parameters: tuple
+    bracket: tuple
+    search: tuple = (0.0, 200.0)
+    rtol: float = 1e-4
+    name: ClassVar[str] = "onset_moved_by_parameters"
+
+    def evaluate(self, loop, run) -> CauseCheck:
+        from ..params import set_params
+
+        lo, hi = (float(v) for v in self.bracket)
+        as_is = _onset(loop, *self.search)
+        moved = _onset(set_params(loop, dict(self.parameters)), *self.search)
+        ours = float(run[0]) if len(run) else math.nan
+        holds = (math.isfinite(as_is) and not lo <= as_is <= hi and abs(as_is - ours) <= self.rtol * as_is
+                 and math.isfinite(moved) and lo <= moved <= hi)
+        names = ", ".join(f"{k} = {v:g}" for k, v in self.parameters)
+        return CauseCheck(self.name, moved, as_is, bool(holds),
+                          f"onset with {names} in [{lo:g}, {hi:g}] rad/s; onset as given outside it and "
+                          f"within {self.rtol:g} of ours", "rad/s",
+                          {"onset_ours_rad_s": ours, "bracket_lo_rad_s": lo, "bracket_hi_rad_s": hi})
 
 
 def _onset(loop, lo: float, hi: float, points: int = 201, refinements: int = 2) -> float:

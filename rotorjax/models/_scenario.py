@@ -47,8 +47,7 @@ class Disagreement:
     stated: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.verdict not in _VERDICTS:
-            raise ValueError(f"Disagreement.verdict must be 'stable' or 'unstable', got {self.verdict!r}")
+        self._check_verdict()
         if not isinstance(self.check, Check):
             raise ValueError(f"Disagreement.check must be a rotorjax.models._causes.Check, got {self.check!r}")
         for key, number in self.stated.items():
@@ -56,6 +55,10 @@ class Disagreement:
                 raise ValueError(f"Disagreement.stated[{key!r}] must be a number as printed, got {number!r}")
             if not re.search(r"(?<![\d.])" + re.escape(number) + r"(?![\d])", self.cause):
                 raise ValueError(f"Disagreement.stated[{key!r}] = {number} does not appear in the cause text")
+
+    def _check_verdict(self):
+        if self.verdict not in _VERDICTS:
+            raise ValueError(f"Disagreement.verdict must be 'stable' or 'unstable', got {self.verdict!r}")
 
     def evaluate(self, loop: ClosedLoop, run) -> CauseCheck:
         """``self.check.evaluate(loop, run)`` (see :mod:`rotorjax.models._causes`)."""
@@ -83,6 +86,17 @@ class Disagreement:
         """The check's ``result`` as a dict (:meth:`CauseCheck.as_dict`) with ``stated``
         (:meth:`stated_values`)."""
         return {**result.as_dict(), "stated": self.stated_values(result)}
+
+
+@dataclass(frozen=True)
+class OnsetDisagreement(Disagreement):
+    """An onset scenario's disagreement under a preset: ``verdict`` is ``"outside bracket"``
+    (our first onset is not in the source's bracket); ``check.evaluate(loop, onsets)`` gets the
+    preset's loop without added control and our onset speeds (tuple, rad/s)."""
+
+    def _check_verdict(self):
+        if self.verdict != "outside bracket":
+            raise ValueError(f"OnsetDisagreement.verdict must be 'outside bracket', got {self.verdict!r}")
 
 
 @dataclass(frozen=True)
@@ -205,6 +219,8 @@ class OnsetScenario:
     speeds : ``(start, stop, points)`` of the speed grid, rad/s.
     report_speeds : speeds (rad/s) at which the report gives the largest real part.
     title : figure title, with ``{preset}`` filled in.
+    disagreements : ``{preset: OnsetDisagreement}`` for presets whose first onset lies
+        outside ``bracket``: the cause with its numbers and a check of it.
     """
 
     name: str
@@ -215,6 +231,7 @@ class OnsetScenario:
     speeds: tuple = (0.0, 200.0, 401)
     report_speeds: tuple = ()
     title: str = "{preset}: largest real part of the loop's eigenvalues"
+    disagreements: dict = field(default_factory=dict)
 
     def __post_init__(self):
         lo, hi = self.bracket

@@ -68,8 +68,8 @@ import numpy as np
 
 from ..controllers import ADR
 from ..controllers.observer import ObservedADR, ReducedOrderObserver
-from ._causes import GapBeforeControl, IllConditionedObserver, ImbalanceBiasedObserver, Subcritical
-from ._scenario import Disagreement, OnsetScenario, Scenario
+from ._causes import GapBeforeControl, IllConditionedObserver, ImbalanceBiasedObserver, OnsetMovedByParameters, Subcritical
+from ._scenario import Disagreement, OnsetDisagreement, OnsetScenario, Scenario
 from ._spec import ModelSpec, Preset
 from ..plants.flexhub import FlexHubPlant
 
@@ -342,6 +342,14 @@ ONSET_SCENARIOS = (
         speeds=(0.0, 200.0, 401),
         report_speeds=(60.0, 70.0, 80.0, 120.0),
         title="Fig. 5.5 ({preset}): max real part of the hub's PD loop",
+        disagreements={p: OnsetDisagreement(
+            "outside bracket",
+            "Table 5.2 in the sign convention of Eq. 5.6/5.7 (Kx = 5508.1 N/m, Kd = -5) puts the first onset "
+            "at 91.387 rad/s; the same loop with flexhub10.m's bearing constants (Kx = -10 N/m, Kd = -10) "
+            "has its onset at 74.590 rad/s, inside the thesis' 70-80 rad/s bracket",
+            OnsetMovedByParameters((("Kx", _CODE["Kx"]), ("Kd", _CODE["Kd"])), (70.0, 80.0)),
+            {"reference": "91.387", "measured": "74.590"},
+        ) for p in ("thesis", "thesis_conditioned")},
     ),
 )
 """Figure 5.5: onset of instability of the PD loop over speed (a preset agrees when its first

@@ -122,9 +122,10 @@ class AbstractPlant(eqx.Module):
 
     def check_parameters(self) -> None:
         """Check every concrete field named in ``PARAMETERS`` against its constraint
-        (``positive``, ``nonnegative``, ``finite``); ``ValueError`` names the parameter.
+        (``positive``, ``nonnegative``, ``finite``) and its ``maximum``; ``ValueError`` names
+        the parameter.
         Tracers (values inside ``jit``/``vmap``/``grad``) are not checked."""
-        from .._validate import check_finite, check_positive
+        from .._validate import check_at_most, check_finite, check_positive
 
         model = getattr(self, "PARAMETER_LABEL", type(self).__name__)
         for spec in getattr(self, "PARAMETERS", ()):
@@ -136,6 +137,8 @@ class AbstractPlant(eqx.Module):
                 check_positive(what, value, allow_zero=True)
             else:
                 check_finite(what, value)
+            if spec.maximum is not None:
+                check_at_most(what, value, spec.maximum, spec.unit)
 
     def default_state(self):
         """Default initial state (n_states,), SI units: displacement (0.5e-3, -1.2e-3) m at

@@ -11,7 +11,8 @@ class ParamSpec:
 
     ``name`` is the thesis symbol used by ``--set NAME=VALUE``; ``default`` is the
     value of the model's default preset; ``constraint`` is one of ``"positive"``,
-    ``"nonnegative"`` or ``"finite"``.
+    ``"nonnegative"`` or ``"finite"``; ``maximum`` (same unit) is the upper end of the
+    physical range where one exists (``None``: only finiteness bounds it).
     """
 
     name: str
@@ -19,3 +20,11 @@ class ParamSpec:
     default: float
     meaning: str
     constraint: str = "finite"
+    maximum: float | None = None
+
+
+MAX_SPEED = 1.0e6
+"""Largest rotor speed accepted anywhere, rad/s (about 9.5 million rpm, some 50 times the
+fastest ultracentrifuge rotors): beyond it the eigenvalues' real parts are round-off of the
+speed terms, so a stability verdict would be noise."""
+

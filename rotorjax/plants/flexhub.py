@@ -49,7 +49,7 @@ from jaxtyping import Array, Float
 
 from ..amb import AMBCoil, linearise
 from ._base import AbstractPlant
-from ._params import ParamSpec
+from ._params import MAX_SPEED, ParamSpec
 
 _KX, _KI = (float(v) for v in linearise(AMBCoil()))
 """Kx = 5508.1 N/m, Ki = 11.02 N/A: the thesis coil (N = 330, Ag = 3.22e-4 m^2, d = 2 mm)
@@ -118,7 +118,7 @@ class FlexHubPlant(AbstractPlant):
         ParamSpec("Ki", "N/A", _KI, "AMB current stiffness per bearing (Table 5.2)", "positive"),
         ParamSpec("Kp", "A/m", -1000.0, "PD levitation proportional gain (Eq. 5.45)"),
         ParamSpec("Kd", "A s/m", -5.0, "PD levitation derivative gain (Eq. 5.45)"),
-        ParamSpec("omega", "rad/s", 80.0, "rotor speed Omega", "nonnegative"),
+        ParamSpec("omega", "rad/s", 80.0, "rotor speed Omega", "nonnegative", MAX_SPEED),
         ParamSpec("u", "kg m", 0.0, "static imbalance (force u_scale u Omega^2, Eq. 5.41)", "nonnegative"),
         ParamSpec("u_scale", "-", 1.0, "imbalance force multiplier (2 in flexhub10.m: added to both bearings)",
                   "nonnegative"),

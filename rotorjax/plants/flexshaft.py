@@ -85,7 +85,7 @@ from jaxtyping import Array, Float
 
 from .._validate import check_finite, check_positive
 from ._base import AbstractPlant
-from ._params import ParamSpec
+from ._params import MAX_SPEED, ParamSpec
 
 MU0 = 4e-7 * math.pi
 """Permeability of air, H/m."""
@@ -193,7 +193,7 @@ class FlexShaftPlant(AbstractPlant):
     is_linear: ClassVar[bool] = True
     displacement_labels: ClassVar[tuple[str, ...]] = ("x_p1", "x_p2", "y_p1", "y_p2")
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = (
-        ParamSpec("omega", "rad/s", 150.0, "rotor speed Omega", "nonnegative"),
+        ParamSpec("omega", "rad/s", 150.0, "rotor speed Omega", "nonnegative", MAX_SPEED),
         ParamSpec("zeta", "-", 0.0, "internal damping ratio, CI = zeta diag(omega_i) (Eq. 5.82)", "nonnegative"),
         ParamSpec("u", "kg m", 0.0, "magnitude of the first imbalance (Eq. 5.68/5.69, Flex_Damp.m imm)",
                   "nonnegative"),
@@ -251,6 +251,17 @@ class FlexShaftPlant(AbstractPlant):
         check_positive("flexshaft imbalance_u", self.imbalance_u, allow_zero=True)
         if not isinstance(self.n_rigid, int) or not 0 <= self.n_rigid <= nm:
             raise ValueError(f"flexshaft n_rigid must be an integer in 0..{nm}, got {self.n_rigid!r}")
+        amb = [getattr(self, n) for n in ("Ag", "N", "d", "IB")]
+        if not any(isinstance(v, jax.core.Tracer) for v in amb):
+            with np.errstate(all="ignore"):
+                Kx, Ki = amb_stiffness(*(np.float64(np.asarray(v)) for v in amb))
+            if not (np.isfinite(Kx) and np.isfinite(Ki) and Ki > 0):
+                raise ValueError(
+                    f"flexshaft AMB constants Kx = 4 mu0 Ag N^2 IB^2 / d^3 = {float(Kx):.4g} N/m and "
+                    f"Ki = 2 mu0 Ag N^2 / d^2 = {float(Ki):.4g} N/A^2 must be finite and Ki > 0 "
+                    f"(Ag = {float(amb[0]):.4g} m^2, N = {float(amb[1]):.4g}, d = {float(amb[2]):.4g} m, "
+                    f"IB = {float(amb[3]):.4g} A)"
+                )
 
     # ---- sizes ------------------------------------------------------------------
     @property

@@ -35,7 +35,7 @@ from jaxtyping import Array, Float
 
 from ..amb import AMBCoil, linearise
 from ._base import AbstractPlant
-from ._params import ParamSpec
+from ._params import MAX_SPEED, ParamSpec
 
 _KX, _KI = (float(v) for v in linearise(AMBCoil()))
 """Kx = 5508.1 N/m, Ki = 11.02 N/A: the thesis coil (N = 330, Ag = 3.22e-4 m^2, d = 2 mm)
@@ -88,7 +88,7 @@ class JeffcottPlant(AbstractPlant):
         ParamSpec("Ki", "N/A", _KI, "AMB current stiffness (Eq. 3.9, listings' factor)"),
         ParamSpec("Kp", "A/m", -1000.0, "PD levitation proportional gain (Eq. 5.7)"),
         ParamSpec("Kd", "A s/m", -5.0, "PD levitation derivative gain (Eq. 5.7)"),
-        ParamSpec("omega", "rad/s", 50.0, "rotor speed Omega", "nonnegative"),
+        ParamSpec("omega", "rad/s", 50.0, "rotor speed Omega", "nonnegative", MAX_SPEED),
         ParamSpec("u", "m", 0.0, "static imbalance (eccentricity; force m Omega^2 u, Eq. 5.5)", "nonnegative"),
         ParamSpec("phase", "rad", 0.0, "imbalance phase angle"),
         ParamSpec("freq_factor", "-", 1.0, "imbalance/phi_d frequency over Omega (2 pi in the listings)", "positive"),

@@ -140,5 +140,7 @@ def _onset_row(onset, preset, fig_dir) -> OnsetRow:
         figure = f"figures/{onset.name}_{preset}.png"
         plot_stability(ws, mr, on, onset.title.format(preset=preset),
                        os.path.join(fig_dir, os.path.basename(figure)))
+    d = onset.disagreements.get(preset)
+    cause = d.as_dict(d.evaluate(loop, on)) if d is not None else None
     return OnsetRow(onset.name, onset.model, preset, onset.statement, onset.thesis_verdict, verdict, agree, on, at,
-                    figure)
+                    figure, d.cause if d is not None else None, cause)

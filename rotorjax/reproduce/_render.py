@@ -94,7 +94,12 @@ def _onset_why(r) -> str:
     lo, hi = onset.bracket
     at = r.max_real_at.get(f"{hi:g}")
     tail = f" (max Re at {hi:g} rad/s: {at:.3f} 1/s)" if at is not None else ""
-    return f"onset outside the thesis' {lo:g}-{hi:g} rad/s bracket" + tail
+    text = f"onset outside the thesis' {lo:g}-{hi:g} rad/s bracket" + tail
+    if r.disagreement:
+        text += ": " + r.disagreement
+    if r.cause_check is not None:
+        text += f" [{_cause_label(r)}: {_cause_text(r)}]"
+    return text
 
 
 def _cause_text(r) -> str:
@@ -173,7 +178,7 @@ def _summary_lines(report: Report) -> list[str]:
     n_doc = sum(r.matches_documented for r in report.rows)
     bad = [r for r in _ordered(report) if not r.agree]
     undocumented = [r for r in report.rows if not r.matches_documented and not r.cause_fails]
-    checked = [r for r in report.rows if r.cause_check is not None]
+    checked = [r for r in report.onsets + report.rows if r.cause_check is not None]
     failing = [r for r in checked if r.cause_fails]
     lines = [
         f"{report.n_agree} of {report.n_total} rows agree with the thesis' verdict; "
@@ -208,7 +213,10 @@ def render_markdown(report: Report, figures=True) -> str:
     for r in bad:
         if isinstance(r, OnsetRow):
             out.append(f"- **{r.scenario} ({r.preset})**: thesis: {r.thesis_verdict}; ours: {r.verdict}; max Re "
-                       + ", ".join(f"{v:.3f} 1/s at {w} rad/s" for w, v in r.max_real_at.items()) + ".")
+                       + ", ".join(f"{v:.3f} 1/s at {w} rad/s" for w, v in r.max_real_at.items()) + "."
+                       + (f" Why: {r.disagreement}." if r.disagreement else "")
+                       + (f" {'Cause check' if not r.cause_fails else CAUSE_FAILS}: {_cause_text(r)}."
+                          if r.cause_check is not None else ""))
         else:
             out.append(f"- **{r.scenario} ({r.preset})**: thesis: {r.thesis_verdict}; ours: {_verdict_text(r)}, "
                        f"max displacement {_f(r.max_displacement_mm)} mm, growth {_f(_growth(r))} 1/s. "

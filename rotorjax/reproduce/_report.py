@@ -93,11 +93,20 @@ class Row(_Checked):
 class OnsetRow(_Checked):
     """An onset scenario (:class:`rotorjax.models.OnsetScenario`, e.g. Figure 5.5) under one preset
     of its model: onset speeds (rad/s) of the loop without added control, agreement with the thesis;
-    ``max_real_at``: ``{speed: largest real part, 1/s}`` at the scenario's report speeds."""
+    ``max_real_at``: ``{speed: largest real part, 1/s}`` at the scenario's report speeds;
+    ``disagreement`` and ``cause_check`` as for :class:`Row` (the onset scenario's
+    :class:`rotorjax.models.OnsetDisagreement` for this preset, evaluated on our onsets)."""
 
     onset_speeds: tuple
     max_real_at: dict
     figure: str | None = None
+    disagreement: str | None = None
+    cause_check: dict | None = None
+
+    @property
+    def cause_fails(self) -> bool:
+        """A disagreement is documented for this row and its cause check does not hold."""
+        return self.cause_check is not None and not self.cause_check["holds"]
 
 
 @dataclass(frozen=True)
@@ -136,8 +145,8 @@ class Report:
             "presets": self.presets,
             "summary": {"rows": self.n_total, "agree": self.n_agree, "scenario_rows": len(self.rows),
                         "matches_documented": sum(r.matches_documented for r in self.rows),
-                        "cause_checks": sum(r.cause_check is not None for r in self.rows),
-                        "cause_checks_failing": sum(r.cause_fails for r in self.rows)},
+                        "cause_checks": sum(r.cause_check is not None for r in self.rows + self.onsets),
+                        "cause_checks_failing": sum(r.cause_fails for r in self.rows + self.onsets)},
             "figure_5_5": [dataclasses.asdict(r) for r in self.onsets],
             "scenarios": [dataclasses.asdict(r) for r in self.rows],
             "seed_discrepancies": [{"topic": t, "thesis": a, "rotorjax": b} for t, a, b in seed_discrepancies()],

@@ -56,8 +56,9 @@ latter's current excess is about 10 A rms.
 The growth term sees what a mean square over a short horizon barely does: a
 slow instability (the shaft's internal damping grows at ~0.3 1/s, a factor 4
 in amplitude over 5 s). ``g = ln(R2/R1) / W`` with R1, R2 the rms of ``|d|``
-over the horizon's last two windows of ``W = 0.5 s`` (the smooth analogue of
-:mod:`rotorjax.metrics`' ``growth_rate``, which uses envelope maxima), scaled
+over the horizon's last two windows of ``W = 0.5 s``
+(:func:`rotorjax.metrics.smooth_growth_rate`, the smooth analogue of the metrics'
+``growth_rate``, which uses envelope maxima), scaled
 by the verdict's threshold ``GROWTH_TOL = 0.1 1/s``: a run growing at the
 threshold costs ``growth_weight``. Default ``growth_weight = 0`` (off); it
 needs a horizon of at least 1 s.
@@ -119,11 +120,9 @@ from ._objective import (
     DEFAULT_CURRENT_PENALTY,
     DEFAULT_EFFORT_WEIGHT,
     DEFAULT_TOUCHDOWN_WEIGHT,
-    GROWTH_WINDOW,
     I_REF,
     Objective,
     displacement_cost,
-    growth_of,
     objective_terms,
     terms_from_series,
 )
@@ -139,7 +138,6 @@ __all__ = [
     "DEFAULT_CURRENT_PENALTY",
     "DEFAULT_EFFORT_WEIGHT",
     "DEFAULT_TOUCHDOWN_WEIGHT",
-    "GROWTH_WINDOW",
     "GridStart",
     "I_REF",
     "METRICS",
@@ -155,7 +153,6 @@ __all__ = [
     "evaluate",
     "get_tunable",
     "grid_start",
-    "growth_of",
     "metric_value",
     "metric_values",
     "objective_terms",

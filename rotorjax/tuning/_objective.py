@@ -23,8 +23,6 @@ DEFAULT_CURRENT_PENALTY = 1.0
 """Default weight of the current-excess penalty (dimensionless)."""
 DEFAULT_TOUCHDOWN_WEIGHT = 100.0
 """Default weight of the touchdown term (dimensionless)."""
-GROWTH_WINDOW = 0.5
-"""Window of the growth term, s (the metrics' W)."""
 
 
 @dataclass(frozen=True)
@@ -66,20 +64,6 @@ def objective_terms(loop, x0, t_end: float, settings: etd.ETDRK4 = etd.ETDRK4(),
     return terms_from_series(disp, cur, loop.plant, objective, settings.dt, t_stop)
 
 
-def growth_of(disp, dt: float):
-    """Smooth envelope growth rate of sampled displacements (N, k) m at interval ``dt`` s: ``ln(R2/R1)/W``,
-    R1, R2 the rms of |d| over the last two windows of W = 0.5 s, 1/s (0 when both are 0)."""
-    n = int(round(GROWTH_WINDOW / float(dt)))
-    if disp.shape[0] < 2 * n:
-        raise ValueError(f"the growth term needs at least {2 * GROWTH_WINDOW:g} s of samples, got "
-                         f"{disp.shape[0]} samples at {dt} s")
-    r2 = jnp.sum(disp**2, axis=-1) / D_REF**2
-    m1, m2 = jnp.mean(r2[-2 * n:-n]), jnp.mean(r2[-n:])
-    tiny = 1e-300
-    safe1, safe2 = jnp.where(m1 > tiny, m1, 1.0), jnp.where(m2 > tiny, m2, 1.0)
-    return jnp.where((m1 > tiny) & (m2 > tiny), 0.5 * jnp.log(safe2 / safe1) / GROWTH_WINDOW, 0.0)
-
-
 def terms_from_series(disp, cur, plant, objective: Objective = Objective(), dt: float = 5e-4, t_stop=None):
     """J's terms from sampled displacements (N, k) m and currents (N, m) A (any integrator's samples
     at interval ``dt``, s, from t = 0; after a stop at the gap, held at the stop values).
@@ -90,7 +74,7 @@ def terms_from_series(disp, cur, plant, objective: Objective = Objective(), dt: 
     ``touchdown`` (unweighted), ``growth`` (only where ``objective.growth_weight > 0``) and
     ``total`` (the weighted sum, J).
     """
-    from ..metrics import GROWTH_TOL
+    from ..metrics import GROWTH_TOL, smooth_growth_rate
 
     d2 = jnp.mean(jnp.sum(disp**2, axis=-1)) / D_REF**2
     effort = jnp.mean(jnp.sum(cur**2, axis=-1)) / I_REF**2
@@ -104,7 +88,7 @@ def terms_from_series(disp, cur, plant, objective: Objective = Objective(), dt: 
     total = total + objective.touchdown_weight * touchdown
     terms = {"displacement": d2, "effort": effort, "penalty": penalty, "touchdown": touchdown}
     if objective.growth_weight > 0:
-        terms["growth"] = (jnp.maximum(growth_of(disp, dt), 0.0) / GROWTH_TOL) ** 2
+        terms["growth"] = (jnp.maximum(smooth_growth_rate(disp, dt), 0.0) / GROWTH_TOL) ** 2
         total = total + objective.growth_weight * terms["growth"]
     return {**terms, "total": total}
 

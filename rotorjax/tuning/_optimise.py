@@ -13,7 +13,8 @@ import numpy as np
 import optax
 
 from .. import etd
-from ._objective import (DEFAULT_CURRENT_PENALTY, DEFAULT_EFFORT_WEIGHT, DEFAULT_TOUCHDOWN_WEIGHT, GROWTH_WINDOW,
+from ..metrics import WINDOW
+from ._objective import (DEFAULT_CURRENT_PENALTY, DEFAULT_EFFORT_WEIGHT, DEFAULT_TOUCHDOWN_WEIGHT,
                          Objective, _loss_and_terms)
 from ._parameters import OBSERVER_POLES, _check_name, _log_layout, _values, get_tunable, set_tunable
 
@@ -157,8 +158,8 @@ def tune(
     objective = Objective(float(effort_weight), None if current_max is None else float(current_max),
                           float(current_penalty), bool(checkpoint), float(growth_weight),
                           float(touchdown_weight))
-    if objective.growth_weight > 0 and min(horizons) < 2 * GROWTH_WINDOW - 1e-12:
-        raise ValueError(f"tune: the growth term needs t_end >= {2 * GROWTH_WINDOW:g} s, got {min(horizons):g}")
+    if objective.growth_weight > 0 and min(horizons) < 2 * WINDOW - 1e-12:
+        raise ValueError(f"tune: the growth term needs t_end >= {2 * WINDOW:g} s, got {min(horizons):g}")
     initial = _start(loops[0], names)
     if start is not None:
         unknown = set(start) - set(names)

@@ -9,16 +9,21 @@ import jax.numpy as jnp
 
 from .. import etd
 from ._objective import Objective, terms_from_series
-from ._trajectory import trajectory
+from ._currents import control_current
 
 
 def _forward(loop, x0, t_end: float, settings: etd.ETDRK4, objective: Objective):
     """The arrays of :func:`summarize`, in one compiled program."""
     from ..metrics import steady_state_settling
 
-    res = etd.run(loop, x0, t_end, settings, save_series=True)
-    disp, cur, t_stop = trajectory(loop, x0, t_end, settings)
-    plant = loop.plant
+    prepared = loop.prepared()
+    plant = prepared.plant
+
+    def outputs(t, x, c):
+        return control_current(plant, prepared.controller.output(t, c, x, plant))
+
+    res = etd.run(loop, x0, t_end, settings, save_series=True, outputs=outputs)
+    disp, cur, t_stop = res.displacements, res.outputs, res.t_stop
     n = res.displacements.shape[0]
     ts = jnp.arange(n) * float(settings.dt)
     valid = jnp.arange(n) <= res.steps  # the steps taken (held after a stop or a refused step)
