@@ -34,13 +34,15 @@ from .controllers import (
     place_poles,
 )
 from .loop import ClosedLoop
-from .metrics import AMPLITUDE_FLOOR, GROWTH_TOL, Metrics, SteadySettling, compute_metrics, steady_state_settling
+from .metrics import (AMPLITUDE_FLOOR, GROWTH_TOL, Metrics, SteadySettling, compute_metrics, smooth_growth_rate,
+                      steady_state_settling)
 from .models import MODELS, ModelSpec, Preset, Scenario, fe_rotor_model, get_model, model_names, register_model, unregister_model
 from .params import get_param, parameter_names, set_params
 from .plants import AbstractPlant, FlexHubPlant, FlexShaftPlant, JeffcottPlant, ParamSpec
 from .simulate import SimulationResult, SolverSettings, default_initial_state, simulate
 from ._solution import AbstractIntegrator, Solution
 from .etd import ETDRK4, ETDResult
+from .sampled import Sampled
 from .sweep import grid_points, run_points, sweep
 from . import reproduce, tuning  # noqa: E402  (submodules: rotorjax.tuning.tune, rotorjax.reproduce.reproduce)
 from .tuning import sensitivity, tune

@@ -11,3 +11,26 @@ def mv(M, v):
     sum was 1.7x SLOWER than ``matmul`` (17.7 s vs 10.5 s), so it is ``matmul``.
     """
     return jnp.matmul(M, v[..., None])[..., 0]
+
+
+def expm_fixed(M, max_squarings: int = 24, degree: int = 16):
+    """Matrix exponential by scaling and squaring with a STATIC loop.
+
+    ``jax.scipy.linalg.expm`` picks its squarings with data-dependent control
+    flow; under ``vmap`` inside the long ``lax.scan`` that program deadlocked
+    XLA:CPU (jax 0.10.2, measured). Here ``s = ceil(log2 |M|_1)`` (clipped to
+    0..24) sets the scale ``M / 2^s``, a degree-16 Taylor polynomial (Horner)
+    approximates the exponential of the scaled matrix (norm <= 1: truncation
+    < 1e-14), and 24 masked squarings apply the first ``s`` of them. Checked
+    against scipy's expm in the tests.
+    """
+    norm = jnp.max(jnp.sum(jnp.abs(M), axis=0))
+    s = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(norm, 1e-300))), 0, max_squarings)
+    A = M / (2.0**s)
+    eye = jnp.eye(M.shape[0], dtype=M.dtype)
+    E = eye
+    for j in range(degree, 0, -1):
+        E = eye + (A @ E) / j
+    for i in range(max_squarings):
+        E = jnp.where(i < s, E @ E, E)
+    return E

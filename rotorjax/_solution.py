@@ -19,6 +19,7 @@ import abc
 from typing import ClassVar
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
@@ -99,3 +100,29 @@ class AbstractIntegrator(eqx.Module):
 def no_value(like):
     """A NaN of ``like``'s dtype (a field a solution of this integrator does not have)."""
     return jnp.full((), jnp.nan, dtype=jnp.result_type(like, float))
+
+
+def onto_gap(plant, x, c, x1, c1):
+    """A step ``(x, c) -> (x1, c1)`` that crosses the clearance, ended on it.
+
+    The state is interpolated linearly inside the step to where max|d| reaches the
+    clearance (an unstable run with a large Gp can otherwise jump to absurd
+    amplitudes in one step), then scaled onto the gap (max|d| = clearance
+    (1 + 1e-12), so that the verdict's ``max|d| >= clearance`` holds); the stop time
+    stays the step's end. Returns ``(x1, c1, hit, s)``, unchanged where not ``hit``;
+    ``s`` in [0, 1] is the fraction of the step at the crossing (1 where not ``hit``),
+    so the crossing time ``(k + s) dt`` is differentiable (the tuning's touchdown term).
+    """
+    r0 = jnp.max(jnp.abs(plant.displacements(x)))
+    r1 = jnp.max(jnp.abs(plant.displacements(x1)))
+    hit = r1 >= plant.clearance
+    # safe denominators (where-inside-where): no inf/NaN in the value or the gradient
+    cross = hit & (r1 > r0)
+    s = jnp.where(cross, jnp.clip((plant.clearance - r0) / jnp.where(cross, r1 - r0, 1.0), 0.0, 1.0),
+                  jnp.where(hit, 0.0, 1.0))
+    xs = x + s * (x1 - x)
+    rs = jnp.max(jnp.abs(plant.displacements(xs)))
+    ok = hit & (rs > 0)
+    x1 = jnp.where(ok, xs * (plant.clearance * (1.0 + 1e-12) / jnp.where(ok, rs, 1.0)), jnp.where(hit, xs, x1))
+    c1 = jax.tree.map(lambda a, b: a + s * (b - a), c, c1)
+    return x1, c1, hit, s

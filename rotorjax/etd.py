@@ -102,8 +102,8 @@ import jax
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
-from ._linalg import mv
-from ._solution import AbstractIntegrator, Solution
+from ._linalg import expm_fixed, mv
+from ._solution import AbstractIntegrator, Solution, onto_gap
 from ._validate import check_finite, check_positive
 from .metrics import BIN, MetricsAccumulator
 
@@ -189,31 +189,8 @@ def phi_functions(Z):
     M = jnp.block(
         [[Z, eye, zero, zero], [zero, zero, eye, zero], [zero, zero, zero, eye], [zero, zero, zero, zero]]
     )
-    E = _expm_fixed(M)
+    E = expm_fixed(M)
     return E[:n, :n], E[:n, n : 2 * n], E[:n, 2 * n : 3 * n], E[:n, 3 * n :]
-
-
-def _expm_fixed(M, max_squarings: int = 24, degree: int = 16):
-    """Matrix exponential by scaling and squaring with a STATIC loop.
-
-    ``jax.scipy.linalg.expm`` picks its squarings with data-dependent control
-    flow; under ``vmap`` inside the long ``lax.scan`` that program deadlocked
-    XLA:CPU (jax 0.10.2, measured). Here ``s = ceil(log2 |M|_1)`` (clipped to
-    0..24) sets the scale ``M / 2^s``, a degree-16 Taylor polynomial (Horner)
-    approximates the exponential of the scaled matrix (norm <= 1: truncation
-    < 1e-14), and 24 masked squarings apply the first ``s`` of them. Checked
-    against scipy's expm in the tests.
-    """
-    norm = jnp.max(jnp.sum(jnp.abs(M), axis=0))
-    s = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(norm, 1e-300))), 0, max_squarings)
-    A = M / (2.0**s)
-    eye = jnp.eye(M.shape[0], dtype=M.dtype)
-    E = eye
-    for j in range(degree, 0, -1):
-        E = eye + (A @ E) / j
-    for i in range(max_squarings):
-        E = jnp.where(i < s, E @ E, E)
-    return E
 
 
 def _linear_part(loop):
@@ -303,39 +280,13 @@ def _make_step(loop, L, h):
     return step
 
 
-def _onto_gap(plant, x, c, x1, c1):
-    """A step ``(x, c) -> (x1, c1)`` that crosses the clearance, ended on it.
-
-    The state is interpolated linearly inside the step to where max|d| reaches the
-    clearance (an unstable run with a large Gp can otherwise jump to absurd
-    amplitudes in one step), then scaled onto the gap (max|d| = clearance
-    (1 + 1e-12), so that the verdict's ``max|d| >= clearance`` holds); the stop time
-    stays the step's end. Returns ``(x1, c1, hit, s)``, unchanged where not ``hit``;
-    ``s`` in [0, 1] is the fraction of the step at the crossing (1 where not ``hit``),
-    so the crossing time ``(k + s) dt`` is differentiable (the tuning's touchdown term).
-    """
-    r0 = jnp.max(jnp.abs(plant.displacements(x)))
-    r1 = jnp.max(jnp.abs(plant.displacements(x1)))
-    hit = r1 >= plant.clearance
-    # safe denominators (where-inside-where): no inf/NaN in the value or the gradient
-    cross = hit & (r1 > r0)
-    s = jnp.where(cross, jnp.clip((plant.clearance - r0) / jnp.where(cross, r1 - r0, 1.0), 0.0, 1.0),
-                  jnp.where(hit, 0.0, 1.0))
-    xs = x + s * (x1 - x)
-    rs = jnp.max(jnp.abs(plant.displacements(xs)))
-    ok = hit & (rs > 0)
-    x1 = jnp.where(ok, xs * (plant.clearance * (1.0 + 1e-12) / jnp.where(ok, rs, 1.0)), jnp.where(hit, xs, x1))
-    c1 = jax.tree.map(lambda a, b: a + s * (b - a), c, c1)
-    return x1, c1, hit, s
-
-
 def _checked(loop, settings: ETDRK4):
     """The step of :func:`run` with the step guard's inputs.
 
     Returns ``advance(k, x, c, stopped) -> (x1, c1, active, hit, frac, err, finite)``: an
     ETDRK4 step from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`),
     with ``settings.stop_at_clearance`` the crossing step ended on the gap
-    (:func:`_onto_gap`; ``frac`` its fraction of the step, 1 otherwise), and the state held
+    (:func:`onto_gap`; ``frac`` its fraction of the step, 1 otherwise), and the state held
     where ``stopped`` (``active = ~stopped``); ``err`` the step's ``eps_n`` (module
     docstring, "Step guard") and ``finite`` whether the step's new state (before any hold)
     is finite.
@@ -353,7 +304,7 @@ def _checked(loop, settings: ETDRK4):
         for leaf in jax.tree.leaves(c1):
             finite = finite & jnp.all(jnp.isfinite(leaf))
         if stop:
-            x1, c1, hit, frac = _onto_gap(plant, x, c, x1, c1)
+            x1, c1, hit, frac = onto_gap(plant, x, c, x1, c1)
         else:
             hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
         active = ~stopped

@@ -192,7 +192,7 @@ def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float)
     max_steps = sol.result == diffrax.RESULTS.max_steps_reached
     success = (sol.result == diffrax.RESULTS.successful) | stopped
     if settings.stop_at_clearance:
-        # onto the gap exactly (the root finder's last digits), as etd._onto_gap
+        # onto the gap exactly (the root finder's last digits), as rotorjax._solution.onto_gap
         r_end = jnp.max(jnp.abs(plant.displacements(x_end)))
         onto = stopped & (r_end > 0)
         x_end = jnp.where(onto, x_end * (plant.clearance * (1.0 + 1e-12) / jnp.where(onto, r_end, 1.0)), x_end)

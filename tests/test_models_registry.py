@@ -135,7 +135,7 @@ def test_cli_finds_entry_point_models(plugin_path):
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "unknown model" in out.stderr
 
 
-GENERIC = ["loop.py", "simulate.py", "metrics.py", "sweep.py", "analysis.py", "etd.py", "_solution.py", "params.py",
+GENERIC = ["loop.py", "simulate.py", "metrics.py", "sweep.py", "analysis.py", "etd.py", "sampled.py", "_solution.py", "params.py",
            "tuning", "reproduce", "cli"]
 MODEL_WORDS = re.compile(r"jeffcott|flexhub|flexshaft|Jeffcott|FlexHub|FlexShaft")
 

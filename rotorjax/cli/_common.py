@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import scenarios
 from ..models import get_model
-from ._parsing import parse_sets
+from ._parsing import finite_float, parse_sets
 
 
 OPTION_OF = {"omega": "--omega", "u": "--imbalance", "dG": "--dG", "dH": "--dH"}
@@ -112,6 +112,51 @@ def t_end_or_default(args, scenario) -> float:
 
 ALLOW_SHORT_HELP = ("accept a horizon under 1 s: the verdict then rests on the air gap alone (without it such a run "
                     "is 'undetermined', status too_short: the verdict needs the final second)")
+
+
+MODES = ("continuous", "sampled")
+"""``--mode`` choices: the continuous loop (the command's own integrator) or the sampled-data
+(digital controller) loop of :mod:`rotorjax.sampled`."""
+
+
+def add_mode(sp) -> None:
+    """``--mode`` and the sampled-data options (:class:`rotorjax.Sampled`)."""
+    g = sp.add_argument_group("sampled-data mode (the digital controller; rotorjax.sampled)")
+    g.add_argument("--mode", choices=MODES, default="continuous",
+                   help="continuous loop (default) or sampled: the controller samples every 1/fs s, holds its "
+                   "command, updates Gp, Hp and the observer by Euler steps; the plant is propagated exactly")
+    g.add_argument("--fs", type=finite_float, help="sample rate, Hz (sampled mode; default 5000, the listings')")
+    g.add_argument("--velocity", choices=("true", "difference"),
+                   help="sampled mode: measured velocities true (default) or backward differences of the sampled "
+                   "positions (jeff1.m)")
+    g.add_argument("--forcing", choices=("exact", "held"),
+                   help="sampled mode: imbalance integrated exactly over the sample (default) or held at its "
+                   "sample value (the listings' imbx(k))")
+    g.add_argument("--delay", type=int, help="sampled mode: computation delay, whole samples (default 0)")
+    g.add_argument("--sensor-bits", dest="sensor_bits", type=int,
+                   help="sampled mode: quantise the measured positions to this many bits over +-2 mm")
+    g.add_argument("--noise", type=finite_float, help="sampled mode: sensor noise standard deviation, m (seeded)")
+    g.add_argument("--seed", type=int, help="sampled mode: seed of the sensor noise (default 0)")
+    g.add_argument("--current-limit", dest="current_limit", type=finite_float,
+                   help="sampled mode: limit on each axis' commanded control current, A")
+
+
+def sampled_settings(args, stop_at_clearance: bool, allow_short: bool):
+    """The :class:`rotorjax.Sampled` of ``--mode sampled`` and its options, or None for the
+    continuous mode; ``ValueError`` for a sampled option given without ``--mode sampled``."""
+    from ..sampled import Sampled
+
+    names = ("fs", "velocity", "forcing", "delay", "sensor_bits", "noise", "seed", "current_limit")
+    given = [n for n in names if getattr(args, n, None) is not None]
+    if args.mode != "sampled":
+        if given:
+            raise ValueError(f"--{given[0].replace('_', '-')} applies to --mode sampled only")
+        return None
+    opts = {"fs": args.fs, "velocity": args.velocity, "imbalance": args.forcing, "delay": args.delay,
+            "sensor_bits": args.sensor_bits, "noise_std": args.noise, "seed": args.seed,
+            "current_limit": args.current_limit}
+    return Sampled(stop_at_clearance=stop_at_clearance, allow_short=allow_short,
+                   **{k: v for k, v in opts.items() if v is not None})
 
 
 def add_allow_short(sp) -> None:

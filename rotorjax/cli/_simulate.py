@@ -6,7 +6,7 @@ import jax
 
 from ..simulate import SolverSettings, simulate
 from ..tuning import set_tunable
-from ._common import add_allow_short, build_loop, initial_state, shown, status_notes, t_end_or_default
+from ._common import add_allow_short, add_mode, build_loop, sampled_settings, initial_state, shown, status_notes, t_end_or_default
 from ._output import emit
 from ._parsing import OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list
 
@@ -27,6 +27,7 @@ def add_parser(sub) -> None:
     sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
     add_allow_short(sp)
+    add_mode(sp)
     sp.add_argument("--plot", metavar="FILE", help="write a PNG of the displacements")
     sp.add_argument("--observer", metavar="NAME", help=OBSERVER_HELP)
     sp.add_argument("--observer-poles", dest="observer_poles", metavar="P1,P2,...",
@@ -44,7 +45,9 @@ def run(args) -> int:
         ctrl_info["observer_poles"] = poles
     t_end = t_end_or_default(args, scenario)
     x0 = initial_state(args, loop.plant)
-    settings = SolverSettings(stop_at_clearance=not args.no_stop, allow_short=args.allow_short)
+    settings = sampled_settings(args, not args.no_stop, args.allow_short)
+    if settings is None:
+        settings = SolverSettings(stop_at_clearance=not args.no_stop, allow_short=args.allow_short)
     result = jax.jit(simulate, static_argnums=(2, 3))(loop, x0, float(t_end), settings)
     metrics = result.metrics.as_dict()
     if not bool(result.success) and metrics["status"] not in ("max_steps", "nonfinite"):
@@ -59,6 +62,7 @@ def run(args) -> int:
         "t_end": t_end,
         "x0": [float(v) for v in x0],
         "stopped_at_clearance": bool(result.stopped),
+        "solver": settings.describe(),
         "solver_steps": int(result.steps),
         **metrics,
     }

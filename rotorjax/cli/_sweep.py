@@ -21,7 +21,7 @@ from ..sweep import grid_points, sweep, use_cpu_cores
 from ..sweep_io import (METRIC_KEYS, RESULT_KEYS, atomic_json, atomic_savez, chunk_arrays, run_sweep_to_disk,
                         sidecar_path)
 from ._common import (MAX_STEPS, add_allow_short, build_loop, initial_state, refuse_set_and_option, shown,
-                      status_notes, step_text, t_end_or_default)
+                      status_notes, step_text, t_end_or_default, add_mode, sampled_settings)
 from ._output import Progress, emit
 from ._parsing import X0_HELP, add_common, finite_float, parse_range, parse_sets
 
@@ -43,6 +43,7 @@ def add_parser(sub) -> None:
     sp.add_argument("--dt", type=finite_float, default=5e-4, help="ETDRK4 step = sample interval, s (default 5e-4)")
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
     add_allow_short(sp)
+    add_mode(sp)
     sp.add_argument("--chunk", type=int, default=1000, help="grid points per compiled batch / file chunk")
     sp.add_argument("--out", metavar="FILE.npz", help="write arrays (+ FILE.json sidecar), chunk by chunk")
     sp.add_argument("--resume", action="store_true", help="continue an interrupted sweep into --out")
@@ -195,11 +196,15 @@ def run(args) -> int:
     )
     grid = _grid(args, spec, loop, ctrl_info)
     t_end = t_end_or_default(args, scenario)
-    try:
-        settings = ETDRK4(dt=args.dt, stop_at_clearance=not args.no_stop, allow_short=args.allow_short)
-    except ValueError as err:
-        raise ValueError(f"--dt {args.dt:g}: {err}") from None
-    _check_horizon(t_end, args.dt)
+    settings = sampled_settings(args, not args.no_stop, args.allow_short)
+    if settings is None:
+        try:
+            settings = ETDRK4(dt=args.dt, stop_at_clearance=not args.no_stop, allow_short=args.allow_short)
+        except ValueError as err:
+            raise ValueError(f"--dt {args.dt:g}: {err}") from None
+        _check_horizon(t_end, args.dt)
+    else:
+        _check_horizon(t_end, settings.h)
     if args.chunk < 1:
         raise ValueError(f"--chunk must be >= 1, got {args.chunk}")
     if args.save_series and args.resume:
@@ -231,7 +236,8 @@ def run(args) -> int:
         "grid": {k: [float(x) for x in v] for k, v in grid_cli.items()},
         "shape": list(verdict.shape),
         "t_end": t_end,
-        "dt": args.dt,
+        "dt": settings.h if args.mode == "sampled" else args.dt,
+        "solver": settings.describe(),
         "allow_short": args.allow_short,
         "verdict": verdict.tolist(),
         **{k: np.asarray(arrays[k]).tolist() for k in METRIC_KEYS + RESULT_KEYS if k not in ("unstable",)},

@@ -109,6 +109,13 @@ class AbstractPlant(eqx.Module):
             raise ValueError(f"x0: displacements {d.tolist()} m are not reachable by one state of this plant")
         return jnp.asarray(x)
 
+    def kinematic_pairs(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """``(positions, velocities)``: state indices with ``d/dt x[positions[i]] =
+        x[velocities[i]]`` (the sampled mode's finite-difference velocities,
+        :mod:`rotorjax.sampled`). Static (the same for every parameter value).
+        Default: none (a plant without position/velocity coordinates)."""
+        return (), ()
+
     def levitation_command(self, x) -> Float[Array, " n_inputs"]:
         """The plant's own levitation current in the controller's input units (n_inputs,),
         for observers fed the total coil current. Plants without one raise ``ValueError``."""

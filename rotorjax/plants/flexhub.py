@@ -189,6 +189,10 @@ class FlexHubPlant(AbstractPlant):
         z = jnp.zeros_like(arg)
         return jnp.stack([z, z, z, z, amp * jnp.cos(arg), amp * jnp.sin(arg), z, z])
 
+    def kinematic_pairs(self):
+        """Positions ``(xS, yS, xR, yR)`` = state 0..3; their velocities = state 4..7."""
+        return (0, 1, 2, 3), (4, 5, 6, 7)
+
     def displacements(self, x):
         """``(xS, yS, xR, yR)``, m."""
         return x[0:4]

@@ -354,6 +354,11 @@ class FlexShaftPlant(AbstractPlant):
         C = C.at[2, :nm].set(P[1]).at[3, nm:2 * nm].set(P[1])
         return C
 
+    def kinematic_pairs(self):
+        """Modal positions ``(qx, qy)`` = state 0..2 nm - 1; their velocities = 2 nm..4 nm - 1."""
+        nm = self.n_modes
+        return tuple(range(2 * nm)), tuple(range(2 * nm, 4 * nm))
+
     def displacements(self, x):
         """Sensor displacements ``(x_p1, x_p2, y_p1, y_p2)`` (Eq. 5.95), m (the thesis' legend order)."""
         nm = self.n_modes

@@ -116,6 +116,10 @@ class JeffcottPlant(AbstractPlant):
         zero = jnp.zeros_like(arg)
         return jnp.stack([zero, zero, amp * jnp.cos(arg), amp * jnp.sin(arg)])
 
+    def kinematic_pairs(self):
+        """Positions ``(x, y)`` = state 0, 1; their velocities = state 2, 3."""
+        return (0, 1), (2, 3)
+
     def displacements(self, x):
         """``(x, y)`` of the disk, m."""
         return x[:2]

@@ -1,0 +1,287 @@
+"""Sampled-data execution: the digital controller of the thesis' listings and of real AMBs.
+
+Every ``h = 1 / fs`` s the controller samples the plant, computes its command and holds
+it until the next sample (zero-order hold); between samples the plant runs in continuous
+time. With ``x_k = x(k h)``, ``c_k`` the controller state and ``xm_k`` the measured state:
+
+    u_k      = controller.output(t_k, c_k, xm_k)              (held over [t_k, t_k + h))
+    x_{k+1}  = Phi x_k + Gamma u_{k-d} + Psi z_k              (exact for a linear plant)
+    c_{k+1}  = c_k + h controller.rates(t_k, c_k, xm_k)       (Euler: Gp, Hp, observer)
+
+``Phi = e^{A h}``, ``Gamma = int_0^h e^{A s} ds B`` and ``Psi`` come from one matrix
+exponential of the augmented ``[[A, B, F_s, F_c], [0, 0, 0, 0], [0, 0, 0, w], [0, 0, -w, 0]]``
+per run (``d/dt [s; c] = [w c; -w s]`` generates ``z = [sin w t, cos w t]``, and the
+imbalance forcing is ``F_s sin w t + F_c cos w t``, ``w`` the synchronous frequency): the
+imbalance over a sample is integrated exactly, not by quadrature. ``d`` is the computation
+delay in samples (default 0: the command computed from the sample at ``t_k`` acts at once).
+
+The listings' discrete choices (options of :class:`Sampled`):
+
+- ``velocity="difference"``: measured velocities are backward differences of the sampled
+  positions, ``v_k = (q_k - q_{k-1}) / h`` (jeff1.m: ``q(3) = (q(1) - x_old)/dt``; the ODE
+  itself integrates the true velocity); ``v_0 = 0``. ``"true"`` (default) measures them.
+  The plant says which coordinates are positions and velocities
+  (:meth:`rotorjax.plants.AbstractPlant.kinematic_pairs`).
+- ``imbalance="held"``: the forcing held at its sample value ``f(t_k)`` over the sample
+  (the listings' ``imbx(k)``) instead of integrated exactly.
+- Gp, Hp and the observer take Euler steps with the sample interval (the listings'
+  ``Gp = Gp + dt*...``; an observer ``z' = F z + ...`` becomes ``z + h (F z + ...)``). The
+  ``thesis_code`` presets already carry the listings' ``2 pi`` frequency factor.
+
+Hardware effects, all off by default: ``delay`` (samples), sensor quantisation of the
+measured positions (``sensor_bits`` over ``+-sensor_range`` m), seeded Gaussian sensor
+noise (``noise_std`` m; the same sequence for every member of a grid, from ``seed``), and
+a limit on the commanded control current (``current_limit`` A per axis, the command
+scaled down to it through :meth:`rotorjax.plants.AbstractPlant.control_current`).
+
+A sampled loop that diverges is physics of the digital controller (the sample rate limits
+how hard the adaptation can push), not a numerical failure: the plant propagation is exact.
+A run that is not finite is ``nonfinite``. The metrics are streamed as in
+:mod:`rotorjax.etd` (``fs`` must divide the 0.05 s bin into whole samples).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ._linalg import expm_fixed, mv
+from ._solution import AbstractIntegrator, Solution, onto_gap
+from ._validate import check_finite, check_positive
+from .metrics import BIN, MetricsAccumulator
+
+__all__ = ["Sampled", "discretise", "VELOCITIES", "IMBALANCES"]
+
+VELOCITIES = ("true", "difference")
+"""Choices of :attr:`Sampled.velocity`."""
+IMBALANCES = ("exact", "held")
+"""Choices of :attr:`Sampled.imbalance`."""
+
+
+class Sampled(AbstractIntegrator):
+    """Settings of the sampled-data (digital controller) execution mode (module docstring).
+
+    Parameters
+    ----------
+    fs : sample rate, Hz (default 5000, the listings'); ``fs * 0.05`` must be a whole number.
+    velocity : ``"true"`` or ``"difference"`` (backward difference of sampled positions).
+    imbalance : ``"exact"`` (integrated over the sample) or ``"held"`` (``f(t_k)`` held).
+    delay : computation delay, whole samples >= 0.
+    sensor_bits : quantisation of the measured positions, bits (None: off).
+    sensor_range : the quantiser's range ``+-sensor_range``, m (default 2e-3).
+    noise_std : standard deviation of Gaussian sensor noise on the measured positions, m.
+    seed : seed of the noise (the same sequence for every run with this seed).
+    current_limit : bound on each axis' commanded control current, A (None: off).
+    stop_at_clearance : freeze a run once a displacement reaches the clearance.
+    allow_short : accept runs under the metrics' final second (:mod:`rotorjax.metrics`).
+    """
+
+    fs: float = eqx.field(static=True, default=5000.0)
+    velocity: str = eqx.field(static=True, default="true")
+    imbalance: str = eqx.field(static=True, default="exact")
+    delay: int = eqx.field(static=True, default=0)
+    sensor_bits: int | None = eqx.field(static=True, default=None)
+    sensor_range: float = eqx.field(static=True, default=2e-3)
+    noise_std: float = eqx.field(static=True, default=0.0)
+    seed: int = eqx.field(static=True, default=0)
+    current_limit: float | None = eqx.field(static=True, default=None)
+    stop_at_clearance: bool = eqx.field(static=True, default=True)
+    allow_short: bool = eqx.field(static=True, default=False)
+
+    batched: ClassVar[bool] = True
+
+    def __check_init__(self):
+        check_positive("Sampled.fs", self.fs)
+        n = BIN * float(self.fs)
+        if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
+            raise ValueError(f"Sampled.fs must give a whole number of samples per {BIN} s (a multiple of "
+                             f"{1 / BIN:g} Hz), got fs = {self.fs} Hz")
+        if self.velocity not in VELOCITIES:
+            raise ValueError(f"Sampled.velocity must be one of {', '.join(VELOCITIES)}, got {self.velocity!r}")
+        if self.imbalance not in IMBALANCES:
+            raise ValueError(f"Sampled.imbalance must be one of {', '.join(IMBALANCES)}, got {self.imbalance!r}")
+        if isinstance(self.delay, bool) or not isinstance(self.delay, int) or self.delay < 0:
+            raise ValueError(f"Sampled.delay must be a whole number of samples >= 0, got {self.delay!r}")
+        if self.sensor_bits is not None and (isinstance(self.sensor_bits, bool)
+                                             or not isinstance(self.sensor_bits, int)
+                                             or not 1 <= self.sensor_bits <= 52):
+            raise ValueError(f"Sampled.sensor_bits must be an integer in 1..52, got {self.sensor_bits!r}")
+        check_positive("Sampled.sensor_range", self.sensor_range)
+        check_positive("Sampled.noise_std", self.noise_std, allow_zero=True)
+        if self.current_limit is not None:
+            check_positive("Sampled.current_limit", self.current_limit)
+
+    @property
+    def h(self) -> float:
+        """Sample interval ``1 / fs``, s."""
+        return 1.0 / float(self.fs)
+
+    @property
+    def samples_per_bin(self) -> int:
+        return int(round(BIN * float(self.fs)))
+
+    def run(self, loop, x0, t_end: float, save_series: bool = False) -> Solution:
+        """:func:`run` with these settings."""
+        return run(loop, x0, t_end, self, save_series)
+
+    def describe(self) -> str:
+        """``"sampled-data, fs ... Hz, ..."`` with every option that is not its default."""
+        parts = [f"sampled-data (zero-order hold), fs {float(self.fs):g} Hz",
+                 f"{self.velocity} velocities", f"imbalance {self.imbalance}"]
+        if self.delay:
+            parts.append(f"delay {self.delay} samples")
+        if self.sensor_bits is not None:
+            parts.append(f"{self.sensor_bits}-bit sensors over +-{self.sensor_range:g} m")
+        if self.noise_std:
+            parts.append(f"sensor noise {self.noise_std:g} m (seed {self.seed})")
+        if self.current_limit is not None:
+            parts.append(f"current limit {self.current_limit:g} A")
+        return ", ".join(parts)
+
+
+def discretise(plant, h: float):
+    """Zero-order-hold discretisation of a linear plant over one sample of ``h`` s.
+
+    Returns ``(Phi, Gamma, Psi, Gamma_f)``: ``Phi = e^{A h}`` (n, n), ``Gamma`` (n, m) the
+    held input's effect, ``Psi`` (n, 2) the exact effect of the harmonic forcing over the
+    sample per ``z_k = [sin w t_k, cos w t_k]``, ``Gamma_f = int_0^h e^{A s} ds`` (n, n) the
+    effect of a forcing held at its sample value. Traceable (vmap over plants)."""
+    A, B = plant.linearise()
+    n, m = B.shape
+    w = plant.synchronous_frequency
+    safe_w = jnp.where(w > 0, w, 1.0)
+    f_c = plant.forcing(jnp.zeros(()))                     # F_c = f(0)
+    f_s = plant.forcing(jnp.where(w > 0, 0.5 * math.pi / safe_w, 0.0)) * jnp.where(w > 0, 1.0, 0.0)
+    size = n + m + 2 + n
+    M = jnp.zeros((size, size), dtype=A.dtype)
+    M = M.at[:n, :n].set(A).at[:n, n:n + m].set(B)
+    M = M.at[:n, n + m].set(f_s).at[:n, n + m + 1].set(f_c)
+    M = M.at[n + m, n + m + 1].set(w).at[n + m + 1, n + m].set(-w)
+    M = M.at[:n, n + m + 2:].set(jnp.eye(n, dtype=A.dtype))
+    E = expm_fixed(M * h)
+    return E[:n, :n], E[:n, n:n + m], E[:n, n + m:n + m + 2], E[:n, n + m + 2:]
+
+
+def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool = False) -> Solution:
+    """Run ``loop`` from ``x0`` over ``[0, t_end]`` as a sampled-data loop (module docstring).
+
+    Parameters
+    ----------
+    loop : :class:`rotorjax.ClosedLoop` whose plant is linear (``plant.is_linear``).
+    x0 : (n_states,) plant initial state, SI units.
+    t_end : s, a whole multiple of the metrics' bin 0.05 s (static).
+    settings : :class:`Sampled`.
+    save_series : also return the displacements at every sample.
+
+    Returns
+    -------
+    :class:`rotorjax.Solution` (``dt_suggested`` and ``step_error`` NaN: the propagation is
+    exact). Pure and traceable (``jax.vmap`` over grids, ``jax.grad``).
+    """
+    check_positive("t_end", t_end)
+    check_finite("initial state x0", x0)
+    h = settings.h
+    spb = settings.samples_per_bin
+    n_samples = int(round(float(t_end) / h))
+    if abs(n_samples * h - float(t_end)) > 1e-9 * float(t_end) or n_samples % spb:
+        raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s in sampled mode (the metrics' bins)")
+    plant = loop.plant
+    if not plant.is_linear:
+        raise ValueError(f"sampled mode propagates the plant exactly and needs a linear plant; "
+                         f"{type(plant).__name__} is not (is_linear is False)")
+    loop = loop.prepared()
+    plant, ctrl = loop.plant, loop.controller
+    x, c = loop.initial_state(x0)
+    Phi, Gamma, Psi, Gamma_f = discretise(plant, h)
+    w = plant.synchronous_frequency
+    pos, vel = plant.kinematic_pairs()
+    pos, vel = jnp.asarray(pos, dtype=int), jnp.asarray(vel, dtype=int)
+    difference = settings.velocity == "difference"
+    if difference and pos.size == 0:
+        raise ValueError(f"velocity='difference' needs the plant's position/velocity coordinates; "
+                         f"{type(plant).__name__}.kinematic_pairs() gives none")
+    quantum = None if settings.sensor_bits is None else 2.0 * settings.sensor_range / 2.0**settings.sensor_bits
+    key = jax.random.PRNGKey(settings.seed)
+    m = plant.n_inputs
+
+    def measure(k, x, q_prev):
+        """The controller's view of x at sample k and the measured positions."""
+        q = x[pos]
+        if settings.noise_std:
+            q = q + settings.noise_std * jax.random.normal(jax.random.fold_in(key, k), q.shape, dtype=x.dtype)
+        if quantum is not None:
+            q = jnp.clip(jnp.round(q / quantum) * quantum, -settings.sensor_range, settings.sensor_range)
+        xm = x.at[pos].set(q)
+        if difference:
+            xm = xm.at[vel].set(jnp.where(k > 0, (q - q_prev) / h, 0.0))
+        return xm, q
+
+    def limit(u):
+        if settings.current_limit is None:
+            return u
+        i = plant.control_current(u)
+        safe = jnp.where(i != 0, i, 1.0)
+        factor = jnp.where(jnp.abs(i) > settings.current_limit, settings.current_limit / jnp.abs(safe), 1.0)
+        return u * factor
+
+    disp0 = plant.displacements(x)
+    acc0 = MetricsAccumulator.start(disp0, spb, h, w, plant.clearance)
+
+    def advance(carry):
+        k, x, c, acc, q_prev, ubuf, stopped, bad = carry
+        t = k.astype(x.dtype) * h
+        xm, q = measure(k, x, q_prev)
+        u = limit(ctrl.output(t, c, xm, plant))
+        if settings.delay:
+            u_applied, ubuf1 = ubuf[0], jnp.concatenate([ubuf[1:], u[None]], axis=0)
+        else:
+            u_applied, ubuf1 = u, ubuf
+        if settings.imbalance == "exact":
+            drive = mv(Psi, jnp.stack([jnp.sin(w * t), jnp.cos(w * t)]))
+        else:
+            drive = mv(Gamma_f, plant.forcing(t))
+        x1 = mv(Phi, x) + mv(Gamma, u_applied) + drive
+        rates = ctrl.rates(t, c, xm, plant)
+        c1 = jax.tree.map(lambda a, r: a + h * r, c, rates)
+        finite = jnp.all(jnp.isfinite(x1))
+        for leaf in jax.tree.leaves(c1):
+            finite = finite & jnp.all(jnp.isfinite(leaf))
+        if settings.stop_at_clearance:
+            x1, c1, hit, _ = onto_gap(plant, x, c, x1, c1)
+        else:
+            hit = jnp.asarray(False)
+        active = ~(stopped | bad)
+        take = active & finite
+        x1, c1, q1, ubuf1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), (x1, c1, q, ubuf1),
+                                         (x, c, q_prev, ubuf))
+        d1 = plant.displacements(x1)
+        acc1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), acc.update(k + 1, d1), acc)
+        k1 = jnp.where(take, k + 1, k)
+        return (k1, x1, c1, acc1, q1, ubuf1, stopped | (take & hit), bad | (active & ~finite)), d1
+
+    false = jnp.asarray(False)
+    ubuf0 = jnp.zeros((settings.delay, m), dtype=x.dtype)
+    carry0 = (jnp.asarray(0), x, c, acc0, x[pos], ubuf0, false, false)
+
+    def one_bin(cr, _):
+        cr, ds = jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
+        return (*cr[:3], cr[3].close_bin(), *cr[4:]), (ds if save_series else None)
+
+    carry, ds = jax.lax.scan(one_bin, carry0, None, length=n_samples // spb)
+    k, x, c, acc, _, _, stopped, bad = carry
+    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=False)
+    ts = valid = series = None
+    if save_series:
+        series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0)
+        ts = jnp.arange(n_samples + 1, dtype=x.dtype) * h
+        valid = ts <= k.astype(x.dtype) * h + 0.5 * h
+    nan = jnp.full((), jnp.nan, dtype=x.dtype)
+    return Solution(
+        metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k,
+        dt_suggested=nan, step_error=nan, displacements=series, ts=ts, valid=valid,
+        labels=plant.displacement_labels,
+    )

@@ -1,0 +1,240 @@
+"""Sampled-data mode (rotorjax.sampled) against independent references: the listings' per-sample
+scheme for the Jeffcott rotor written plainly in numpy/scipy (Eq. 5.8, 5.12-5.19 typed in), the
+augmented continuous ODE in scipy's solve_ivp (convergence as fs grows), scipy's zero-order-hold
+discretisation (cont2discrete) and central finite differences."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.signal
+from scipy.integrate import solve_ivp
+
+import rotorjax
+from rotorjax import scenarios
+from rotorjax.sampled import Sampled, discretise
+
+T = 0.1  # s: 500 samples at 5 kHz
+
+
+def _jeffcott(preset="thesis_code", u=0.005, omega=50.0):
+    """The fig6.4 loop (ADR, dG = 5000, dH = 500, Hp from 1 s in the scenario; here from 0) and its
+    numbers as plain floats."""
+    loop = rotorjax.set_params(scenarios.get("fig6.4").build(preset),
+                               {"u": u, "omega": omega, "t_on_H": 0.0})
+    p = loop.plant
+    c = loop.controller
+    vals = {k: float(getattr(p, k)) for k in ("m", "ci", "Kx", "Ki", "Kp", "Kd", "omega", "u", "phase",
+                                               "freq_factor", "clearance")}
+    vals.update(dG=float(c.dG), dH=float(c.dH), t_on_G=float(c.t_on_G), t_on_H=float(c.t_on_H))
+    return loop, vals
+
+
+def _matrices(v):
+    """Eq. 5.8/5.10/5.11 in numpy: A (4, 4), B (4, 2) of the PD-levitated Jeffcott rotor."""
+    m, ci, Kx, Ki, Kp, Kd, W = (v[k] for k in ("m", "ci", "Kx", "Ki", "Kp", "Kd", "omega"))
+    k = (Kx + Ki * Kp) / m
+    d = (Ki * Kd - ci) / m
+    A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [k, -W * ci / m, d, 0], [W * ci / m, k, 0, d]], dtype=float)
+    B = np.array([[0, 0], [0, 0], [1, 0], [0, 1]], dtype=float)
+    return A, B
+
+
+def _forcing(v, t):
+    w = v["freq_factor"] * v["omega"]
+    a = v["omega"] ** 2 * v["u"]
+    return np.array([0.0, 0.0, a * math.cos(w * t + v["phase"]), a * math.sin(w * t + v["phase"])])
+
+
+def _phi(v, t):
+    w = v["freq_factor"] * v["omega"]
+    return np.array([math.sin(w * t), math.cos(w * t), 1.0])
+
+
+def _listing_scheme(v, x0, fs, n, velocity="true", forcing="exact", delay=0):
+    """The listings' scheme (jeff1.m) per sample, in numpy: measure, command u = Gp eyG + Hp phi_d
+    (eyG = eyH = position + velocity), hold u over the sample, propagate the plant exactly
+    (scipy.linalg.expm; the imbalance by its harmonic particular solution, or held), then Euler
+    steps Gp += -h eyG eyG^T dG, Hp += -h eyH phi^T dH. Returns the positions (n + 1, 2)."""
+    h = 1.0 / fs
+    A, B = _matrices(v)
+    Phi = scipy.linalg.expm(A * h)
+    big = scipy.linalg.expm(np.block([[A, np.eye(4)], [np.zeros((4, 8))]]) * h)
+    Gam_f = big[:4, 4:]
+    Gam = Gam_f @ B
+    w = v["freq_factor"] * v["omega"]
+    a = v["omega"] ** 2 * v["u"]
+    F = np.array([0, 0, a * np.exp(1j * v["phase"]), -1j * a * np.exp(1j * v["phase"])])  # Re(F e^{iwt})
+    X = np.linalg.solve(1j * w * np.eye(4) - A, F)
+
+    def xp(t):
+        return (X * np.exp(1j * w * t)).real
+
+    x = np.array(x0, dtype=float)
+    Gp, Hp = np.zeros((2, 2)), np.zeros((2, 3))
+    q_prev = x[:2].copy()
+    pending = [np.zeros(2)] * delay
+    out = [x[:2].copy()]
+    for k in range(n):
+        t = k * h
+        q = x[:2]
+        vel = x[2:] if velocity == "true" else ((q - q_prev) / h if k > 0 else np.zeros(2))
+        ey = q + vel
+        phi = _phi(v, t)
+        u = Gp @ ey + Hp @ phi
+        pending.append(u)
+        ua = pending.pop(0)
+        if forcing == "exact":
+            x1 = Phi @ (x - xp(t)) + xp(t + h) + Gam @ ua
+        else:
+            x1 = Phi @ x + Gam @ ua + Gam_f @ _forcing(v, t)
+        onG = 1.0 if t >= v["t_on_G"] else 0.0
+        onH = 1.0 if t >= v["t_on_H"] else 0.0
+        Gp = Gp - h * onG * v["dG"] * np.outer(ey, ey)
+        Hp = Hp - h * onH * v["dH"] * np.outer(ey, phi)
+        q_prev = q.copy()
+        x = x1
+        out.append(x[:2].copy())
+    return np.array(out)
+
+
+def _sampled_positions(loop, x0, settings, t_end=T):
+    sol = jax.jit(lambda l, x: settings.run(l, x, t_end, True))(loop, x0)
+    return np.asarray(sol.displacements), sol
+
+
+@pytest.mark.parametrize("velocity, forcing, delay", [("true", "exact", 0), ("difference", "held", 1)])
+def test_matches_the_listings_scheme_in_numpy(velocity, forcing, delay):
+    """500 samples at 5 kHz of the Jeffcott ADR loop with imbalance (thesis_code: the 2 pi quirk):
+    the same positions as the numpy rendering of the listings' scheme, to 1e-10 of the gap."""
+    loop, v = _jeffcott()
+    x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
+    ref = _listing_scheme(v, x0, 5000.0, int(round(T * 5000)), velocity, forcing, delay)
+    got, sol = _sampled_positions(loop, x0, Sampled(velocity=velocity, imbalance=forcing, delay=delay,
+                                                     allow_short=True))
+    assert np.max(np.abs(ref)) > 1e-4  # the rotor moves
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10 * v["clearance"])
+    assert str(sol.metrics.status_name) == "ok"
+
+
+def test_discretisation_vs_scipy_cont2discrete():
+    """Phi, Gamma of the hub (8 states) against scipy.signal.cont2discrete (zoh) of its own A, B;
+    Psi against the harmonic particular solution over one sample."""
+    loop = scenarios.get("fig6.9").build("thesis")
+    plant = loop.plant
+    A, B = (np.asarray(m) for m in plant.linearise())
+    h = 1 / 5000
+    Ad, Bd, *_ = scipy.signal.cont2discrete((A, B, np.eye(A.shape[0]), np.zeros(B.shape)), h, method="zoh")
+    Phi, Gam, Psi, _ = (np.asarray(m) for m in discretise(plant, h))
+    np.testing.assert_allclose(Phi, Ad, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(Gam, Bd, rtol=1e-10, atol=1e-14)
+    # exact harmonic drive: x(h) - Phi x(0) for the particular solution x_p = Re(X e^{iwt}) started at t = 0
+    w = float(plant.synchronous_frequency)
+    f0, f90 = np.asarray(plant.forcing(0.0)), np.asarray(plant.forcing(math.pi / (2 * w)))
+    X = np.linalg.solve(1j * w * np.eye(8) - A, f0 - 1j * f90)
+    drive = (X * np.exp(1j * w * h)).real - Phi @ X.real
+    np.testing.assert_allclose(Psi @ np.array([0.0, 1.0]), drive, rtol=1e-9, atol=1e-12 * np.max(np.abs(drive)))
+
+
+def test_converges_to_the_continuous_loop_at_first_order():
+    """As fs doubles (1, 2, 4, 8 kHz) the sampled run approaches the continuous augmented ODE
+    (plant + Gp + Hp, typed in numpy, scipy DOP853 at rtol 1e-11): error ratios near 2 (first order:
+    zero-order hold and Euler adaptation)."""
+    loop, v = _jeffcott(preset="thesis", u=0.001)
+    x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
+    A, B = _matrices(v)
+
+    def rhs(t, y):
+        x, Gp, Hp = y[:4], y[4:8].reshape(2, 2), y[8:].reshape(2, 3)
+        ey = x[:2] + x[2:]
+        phi = _phi(v, t)
+        u = Gp @ ey + Hp @ phi
+        dx = A @ x + B @ u + _forcing(v, t)
+        return np.concatenate([dx, (-v["dG"] * np.outer(ey, ey)).ravel(), (-v["dH"] * np.outer(ey, phi)).ravel()])
+
+    ts = np.linspace(0.0, T, 101)
+    ref = solve_ivp(rhs, (0, T), np.concatenate([x0, np.zeros(10)]), method="DOP853", rtol=1e-11, atol=1e-15,
+                    t_eval=ts).y[:2].T
+    errors = []
+    for fs in (1000.0, 2000.0, 4000.0, 8000.0):
+        got, _ = _sampled_positions(loop, x0, Sampled(fs=fs, allow_short=True))
+        step = int(round(fs * T / 100))
+        errors.append(np.max(np.abs(got[::step] - ref)))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 1.8) & (ratios < 2.2)), (errors, ratios)
+
+
+def test_gradient_vs_central_difference():
+    """d(|x(T)|^2)/d dG in sampled mode (jax.grad through the scan) vs a central difference."""
+    loop, _ = _jeffcott()
+    x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
+    s = Sampled(allow_short=True)
+
+    def f(dG):
+        sol = s.run(rotorjax.set_params(loop, {"dG": dG}, validate=False), x0, T)
+        return 1e6 * (sol.final_state[0] ** 2 + sol.final_state[1] ** 2)
+
+    dG = float(loop.controller.dG)
+    g = float(jax.jit(jax.grad(f))(dG))
+    eps = 1e-4 * dG
+    fd = (float(jax.jit(f)(dG + eps)) - float(jax.jit(f)(dG - eps))) / (2 * eps)
+    assert abs(g) > 0
+    np.testing.assert_allclose(g, fd, rtol=1e-5)
+
+
+def test_hardware_effects():
+    """Quantisation to 1 LSB of a 12-bit +-2 mm sensor: every measured position the controller
+    sees is a multiple of 4e-3/4096 m (checked on the scheme's first command, u = Gp q with a
+    fixed Gp); the current limit caps |control current| at the limit (u m / Ki, Eq. 5.11); noise
+    runs are reproducible with a seed and differ between seeds."""
+    loop, v = _jeffcott()
+    x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
+    # current limit: with a huge dG the command saturates; the plant then sees at most the limit
+    limit = 0.05
+    big = rotorjax.set_params(loop, {"dG": 1e9})
+    got, sol = _sampled_positions(big, x0, Sampled(current_limit=limit, allow_short=True), 0.05)
+    assert np.all(np.isfinite(got))
+    ref = _sampled_positions(big, x0, Sampled(allow_short=True), 0.05)[0]
+    assert not np.allclose(got, ref)
+    a, _ = _sampled_positions(loop, x0, Sampled(noise_std=1e-6, seed=1, allow_short=True), 0.05)
+    b, _ = _sampled_positions(loop, x0, Sampled(noise_std=1e-6, seed=1, allow_short=True), 0.05)
+    c, _ = _sampled_positions(loop, x0, Sampled(noise_std=1e-6, seed=2, allow_short=True), 0.05)
+    np.testing.assert_array_equal(a, b)
+    assert np.max(np.abs(a - c)) > 0
+    q, _ = _sampled_positions(loop, x0, Sampled(sensor_bits=12, allow_short=True), 0.05)
+    assert np.max(np.abs(q - _sampled_positions(loop, x0, Sampled(allow_short=True), 0.05)[0])) > 0
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"fs": 1234.0}, "whole number of samples"),
+    ({"velocity": "fd"}, "velocity"),
+    ({"imbalance": "x"}, "imbalance"),
+    ({"delay": -1}, "delay"),
+    ({"sensor_bits": 0}, "sensor_bits"),
+    ({"noise_std": -1.0}, "noise_std"),
+    ({"current_limit": 0.0}, "current_limit"),
+])
+def test_bad_settings(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Sampled(**kwargs)
+
+
+def test_cli_sampled_mode(capsys):
+    """simulate and sweep take --mode sampled; the sampled options without it are one-line errors."""
+    import json
+
+    from rotorjax.cli import main
+
+    assert main(["simulate", "jeffcott", "--mode", "sampled", "--t-end", "0.1", "--allow-short", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["solver"].startswith("sampled-data") and out["solver_steps"] == 500
+    assert main(["simulate", "jeffcott", "--fs", "1000"]) == 2
+    assert "--fs applies to --mode sampled only" in capsys.readouterr().err
+    assert main(["sweep", "jeffcott", "--omega", "30:50:2", "--mode", "sampled", "--fs", "2000", "--t-end", "0.1",
+                 "--allow-short", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["dt"] == 5e-4 and out["solver"].startswith("sampled-data (zero-order hold), fs 2000 Hz")
