@@ -3,6 +3,89 @@ import pytest
 
 import rotorjax
 
+LONG_CHECKS = (
+    "tests/test_verdict_status.py::test_normal_scenarios_are_not_step_unstable[fig6.4-thesis_code]",
+    "tests/test_verdict_status.py::test_gap_stop_lies_on_the_gap_in_both_integrators[fig6.1]",
+    "tests/test_flexshaft.py::test_cli_simulate_fig630_plot",
+    "tests/test_flexhub.py::test_verdict[fig6.19-thesis]",
+    "tests/test_tuning.py::test_touchdown_term_time_and_gradient",
+    "tests/test_adr.py::test_grad_final_amplitude_wrt_dG_vs_central_difference",
+    "tests/test_cli.py::test_simulate_options",
+    "tests/test_cli.py::test_simulate_scenario_json_and_plot",
+    "tests/test_cli.py::test_simulate_short_horizon_undetermined_unless_allowed",
+    "tests/test_cli.py::test_sweep_save_series_checks_the_output_first",
+    "tests/test_etd.py::test_activation_at_step_boundary_keeps_fourth_order",
+    "tests/test_etd.py::test_chunked_sweep_resume_equals_uninterrupted",
+    "tests/test_etd.py::test_etd_matches_scipy[fig6.4-thesis_code]",
+    "tests/test_etd.py::test_plants_claiming_linearity_are_linear[flexhub]",
+    "tests/test_etd.py::test_prepared_observer_gives_the_same_vector_field[thesis_code]",
+    "tests/test_etd.py::test_sharded_sweep_over_two_cpu_devices",
+    "tests/test_etd.py::test_two_process_distributed_sweep",
+    "tests/test_flexhub.py::test_estimate_equals_true_rim_once_converged",
+    "tests/test_flexhub.py::test_gradient_wrt_observer_pole_vs_fd",
+    "tests/test_flexhub.py::test_imbalance_aware_observer_removes_the_bias",
+    "tests/test_flexhub.py::test_observed_adr_run_vs_scipy",
+    "tests/test_flexhub.py::test_observer_error_decays_as_exp_Ft",
+    "tests/test_flexhub.py::test_projection_bounds_gp_in_a_run",
+    "tests/test_flexhub.py::test_verdict[fig6.10-thesis]",
+    "tests/test_flexhub.py::test_verdict[fig6.18-thesis]",
+    "tests/test_flexhub.py::test_verdict[fig6.18-thesis_code]",
+    "tests/test_flexhub.py::test_verdict[fig6.8-thesis]",
+    "tests/test_flexshaft.py::test_example_rotor_plant",
+    "tests/test_flexshaft.py::test_fig624_fe_stabilised_by_larger_dG",
+    "tests/test_flexshaft.py::test_verdict[fig6.25-fe]",
+    "tests/test_flexshaft.py::test_verdict[fig6.27-listing]",
+    "tests/test_flexshaft.py::test_verdict[fig6.28-fe]",
+    "tests/test_flexshaft.py::test_verdict[fig6.30-listing]",
+    "tests/test_flexshaft.py::test_verdict[fig6.31-fe]",
+    "tests/test_flexshaft.py::test_verdict[fig6.32-fe]",
+    "tests/test_fuzz.py::test_stability",
+    "tests/test_linear.py::test_free_response_vs_matrix_exponential",
+    "tests/test_metrics.py::test_decaying_transient_on_a_synchronous_orbit[False]",
+    "tests/test_metrics.py::test_status_precedence",
+    "tests/test_models_registry.py::test_import_starts_no_jax_backend",
+    "tests/test_reproduce.py::test_html_renders_in_headless_chromium",
+    "tests/test_reproduce.py::test_verdicts_match_scenario_tests_and_diffrax",
+    "tests/test_scenarios.py::test_fig64_hp_reduces_synchronous_vibration",
+    "tests/test_scenarios.py::test_other_presets_disagreements",
+    "tests/test_scenarios.py::test_verdict[fig6.1-thesis]",
+    "tests/test_scenarios.py::test_verdict[fig6.3-thesis]",
+    "tests/test_scenarios.py::test_verdict[fig6.5-thesis]",
+    "tests/test_sensitivity.py::test_cli_sensitivity",
+    "tests/test_sensitivity.py::test_onset_speed_sensitivity_matches_the_closed_form",
+    "tests/test_sensitivity.py::test_sync_amplitude_and_its_derivative_match_the_harmonic_response",
+    "tests/test_stability_maps.py::test_onset_sensitivity_vs_finite_difference_hub",
+    "tests/test_sweep.py::test_batch_size_does_not_change_results",
+    "tests/test_tuning.py::test_cli_tune_json_units_and_errors",
+    "tests/test_tuning.py::test_cli_tune_observer_poles_feed_back_into_simulate",
+    "tests/test_tuning.py::test_discretisation_check_refines_the_step",
+    "tests/test_tuning.py::test_etdrk4_gradient_agrees_with_the_gradient_through_diffrax",
+    "tests/test_tuning.py::test_gradient_hub_observer_poles_vs_central_difference",
+    "tests/test_tuning.py::test_grid_start_and_cli_scan",
+    "tests/test_tuning.py::test_horizon_continuation_equals_successive_tunes",
+    "tests/test_tuning.py::test_summarize_agrees_with_scipy",
+    "tests/test_tuning.py::test_tune_lowers_the_loss_checked_by_scipy",
+    "tests/test_verdict_status.py::test_nan_clearance_is_nonfinite_in_simulate",
+    "tests/test_verdict_status.py::test_nan_parameters_are_nonfinite[dG]",
+    "tests/test_verdict_status.py::test_normal_scenarios_are_not_step_unstable[fig6.1-thesis]",
+    "tests/test_verdict_status.py::test_normal_scenarios_are_not_step_unstable[fig6.14-thesis_code]",
+    "tests/test_verdict_status.py::test_normal_scenarios_are_not_step_unstable[fig6.17-thesis_code_conditioned]",
+    "tests/test_verdict_status.py::test_printed_observer_first_step_is_unresolved",
+    "tests/test_verdict_status.py::test_solver_that_gives_up_is_undetermined",
+    "tests/test_verdict_status.py::test_sweep_keeps_status_and_suggested_step",
+)
+"""The long tier: tests that each take 5 s or more on a 2-core CPU (mostly XLA compilation of
+their own programs) and that repeat a reference a quicker test of the default tier also checks,
+or exercise plumbing at full size. The default run (``python -m pytest -q -n 2``) skips them;
+``python -m pytest -q -n 2 -m slow`` runs them (README, "Tests")."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the :data:`LONG_CHECKS` (node ids, or a test function's id without its parameters) slow."""
+    for item in items:
+        if item.nodeid in LONG_CHECKS or item.nodeid.split("[")[0] in LONG_CHECKS:
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture(scope="session")
 def sim():

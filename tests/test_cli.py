@@ -136,7 +136,7 @@ def test_bearing_stiffness_outside_physical_range(capsys, tmp_path):
         "[[bearing]]\nnode = 0\nkxx = 1e300\nkyy = 1e6\n[[bearing]]\nnode = 2\nkxx = 1e6\nkyy = 1e6\n"
     )
     code, _, err = run(capsys, "modes", "--rotor", str(path))
-    assert code == 2 and "bearing[0].kxx must be within +-1e+12" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "bearing[0].kxx must be within +-1e+16" in err and len(err.strip().splitlines()) == 1
 
 
 def test_device_file_is_not_a_rotor(capsys):

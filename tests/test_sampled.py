@@ -102,8 +102,12 @@ def _listing_scheme(v, x0, fs, n, velocity="true", forcing="exact", delay=0):
     return np.array(out)
 
 
+_RUN = jax.jit(lambda settings, loop, x0, t_end: settings.run(loop, x0, t_end, True), static_argnums=(0, 3))
+# one compiled program per settings object and horizon (settings are hashable)
+
+
 def _sampled_positions(loop, x0, settings, t_end=T):
-    sol = jax.jit(lambda l, x: settings.run(l, x, t_end, True))(loop, x0)
+    sol = _RUN(settings, loop, x0, t_end)
     return np.asarray(sol.displacements), sol
 
 
@@ -196,9 +200,10 @@ def test_hardware_effects():
     # current limit: with a huge dG the command saturates; the plant then sees at most the limit
     limit = 0.05
     big = rotorjax.set_params(loop, {"dG": 1e9})
+    plain = Sampled(allow_short=True)
     got, sol = _sampled_positions(big, x0, Sampled(current_limit=limit, allow_short=True), 0.05)
     assert np.all(np.isfinite(got))
-    ref = _sampled_positions(big, x0, Sampled(allow_short=True), 0.05)[0]
+    ref = _sampled_positions(big, x0, plain, 0.05)[0]
     assert not np.allclose(got, ref)
     a, _ = _sampled_positions(loop, x0, Sampled(noise_std=1e-6, seed=1, allow_short=True), 0.05)
     b, _ = _sampled_positions(loop, x0, Sampled(noise_std=1e-6, seed=1, allow_short=True), 0.05)
@@ -206,7 +211,7 @@ def test_hardware_effects():
     np.testing.assert_array_equal(a, b)
     assert np.max(np.abs(a - c)) > 0
     q, _ = _sampled_positions(loop, x0, Sampled(sensor_bits=12, allow_short=True), 0.05)
-    assert np.max(np.abs(q - _sampled_positions(loop, x0, Sampled(allow_short=True), 0.05)[0])) > 0
+    assert np.max(np.abs(q - _sampled_positions(loop, x0, plain, 0.05)[0])) > 0
 
 
 @pytest.mark.parametrize("kwargs, message", [

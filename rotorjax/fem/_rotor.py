@@ -113,12 +113,12 @@ def _is_zero(value) -> bool:
     return v is not None and v == 0.0
 
 
-MAX_BEARING_STIFFNESS = 1.0e12
+MAX_BEARING_STIFFNESS = 1.0e16
 """Largest bearing stiffness magnitude accepted, N/m (stiff rolling-element bearings are
-~1e9 N/m; beyond 1e12 the bearing dominates the shaft's stiffness by so much that the
-modal problem is ill-conditioned and a rigid support is the better model)."""
+~1e9 N/m; 1e13-1e14 stands in for a rigid support; beyond 1e16 the stiffness ratio to a
+shaft element exceeds what float64 eigenvalues resolve)."""
 
-MAX_BEARING_DAMPING = 1.0e9
+MAX_BEARING_DAMPING = 1.0e12
 """Largest bearing damping magnitude accepted, N s/m (squeeze-film dampers are ~1e4-1e6)."""
 
 
