@@ -77,6 +77,80 @@ def max_real_part(loop: ClosedLoop, omegas):
     return eigenvalues(loop, omegas).real.max(axis=1)
 
 
+def sampled_loop_matrix(loop: ClosedLoop, settings):
+    """Transition matrix of the non-adaptive loop run as a sampled-data loop, one sample.
+
+    ``settings`` a :class:`rotorjax.Sampled` (its ``fs``, ``velocity`` and ``delay`` enter;
+    quantisation, noise, the current limit and the forcing do not: this is the linear,
+    unforced loop). With ``Phi, Gamma`` the zero-order-hold discretisation
+    (:func:`rotorjax.sampled.discretise`) and ``u_k = -K xm_k`` (``K`` the controller's
+    :meth:`~rotorjax.controllers.AbstractController.feedback_matrix`, ``xm`` the measured
+    state), the state ``[x_k; q_{k-1} (finite-difference velocities only); u_{k-d} ..
+    u_{k-1} (delay d only)]`` advances by the returned matrix, shape
+    ``(n + n_q + d m, n + n_q + d m)``. Traceable in the plant's parameters.
+    """
+    from .sampled import discretise
+
+    plant = loop.plant
+    h = settings.h
+    Phi, Gam, _, _ = discretise(plant, h)
+    n, m = Gam.shape
+    K = loop.controller.feedback_matrix(plant)
+    K = jnp.zeros((m, n), dtype=Phi.dtype) if K is None else jnp.asarray(K, dtype=Phi.dtype)
+    pos, vel = plant.kinematic_pairs()
+    diff = settings.velocity == "difference"
+    nq = len(pos) if diff else 0
+    d = int(settings.delay)
+    N = n + nq + d * m
+    Mx = jnp.eye(n, dtype=Phi.dtype)
+    Mq = jnp.zeros((n, nq), dtype=Phi.dtype)
+    if diff:
+        p_idx, v_idx = np.asarray(pos), np.asarray(vel)
+        Mx = Mx.at[v_idx, :].set(0.0).at[v_idx, p_idx].set(1.0 / h)
+        Mq = Mq.at[v_idx, np.arange(nq)].set(-1.0 / h)
+    Ux, Uq = -K @ Mx, -K @ Mq  # u_k = Ux x_k + Uq q_{k-1}
+    T = jnp.zeros((N, N), dtype=Phi.dtype)
+    T = T.at[:n, :n].set(Phi)
+    if d == 0:
+        T = T.at[:n, :n].add(Gam @ Ux)
+        if nq:
+            T = T.at[:n, n:n + nq].set(Gam @ Uq)
+    else:
+        T = T.at[:n, n + nq:n + nq + m].set(Gam)  # the oldest held command
+        b = n + nq
+        for j in range(d - 1):  # shift the buffer
+            T = T.at[b + j * m:b + (j + 1) * m, b + (j + 1) * m:b + (j + 2) * m].set(jnp.eye(m, dtype=Phi.dtype))
+        last = b + (d - 1) * m
+        T = T.at[last:last + m, :n].set(Ux)
+        if nq:
+            T = T.at[last:last + m, n:n + nq].set(Uq)
+    if nq:
+        T = T.at[n:n + nq, np.asarray(pos)].set(jnp.eye(nq, dtype=Phi.dtype))
+    return T
+
+
+@eqx.filter_jit
+def _radius_batch(loop, w, settings):
+    mats = jax.vmap(lambda om: sampled_loop_matrix(_at_speed(loop, om), settings))(w)
+    return jnp.max(jnp.abs(jnp.linalg.eigvals(mats)), axis=-1)
+
+
+def spectral_radius(loop: ClosedLoop, omegas, settings):
+    """Largest eigenvalue modulus ``max |z|`` of the sampled non-adaptive loop per speed
+    (:func:`sampled_loop_matrix`), ``(len(omegas),)``, dimensionless: stable below 1."""
+    w = _check_speeds(omegas)
+    return np.asarray(_radius_batch(loop, jnp.asarray(w), settings))
+
+
+def growth_rate(loop: ClosedLoop, omegas, settings=None):
+    """The loop's exponential growth rate per speed, ``(len(omegas),)``, 1/s: the largest real
+    part of the eigenvalues (continuous loop, ``settings`` None) or ``fs ln max|z|`` (sampled
+    loop, ``settings`` a :class:`rotorjax.Sampled`; positive exactly where ``max|z| > 1``)."""
+    if settings is None:
+        return max_real_part(loop, omegas)
+    return float(settings.fs) * np.log(spectral_radius(loop, omegas, settings))
+
+
 def _brent(f, a, b, fa, fb, rtol, max_evals):
     """Brent's root finder on [a, b] with f(a) f(b) < 0. Returns (root, evaluations)."""
     evals = 0
@@ -131,7 +205,8 @@ class OnsetResult:
     evaluations: tuple[int, ...]
 
 
-def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 100) -> OnsetResult:
+def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 100,
+                 settings=None) -> OnsetResult:
     """Speeds where the non-adaptive loop changes stability, refined to ``rtol`` relative.
 
     Parameters
@@ -140,13 +215,21 @@ def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 
     omegas : ascending speed grid used to bracket the crossings, rad/s.
     rtol : relative tolerance on each speed.
     max_evals : eigen-evaluations allowed per crossing.
+    settings : None (the continuous loop: max real part crosses 0) or a
+        :class:`rotorjax.Sampled` (the sampled loop: ``max |z|`` crosses 1,
+        :func:`growth_rate`).
 
     A crossing between two grid points is found; two crossings between the same
     pair of grid points are not (use a finer grid).
     """
     w = _check_speeds(omegas)
-    g = max_real_part(loop, w)
-    f_one = eqx.filter_jit(lambda l, om: jnp.max(jnp.real(jnp.linalg.eigvals(_at_speed(l, om).linear_matrix()))))
+    g = growth_rate(loop, w, settings)
+    if settings is None:
+        f_one = eqx.filter_jit(lambda l, om: jnp.max(jnp.real(jnp.linalg.eigvals(_at_speed(l, om).linear_matrix()))))
+    else:
+        fs = float(settings.fs)
+        f_one = eqx.filter_jit(lambda l, om: fs * jnp.log(jnp.max(jnp.abs(jnp.linalg.eigvals(
+            sampled_loop_matrix(_at_speed(l, om), settings))))))
 
     def f(om):
         return float(f_one(loop, jnp.asarray(om, dtype=float)))

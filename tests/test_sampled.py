@@ -243,3 +243,100 @@ def test_cli_sampled_mode(capsys):
                  "--allow-short", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["dt"] == 5e-4 and out["solver"].startswith("sampled-data (zero-order hold), fs 2000 Hz")
+
+
+def _fixed_gain_loop(omega=50.0):
+    """Jeffcott (thesis) under u = -K x with a K that damps the whirl (not a thesis design)."""
+    plant = rotorjax.JeffcottPlant(omega=omega)
+    K = np.array([[40.0, 0.0, 20.0, 0.0], [0.0, 40.0, 0.0, 20.0]])
+    return rotorjax.ClosedLoop(plant, rotorjax.StateFeedback(K)), K
+
+
+def test_discrete_loop_vs_cont2discrete():
+    """Without delay and with true velocities the sampled non-adaptive loop is Ad - Bd K, Ad, Bd of
+    scipy.signal.cont2discrete (zoh); spectral radius vs numpy eigenvalues at three speeds."""
+    from rotorjax.analysis import sampled_loop_matrix, spectral_radius
+
+    loop, K = _fixed_gain_loop()
+    h = 1 / 5000
+    A, B = (np.asarray(m) for m in loop.plant.linearise())
+    Ad, Bd, *_ = scipy.signal.cont2discrete((A, B, np.eye(4), np.zeros((4, 2))), h, method="zoh")
+    np.testing.assert_allclose(np.asarray(sampled_loop_matrix(loop, Sampled())), Ad - Bd @ K, rtol=1e-10, atol=1e-13)
+    ws = [20.0, 50.0, 90.0]
+    ref = []
+    for w in ws:
+        Aw = np.asarray(rotorjax.JeffcottPlant(omega=w).linearise()[0])
+        Adw, Bdw, *_ = scipy.signal.cont2discrete((Aw, B, np.eye(4), np.zeros((4, 2))), h, method="zoh")
+        ref.append(np.max(np.abs(np.linalg.eigvals(Adw - Bdw @ K))))
+    np.testing.assert_allclose(spectral_radius(loop, ws, Sampled()), ref, rtol=1e-10)
+
+
+@pytest.mark.parametrize("velocity, delay", [("difference", 0), ("true", 2), ("difference", 1)])
+def test_discrete_loop_columns_are_one_step_of_the_scheme(velocity, delay):
+    """With finite-difference velocities and a delay, column j of the transition matrix is one step
+    of the numpy scheme (expm discretisation, u = -K xm, a FIFO of held commands) from unit vector j."""
+    from rotorjax.analysis import sampled_loop_matrix
+
+    loop, K = _fixed_gain_loop()
+    fs = 2000.0
+    h = 1 / fs
+    A, B = (np.asarray(m) for m in loop.plant.linearise())
+    E = scipy.linalg.expm(np.block([[A, B], [np.zeros((2, 6))]]) * h)
+    Phi, Gam = E[:4, :4], E[:4, 4:]
+    nq = 2 if velocity == "difference" else 0
+    N = 4 + nq + 2 * delay
+
+    def step(z):
+        x, q_prev, buf = z[:4], z[4:4 + nq], list(z[4 + nq:].reshape(delay, 2)) if delay else []
+        xm = x.copy()
+        if velocity == "difference":
+            xm[2:] = (x[:2] - q_prev) / h
+        u = -K @ xm
+        buf.append(u)
+        ua = buf.pop(0)
+        x1 = Phi @ x + Gam @ ua
+        parts = [x1] + ([x[:2]] if nq else []) + ([np.concatenate(buf)] if delay else [])
+        return np.concatenate(parts)
+
+    ref = np.stack([step(np.eye(N)[j]) for j in range(N)], axis=1)
+    got = np.asarray(sampled_loop_matrix(loop, Sampled(fs=fs, velocity=velocity, delay=delay)))
+    np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-12)
+
+
+def test_sampled_onset_vs_bisection_of_numpy_radius(capsys):
+    """`rotorjax stability --mode sampled`: the |z| = 1 onset of the Jeffcott PD loop (no added
+    control: Phi = e^{A h}, so |z| = e^{max Re h} and the onset is the continuous one, omega_n (1 +
+    ce/ci) to 1e-8) at 5 kHz; with a 1-sample-delay fixed gain it moves, checked by bisection of numpy
+    eigenvalue moduli of the transition matrix built from cont2discrete."""
+    import json
+
+    from rotorjax.analysis import onset_speeds
+    from rotorjax.cli import main
+
+    assert main(["stability", "jeffcott", "--omega", "0:200:41", "--mode", "sampled", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    closed = float(rotorjax.JeffcottPlant().onset_speed_closed_form())
+    assert out["mode"] == "sampled" and len(out["onset_speeds"]) == 1
+    np.testing.assert_allclose(out["onset_speeds"][0], closed, rtol=1e-8)
+    assert all(abs(r - 1) < 0.1 for r in out["spectral_radius"])
+
+    loop, K = _fixed_gain_loop()
+    s = Sampled(fs=1000.0, delay=1)
+    h = 1e-3
+    B = np.asarray(loop.plant.linearise()[1])
+
+    def radius(w):
+        Aw = np.asarray(rotorjax.JeffcottPlant(omega=w).linearise()[0])
+        Ad, Bd, *_ = scipy.signal.cont2discrete((Aw, B, np.eye(4), np.zeros((4, 2))), h, method="zoh")
+        T = np.block([[Ad, Bd], [-K, np.zeros((2, 2))]])
+        return np.max(np.abs(np.linalg.eigvals(T))) - 1.0
+
+    ws = np.linspace(0.0, 400.0, 81)
+    r = np.array([radius(w) for w in ws])
+    found = onset_speeds(loop, ws, settings=s).speeds
+    ups = np.nonzero((r[:-1] < 0) & (r[1:] >= 0))[0]
+    assert len(found) >= 1 and len(ups) >= 1
+    from scipy.optimize import brentq
+
+    ref = brentq(radius, ws[ups[0]], ws[ups[0] + 1], xtol=1e-12)
+    np.testing.assert_allclose(found[0], ref, rtol=1e-8)

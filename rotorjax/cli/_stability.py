@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis import max_real_part, onset_sensitivity, onset_speeds
+from ..analysis import growth_rate, max_real_part, onset_sensitivity, onset_speeds, spectral_radius
 from ..loop import ClosedLoop
 from ..models import get_model
 from ..params import set_params
 from ._output import check_output_file, emit
+from ._common import add_mode, sampled_settings
 from ._parsing import add_common, parse_range, parse_sets
 
 
@@ -22,7 +23,19 @@ def add_parser(sub) -> None:
                     help="d(onset speed)/d(NAME) by the implicit function theorem (repeatable)")
     sp.add_argument("--out", metavar="FILE.npz", help="write the arrays")
     sp.add_argument("--plot", metavar="FILE", help="write a PNG of max real part vs speed (or the map)")
+    add_mode(sp)
     sp.set_defaults(func=run)
+
+
+_LINEAR_ONLY = ("forcing", "sensor_bits", "noise", "seed", "current_limit")
+
+
+def _sampled(args):
+    """``--mode sampled``: the :class:`rotorjax.Sampled` of the discrete loop (fs, velocity, delay)."""
+    for name in _LINEAR_ONLY:
+        if getattr(args, name, None) is not None:
+            raise ValueError(f"--{name.replace('_', '-')} does not apply to stability (the linear, unforced loop)")
+    return sampled_settings(args, True, False)
 
 
 def run(args) -> int:
@@ -37,24 +50,39 @@ def run(args) -> int:
         if name not in spec.parameter_names() or name == "omega":
             raise ValueError(f"--sensitivity: unknown parameter {name!r} for model {spec.name}")
     preset = args.preset or spec.default_preset
+    sampled = _sampled(args)
     if args.vary:
+        if sampled is not None:
+            raise ValueError("--vary maps the continuous loop; give --mode sampled without --vary")
         return _run_map(args, spec, preset, loop, omegas)
-    mr = max_real_part(loop, omegas)
-    onset = onset_speeds(loop, omegas) if len(omegas) > 1 else None
+    if sampled is not None and args.sensitivity:
+        raise ValueError("--sensitivity is for the continuous loop; give --mode sampled without --sensitivity")
+    mr = growth_rate(loop, omegas, sampled)
+    onset = onset_speeds(loop, omegas, settings=sampled) if len(omegas) > 1 else None
     speeds = list(onset.speeds) if onset else []
     sens = {name: [onset_sensitivity(loop, name, s) for s in speeds] for name in args.sensitivity or []}
     payload = {
         "model": spec.name,
         "preset": preset,
+        "mode": args.mode,
         "omega": [float(w) for w in omegas],
-        "max_real": [float(v) for v in mr],
+        "max_real" if sampled is None else "growth_rate": [float(v) for v in mr],
         "onset_speeds": speeds,
         "onset_directions": list(onset.directions) if onset else [],
         "onset_sensitivity": sens,
     }
-    lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop"]
-    for w, v in zip(omegas, mr):
-        lines.append(f"  Omega = {w:10.4f} rad/s   max Re = {v: .6g} 1/s")
+    if sampled is None:
+        lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop"]
+        for w, v in zip(omegas, mr):
+            lines.append(f"  Omega = {w:10.4f} rad/s   max Re = {v: .6g} 1/s")
+    else:
+        rho = spectral_radius(loop, omegas, sampled)
+        payload["fs"] = float(sampled.fs)
+        payload["solver"] = sampled.describe()
+        payload["spectral_radius"] = [float(v) for v in rho]
+        lines = [f"{spec.name} ({preset}): spectral radius of the non-adaptive loop, {sampled.describe()}"]
+        for w, r, v in zip(omegas, rho, mr):
+            lines.append(f"  Omega = {w:10.4f} rad/s   max |z| = {r:.9f}   fs ln|z| = {v: .6g} 1/s")
     lines.append("onset speeds (rad/s): " + (", ".join(f"{s:.10g}" for s in speeds) if speeds else "none in range"))
     for name, vals in sens.items():
         lines.append(f"d(onset)/d({name}): " + ", ".join(f"{v:.6g}" for v in vals))
