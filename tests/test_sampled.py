@@ -340,3 +340,23 @@ def test_sampled_onset_vs_bisection_of_numpy_radius(capsys):
 
     ref = brentq(radius, ws[ups[0]], ws[ups[0] + 1], xtol=1e-12)
     np.testing.assert_allclose(found[0], ref, rtol=1e-8)
+
+
+def test_reproduce_both_modes(tmp_path, capsys):
+    """`reproduce --mode both` writes the continuous report, the sampled one and modes.json; each
+    sampled verdict is the verdict of a direct Sampled run of the scenario's loop (its own metrics)."""
+    import json
+
+    from rotorjax.cli import main
+
+    out = tmp_path / "r"
+    assert main(["reproduce", "--mode", "both", "--only", "fig6.3", "--out", str(out)]) == 0
+    capsys.readouterr()
+    modes = json.loads((out / "modes.json").read_text())
+    assert (out / "sampled" / "verdicts.json").is_file() and (out / "modes.md").is_file()
+    assert {r["preset"] for r in modes["rows"]} == {"thesis", "thesis_code"}
+    for r in modes["rows"]:
+        loop = scenarios.get("fig6.3").build(r["preset"])
+        sol = Sampled().run(loop, rotorjax.default_initial_state(loop.plant), 5.0)
+        assert r["sampled"]["verdict"] == sol.metrics.verdict
+        assert r["changes"] == (r["sampled"]["verdict"] != r["continuous"]["verdict"])

@@ -119,12 +119,14 @@ MODES = ("continuous", "sampled")
 (digital controller) loop of :mod:`rotorjax.sampled`."""
 
 
-def add_mode(sp) -> None:
-    """``--mode`` and the sampled-data options (:class:`rotorjax.Sampled`)."""
+def add_mode(sp, both: bool = False) -> None:
+    """``--mode`` and the sampled-data options (:class:`rotorjax.Sampled`); ``both``: also
+    ``--mode both`` (run each mode)."""
     g = sp.add_argument_group("sampled-data mode (the digital controller; rotorjax.sampled)")
-    g.add_argument("--mode", choices=MODES, default="continuous",
+    g.add_argument("--mode", choices=MODES + (("both",) if both else ()), default="continuous",
                    help="continuous loop (default) or sampled: the controller samples every 1/fs s, holds its "
-                   "command, updates Gp, Hp and the observer by Euler steps; the plant is propagated exactly")
+                   "command, updates Gp, Hp and the observer by Euler steps; the plant is propagated exactly"
+                   + ("; both: each, side by side" if both else ""))
     g.add_argument("--fs", type=finite_float, help="sample rate, Hz (sampled mode; default 5000, the listings')")
     g.add_argument("--velocity", choices=("true", "difference"),
                    help="sampled mode: measured velocities true (default) or backward differences of the sampled "
@@ -148,7 +150,7 @@ def sampled_settings(args, stop_at_clearance: bool, allow_short: bool):
 
     names = ("fs", "velocity", "forcing", "delay", "sensor_bits", "noise", "seed", "current_limit")
     given = [n for n in names if getattr(args, n, None) is not None]
-    if args.mode != "sampled":
+    if args.mode not in ("sampled", "both"):
         if given:
             raise ValueError(f"--{given[0].replace('_', '-')} applies to --mode sampled only")
         return None

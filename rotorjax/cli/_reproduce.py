@@ -6,7 +6,9 @@ import os
 
 from ..etd import ETDRK4
 from ..reproduce import reproduce
+from ..reproduce import write_modes
 from ..simulate import SolverSettings
+from ._common import add_mode, sampled_settings
 from ._output import Progress, emit
 
 
@@ -25,15 +27,28 @@ def add_parser(sub) -> None:
     sp.add_argument("--solver", choices=["etdrk4", "diffrax"], default="etdrk4",
                     help="etdrk4: batched fixed-step runs (default); diffrax: adaptive reference, one run at a time")
     sp.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    add_mode(sp, both=True)
     sp.set_defaults(func=run)
 
 
 def run(args) -> int:
     """Run the study, write the report into ``--out``, print a summary (text or ``--json``)."""
-    settings = ETDRK4() if args.solver == "etdrk4" else SolverSettings()
+    sampled = sampled_settings(args, True, False)
+    if args.mode == "sampled" and args.solver != "etdrk4":
+        raise ValueError("--solver chooses the continuous integrator; --mode sampled has its own")
+    continuous = ETDRK4() if args.solver == "etdrk4" else SolverSettings()
+    settings = sampled if args.mode == "sampled" else continuous
     with Progress("reproduce", "runs") as progress:
         report = reproduce(args.out, presets=args.preset, only=args.only, settings=settings, progress=progress)
     files = {k: os.path.join(args.out, k) for k in ("index.html", "index.md", "verdicts.json")}
+    modes = None
+    if args.mode == "both":
+        with Progress("reproduce (sampled)", "runs") as progress:
+            other = reproduce(os.path.join(args.out, "sampled"), presets=args.preset, only=args.only,
+                              settings=sampled, progress=progress)
+        modes = write_modes(args.out, report, other)
+        files.update({"sampled/index.html": os.path.join(args.out, "sampled", "index.html"),
+                      "modes.md": os.path.join(args.out, "modes.md"), "modes.json": os.path.join(args.out, "modes.json")})
     rows = list(report.onsets) + list(report.rows)
     payload = {
         "out": args.out,
@@ -51,6 +66,16 @@ def run(args) -> int:
         ours = r.verdict + (f" (gap at {r.gap_time:.4g} s)" if getattr(r, "gap_time", None) is not None else "")
         lines.append(f"{r.scenario:<8} {r.preset:<24} {r.thesis_verdict:<20} {ours:<34} {'yes' if r.agree else 'NO'}")
     lines.append(f"{report.n_agree} of {report.n_total} rows agree with the thesis; run time {report.run_time_s:.0f} s")
-    lines.append(f"written: {files['index.html']}, {files['index.md']}, {files['verdicts.json']}")
+    if modes is not None:
+        changed = [c for c in modes if c["changes"]]
+        payload["modes"] = {"sampled_solver": other.solver, "agree_sampled": other.n_agree,
+                            "changed": [{k: c[k] for k in ("scenario", "model", "preset")} | {
+                                "continuous": c["continuous"]["verdict"], "sampled": c["sampled"]["verdict"]}
+                                for c in changed]}
+        lines.append(f"sampled loop ({other.solver.split(';')[0]}): {other.n_agree} of {other.n_total} rows agree; "
+                     f"{len(changed)} rows change verdict (modes.md)")
+        for c in changed:
+            lines.append(f"  {c['scenario']:<8} {c['preset']:<24} {c['continuous']['verdict']} -> {c['sampled']['verdict']}")
+    lines.append("written: " + ", ".join(files.values()))
     emit(args, payload, "\n".join(lines))
     return 0

@@ -80,8 +80,9 @@ from ._render import (CAUSE_FAILS, TABLE_COLUMNS, VERDICT_NOTE, render_html, ren
                       write_report)
 from ._report import OnsetRow, Report, Row, load_report, seed_discrepancies, versions
 from ._select import onset_scenarios, select
+from ._modes import compare_modes, render_modes_markdown, write_modes
 from ._study import reproduce
 
 __all__ = ["CAUSE_FAILS", "OnsetRow", "Report", "Row", "load_report", "onset_scenarios", "reproduce", "select",
            "verdict_table_md", "render_markdown", "render_html", "write_report", "versions", "PERSISTENT_FRACTION",
-           "seed_discrepancies", "TABLE_COLUMNS", "VERDICT_NOTE"]
+           "seed_discrepancies", "TABLE_COLUMNS", "VERDICT_NOTE", "compare_modes", "render_modes_markdown", "write_modes"]
