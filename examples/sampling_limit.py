@@ -24,14 +24,16 @@ from rotorjax import Sampled, scenarios
 
 OUT = sys.argv[1] if len(sys.argv) > 1 else "sampling_limit"
 FS = (1000.0, 2000.0, 5000.0, 10000.0, 20000.0)
-DG = np.geomspace(1e2, 1e8, 25)
+DG = np.geomspace(1e2, 1e14, 37)
 T = 5.0
 
 loop = scenarios.get("fig6.3").build("thesis")
 table = []
 for fs in FS:
     res = rotorjax.sweep(loop, {"dG": DG}, t_end=T, settings=Sampled(fs=fs, velocity="difference"))
-    stable = np.asarray(res.metrics.verdict) == "stable"
+    verdicts = np.asarray(res.metrics.verdict)
+    statuses = np.asarray(res.metrics.status_name)
+    stable = verdicts == "stable"
     idx = np.nonzero(stable)[0]
     largest = None
     if idx.size:
@@ -40,10 +42,14 @@ for fs in FS:
         while run + 1 < len(DG) and stable[run + 1]:
             run += 1
         largest = float(DG[run])
-    table.append({"fs_hz": fs, "largest_stable_dG": largest,
+    above = None
+    if largest is not None and run + 1 < len(DG):
+        above = {"dG": float(DG[run + 1]), "verdict": str(verdicts[run + 1]), "status": str(statuses[run + 1])}
+    table.append({"fs_hz": fs, "largest_stable_dG": largest, "next_above": above,
                   "smallest_stable_dG": float(DG[idx[0]]) if idx.size else None,
                   "stable": stable.tolist()})
-    print(f"fs = {fs:7.0f} Hz: stable dG from {table[-1]['smallest_stable_dG']} to {largest}")
+    print(f"fs = {fs:7.0f} Hz: stable dG from {table[-1]['smallest_stable_dG']:.3g} to {largest:.3g}; "
+          f"next above: {above}")
 
 with open(OUT + ".json", "w") as f:
     json.dump({"scenario": "fig6.3", "preset": "thesis", "t_end_s": T, "dG": DG.tolist(), "table": table}, f, indent=1)
