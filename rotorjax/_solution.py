@@ -96,6 +96,14 @@ class AbstractIntegrator(eqx.Module):
     def describe(self) -> str:
         """One line for reports: the method and its settings."""
 
+    def refined(self):
+        """The same integrator with its discretisation halved, for a check that a result does
+        not depend on it (tuning), or None where there is nothing to refine (adaptive steps;
+        the sampled-data loop, whose sample interval is part of the physics). Fixed-step
+        integrators also take ``run(..., outputs=f, checkpoint=bool)``: per-step samples of
+        ``f(t, x, c)`` into :attr:`Solution.outputs` and ``jax.checkpoint`` per bin."""
+        return None
+
 
 def no_value(like):
     """A NaN of ``like``'s dtype (a field a solution of this integrator does not have)."""

@@ -163,9 +163,15 @@ class ETDRK4(AbstractIntegrator):
 
     batched: ClassVar[bool] = True
 
-    def run(self, loop, x0, t_end: float, save_series: bool = False) -> Solution:
-        """:func:`rotorjax.etd.run` with these settings."""
-        return run(loop, x0, t_end, self, save_series)
+    def run(self, loop, x0, t_end: float, save_series: bool = False, *, outputs=None,
+            checkpoint: bool = False) -> Solution:
+        """:func:`rotorjax.etd.run` with these settings (``outputs``, ``checkpoint`` as there)."""
+        return run(loop, x0, t_end, self, save_series, outputs=outputs, checkpoint=checkpoint)
+
+    def refined(self) -> "ETDRK4":
+        """The same settings at half the step (tuning's discretisation check)."""
+        return ETDRK4(dt=self.dt / 2, stop_at_clearance=self.stop_at_clearance, allow_short=self.allow_short,
+                      max_step_error=self.max_step_error)
 
     def describe(self) -> str:
         """``"ETDRK4, fixed step ... ms"`` and the step guard's bound."""

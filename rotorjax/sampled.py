@@ -121,12 +121,18 @@ class Sampled(AbstractIntegrator):
         return 1.0 / float(self.fs)
 
     @property
+    def dt(self) -> float:
+        """The sample interval, s (the interval of :attr:`Solution.outputs`; as ``ETDRK4.dt``)."""
+        return self.h
+
+    @property
     def samples_per_bin(self) -> int:
         return int(round(BIN * float(self.fs)))
 
-    def run(self, loop, x0, t_end: float, save_series: bool = False) -> Solution:
-        """:func:`run` with these settings."""
-        return run(loop, x0, t_end, self, save_series)
+    def run(self, loop, x0, t_end: float, save_series: bool = False, *, outputs=None,
+            checkpoint: bool = False) -> Solution:
+        """:func:`run` with these settings (``outputs``, ``checkpoint`` as there)."""
+        return run(loop, x0, t_end, self, save_series, outputs=outputs, checkpoint=checkpoint)
 
     def describe(self) -> str:
         """``"sampled-data, fs ... Hz, ..."`` with every option that is not its default."""
@@ -166,7 +172,8 @@ def discretise(plant, h: float):
     return E[:n, :n], E[:n, n:n + m], E[:n, n + m:n + m + 2], E[:n, n + m + 2:]
 
 
-def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool = False) -> Solution:
+def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool = False, *,
+        outputs=None, checkpoint: bool = False) -> Solution:
     """Run ``loop`` from ``x0`` over ``[0, t_end]`` as a sampled-data loop (module docstring).
 
     Parameters
@@ -176,11 +183,16 @@ def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool
     t_end : s, a whole multiple of the metrics' bin 0.05 s (static).
     settings : :class:`Sampled`.
     save_series : also return the displacements at every sample.
+    outputs : optional ``outputs(t, x, c) -> pytree``, sampled after every sample into
+        :attr:`Solution.outputs` (leading axis N + 1; held after a stop), as
+        :func:`rotorjax.etd.run` (``loop`` already prepared).
+    checkpoint : ``jax.checkpoint`` per 0.05 s bin (reverse mode stores O(bins)).
 
     Returns
     -------
     :class:`rotorjax.Solution` (``dt_suggested`` and ``step_error`` NaN: the propagation is
-    exact). Pure and traceable (``jax.vmap`` over grids, ``jax.grad``).
+    exact; ``t_stop`` the gap crossing interpolated inside its sample, or ``t_end``). Pure and
+    traceable (``jax.vmap`` over grids, ``jax.grad``).
     """
     check_positive("t_end", t_end)
     check_finite("initial state x0", x0)
@@ -231,8 +243,11 @@ def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool
     disp0 = plant.displacements(x)
     acc0 = MetricsAccumulator.start(disp0, spb, h, w, plant.clearance)
 
+    def sample(t, x, c):
+        return None if outputs is None else outputs(t, x, c)
+
     def advance(carry):
-        k, x, c, acc, q_prev, ubuf, stopped, bad = carry
+        k, x, c, acc, q_prev, ubuf, out, t_stop, stopped, bad = carry
         t = k.astype(x.dtype) * h
         xm, q = measure(k, x, q_prev)
         u = limit(ctrl.output(t, c, xm, plant))
@@ -251,28 +266,43 @@ def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool
         for leaf in jax.tree.leaves(c1):
             finite = finite & jnp.all(jnp.isfinite(leaf))
         if settings.stop_at_clearance:
-            x1, c1, hit, _ = onto_gap(plant, x, c, x1, c1)
+            x1, c1, hit, frac = onto_gap(plant, x, c, x1, c1)
         else:
-            hit = jnp.asarray(False)
+            hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
         active = ~(stopped | bad)
         take = active & finite
         x1, c1, q1, ubuf1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), (x1, c1, q, ubuf1),
                                          (x, c, q_prev, ubuf))
         d1 = plant.displacements(x1)
         acc1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), acc.update(k + 1, d1), acc)
+        out1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), sample(t + h, x1, c1), out)
+        t_stop1 = jnp.where(take & hit, t + frac * h, t_stop)
         k1 = jnp.where(take, k + 1, k)
-        return (k1, x1, c1, acc1, q1, ubuf1, stopped | (take & hit), bad | (active & ~finite)), d1
+        return ((k1, x1, c1, acc1, q1, ubuf1, out1, t_stop1, stopped | (take & hit), bad | (active & ~finite)),
+                ((d1 if save_series else None), out1))
 
     false = jnp.asarray(False)
     ubuf0 = jnp.zeros((settings.delay, m), dtype=x.dtype)
-    carry0 = (jnp.asarray(0), x, c, acc0, x[pos], ubuf0, false, false)
+    out0 = sample(jnp.zeros((), dtype=x.dtype), x, c)
+    carry0 = (jnp.asarray(0), x, c, acc0, x[pos], ubuf0, out0, jnp.asarray(n_samples * h, dtype=x.dtype), false,
+              false)
+
+    def steps(cr):
+        return jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
+
+    if checkpoint:
+        steps = jax.checkpoint(steps)
 
     def one_bin(cr, _):
-        cr, ds = jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
-        return (*cr[:3], cr[3].close_bin(), *cr[4:]), (ds if save_series else None)
+        cr, ys = steps(cr)
+        return (*cr[:3], cr[3].close_bin(), *cr[4:]), ys
 
-    carry, ds = jax.lax.scan(one_bin, carry0, None, length=n_samples // spb)
-    k, x, c, acc, _, _, stopped, bad = carry
+    carry, (ds, outs) = jax.lax.scan(one_bin, carry0, None, length=n_samples // spb)
+    k, x, c, acc, _, _, _, t_stop, stopped, bad = carry
+    sampled = None
+    if outputs is not None:
+        sampled = jax.tree.map(lambda a0, a: jnp.concatenate([a0[None], a.reshape(-1, *a.shape[2:])], axis=0),
+                               out0, outs)
     metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=False)
     ts = valid = series = None
     if save_series:
@@ -283,5 +313,5 @@ def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool
     return Solution(
         metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k,
         dt_suggested=nan, step_error=nan, displacements=series, ts=ts, valid=valid,
-        labels=plant.displacement_labels,
+        outputs=sampled, t_stop=t_stop, labels=plant.displacement_labels,
     )

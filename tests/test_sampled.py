@@ -360,3 +360,32 @@ def test_reproduce_both_modes(tmp_path, capsys):
         sol = Sampled().run(loop, rotorjax.default_initial_state(loop.plant), 5.0)
         assert r["sampled"]["verdict"] == sol.metrics.verdict
         assert r["changes"] == (r["sampled"]["verdict"] != r["continuous"]["verdict"])
+
+
+def test_tuning_objective_in_sampled_mode_vs_central_difference(capsys):
+    """The tuning objective through the sampled-data loop (tuning.trajectory with Sampled): its
+    jax.grad in dG vs a central difference; `tune --mode sampled` runs with no step refinement
+    (the sample interval is physics) and its forward check is a sampled run."""
+    import json
+
+    from rotorjax.cli import main
+    from rotorjax.tuning import Objective, objective_terms
+
+    loop, _ = _jeffcott()
+    x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
+    s = Sampled(allow_short=True)
+
+    def J(dG):
+        return objective_terms(rotorjax.set_params(loop, {"dG": dG}, validate=False), x0, T, s, Objective())["total"]
+
+    dG = float(loop.controller.dG)
+    g = float(jax.jit(jax.grad(J))(dG))
+    eps = 1e-4 * dG
+    fd = (float(jax.jit(J)(dG + eps)) - float(jax.jit(J)(dG - eps))) / (2 * eps)
+    assert abs(g) > 0
+    np.testing.assert_allclose(g, fd, rtol=1e-5)
+    assert main(["tune", "jeffcott", "--omega", "50", "--steps", "1", "--t-end", "0.1", "--mode", "sampled",
+                 "--allow-short", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["loss_check_half_dt"] is None and out["solver"].startswith("sampled-data")
+    assert out["dt"] == pytest.approx(2e-4)

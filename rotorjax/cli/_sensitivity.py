@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..etd import ETDRK4
 from ..tuning import METRICS, sensitivity, tunable_names
-from ._common import build_loop, initial_state, shown, t_end_or_default
+from ._common import add_mode, build_loop, initial_state, sampled_settings, shown, t_end_or_default
 from ._output import emit
 from ._parsing import X0_HELP, add_common, finite_float, parse_names, parse_range
 
@@ -29,6 +29,7 @@ def add_parser(sub) -> None:
     sp.add_argument("--speeds", metavar="START:STOP:N", help="speed grid bracketing the onset (metric onset_speed)")
     sp.add_argument("--x0", help=X0_HELP)
     sp.add_argument("--no-stop", action="store_true", help="do not freeze the run at the air gap")
+    add_mode(sp)
     sp.set_defaults(func=run)
 
 
@@ -45,14 +46,14 @@ def run(args) -> int:
     t_end = t_end_or_default(args, scenario)
     omegas = parse_range(args.speeds, "--speeds") if args.speeds else None
     x0 = initial_state(args, loop.plant)
-    res = sensitivity(loop, args.metric, names, x0=x0, t_end=float(t_end),
-                      settings=ETDRK4(stop_at_clearance=not args.no_stop), omegas=omegas)
+    settings = sampled_settings(args, not args.no_stop, False) or ETDRK4(stop_at_clearance=not args.no_stop)
+    res = sensitivity(loop, args.metric, names, x0=x0, t_end=float(t_end), settings=settings, omegas=omegas)
     units = {p.name: p.unit for p in type(loop.plant).PARAMETERS}
     scale = {n: (spec.adr_scale(n) if n in ("dG", "dH") else 1.0) for n in names}
     # d metric / d (value in CLI units) = d metric / d (stored value) * scale
     deriv = {n: ([v * scale[n] for v in d] if isinstance(d, list) else d * scale[n]) for n, d in res.derivatives.items()}
     payload = {"model": spec.name, "preset": args.preset or spec.default_preset,
-               "scenario": scenario.name if scenario else None, "metric": args.metric,
+               "scenario": scenario.name if scenario else None, "metric": args.metric, "solver": settings.describe(),
                "metric_definition": METRICS[args.metric], "t_end": t_end, "value": res.value,
                "derivatives": deriv, "parameter_units": {n: units.get(n, "thesis units (as simulate)") for n in names}}
 

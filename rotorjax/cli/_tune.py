@@ -14,7 +14,8 @@ from ..params import set_params
 from ..plotting import plot_loss_history
 from ..tuning import (DEFAULT_CURRENT_PENALTY, DEFAULT_EFFORT_WEIGHT, DEFAULT_TOUCHDOWN_WEIGHT, OBSERVER_POLES,
                       Objective, bias_current, grid_start, set_tunable, summarize, tunable_names, tune)
-from ._common import add_allow_short, check_t_end, initial_state, refuse_set_and_option, shown, status_notes
+from ._common import (add_allow_short, add_mode, check_t_end, initial_state, refuse_set_and_option, sampled_settings,
+                      shown, status_notes)
 from ._output import emit
 from ._parsing import OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list, parse_names, parse_scan, parse_sets
 
@@ -57,6 +58,7 @@ def add_parser(sub) -> None:
                          "values, evaluated in one vmapped program, instead of the thesis' value")
     sp.add_argument("--x0", help=X0_HELP)
     add_allow_short(sp)
+    add_mode(sp)
     sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")
     sp.set_defaults(func=run)
 
@@ -109,18 +111,23 @@ def run(args) -> int:
     objective = Objective(effort_weight=args.effort_weight, current_max=current_max,
                           current_penalty=args.current_penalty, checkpoint=args.checkpoint,
                           growth_weight=args.growth_weight, touchdown_weight=args.touchdown_weight)
+    sampled = sampled_settings(args, True, False)
+    settings = ETDRK4() if sampled is None else sampled
     scan = None
     if args.scan:
         name, grid = parse_scan(args.scan)
         if name not in names:
             raise ValueError(f"--scan: {name} is not among the tuned parameters ({', '.join(names)})")
-        scan = grid_start(loops, name, np.asarray(grid) * spec.adr_scale(name), x0, t_end, objective=objective)
+        scan = grid_start(loops, name, np.asarray(grid) * spec.adr_scale(name), x0, t_end, settings=settings,
+                          objective=objective)
     res = tune(loops, names, x0=x0, t_end=tuple(horizons) if len(horizons) > 1 else t_end, steps=args.steps,
-               learning_rate=args.learning_rate, start=None if scan is None else {scan.name: scan.best},
+               learning_rate=args.learning_rate, settings=settings,
+               start=None if scan is None else {scan.name: scan.best},
                **dataclasses.asdict(objective))
     points = [(w, u) for w in omegas for u in imbalances]  # the order of `loops`
     # the step tuning ended with (after its discretisation check)
-    fine = ETDRK4(dt=res.dt, allow_short=args.allow_short)
+    fine = (ETDRK4(dt=res.dt, allow_short=args.allow_short) if sampled is None
+            else sampled_settings(args, True, args.allow_short))
     checks = [(summarize(lp, x0, t_end, fine, res.objective),
                summarize(set_tunable(lp, res.tuned), x0, t_end, fine, res.objective)) for lp in loops]
 
@@ -145,6 +152,7 @@ def run(args) -> int:
                                                    "values": (scan.values / spec.adr_scale(scan.name)).tolist(),
                                                    "losses": [v if np.isfinite(v) else None for v in scan.losses.tolist()]},
                "loss_history": res.history.tolist(), "dt": res.dt, "loss_check_half_dt": res.loss_check,
+               "solver": fine.describe(),
                # forward ETDRK4 runs over t_end per operating point (omega-major, as in the lists above)
                "check": [{"omega": w, **({} if u is None else {"imbalance": u}),
                           "initial": a.as_dict(), "tuned": b.as_dict()}
@@ -164,8 +172,11 @@ def run(args) -> int:
     for key in ("displacement", "effort", "penalty", "touchdown") + (("growth",) if obj.growth_weight > 0 else ()):
         lines.append(f"  {'J ' + key:<16} {res.terms_initial[key]:14.6g} {res.terms_tuned[key]:14.6g}")
     lines.append(f"  {'loss J':<16} {res.loss_initial:14.6g} {res.loss_tuned:14.6g}")
-    lines.append(f"  (ETDRK4 step {res.dt * 1e3:g} ms; the tuned loss at half that step: {res.loss_check:.6g})")
-    lines.append(f"forward check (ETDRK4, {t_end:g} s) per operating point, thesis -> tuned:")
+    if res.loss_check is not None:
+        lines.append(f"  (ETDRK4 step {res.dt * 1e3:g} ms; the tuned loss at half that step: {res.loss_check:.6g})")
+    else:
+        lines.append(f"  ({fine.describe()})")
+    lines.append(f"forward check ({fine.describe()}, {t_end:g} s) per operating point, thesis -> tuned:")
 
     def settle(r):
         """Settling time to the synchronous orbit, as shown."""

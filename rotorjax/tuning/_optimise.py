@@ -224,7 +224,10 @@ def tune(
                 current = best_settings  # keep the last finite level and its step
                 break
             best, best_settings, point = trial, current, trial[1]
-            finer = etd.ETDRK4(dt=float(current.dt) / 2, stop_at_clearance=current.stop_at_clearance)
+            finer = current.refined()
+            if finer is None:  # nothing to refine (the sampled-data loop): no discretisation check
+                check = None
+                break
             check = value(point, finer, horizon)[0]
             if abs(best[0] - check) <= refine_tol * abs(check) or level == int(max_refinements):
                 break

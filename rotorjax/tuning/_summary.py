@@ -22,7 +22,7 @@ def _forward(loop, x0, t_end: float, settings: etd.ETDRK4, objective: Objective)
     def outputs(t, x, c):
         return control_current(plant, prepared.controller.output(t, c, x, plant))
 
-    res = etd.run(loop, x0, t_end, settings, save_series=True, outputs=outputs)
+    res = settings.run(loop, x0, t_end, True, outputs=outputs)
     disp, cur, t_stop = res.displacements, res.outputs, res.t_stop
     n = res.displacements.shape[0]
     ts = jnp.arange(n) * float(settings.dt)
