@@ -87,3 +87,24 @@ for model, preset, (w0, w1) in CASES:
               f"rel. error vs numpy bisection {abs(w_on - 0.5 * (lo + hi)) / w_on:.1e}")
     else:
         print("  no onset in the range")
+
+# ---- a 2-D map: the hub over speed x cH, every row's onset refined (rotorjax.analysis.onset_map) ----
+NW, NV = (int(sys.argv[2]), int(sys.argv[3])) if len(sys.argv) > 3 else (2001, 1000)
+from rotorjax.analysis import onset_map  # noqa: E402
+from rotorjax.params import set_params  # noqa: E402
+
+hub = ClosedLoop(get_model("flexhub").make_plant("thesis"))
+ws = np.linspace(0.0, 200.0, NW)
+cs = np.linspace(1.0, 20.0, NV)
+t_map = _timing.median_time(lambda: onset_map(hub, "cH", cs, ws).max_real, 3, warmup=True)
+m = onset_map(hub, "cH", cs, ws)
+per = max(1, 200_000 // NW)
+stacks = [np.asarray(jax.vmap(lambda c: rotorjax.closed_loop_matrices(set_params(hub, {"cH": c}, validate=False), ws))(
+    np.asarray(cs[i:i + per]))) for i in range(0, NV, per)]  # the same matrices, built once (not timed)
+t_np_map = _timing.median_time(lambda: [np.linalg.eigvals(s).real.max(axis=-1) for s in stacks], 3)
+g_np = np.concatenate([np.linalg.eigvals(s).real.max(axis=-1) for s in stacks], axis=0).T
+n_on = sum(len(o) for o in m.onsets)
+print(f"map flexhub (thesis) over {NW} speeds x {NV} values of cH ({NW * NV} matrices):")
+print(f"  rotorjax onset_map (grid + all {n_on} onsets refined to 1e-8) {t_map:8.2f} s")
+print(f"  numpy eigvals of the same matrices, batched            {t_np_map:8.2f} s  "
+      f"(rotorjax / numpy throughput {t_np_map / t_map:.2f} x; max |diff| {np.max(np.abs(m.max_real - g_np)):.1e} 1/s)")

@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .loop import ClosedLoop
+from .params import set_params
 from .plants._params import MAX_SPEED
 
 
@@ -246,6 +247,104 @@ def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 
             dirs.append(1 if g[i + 1] > 0 else -1)
             evals.append(k)
     return OnsetResult(tuple(speeds), tuple(dirs), tuple(evals))
+
+
+@dataclass(frozen=True)
+class OnsetMap:
+    """A stability map and its onset curve (:func:`onset_map`).
+
+    ``omegas`` (n,) rad/s; ``values`` (M,) of the varied parameter; ``max_real`` (n, M) 1/s;
+    ``onsets``: per value, the ascending speeds (rad/s) where the largest real part changes
+    sign, refined to ``rtol``; ``directions``: +1 (becomes unstable with rising speed) or -1.
+    """
+
+    name: str
+    omegas: np.ndarray
+    values: np.ndarray
+    max_real: np.ndarray
+    onsets: tuple
+    directions: tuple
+
+
+def _map_fn(loop, name):
+    def g(omega, value):
+        lp = set_params(_at_speed(loop, omega), {name: value}, validate=False)
+        return jnp.max(jnp.real(jnp.linalg.eigvals(lp.linear_matrix())))
+
+    return g
+
+
+@eqx.filter_jit
+def _grid_growth(loop, name, omegas, values):
+    g = _map_fn(loop, name)
+    return jax.vmap(lambda v: jax.vmap(lambda w: g(w, v))(omegas))(values)  # (M, n)
+
+
+@eqx.filter_jit
+def _bisect(loop, name, lo, hi, glo, vals, iterations):
+    """All brackets at once: ``iterations`` bisection steps of every ``[lo, hi]`` (K,)."""
+    g = jax.vmap(_map_fn(loop, name))
+
+    def body(_, carry):
+        lo, hi, glo = carry
+        mid = 0.5 * (lo + hi)
+        gm = g(mid, vals)
+        same = jnp.sign(gm) == jnp.sign(glo)  # the root is in [mid, hi]
+        return jnp.where(same, mid, lo), jnp.where(same, hi, mid), jnp.where(same, gm, glo)
+
+    lo, hi, _ = jax.lax.fori_loop(0, iterations, body, (lo, hi, glo))
+    return 0.5 * (lo + hi)
+
+
+def onset_map(loop: ClosedLoop, name: str, values, omegas, rtol: float = 1e-8, chunk: int = 200_000) -> OnsetMap:
+    """Largest real part of the non-adaptive loop over speed x one parameter, and every onset.
+
+    Parameters
+    ----------
+    loop : the loop (``plant.omega`` and the parameter ``name`` are replaced).
+    name : a plant parameter (:func:`rotorjax.set_params` name), not ``omega``.
+    values : (M,) values of ``name``, in its unit. omegas : (n,) ascending speeds, rad/s.
+    rtol : relative tolerance of each onset speed (absolute ``rtol * max(omegas)`` near 0).
+    chunk : matrices per compiled evaluation of the grid (memory bound).
+
+    The grid is evaluated in compiled batches; every sign change of every row is then
+    bracketed by its two grid speeds and all brackets are refined at once by bisection in
+    one compiled program (``ceil(log2(width / tol))`` steps, each one batched eigenvalue
+    evaluation of all brackets). A crossing between two grid points is found; two
+    crossings between the same pair of grid points are not (use a finer grid).
+    """
+    w = _check_speeds(omegas)
+    vals = np.asarray(values, dtype=float).reshape(-1)
+    if vals.size == 0 or not np.all(np.isfinite(vals)):
+        raise ValueError(f"onset_map: values of {name} must be a non-empty finite grid")
+    if name == "omega":
+        raise ValueError("onset_map: vary a parameter other than omega (the speed axis)")
+    per = max(1, int(chunk) // max(1, w.size))
+    rows = [np.asarray(_grid_growth(loop, name, jnp.asarray(w), jnp.asarray(vals[i:i + per])))
+            for i in range(0, vals.size, per)]
+    g = np.concatenate(rows, axis=0).T  # (n, M)
+    s = np.sign(g)
+    cross = (s[:-1] * s[1:] < 0)  # (n - 1, M)
+    i_idx, j_idx = np.nonzero(cross)
+    exact_i, exact_j = np.nonzero(g[:-1] == 0.0)
+    onsets = [[] for _ in range(vals.size)]
+    dirs = [[] for _ in range(vals.size)]
+    for i, j in zip(exact_i, exact_j):
+        onsets[j].append(float(w[i]))
+        dirs[j].append(int(np.sign(g[i + 1, j])) or 1)
+    if i_idx.size:
+        lo, hi = w[i_idx], w[i_idx + 1]
+        tol = np.where(lo > 0, rtol * lo, rtol * hi)  # relative to the smallest speed the root can be
+        iterations = int(np.ceil(np.log2(np.max((hi - lo) / tol)))) + 1
+        roots = np.asarray(_bisect(loop, name, jnp.asarray(lo), jnp.asarray(hi), jnp.asarray(g[i_idx, j_idx]),
+                                   jnp.asarray(vals[j_idx]), iterations))
+        for r, i, j in zip(roots, i_idx, j_idx):
+            onsets[j].append(float(r))
+            dirs[j].append(1 if g[i + 1, j] > 0 else -1)
+    order = [np.argsort(o) for o in onsets]
+    onsets = tuple(tuple(np.asarray(o)[k].tolist()) for o, k in zip(onsets, order))
+    dirs = tuple(tuple(np.asarray(d, dtype=int)[k].tolist()) for d, k in zip(dirs, order))
+    return OnsetMap(name, w, vals, g, onsets, dirs)
 
 
 @dataclass(frozen=True)

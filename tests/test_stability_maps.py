@@ -90,3 +90,44 @@ def test_cli_campbell_vs_numpy_eigenvalues(capsys):
         np.testing.assert_allclose(f[i], ref, rtol=1e-7, err_msg=str(om))
     # gyroscopic splitting: the forward branch above the backward one, both around the rest value
     assert f[1, 0] < f[0, 0] < f[1, 1] and out["whirl"][1][:2] == ["backward", "forward"]
+
+
+def test_onset_map_vs_numpy_brentq(capsys):
+    """onset_map (all rows' brackets refined at once) vs scipy brentq on numpy eigenvalues of the hub's
+    own A(Omega, cH), row by row (1e-8 relative); the map's values vs numpy eigvals; the CLI's
+    --vary --sensitivity vs a central difference of those brentq onsets in kH."""
+    import json
+
+    import equinox as eqx
+    from scipy.optimize import brentq
+
+    from rotorjax import ClosedLoop, get_model
+    from rotorjax.analysis import onset_map
+    from rotorjax.cli import main
+
+    plant = get_model("flexhub").make_plant("thesis")
+    ws = np.linspace(0.0, 200.0, 101)
+    cs = np.array([2.0, 5.0, 10.0, 20.0])
+
+    def max_re(w, c, kH=None):
+        p = eqx.tree_at(lambda q: (q.omega, q.cH), plant, (w, c))
+        if kH is not None:
+            p = eqx.tree_at(lambda q: q.kH, p, kH)
+        return np.max(np.linalg.eigvals(np.asarray(p.linearise()[0])).real)
+
+    def first_onset(c, kH=None):
+        g = [max_re(w, c, kH) for w in ws]
+        i = next(k for k in range(len(ws) - 1) if g[k] < 0 <= g[k + 1])
+        return brentq(lambda w: max_re(w, c, kH), ws[i], ws[i + 1], xtol=1e-13, rtol=1e-14)
+
+    m = onset_map(ClosedLoop(plant), "cH", cs, ws)
+    for j, c in enumerate(cs):
+        np.testing.assert_allclose(m.max_real[::25, j], [max_re(w, c) for w in ws[::25]], rtol=1e-9, atol=1e-9)
+        assert len(m.onsets[j]) == 1 and m.directions[j] == (1,)
+        np.testing.assert_allclose(m.onsets[j][0], first_onset(c), rtol=1e-8)
+    assert main(["stability", "flexhub", "--omega", "0:200:101", "--vary", "cH=10:20:2", "--sensitivity", "kH",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    kH = float(plant.kH)
+    fd = (first_onset(10.0, kH * (1 + 1e-5)) - first_onset(10.0, kH * (1 - 1e-5))) / (2e-5 * kH)
+    np.testing.assert_allclose(out["onset_sensitivity"]["kH"][0][0], fd, rtol=1e-4)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis import growth_rate, max_real_part, onset_sensitivity, onset_speeds, spectral_radius
+from ..analysis import growth_rate, onset_map, onset_sensitivity, onset_speeds, spectral_radius
 from ..loop import ClosedLoop
 from ..models import get_model
 from ..params import set_params
@@ -103,17 +103,20 @@ def _run_map(args, spec, preset, loop, omegas) -> int:
     if not sep or name not in spec.parameter_names() or name == "omega":
         raise ValueError(f"--vary expects NAME=START:STOP:M with a parameter of {spec.name}, got {args.vary!r}")
     values = parse_range(rng, f"--vary {name}")
-    loops = [set_params(loop, {name: v}) for v in values]
     for v in (values.min(), values.max()):
         spec.make_plant(args.preset, {**parse_sets(args.set), name: v})  # validates
-    mr = np.stack([max_real_part(lp, omegas) for lp in loops], axis=1)  # (n_omega, M)
-    onsets = [list(onset_speeds(lp, omegas).speeds) if len(omegas) > 1 else [] for lp in loops]
+    m = onset_map(loop, name, values, omegas)  # every row's onsets refined at once
+    mr = m.max_real
+    onsets = [list(o) for o in m.onsets] if len(omegas) > 1 else [[] for _ in values]
+    sens = {p: [[onset_sensitivity(set_params(loop, {name: v}), p, s) for s in o] for v, o in zip(values, onsets)]
+            for p in args.sensitivity or []}
     payload = {"model": spec.name, "preset": preset, "omega": omegas.tolist(),
                "vary": {"name": name, "values": values.tolist()},
-               "max_real": mr.tolist(), "onset_speeds": onsets}
+               "max_real": mr.tolist(), "onset_speeds": onsets, "onset_sensitivity": sens}
     lines = [f"{spec.name} ({preset}): onset speeds over {name}"]
-    for v, o in zip(values, onsets):
-        lines.append(f"  {name} = {v:12.6g}   onset (rad/s): " + (", ".join(f"{s:.10g}" for s in o) or "none in range"))
+    for k, (v, o) in enumerate(zip(values, onsets)):
+        lines.append(f"  {name} = {v:12.6g}   onset (rad/s): " + (", ".join(f"{s:.10g}" for s in o) or "none in range")
+                     + "".join(f"   d/d{p}: " + ", ".join(f"{x:.6g}" for x in sens[p][k]) for p in sens))
     emit(args, payload, "\n".join(lines))
     if args.out:
         np.savez(args.out, omega=omegas, **{name: values}, max_real=mr)
