@@ -43,6 +43,7 @@ from .simulate import SimulationResult, SolverSettings, default_initial_state, s
 from ._solution import AbstractIntegrator, Solution
 from .etd import ETDRK4, ETDResult
 from .sampled import Sampled
+from .interop import to_statespace
 from .sweep import grid_points, run_points, sweep
 from . import reproduce, tuning  # noqa: E402  (submodules: rotorjax.tuning.tune, rotorjax.reproduce.reproduce)
 from .tuning import sensitivity, tune
