@@ -17,15 +17,14 @@ import time
 
 import jax
 import numpy as np
-from scipy.integrate import solve_ivp
 
+from _baselines import listing_run
 from _timing import median_time
 import rotorjax
 from rotorjax import ETDRK4, Sampled, scenarios
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 10000
 T = 5.0
-C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
 
 base = scenarios.get("fig6.3").build("thesis")
 grid = {"omega": np.linspace(30.0, 70.0, N)}
@@ -41,30 +40,6 @@ for name, settings in (("sampled", Sampled(fs=5000.0, velocity="difference")), (
     jax.block_until_ready(sweep(settings))
     first = time.perf_counter() - t
     out[name] = (median_time(lambda s=settings: sweep(s), repeats=3), first)
-
-
-def listing_run(w, t_end):
-    """jeff1.m's scheme for fig6.3 (dG = 5000, ci = 60, no PD loop, no imbalance)."""
-    A = np.asarray(rotorjax.JeffcottPlant(omega=w).linearise()[0])
-    dt, dG = 1 / 5000, 5000.0
-    q = np.array([0.5e-3, -1.2e-3, 0.0, 0.0])
-    Gp, u, v_ode = np.zeros((2, 2)), np.zeros(2), np.zeros(2)
-    for k in range(int(round(t_end / dt))):
-        old = q[:2].copy()
-        q[2:] = v_ode
-
-        def rhs(t, z, u=u):
-            dz = A @ z
-            dz[2:] += u
-            return dz
-
-        q = solve_ivp(rhs, (k * dt, (k + 1) * dt), q).y[:, -1]
-        v_ode = q[2:].copy()
-        q[2:] = (q[:2] - old) / dt
-        ey = C @ q
-        Gp = Gp - np.outer(ey, ey) * dt * dG
-        u = Gp @ ey
-    return q
 
 
 T_LIST = 0.5

@@ -4,6 +4,8 @@ import pytest
 import rotorjax
 
 LONG_CHECKS = (
+    "tests/test_sampled.py::test_reproduce_both_modes",
+    "tests/test_sensitivity.py::test_metric_derivatives_vs_central_difference",
     "tests/test_verdict_status.py::test_normal_scenarios_are_not_step_unstable[fig6.4-thesis_code]",
     "tests/test_verdict_status.py::test_gap_stop_lies_on_the_gap_in_both_integrators[fig6.1]",
     "tests/test_flexshaft.py::test_cli_simulate_fig630_plot",

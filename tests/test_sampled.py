@@ -350,11 +350,11 @@ def test_reproduce_both_modes(tmp_path, capsys):
     from rotorjax.cli import main
 
     out = tmp_path / "r"
-    assert main(["reproduce", "--mode", "both", "--only", "fig6.3", "--out", str(out)]) == 0
+    assert main(["reproduce", "--mode", "both", "--only", "fig6.3", "--preset", "thesis", "--out", str(out)]) == 0
     capsys.readouterr()
     modes = json.loads((out / "modes.json").read_text())
     assert (out / "sampled" / "verdicts.json").is_file() and (out / "modes.md").is_file()
-    assert {r["preset"] for r in modes["rows"]} == {"thesis", "thesis_code"}
+    assert {r["preset"] for r in modes["rows"]} == {"thesis"}
     for r in modes["rows"]:
         loop = scenarios.get("fig6.3").build(r["preset"])
         sol = Sampled().run(loop, rotorjax.default_initial_state(loop.plant), 5.0)

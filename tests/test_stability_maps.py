@@ -7,6 +7,7 @@ eigenvalues of the thesis shaft's gyroscopic state matrix for the Campbell diagr
 
 import json
 
+import jax
 import numpy as np
 import scipy.linalg
 
@@ -109,11 +110,11 @@ def test_onset_map_vs_numpy_brentq(capsys):
     ws = np.linspace(0.0, 200.0, 101)
     cs = np.array([2.0, 5.0, 10.0, 20.0])
 
+    matrix = jax.jit(lambda w, c, kH: eqx.tree_at(lambda q: (q.omega, q.cH, q.kH), plant, (w, c, kH)).linearise()[0])
+
     def max_re(w, c, kH=None):
-        p = eqx.tree_at(lambda q: (q.omega, q.cH), plant, (w, c))
-        if kH is not None:
-            p = eqx.tree_at(lambda q: q.kH, p, kH)
-        return np.max(np.linalg.eigvals(np.asarray(p.linearise()[0])).real)
+        A = np.asarray(matrix(float(w), float(c), float(plant.kH) if kH is None else float(kH)))
+        return np.max(np.linalg.eigvals(A).real)
 
     def first_onset(c, kH=None):
         g = [max_re(w, c, kH) for w in ws]
