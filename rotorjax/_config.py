@@ -4,6 +4,11 @@ Displacements are micrometres and adaptation weights reach 1e9, so single
 precision (error floor near 6e-6, see SOLVER_NOTES) is not good enough.
 Importing :mod:`rotorjax` sets ``jax_enable_x64``; set the environment variable
 ``ROTORJAX_NO_X64=1`` to leave JAX's default alone (not recommended).
+
+:func:`use_compilation_cache` (called by the command line) turns on JAX's persistent
+compilation cache in ``$ROTORJAX_CACHE_DIR`` (default ``~/.cache/rotorjax/jax``), so a
+repeated command reuses the compiled programs of the last one; ``ROTORJAX_NO_CACHE=1``
+turns it off.
 """
 
 import os
@@ -12,3 +17,27 @@ import jax
 
 if os.environ.get("ROTORJAX_NO_X64", "") != "1":
     jax.config.update("jax_enable_x64", True)
+
+
+def cache_dir() -> str | None:
+    """The persistent compilation cache folder, or None when ``ROTORJAX_NO_CACHE=1``."""
+    if os.environ.get("ROTORJAX_NO_CACHE", "") == "1":
+        return None
+    default = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+                           "rotorjax", "jax")
+    return os.environ.get("ROTORJAX_CACHE_DIR") or default
+
+
+def use_compilation_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache in :func:`cache_dir` (programs that took at least
+    0.5 s to compile); returns the folder, or None where it is off or cannot be created."""
+    path = cache_dir()
+    if path is None:
+        return None
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return None
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return path

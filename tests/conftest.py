@@ -1,9 +1,17 @@
-import jax
-import pytest
+import os
 
-import rotorjax
+# the CLI's persistent compilation cache (rotorjax._config.use_compilation_cache) is off in the
+# tests: a run neither reads nor writes the user's cache (measured: a fresh cache per run does not
+# make the suite faster, 345 s with it vs 325 s without on 2 cores)
+os.environ.setdefault("ROTORJAX_NO_CACHE", "1")
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+import rotorjax  # noqa: E402
 
 LONG_CHECKS = (
+    "tests/test_sampled.py::test_tuning_objective_in_sampled_mode_vs_central_difference",
     "tests/test_sampled.py::test_reproduce_both_modes",
     "tests/test_sensitivity.py::test_metric_derivatives_vs_central_difference",
     "tests/test_verdict_status.py::test_normal_scenarios_are_not_step_unstable[fig6.4-thesis_code]",

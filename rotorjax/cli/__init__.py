@@ -14,6 +14,7 @@ import sys
 
 from . import (_campbell, _modes, _params, _reproduce, _scenarios, _sensitivity, _simulate, _spr, _stability,
                _sweep, _tune)
+from .._config import use_compilation_cache
 from ._output import check_output_file, error
 from ._parsing import _Parser, parse_range, parse_sets
 
@@ -59,6 +60,7 @@ def main(argv=None) -> int:
             return EXIT_USAGE
         if getattr(args, "plot", None) is not None:
             check_output_file(args.plot, "--plot")
+        use_compilation_cache()
         return args.func(args)
     except BrokenPipeError:
         # output piped into e.g. `head`, which closed early: not an error
