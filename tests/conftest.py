@@ -11,6 +11,7 @@ import pytest  # noqa: E402
 import rotorjax  # noqa: E402
 
 LONG_CHECKS = (
+    "tests/test_sampled.py::test_hardware_effects",
     "tests/test_sampled.py::test_tuning_objective_in_sampled_mode_vs_central_difference",
     "tests/test_sampled.py::test_reproduce_both_modes",
     "tests/test_sensitivity.py::test_metric_derivatives_vs_central_difference",
