@@ -22,6 +22,7 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import rotorjax
+from _numpy_reference import numpy_metrics
 from rotorjax import etd, get_model, scenarios
 from rotorjax.cli import main
 from rotorjax.sweep_io import run_sweep_to_disk
@@ -29,7 +30,6 @@ from rotorjax.sweep_io import run_sweep_to_disk
 RUN = jax.jit(etd.run, static_argnums=(2, 3, 4))
 C_JEFF = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
 KX_LISTING = 4e-7 * math.pi * 3.22e-4 * 330**2 / 2e-3**3  # jeff1.m: mu0 Ag N^2 ib^2/d^3 (Ki = Kx d / ib)
-SETTLE, WINDOW = 0.05, 0.5  # rotorjax.metrics' definitions: 5 % band, 0.5 s windows
 
 
 def eq_5_10(m, ci, Kx, Ki, Kp, Kd, w):
@@ -54,23 +54,6 @@ def jeffcott_adr_rhs(p, dG, dH, t_on_H):
         return np.concatenate([dq, (-np.outer(ey, ey) * dG).ravel(), (-np.outer(ey, phi) * dH * (t >= t_on_H)).ravel()])
 
     return rhs
-
-
-def numpy_metrics(ts, d, w):
-    """rotorjax.metrics' definitions in numpy for a run that reaches t_end: max r, final amplitude
-    E2, growth ln(E2/E1)/W, the least-squares synchronous amplitude over the last second, the last
-    exit from 5 % of r(0) (and whether it is before T - W)."""
-    r = np.abs(d).max(axis=1)
-    T = ts[-1]
-    e2, e1 = r[ts > T - WINDOW].max(), r[(ts > T - 2 * WINDOW) & (ts <= T - WINDOW)].max()
-    fit = ts > T - 2 * WINDOW
-    basis = np.stack([np.sin(w * ts[fit]), np.cos(w * ts[fit]), np.ones(fit.sum())], axis=1)
-    coef = np.linalg.lstsq(basis, d[fit], rcond=None)[0]
-    out = r > SETTLE * r[0]
-    settling = ts[out].max() if out.any() else 0.0
-    return dict(max_displacement=r.max(), final_amplitude=e2, growth_rate=np.log(e2 / e1) / WINDOW,
-                sync_amplitude=np.hypot(coef[0], coef[1]).max(), settling_time=settling,
-                settled=bool(settling <= T - WINDOW))
 
 
 def test_phi_functions_vs_scipy_expm_and_series():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import rotorjax
+from _numpy_reference import numpy_metrics
 from rotorjax.metrics import (
     GROWTH_TOL,
     SETTLE_FRACTION,
@@ -189,22 +190,8 @@ def test_zero_synchronous_frequency_has_no_synchronous_amplitude():
     assert m.status_name == "ok" and m.as_dict()["sync_amplitude"] is None
 
 
-def _numpy_metrics(ts, d, w):
-    """The module docstring's definitions written out in numpy: max r, E1, E2, growth ln(E2/E1)/W,
-    the least-squares synchronous amplitude over the last second, and the last exit from 5 % of r(0)."""
-    r = np.abs(d).max(axis=1)
-    T = ts[-1]
-    e2, e1 = r[ts > T - WINDOW].max(), r[(ts > T - 2 * WINDOW) & (ts <= T - WINDOW)].max()
-    fit = ts > T - 2 * WINDOW
-    basis = np.stack([np.sin(w * ts[fit]), np.cos(w * ts[fit]), np.ones(fit.sum())], axis=1)
-    coef = np.linalg.lstsq(basis, d[fit], rcond=None)[0]
-    sync = np.hypot(coef[0], coef[1]).max()
-    return dict(max_displacement=r.max(), final_amplitude=e2, growth_rate=np.log(e2 / e1) / WINDOW,
-                sync_amplitude=sync, settling_time=_last_outside(ts, r, SETTLE_FRACTION * r[0]))
-
-
 def test_accumulator_flags_and_grid_dicts():
-    """Reference: _numpy_metrics (the definitions in numpy) for the streaming accumulator's metrics
+    """Reference: numpy_metrics (the definitions in numpy, tests/_numpy_reference.py) for the streaming accumulator's metrics
     of a decaying transient plus a synchronous orbit; its integrator flags and the grid dicts are
     behaviour (no numerical reference)."""
     dt, spb, w = 5e-4, 100, 150.0
@@ -221,7 +208,7 @@ def test_accumulator_flags_and_grid_dicts():
     acc = jax.jit(stream)(jnp.asarray(d))
     m = acc.finish(2e-3)
     assert m.status_name == "ok" and m.verdict == "stable" and bool(m.settled)
-    for key, value in _numpy_metrics(TS, d, w).items():
+    for key, value in numpy_metrics(TS, d, w).items():
         np.testing.assert_allclose(float(getattr(m, key)), value, rtol=1e-9, err_msg=key)
     assert acc.finish(2e-3, step_unstable=True).status_name == "step_unstable"
     assert acc.finish(2e-3, nonfinite=True).status_name == "nonfinite"

@@ -172,6 +172,15 @@ def test_converges_to_the_continuous_loop_at_first_order():
     assert np.all((ratios > 1.8) & (ratios < 2.2)), (errors, ratios)
 
 
+def _check_gradient_in_dG(f, dG):
+    """jax.grad of the scalar ``f(dG)`` vs a central difference with step 1e-4 dG (rtol 1e-5)."""
+    g = float(jax.jit(jax.grad(f))(dG))
+    eps = 1e-4 * dG
+    fd = (float(jax.jit(f)(dG + eps)) - float(jax.jit(f)(dG - eps))) / (2 * eps)
+    assert abs(g) > 0
+    np.testing.assert_allclose(g, fd, rtol=1e-5)
+
+
 def test_gradient_vs_central_difference():
     """d(|x(T)|^2)/d dG in sampled mode (jax.grad through the scan) vs a central difference."""
     loop, _ = _jeffcott()
@@ -182,12 +191,7 @@ def test_gradient_vs_central_difference():
         sol = s.run(rotorjax.set_params(loop, {"dG": dG}, validate=False), x0, T)
         return 1e6 * (sol.final_state[0] ** 2 + sol.final_state[1] ** 2)
 
-    dG = float(loop.controller.dG)
-    g = float(jax.jit(jax.grad(f))(dG))
-    eps = 1e-4 * dG
-    fd = (float(jax.jit(f)(dG + eps)) - float(jax.jit(f)(dG - eps))) / (2 * eps)
-    assert abs(g) > 0
-    np.testing.assert_allclose(g, fd, rtol=1e-5)
+    _check_gradient_in_dG(f, float(loop.controller.dG))
 
 
 def test_hardware_effects():
@@ -378,12 +382,7 @@ def test_tuning_objective_in_sampled_mode_vs_central_difference(capsys):
     def J(dG):
         return objective_terms(rotorjax.set_params(loop, {"dG": dG}, validate=False), x0, T, s, Objective())["total"]
 
-    dG = float(loop.controller.dG)
-    g = float(jax.jit(jax.grad(J))(dG))
-    eps = 1e-4 * dG
-    fd = (float(jax.jit(J)(dG + eps)) - float(jax.jit(J)(dG - eps))) / (2 * eps)
-    assert abs(g) > 0
-    np.testing.assert_allclose(g, fd, rtol=1e-5)
+    _check_gradient_in_dG(J, float(loop.controller.dG))
     assert main(["tune", "jeffcott", "--omega", "50", "--steps", "1", "--t-end", "0.1", "--mode", "sampled",
                  "--allow-short", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
