@@ -46,7 +46,9 @@ def run(args) -> int:
     t_end = t_end_or_default(args, scenario)
     omegas = parse_range(args.speeds, "--speeds") if args.speeds else None
     x0 = initial_state(args, loop.plant)
-    settings = sampled_settings(args, not args.no_stop, False) or ETDRK4(stop_at_clearance=not args.no_stop)
+    settings = sampled_settings(args, not args.no_stop, False)
+    if settings is None:
+        settings = ETDRK4(stop_at_clearance=not args.no_stop)
     res = sensitivity(loop, args.metric, names, x0=x0, t_end=float(t_end), settings=settings, omegas=omegas)
     units = {p.name: p.unit for p in type(loop.plant).PARAMETERS}
     scale = {n: (spec.adr_scale(n) if n in ("dG", "dH") else 1.0) for n in names}
