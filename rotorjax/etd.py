@@ -90,7 +90,33 @@ clearance is frozen there (its verdict is known; state and metrics stop
 changing, so no inf or NaN appear): the crossing step's state is interpolated to
 the clearance, so a stopped run reports max|d| = clearance, not the overshoot of
 its last step. ``save_series=True`` also returns the sampled
-displacements (for plots, gradients through ``lax.scan``).
+displacements (for plots, gradients through ``lax.scan``). The metrics take each
+bin's samples at once after its steps (the bin's displacements, ``steps_per_bin x k``
+numbers per run, are the only per-bin buffer).
+
+Speed of the batched loop
+-------------------------
+A sweep runs this loop under ``jax.vmap``; per step and run the work is a few hundred
+multiply-adds (Jeffcott), so what costs is what XLA:CPU makes of them. Measured
+(benchmarks/bench_sweep.py), these matter:
+
+- the phases of ``N`` linear in ``t`` (phi_d's ``w_k t``, the imbalance's ``w t + phase``)
+  are advanced by exact rotations (:mod:`rotorjax._phases`): one sine and cosine per
+  phase and bin, and per stage two products, instead of a float64 library sine or
+  cosine per value and stage (12 per step for the Jeffcott loop, ~150 for the shaft at
+  nd = 71); the metrics' fit basis ``(sin, cos)(w t)`` likewise;
+- the metrics are accumulated per bin (:meth:`MetricsAccumulator.update_bin`), not per
+  step; a feedback matrix known to be zero (ADR's) is left out of ``N``;
+- the step suggestion's spectral radius (16 products of the Jacobian, 166 x 166 for the
+  shaft at nd = 71: a third of that sweep's time when every run computed it) is computed
+  only in batches that hold a refused run (:func:`_refused_radius`);
+- with the XLA:CPU option :func:`rotorjax.sweep.use_cpu_cores` sets (``rotorjax sweep``
+  calls it before JAX starts), each while loop of a batch runs as one compiled kernel
+  (small-while-loop hoisting; the sweep then compiles without YNNPACK fusions, which the
+  hoisting cannot take in): the ~70 kernels of a step no longer pay ~1.3 us of dispatch
+  each.
+
+How the small matrix-vector products are formed is :func:`rotorjax._linalg.mv`'s choice.
 """
 
 from __future__ import annotations
@@ -100,9 +126,11 @@ from typing import ClassVar
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from ._linalg import expm_fixed, mv
+from ._phases import Phases
 from ._solution import AbstractIntegrator, Solution, onto_gap
 from ._validate import check_finite, check_positive
 from .metrics import BIN, MetricsAccumulator
@@ -217,7 +245,10 @@ def _nonlinear_part(loop, L):
     plant, ctrl = loop.plant, loop.controller
     if plant.is_linear:
         B = plant.linearise()[1]
-        K = ctrl.feedback_matrix(plant)
+        with jax.ensure_compile_time_eval():  # a known zero K (ADR's) costs no products per stage
+            K = ctrl.feedback_matrix(plant)
+        if K is not None and not isinstance(K, jax.core.Tracer) and not np.any(np.asarray(K)):
+            K = None
 
         def N(t, x, c):
             u = ctrl.output(t, c, x, plant)
@@ -233,16 +264,24 @@ def _nonlinear_part(loop, L):
     return N_general
 
 
+def _stage_offsets(h):
+    """Times of the four stages' N evaluations after ``t_n``: ``eps, h/2, h/2, h - eps`` (module
+    docstring), as indices into the three distinct offsets ``(eps, h/2, h - eps)``."""
+    eps = 1e-9 * h
+    return (eps, h / 2, h - eps), (0, 1, 1, 2)
+
+
 def _make_stages(loop, L, h):
-    """``step(t, x, c) -> (x1, c1, x_low)``: one ETDRK4 step and its stage ``c`` (x part), the
-    second-order approximation of ``x(t + h)`` the step guard compares with."""
+    """``stages(t, x, c, N) -> (x1, c1, x_low)``: one ETDRK4 step and its stage ``c`` (x part), the
+    second-order approximation of ``x(t + h)`` the step guard compares with. ``N(t, x, c, j)`` is
+    the nonlinear part at stage time ``t`` (``j`` indexes :func:`_stage_offsets`' offsets)."""
     E, p1, p2, p3 = phi_functions(L * h)
     Eh, p1h, _, _ = phi_functions(L * (h / 2))
     F1 = p1 - 3.0 * p2 + 4.0 * p3
     F2 = 2.0 * p2 - 4.0 * p3
     F3 = -p2 + 4.0 * p3
     half = h / 2
-    N = _nonlinear_part(loop, L)
+    (eps, _, _), which = _stage_offsets(h)
 
     def add(c, *terms):
         return jax.tree.map(lambda a, *ds: a + sum(ds[1:], ds[0]), c, *terms)
@@ -255,57 +294,65 @@ def _make_stages(loop, L, h):
     # stages of a step or by none; otherwise one stage would see the other side
     # and the step would lose its order (O(dt) error; measured, see tests).
     # The shift changes smooth terms by ~1e-9 h |dN/dt|.
-    eps = 1e-9 * h
 
-    def step(t, x, c):
-        nu_x, nu_c = N(t + eps, x, c)
-        a_x = mv(Eh, x) + half * (mv(p1h, nu_x))
+    def stages(t, x, c, N):
+        nu_x, nu_c = N(t + eps, x, c, which[0])
+        ex = mv(Eh, x)
+        a_x = ex + half * mv(p1h, nu_x)
         a_c = add(c, scale(half, nu_c))
-        na_x, na_c = N(t + half, a_x, a_c)
-        b_x = mv(Eh, x) + half * (mv(p1h, na_x))
+        na_x, na_c = N(t + half, a_x, a_c, which[1])
+        b_x = ex + half * mv(p1h, na_x)
         b_c = add(c, scale(half, na_c))
-        nb_x, nb_c = N(t + half, b_x, b_c)
-        c_x = mv(Eh, a_x) + half * (mv(p1h, 2.0 * nb_x - nu_x))
+        nb_x, nb_c = N(t + half, b_x, b_c, which[2])
+        c_x = mv(Eh, a_x) + half * mv(p1h, 2.0 * nb_x - nu_x)
         c_c = add(c, scale(h, nb_c))
-        nc_x, nc_c = N(t + h - eps, c_x, c_c)
+        nc_x, nc_c = N(t + h - eps, c_x, c_c, which[3])
         x1 = mv(E, x) + h * (mv(F1, nu_x) + mv(F2, na_x + nb_x) + mv(F3, nc_x))
         c1 = add(c, scale(h / 6, nu_c), scale(h / 3, na_c), scale(h / 3, nb_c), scale(h / 6, nc_c))
         return x1, c1, c_x
 
-    return step
+    return stages
 
 
 def _make_step(loop, L, h):
     """``step(t, x, c) -> (x1, c1)``: one ETDRK4 step of size ``h`` (module docstring)."""
     stages = _make_stages(loop, L, h)
+    N = _nonlinear_part(loop, L)
 
     def step(t, x, c):
-        x1, c1, _ = stages(t, x, c)
+        x1, c1, _ = stages(t, x, c, lambda t, x, c, j: N(t, x, c))
         return x1, c1
 
     return step
 
 
+def _max_abs(d):
+    """``max_j |d_j|`` of a short vector, as elementwise maxima (no reduction kernel)."""
+    r = jnp.abs(d[..., 0])
+    for j in range(1, d.shape[-1]):
+        r = jnp.maximum(r, jnp.abs(d[..., j]))
+    return r
+
+
 def _checked(loop, settings: ETDRK4):
     """The step of :func:`run` with the step guard's inputs.
 
-    Returns ``advance(k, x, c, stopped) -> (x1, c1, active, hit, frac, err, finite)``: an
-    ETDRK4 step from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`),
-    with ``settings.stop_at_clearance`` the crossing step ended on the gap
-    (:func:`onto_gap`; ``frac`` its fraction of the step, 1 otherwise), and the state held
-    where ``stopped`` (``active = ~stopped``); ``err`` the step's ``eps_n`` (module
-    docstring, "Step guard") and ``finite`` whether the step's new state (before any hold)
-    is finite.
+    Returns ``advance(k, x, c, N) -> (x1, c1, hit, frac, err, finite)``: an ETDRK4 step
+    from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`; ``N`` as
+    :func:`_make_stages` takes it), with ``settings.stop_at_clearance`` the crossing step ended on
+    the gap (:func:`onto_gap`; ``frac`` its fraction of the step, 1 otherwise); ``err`` the
+    step's ``eps_n`` (module docstring, "Step guard") and ``finite`` whether the step's new
+    state is finite.
     """
     h = float(settings.dt)
     plant = loop.plant
     stages = _make_stages(loop, _linear_part(loop), h)
     stop = settings.stop_at_clearance
 
-    def advance(k, x, c, stopped):
-        x1, c1, x_low = stages(k.astype(x.dtype) * h, x, c)
-        scale = jnp.maximum(plant.clearance, jnp.max(jnp.abs(plant.displacements(x))))
-        err = jnp.max(jnp.abs(plant.displacements(x1) - plant.displacements(x_low))) / scale
+    def advance(k, x, c, N):
+        x1, c1, x_low = stages(k.astype(x.dtype) * h, x, c, N)
+        r0 = _max_abs(plant.displacements(x))
+        err = _max_abs(plant.displacements(x1) - plant.displacements(x_low)) / jnp.maximum(plant.clearance, r0)
         finite = jnp.all(jnp.isfinite(x1))
         for leaf in jax.tree.leaves(c1):
             finite = finite & jnp.all(jnp.isfinite(leaf))
@@ -313,9 +360,7 @@ def _checked(loop, settings: ETDRK4):
             x1, c1, hit, frac = onto_gap(plant, x, c, x1, c1)
         else:
             hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
-        active = ~stopped
-        x1, c1 = jax.tree.map(lambda a, b: jnp.where(active, a, b), (x1, c1), (x, c))
-        return x1, c1, active, hit, frac, err, finite
+        return x1, c1, hit, frac, err, finite
 
     return advance
 
@@ -351,6 +396,33 @@ def spectral_radius(loop, t, x, c, squarings: int = _SQUARINGS):
     (_, log_rho, _), _ = jax.lax.scan(square, (J, jnp.zeros((), J.dtype), jnp.ones((), J.dtype)), None,
                                       length=int(squarings))
     return jnp.where(jnp.isnan(log_rho), jnp.nan, jnp.exp(log_rho))
+
+
+def _refused_radius(loop, refused, t, x, c):
+    """:func:`spectral_radius` of a run the step guard refused (NaN for the others).
+
+    Under ``jax.vmap`` (a sweep) it is computed only in batches that hold a refused run
+    (``jax.custom_batching.custom_vmap``; a select would compute it for every run): its 16
+    products of the Jacobian, 166 x 166 for the shaft at nd = 71, took a third of that sweep.
+    Not differentiable (the step suggestion is not); its inputs are ``stop_gradient`` values.
+    """
+    dyn, static = eqx.partition(loop, eqx.is_array)
+
+    def radius(refused, dyn, t, x, c):
+        return jnp.where(refused, spectral_radius(eqx.combine(dyn, static), t, x, c), jnp.nan)
+
+    @jax.custom_batching.custom_vmap
+    def where_refused(refused, dyn, t, x, c):
+        return radius(refused, dyn, t, x, c)
+
+    @where_refused.def_vmap
+    def batched(size, in_batched, refused, dyn, t, x, c):
+        axes = jax.tree.map(lambda b: 0 if b else None, in_batched)
+        out = jax.lax.cond(jnp.any(refused), lambda: jax.vmap(radius, in_axes=tuple(axes), axis_size=size)(
+            refused, dyn, t, x, c), lambda: jnp.full((size,), jnp.nan, dtype=x.dtype))
+        return out, True
+
+    return where_refused(refused, dyn, t, x, c)
 
 
 def _nice_step(limit):
@@ -400,8 +472,26 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     x, c = loop.initial_state(x0)
     checked = _checked(loop, settings)
     tol = float(settings.max_step_error)
+    spb = settings.steps_per_bin
     disp0 = plant.displacements(x)
-    acc0 = MetricsAccumulator.start(disp0, settings.steps_per_bin, h, plant.synchronous_frequency, plant.clearance)
+    acc0 = MetricsAccumulator.start(disp0, spb, h, plant.synchronous_frequency, plant.clearance)
+    zero = jnp.zeros((), dtype=x.dtype)
+
+    # The phases of N linear in t (phi_d, the imbalance): per run a table of cos, sin of
+    # a (n h + o) for the bin's steps n and the stage offsets o, per bin one sine and cosine
+    # at the bin's start; every stage's value is their angle sum (rotorjax._phases).
+    N0 = _nonlinear_part(loop, _linear_part(loop))
+    phases = Phases(N0, zero, x, c)
+    offsets, _ = _stage_offsets(h)
+    delay = np.arange(spb)[:, None] * h + np.asarray(offsets)[None, :]  # (spb, 3) s
+    turns = []
+    for a in phases.slopes(zero):
+        arg = jnp.asarray(delay).reshape(delay.shape + (1,) * jnp.ndim(a)) * a
+        turns.append((jnp.cos(arg), jnp.sin(arg)))
+    # the metrics' fit basis (sin, cos)(w t) at the bin's samples k0 + 1 ... k0 + spb, likewise
+    w_sync = plant.synchronous_frequency
+    sample_arg = jnp.asarray(np.arange(1, spb + 1) * h) * w_sync
+    sample_turn = (jnp.cos(sample_arg), jnp.sin(sample_arg))
 
     def sample(t, x, c):
         return None if outputs is None else outputs(t, x, c)
@@ -409,48 +499,60 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     def held(take, new, old):
         return jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
 
-    def advance(carry):
-        k, x, c, acc, out, t_stop, stopped, refused, bad, err_max = carry
-        x1, c1, active, hit, frac, err, finite = checked(k, x, c, stopped | refused | bad)
+    def advance(carry, turn, base):
+        k, x, c, out, t_stop, stopped, refused, bad, err_max = carry
+
+        def N(t, xx, cc, j):
+            def trig(g):
+                (rc, rs), (sb, cb) = (turn[g][0][j], turn[g][1][j]), base[g]
+                return sb * rc + cb * rs, cb * rc - sb * rs
+
+            return phases(t, (xx, cc), trig)
+
+        x1, c1, hit, frac, err, finite = checked(k, x, c, N)
+        active = ~(stopped | refused | bad)
         unresolved = active & (err > tol)  # NaN compares False: a NaN step is nonfinite, not unresolved
         nonfinite = active & ~finite & ~unresolved
         take = active & ~unresolved & ~nonfinite
         x1, c1 = held(take, (x1, c1), (x, c))
-        d1 = plant.displacements(x1)
-        acc1 = held(take, acc.update(k + 1, d1), acc)
         kf = k.astype(x.dtype)
         out1 = held(take, sample((kf + 1.0) * h, x1, c1), out)
         t_stop1 = jnp.where(take & hit, (kf + frac) * h, t_stop)
         k1 = jnp.where(take, k + 1, k)
         err_max1 = jnp.where(active & ~jnp.isnan(err), jnp.maximum(err_max, err), err_max)
-        carry1 = (k1, x1, c1, acc1, out1, t_stop1, stopped | (take & hit), refused | unresolved, bad | nonfinite,
-                  err_max1)
-        return carry1, ((d1 if save_series else None), out1)
+        carry1 = (k1, x1, c1, out1, t_stop1, stopped | (take & hit), refused | unresolved, bad | nonfinite, err_max1)
+        return carry1, (plant.displacements(x1), take, out1)
 
-    zero = jnp.zeros((), dtype=x.dtype)
     out0 = sample(zero, x, c)
     false = jnp.asarray(False)
-    carry0 = (jnp.asarray(0), x, c, acc0, out0, jnp.asarray(n_steps * h, dtype=x.dtype), false, false, false, zero)
-    spb = settings.steps_per_bin
+    carry0 = (jnp.asarray(0), x, c, out0, jnp.asarray(n_steps * h, dtype=x.dtype), false, false, false, zero)
 
-    def steps(cr):
-        return jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
+    def steps(cr, base):
+        return jax.lax.scan(lambda cc, turn: advance(cc, turn, base), cr, turns, length=spb)
 
     if checkpoint:
         steps = jax.checkpoint(steps)
 
-    def one_bin(cr_snap, _):
-        cr, snap = cr_snap
-        stopped, refused, bad = cr[6:9]
+    def one_bin(state, _):
+        cr, acc, snap = state
+        stopped, refused, bad = cr[5:8]
         # the state at the start of the bin, kept from before a refused step (for dt_suggested)
         snap = held(stopped | refused | bad, snap, cr[:3])
-        # steps_per_bin steps touching only the current bin, then one shift of the history
-        cr, ys = steps(cr)
-        return ((*cr[:3], cr[3].close_bin(), *cr[4:]), snap), ys
+        t_bin = cr[0].astype(x.dtype) * h
+        base = [(jnp.sin(p), jnp.cos(p)) for p in phases.phases(t_bin)]
+        k0 = cr[0]
+        cr, (ds, takes, outs) = steps(cr, base)
+        # the bin's samples into the metrics at once, then one shift of the history
+        bs, bc = jnp.sin(w_sync * t_bin), jnp.cos(w_sync * t_bin)
+        rc, rs = sample_turn
+        phi = jnp.stack([bs * rc + bc * rs, bc * rc - bs * rs, jnp.ones_like(rc)], axis=-1)
+        acc = acc.update_bin(k0 + 1 + jnp.arange(spb), ds, takes, phi).close_bin()
+        return (cr, acc, snap), ((ds if save_series else None), outs)
 
     # A plain scan: a run frozen at the clearance costs the same as a live one.
-    (carry, snap), (ds, outs) = jax.lax.scan(one_bin, (carry0, (carry0[0], x, c)), None, length=n_steps // spb)
-    k, x, c, acc, _, t_stop, stopped, refused, bad, err_max = carry
+    (carry, acc, snap), (ds, outs) = jax.lax.scan(one_bin, (carry0, acc0, (carry0[0], x, c)), None,
+                                                  length=n_steps // spb)
+    k, x, c, _, t_stop, stopped, refused, bad, err_max = carry
     series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0) if save_series else None
     sampled = None
     if outputs is not None:
@@ -460,7 +562,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     # the explicit part's stiffness at the start of the bin of the refused step sets the step
     # (the held state itself may already carry the growth the guard saw)
     k_s, x_s, c_s = jax.lax.stop_gradient(snap)  # a suggestion, not differentiated
-    rho = spectral_radius(loop, k_s.astype(x.dtype) * h, x_s, c_s)
+    rho = _refused_radius(loop, refused, k_s.astype(x.dtype) * h, x_s, c_s)
     limit = jnp.minimum(h / 2, STEP_TARGET / jnp.where(rho > 0, rho, jnp.inf))
     dt_suggested = jnp.where(refused, _nice_step(limit), jnp.nan)
     ts = valid = None

@@ -413,7 +413,8 @@ class MetricsAccumulator(eqx.Module):
     history, static slices only. Times are formed as ``float(k) * dt`` with an
     explicit conversion: multiplying the int64 counter by a Python float
     inside the vmapped scan deadlocked XLA:CPU (jax 0.10.2) for some batch
-    sizes. Use :meth:`start`, :meth:`update`, :meth:`close_bin`, :meth:`finish`.
+    sizes. Use :meth:`start`, :meth:`update` (or :meth:`update_bin` for a bin's samples at
+    once), :meth:`close_bin`, :meth:`finish`.
     """
 
     steps_per_bin: int = eqx.field(static=True)
@@ -472,6 +473,37 @@ class MetricsAccumulator(eqx.Module):
                 jnp.maximum(self.cur_max, r),
                 self.cur_normal + jnp.outer(phi, phi),
                 self.cur_rhs + jnp.outer(phi, disp),
+            ),
+        )
+
+    def update_bin(self, ks, disps, take, phi=None):
+        """Add the samples ``disps`` (m, k) at times ``ks dt`` (``ks`` (m,) increasing) where
+        ``take`` (m,) bool is True, at once: the same sums as :meth:`update` per taken sample,
+        in one vectorised pass (the fixed-step integrators call it once per bin).
+
+        ``phi`` (m, 3): the fit's basis ``(sin, cos, 1)(sync_freq ks dt)`` at those samples if
+        the caller has it (:mod:`rotorjax.etd` forms it by exact rotations); computed here
+        otherwise.
+        """
+        dtype = disps.dtype
+        t = jnp.asarray(ks).astype(dtype) * self.dt
+        if phi is None:
+            phi = _basis(self.sync_freq, t)
+        r = jnp.max(jnp.abs(disps), axis=-1)
+        w = take.astype(dtype)
+        r_taken = jnp.where(take, r, 0.0)
+        exceed = take & (r > self.band)
+        return eqx.tree_at(
+            lambda a: (a.r_max, a.last_exceed, a.k_last, a.cur_count, a.cur_max, a.cur_normal, a.cur_rhs),
+            self,
+            (
+                jnp.maximum(self.r_max, jnp.max(r_taken)),
+                jnp.where(jnp.any(exceed), jnp.max(jnp.where(exceed, t, -jnp.inf)), self.last_exceed),
+                jnp.where(jnp.any(take), jnp.max(jnp.where(take, ks, 0)), self.k_last).astype(self.k_last.dtype),
+                self.cur_count + jnp.sum(take).astype(self.cur_count.dtype),
+                jnp.maximum(self.cur_max, jnp.max(r_taken)),
+                self.cur_normal + jnp.sum((w[:, None] * phi)[:, :, None] * phi[:, None, :], axis=0),
+                self.cur_rhs + jnp.sum((w[:, None] * phi)[:, :, None] * disps[:, None, :], axis=0),
             ),
         )
 

@@ -2,15 +2,65 @@
 
 from __future__ import annotations
 
+import os
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._devices import _default_batch_size, _gather, _map_points, _over_devices, _shard, use_cpu_cores  # noqa: F401
+from . import _devices
+from ._devices import _default_batch_size, _gather, _map_points, _over_devices, _shard
 from .loop import ClosedLoop
 from .params import set_params, validated
 from .simulate import SolverSettings, default_initial_state
+
+
+LOOP_FLAGS = ("--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000",)
+"""XLA:CPU option for the batched fixed-step loops (:func:`use_cpu_cores`): run every while loop
+whose iteration moves less than 1 GB as one compiled kernel instead of one dispatched kernel per
+fused operation (XLA's small-while-loop hoisting; its default bound is 1 KB). The numbers do not
+change. With it, the sweep's program is compiled without YNNPACK fusions
+(:data:`_HOISTED_OPTIONS`): those are library calls that the hoisting cannot take in. Measured:
+benchmarks/bench_sweep.py."""
+_HOISTED_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
+"""XLA compile options of the sweep's program where :data:`LOOP_FLAGS` is in effect (small dots
+and reductions as XLA's own loops, not YNNPACK calls)."""
+_XLA_OPTIONS_JAXLIB = ((0, 10), (0, 11))
+"""jaxlib versions (from, below) whose XLA knows these options (an unknown flag aborts XLA)."""
+
+
+def _known_jaxlib() -> bool:
+    try:
+        import jaxlib
+
+        version = tuple(int(p) for p in jaxlib.__version__.split(".")[:2])
+    except (ImportError, AttributeError, ValueError):
+        return False
+    return _XLA_OPTIONS_JAXLIB[0] <= version < _XLA_OPTIONS_JAXLIB[1]
+
+
+def use_cpu_cores() -> None:
+    """:func:`rotorjax._devices.use_cpu_cores` (each CPU core a JAX device) and :data:`LOOP_FLAGS`.
+
+    Only before JAX starts its backend (as ``rotorjax sweep`` calls it), only for jaxlib
+    versions known to accept the option, and an option already named in ``XLA_FLAGS`` is left
+    as given. The numbers do not depend on it; the time of a sweep does.
+    """
+    _devices.use_cpu_cores()
+    try:
+        from jax._src import xla_bridge
+
+        if xla_bridge.backends_are_initialized():
+            return
+    except (ImportError, AttributeError):  # private API moved: leave XLA's defaults
+        return
+    if not _known_jaxlib():
+        return
+    flags = os.environ.get("XLA_FLAGS", "")
+    extra = [f for f in LOOP_FLAGS if f.split("=")[0] not in flags]
+    if extra:
+        os.environ["XLA_FLAGS"] = " ".join([flags, *extra]).strip()
 
 
 def grid_points(grid: dict) -> tuple[dict, tuple[int, ...]]:
@@ -30,12 +80,24 @@ def grid_points(grid: dict) -> tuple[dict, tuple[int, ...]]:
     return {name: m.reshape(-1) for name, m in zip(grid, mesh)}, shape
 
 
-@eqx.filter_jit
-def _run_batch(loop, flat, x0, t_end, settings, save_series, batch_size):
+def _batch_program(loop, flat, x0, t_end, settings, save_series, batch_size):
     def one(values):
         return settings.run(set_params(loop, values), x0, t_end, save_series)
 
     return _over_devices(lambda pts: _map_points(one, pts, batch_size), flat)
+
+
+_run_batch = eqx.filter_jit(_batch_program)
+_run_batch_hoisted = eqx.filter_jit(_batch_program, compiler_options=_HOISTED_OPTIONS)
+
+
+def _batch_runner():
+    """The compiled batch program: with :data:`_HOISTED_OPTIONS` where XLA:CPU runs with
+    :data:`LOOP_FLAGS`."""
+    hoisting = LOOP_FLAGS[0].split("=", 1)[1] in os.environ.get("XLA_FLAGS", "")
+    if hoisting and _known_jaxlib() and jax.default_backend() == "cpu":
+        return _run_batch_hoisted
+    return _run_batch
 
 
 def run_points(
@@ -45,21 +107,36 @@ def run_points(
 
     Each device (of every process, after ``jax.distributed.initialize``; then every
     process must call this with the same arguments, and each gets all results)
-    takes a slice of the grid and advances ``batch_size`` points at a
-    time (``None``: :data:`rotorjax._devices.BATCH_SIZE_CPU` on CPUs, all of a device's points in one
-    ``vmap`` on GPUs/TPUs); the results do not depend on it.
+    takes a slice of the grid and advances at most ``batch_size`` points at a time, in equal
+    batches (``None``: :data:`rotorjax._devices.BATCH_SIZE_CPU` on CPUs, all of a device's points
+    in one ``vmap`` on GPUs/TPUs); the results do not depend on it.
     Returns the per-point :class:`rotorjax.Solution` with a leading axis P (``settings``: any
     :class:`rotorjax.AbstractIntegrator`).
     """
     n = len(next(iter(flat.values())))
     if batch_size is not None and int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1 or None, got {batch_size}")
-    arrays = _shard(flat, n)
+    bs = _default_batch_size() if batch_size is None else int(batch_size)
+    flat, bs = _equal_batches(flat, n, bs)
+    arrays = _shard(flat, len(next(iter(flat.values()))))
     x0 = jnp.asarray(x0, float)
     save = bool(save_series)
-    bs = _default_batch_size() if batch_size is None else int(batch_size)
-    res = _gather(_run_batch(loop, arrays, x0, float(t_end), settings, save, bs))
+    res = _gather(_batch_runner()(loop, arrays, x0, float(t_end), settings, save, bs))
     return jax.tree.map(lambda a: a[:n], res)
+
+
+def _equal_batches(flat: dict, n: int, batch_size: int | None):
+    """The grid padded (its last point repeated) so that every device gets the same number of
+    batches of one size, at most ``batch_size``: ``(flat, size)``. ``jax.lax.map`` then has no
+    remainder batch, which it would compile as a second copy of the whole run."""
+    devices = jax.device_count()
+    per = -(-n // devices)
+    if batch_size is None or per <= batch_size:
+        return flat, batch_size
+    batches = -(-per // batch_size)
+    size = -(-per // batches)
+    total = devices * batches * size
+    return {k: np.concatenate([np.asarray(v), np.repeat(np.asarray(v)[-1:], total - n)]) for k, v in flat.items()}, size
 
 
 def _check_grid(loop, flat):
@@ -93,9 +170,9 @@ def sweep(
         accumulated during the run: memory O(points x states) unless
         ``save_series``).
     save_series : with ETDRK4, also return the sampled displacements.
-    batch_size : grid points advanced together on each device (``None``: 256 on CPUs,
-        see :data:`rotorjax._devices.BATCH_SIZE_CPU`; all of a device's points on GPUs); speed only, the
-        results do not depend on it.
+    batch_size : at most this many grid points advanced together on each device (``None``: 256
+        on CPUs, see :data:`rotorjax._devices.BATCH_SIZE_CPU`; all of a device's points on GPUs),
+        in batches of equal size; speed only, the results do not depend on it.
 
     Returns
     -------
@@ -104,6 +181,10 @@ def sweep(
     Every field comes along, the run status too: ``metrics.status`` / ``determined`` /
     ``short`` (:mod:`rotorjax.metrics`; count ``unstable`` only where ``determined``) and,
     for ETDRK4, ``dt_suggested`` / ``step_error`` (:mod:`rotorjax.etd`, "Step guard").
+
+    On a CPU, call :func:`use_cpu_cores` before JAX starts (before the first computation), as
+    ``rotorjax sweep`` does: every core a device, and the XLA:CPU options under which the
+    fixed-step loops run several times faster (:data:`LOOP_FLAGS`; benchmarks/bench_sweep.py).
     """
     flat, shape = grid_points(grid)
     _check_grid(loop, flat)

@@ -407,3 +407,62 @@ def test_spectral_radius_vs_numpy_eigenvalues():
     ev = np.abs(np.linalg.eigvals(J))
     assert np.sort(ev)[-3] > 0.99 * ev.max()  # the case a power iteration cannot resolve
     np.testing.assert_allclose(float(etd.spectral_radius(loop, 0.0, x, c)), ev.max(), rtol=2e-3)
+
+
+def test_phases_by_rotation_equal_the_direct_field():
+    """Invariant (no numerical reference): N with the sines and cosines of its phases linear in t
+    taken from angle addition (rotorjax._phases, as etd.run forms them) equals N evaluated as
+    written, at stage times of a bin late in the run and across fig6.4's Hp switch-on at 1 s;
+    sin(t^2) is not a phase (not affine in t) and stays evaluated as written."""
+    from rotorjax._phases import Phases
+
+    loop = scenarios.get("fig6.4").build("thesis_code").prepared()
+    rng = np.random.default_rng(5)
+    x = jnp.asarray(rng.normal(size=4) * 1e-3)
+    c = jax.tree.map(lambda a: jnp.asarray(rng.normal(size=a.shape)), loop.initial_state(x)[1])
+    N = etd._nonlinear_part(loop, etd._linear_part(loop))
+    phases = Phases(N, jnp.zeros(()), x, c)
+    # phi_d's w t, traced twice (in the output and in the adaptation rates), and the imbalance's
+    # w t + phase; all at the listings' w_s = 2 pi Omega (fig6.4: Omega = 50 rad/s)
+    assert phases.count == 3
+    slopes = phases.slopes(0.0)
+    np.testing.assert_allclose([float(np.ravel(a)[0]) for a in slopes], [2 * np.pi * 50.0] * 3, rtol=1e-14)
+    h = 5e-4
+    for k0, n, o in [(1900, 99, h - 1e-9 * h), (2000, 0, 1e-9 * h), (9900, 57, h / 2)]:
+        t_b = k0 * h
+        t = (k0 + n) * h + o
+        base = [(jnp.sin(p), jnp.cos(p)) for p in phases.phases(t_b)]
+
+        def trig(g):
+            (sb, cb), d = base[g], slopes[g] * (n * h + o)
+            return sb * jnp.cos(d) + cb * jnp.sin(d), cb * jnp.cos(d) - sb * jnp.sin(d)
+
+        for a, b in zip(jax.tree.leaves(phases(t, (x, c), trig)), jax.tree.leaves(N(t, x, c))):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-11, atol=1e-11 * float(jnp.max(jnp.abs(b))))
+
+    def f(t, y):
+        return jnp.sin(t * t) * y + jnp.cos(3.0 * t + 1.0)
+
+    other = Phases(f, jnp.zeros(()), jnp.ones(2))
+    assert other.count == 1 and float(other.slopes(0.7)[0]) == 3.0
+    t = 0.37
+    th = other.phases(t)[0]
+    np.testing.assert_allclose(np.asarray(other(t, (jnp.ones(2),), lambda g: (jnp.sin(th), jnp.cos(th)))),
+                               np.asarray(f(t, jnp.ones(2))), rtol=1e-15)
+
+
+def test_batched_step_suggestion_equals_the_single_runs():
+    """Invariant (no numerical reference; the suggestion itself: test_verdict_status): under vmap the
+    spectral radius behind dt_suggested is computed only in batches that hold a refused run; the
+    refused point's suggestion is its single run's whether its batch holds other runs or not, and
+    the others get none."""
+    base = scenarios.get("fig6.3").build()
+    settings = etd.ETDRK4(allow_short=True)
+    one = RUN(rotorjax.set_params(base, {"omega": 50.0, "dG": 1e12}), rotorjax.default_initial_state(base.plant),
+              0.2, settings, False)
+    grid = {"omega": [50.0], "dG": [5000.0, 1e12, 3000.0]}
+    for batch_size in (1, 3):
+        res = rotorjax.sweep(base, grid, t_end=0.2, settings=settings, batch_size=batch_size)
+        assert res.metrics.status_name.tolist() == [["ok", "step_unstable", "ok"]]
+        dts = np.asarray(res.dt_suggested)[0]
+        assert dts[1] == float(one.dt_suggested) and np.isnan(dts[0]) and np.isnan(dts[2])
