@@ -407,6 +407,7 @@ def _refused_radius(loop, refused, t, x, c):
     Not differentiable (the step suggestion is not); its inputs are ``stop_gradient`` values.
     """
     dyn, static = eqx.partition(loop, eqx.is_array)
+    dyn = jax.lax.stop_gradient(dyn)  # custom_vmap takes no tangents: the suggestion is not differentiated
 
     def radius(refused, dyn, t, x, c):
         return jnp.where(refused, spectral_radius(eqx.combine(dyn, static), t, x, c), jnp.nan)
