@@ -63,6 +63,8 @@ nav:
       - The command line: cli.md
       - Sweeps and stability maps: sweeps.md
       - Sampled-data mode: sampled.md
+      - Speed run-up: runup.md
+      - Touchdown on the retainer bearing: touchdown.md
       - Tuning and sensitivities: tuning.md
       - Rotor finite elements: fem.md
       - Your own rotor system: system.md
@@ -96,4 +98,5 @@ nav:
       - rotorjax.simulate: api/simulate.md
       - rotorjax.sweep: api/sweep.md
       - rotorjax.sweep_io: api/sweep_io.md
+      - rotorjax.touchdown: api/touchdown.md
       - rotorjax.tuning: api/tuning.md

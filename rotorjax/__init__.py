@@ -26,7 +26,8 @@ _EXPORTS = {
     "models": ("MODELS", "ModelSpec", "Preset", "RotorSystem", "Scenario", "fe_rotor_model", "get_model",
                "load_system", "model_names", "register_model", "save_system", "unregister_model"),
     "params": ("get_param", "parameter_names", "set_params"),
-    "plants": ("AbstractPlant", "FlexHubPlant", "FlexShaftPlant", "JeffcottPlant", "ParamSpec"),
+    "plants": ("AbstractPlant", "AbstractSpeedProfile", "FlexHubPlant", "FlexShaftPlant", "JeffcottPlant", "ParamSpec",
+               "RunUp", "SpeedRamp", "SpeedTable"),
     "simulate": ("SimulationResult", "SolverSettings", "default_initial_state", "simulate"),
     "_solution": ("AbstractIntegrator", "Solution"),
     "etd": ("ETDRK4", "ETDResult"),
@@ -34,6 +35,9 @@ _EXPORTS = {
     "interop": ("to_statespace",),
     "sweep": ("grid_points", "run_points", "sweep"),
     "tuning": ("sensitivity", "tune"),
+    "plants._retainer": ("Retainer",),
+    "plants._harmonic": ("HarmonicForce",),
+    "touchdown": ("TouchdownReport", "touchdown_from_solution", "touchdown_report"),
 }
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS, submodules=("scenarios", "reproduce", "tuning"))
 

@@ -44,6 +44,9 @@ def _check_speeds(omegas):
 
 
 def _at_speed(loop: ClosedLoop, omega):
+    if not loop.plant.constant_speed:
+        raise ValueError(f"{type(loop.plant).__name__}: the speed follows a profile (a run-up); the analyses over "
+                         "a grid of constant speeds apply to the plant it wraps")
     return eqx.tree_at(lambda l: l.plant.omega, loop, omega)
 
 

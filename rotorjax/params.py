@@ -23,7 +23,7 @@ from .loop import ClosedLoop
 
 
 def _plant_names(loop: ClosedLoop) -> tuple[str, ...]:
-    return tuple(p.name for p in type(loop.plant).PARAMETERS)
+    return tuple(p.name for p in loop.plant.PARAMETERS)
 
 
 def parameter_names(loop: ClosedLoop) -> tuple[str, ...]:
@@ -34,7 +34,8 @@ def parameter_names(loop: ClosedLoop) -> tuple[str, ...]:
 
 def _where(loop: ClosedLoop, name: str):
     if name in _plant_names(loop):
-        return lambda l: getattr(l.plant, name)
+        where = loop.plant.parameter_where(name)
+        return lambda l: where(l.plant)
     table = loop.controller.named_parameters()
     if name in table:
         getter = table[name]

@@ -106,6 +106,8 @@ def test_bad_limits_and_options():
     with pytest.raises(ValueError, match="bearing"):
         _shaft(bearing="magic")
     with pytest.raises(ValueError, match="coil current model"):
+        coil_current_report(rotorjax.ClosedLoop(rotorjax.FlexHubPlant()), np.zeros(8), 0.1, ETDRK4())
+    with pytest.raises(ValueError, match="bearing='nonlinear'"):  # the Jeffcott rotor's linear bearing has no coils
         coil_current_report(rotorjax.ClosedLoop(rotorjax.JeffcottPlant()), np.zeros(4), 0.1, ETDRK4())
 
 

@@ -82,6 +82,7 @@ def build_loop(args):
     """
     system = load_system_of(args)
     overrides = parse_sets(args.set)
+    retainer = retainer_values(args, overrides)  # the retainer's names leave overrides
     refuse_set_and_option(overrides, {"omega": args.omega, "u": args.imbalance})
     if args.omega is not None:
         overrides["omega"] = args.omega
@@ -93,7 +94,8 @@ def build_loop(args):
                     for name in ("dG", "dH", "t_on_G", "t_on_H")}
         system = system.replace(overrides, controller=kind, **settings)
         spec = system.model()
-        return spec, None, system.loop(spec), {**settings, "controller": kind}, system
+        loop = with_runup(args, with_retainer(system.loop(spec), retainer), "omega" in overrides)
+        return spec, None, loop, {**settings, "controller": kind}, system
     spec = get_model(args.model)
     if args.scenario:
         scenario = scenarios.get(args.scenario)
@@ -112,7 +114,98 @@ def build_loop(args):
     }
     observer = getattr(args, "observer", None)
     loop = base.build(args.preset, overrides, controller=kind, observer=observer, **settings)
+    loop = with_runup(args, with_retainer(loop, retainer), "omega" in overrides)
     return spec, scenario, loop, {**settings, "controller": kind, **({"observer": observer} if observer else {})}, None
+
+
+RETAINER_HELP = ("retainer (back-up) bearing of radial clearance CLEARANCE, m (smaller than the air gap): the run "
+                 "goes on through contact (rotorjax.Retainer); its contact parameters by --set NAME=VALUE "
+                 "(contact_stiffness, contact_damping, friction, journal_radius, slip_velocity; law=hertz)")
+
+
+def retainer_values(args, overrides: dict) -> dict | None:
+    """The :class:`rotorjax.Retainer` fields of ``--retainer CLEARANCE`` and of the retainer's
+    names among ``overrides`` (``--set``; removed from it), or None without ``--retainer``
+    (ValueError where a retainer name comes without it)."""
+    from ..plants._retainer_table import RETAINER_PARAMETERS
+
+    names = [p.name for p in RETAINER_PARAMETERS] + ["law"]
+    given = {n: overrides.pop(n) for n in names if n in overrides}
+    clearance = getattr(args, "retainer", None)
+    if clearance is None:
+        if given:
+            raise ValueError(f"--set {next(iter(given))}= is a retainer parameter: it needs --retainer CLEARANCE")
+        return None
+    if "retainer_clearance" in given:
+        raise ValueError("retainer_clearance given twice: by --retainer and by --set retainer_clearance=")
+    if getattr(args, "save_system", None) is not None:
+        raise ValueError("--save-system does not record a --retainer; run it without --save-system")
+    if "law" in given and not isinstance(given["law"], str):
+        raise ValueError(f"--set law= must be one of linear, hertz, got {given['law']!r}")
+    return {"retainer_clearance": float(clearance), **given}
+
+
+def with_retainer(loop, values: dict | None):
+    """``loop`` with its plant wrapped in :class:`rotorjax.Retainer` with ``values`` (unchanged
+    for None); a run-up wraps the retainer (:func:`with_runup`), so that its friction's
+    ``Omega R`` follows the speed."""
+    if values is None:
+        return loop
+    from ..loop import ClosedLoop
+    from ..plants._retainer import Retainer
+
+    return ClosedLoop(Retainer(loop.plant, **values), loop.controller)
+
+
+RUNUP_HELP = ("speed run-up instead of a constant --omega: START:END:TIME[:T_START] (rad/s, rad/s, s, s): "
+              "START until T_START (default 0), a linear ramp over TIME to END, then END; the imbalance and phi_d "
+              "follow the rotor angle (rotorjax.RunUp; the 'thesis' presets, freq_factor = 1)")
+
+
+def parse_runup(text: str) -> dict:
+    """``--runup START:END:TIME[:T_START]`` as the :class:`rotorjax.SpeedRamp` fields (rad/s, s);
+    ValueError for a malformed value (the ramp's own checks name a bad one)."""
+    form = f"--runup must be START:END:TIME[:T_START] (rad/s, rad/s, s, s), got {text!r}"
+    parts = text.split(":")
+    if len(parts) not in (3, 4):
+        raise ValueError(form)
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise ValueError(form) from None
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"--runup values must be finite, got {text!r}")
+    names = ("omega_start", "omega_end", "ramp_time", "t_start")
+    return dict(zip(names, values))
+
+
+def with_runup(args, loop, given_omega: bool):
+    """``loop`` with its plant wrapped in :class:`rotorjax.RunUp` under ``--runup`` (unchanged
+    without it). ``given_omega``: a constant speed came from ``--omega`` or ``--set omega=``
+    (refused with ``--runup``)."""
+    text = getattr(args, "runup", None)
+    if text is None:
+        return loop
+    if given_omega:
+        raise ValueError("--runup sets the speed; give it without --omega or --set omega=")
+    if getattr(args, "scenario", None):
+        raise ValueError("--runup does not apply to a --scenario (a thesis run at constant speed); give the "
+                         "controller's options (--dG, --dH, ...) instead")
+    if getattr(args, "save_system", None) is not None:
+        raise ValueError("--save-system does not record a --runup; run it without --save-system")
+    from ..loop import ClosedLoop
+    from ..plants._runup import RunUp, SpeedRamp
+
+    return ClosedLoop(RunUp(loop.plant, SpeedRamp(**parse_runup(text))), loop.controller)
+
+
+def speed_text(plant) -> str:
+    """``Omega = 50 rad/s``, or a run-up's ramp ``Omega = 10 -> 40 rad/s over 2 s from t = 0 s``."""
+    if plant.constant_speed:
+        return f"Omega = {float(plant.omega):g} rad/s"
+    p = plant.profile
+    return (f"Omega = {float(p.omega_start):g} -> {float(p.omega_end):g} rad/s over {float(p.ramp_time):g} s "
+            f"from t = {float(p.t_start):g} s")
 
 
 def x0_values(args) -> tuple | None:

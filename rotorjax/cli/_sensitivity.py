@@ -51,7 +51,7 @@ def run(args) -> int:
     if settings is None:
         settings = ETDRK4(stop_at_clearance=not args.no_stop)
     res = sensitivity(loop, args.metric, names, x0=x0, t_end=float(t_end), settings=settings, omegas=omegas)
-    units = {p.name: p.unit for p in type(loop.plant).PARAMETERS}
+    units = {p.name: p.unit for p in loop.plant.PARAMETERS}
     scale = {n: (spec.adr_scale(n) if n in ("dG", "dH") else 1.0) for n in names}
     # d metric / d (value in CLI units) = d metric / d (stored value) * scale
     deriv = {n: ([v * scale[n] for v in d] if isinstance(d, list) else d * scale[n]) for n, d in res.derivatives.items()}

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ._common import (add_allow_short, add_mode, build_loop, initial_state, sampled_settings, save_system_of, shown,
-                      status_notes, t_end_or_default)
+from ._common import (RETAINER_HELP, RUNUP_HELP, add_allow_short, add_mode, build_loop, initial_state, sampled_settings,
+                      save_system_of, shown, speed_text, status_notes, t_end_or_default)
 from ._output import emit
 from ._parsing import OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list
 
@@ -14,6 +14,8 @@ def add_parser(sub) -> None:
     add_common(sp)
     sp.add_argument("--scenario", help="named scenario, e.g. fig6.3")
     sp.add_argument("--omega", type=finite_float, help="rotor speed, rad/s")
+    sp.add_argument("--runup", metavar="START:END:TIME[:T_START]", help=RUNUP_HELP)
+    sp.add_argument("--retainer", metavar="CLEARANCE", type=finite_float, help=RETAINER_HELP)
     sp.add_argument("--dG", type=finite_float, help="Gp adaptation weight (0: off)")
     sp.add_argument("--dH", type=finite_float, help="Hp adaptation weight (0: off)")
     sp.add_argument("--t-on-G", dest="t_on_G", type=finite_float, help="Gp activation time, s")
@@ -54,7 +56,7 @@ def run(args) -> int:
     metrics = result.metrics.as_dict()
     if not bool(result.success) and metrics["status"] not in ("max_steps", "nonfinite"):
         raise ValueError("the adaptive solver did not finish; try a shorter --t-end")
-    plant_values = {p.name: float(getattr(loop.plant, p.name)) for p in type(loop.plant).PARAMETERS}
+    plant_values = {p.name: float(getattr(loop.plant, p.name)) for p in loop.plant.PARAMETERS}
     payload = {
         "model": spec.name,
         "preset": args.preset or spec.default_preset,
@@ -76,8 +78,8 @@ def run(args) -> int:
         payload["agrees_with_thesis"] = (metrics["verdict"] == scenario.thesis_verdict
                                          if metrics["determined"] else None)
     lines = [f"{spec.name} ({payload['preset']})" + (f", scenario {scenario.name}" if scenario else "")]
-    u_unit = next((p.unit for p in type(loop.plant).PARAMETERS if p.name == "u"), "")
-    lines.append(f"  Omega = {plant_values['omega']:g} rad/s, u = {plant_values.get('u', 0):g} {u_unit}, "
+    u_unit = next((p.unit for p in loop.plant.PARAMETERS if p.name == "u"), "")
+    lines.append(f"  {speed_text(loop.plant)}, u = {plant_values.get('u', 0):g} {u_unit}, "
                  f"dG = {ctrl_info['dG']:g}, dH = {ctrl_info['dH']:g}, controller = {ctrl_info['controller']}")
     for key in ("max_displacement", "final_amplitude", "sync_amplitude"):
         lines.append(f"  {key:<18} {shown(metrics[key], 1e3, 'mm')}")
@@ -87,7 +89,9 @@ def run(args) -> int:
     t_final = shown(metrics["t_final"], 1.0, "s")
     where = {"reached_gap": f" (reached the air gap at {t_final})", "max_steps": f" (at t = {t_final})"}.get(status, "")
     lines.append(f"  {'status':<18} {status}{where}" + (" (shorter than the final second)" if metrics["short"] else ""))
-    lines.append(f"  {'verdict':<18} {metrics['verdict']}")
+    if args.retainer is not None:
+        lines.extend(touchdown_lines(loop, result, payload))
+    lines.append(f"  {'verdict':<18} {payload['verdict']}")
     lines.extend(f"  note: {n}" for n in status_notes([status]))
     if scenario is not None:
         lines.append(f"  thesis: {scenario.thesis_verdict} -- {scenario.statement}")
@@ -97,16 +101,37 @@ def run(args) -> int:
         from ..plotting import plot_time_series
 
         plot_time_series(result, plot_title(spec, scenario, loop, ctrl_info, payload["preset"]), args.plot,
-                         float(loop.plant.clearance), type(loop.plant).plot_labels)
+                         float(loop.plant.clearance), loop.plant.plot_labels)
     return 0
+
+
+def touchdown_lines(loop, result, payload) -> list[str]:
+    """The retainer's report of a run (:func:`rotorjax.touchdown_from_solution`) as lines; it goes
+    into ``payload["touchdown"]`` and its verdict (``touchdown`` where the rotor touched the
+    retainer) into ``payload["verdict"]``."""
+    from ..touchdown import touchdown_from_solution
+
+    report = touchdown_from_solution(loop, result)
+    payload["touchdown"] = report.as_dict()
+    payload["verdict"] = report.verdict
+    d = payload["touchdown"]
+    lines = [f"  {'first_contact':<18} " + ("none" if not d["contact"] else
+                                            f"{shown(d['first_contact_time'], 1.0, 's')} at "
+                                            f"{shown(d['contact_speed'], 1.0, 'rad/s')}")]
+    lines.append(f"  {'peak_penetration':<18} {shown(d['peak_penetration'], 1e6, 'um')}")
+    lines.append(f"  {'peak_contact_force':<18} {shown(d['peak_force'], 1.0, 'N')}")
+    lines.append(f"  {'contact_share':<18} {shown(d['contact_share'], 1.0, '', '.4g')}")
+    lines.append(f"  {'whirl_in_contact':<18} {shown(d['whirl_rate'], 1.0, 'rad/s')}"
+                 + (" (backward whirl)" if d["backward_whirl"] else ""))
+    return lines
 
 
 def plot_title(spec, scenario, loop, ctrl_info, preset) -> str:
     """The figure title of a run: model, speed, imbalance and ADR weights with their units."""
-    units = {p.name: p.unit for p in type(loop.plant).PARAMETERS}
+    units = {p.name: p.unit for p in loop.plant.PARAMETERS}
     u = float(getattr(loop.plant, "u", 0.0))
     weights = ", ".join(f"{n} = {ctrl_info[n]:g}" + ("" if spec.adr_scale(n) == 1 else f" x {spec.adr_scale(n):g}")
                         for n in ("dG", "dH"))
     return ((f"{scenario.name}: " if scenario else "")
-            + f"{spec.name} ({preset}), Omega = {float(loop.plant.omega):g} rad/s, u = {u:g} {units.get('u', '')}, "
+            + f"{spec.name} ({preset}), {speed_text(loop.plant)}, u = {u:g} {units.get('u', '')}, "
             + f"{weights} ({ctrl_info['controller']})")

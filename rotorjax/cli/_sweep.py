@@ -12,8 +12,9 @@ import tempfile
 import numpy as np
 
 from .. import __version__
-from ._common import (MAX_STEPS, add_allow_short, add_mode, build_loop, initial_state, refuse_set_and_option,
-                      sampled_settings, save_system_of, shown, status_notes, step_text, t_end_or_default)
+from ._common import (MAX_STEPS, RUNUP_HELP, add_allow_short, add_mode, build_loop, initial_state,
+                      refuse_set_and_option, sampled_settings, save_system_of, shown, status_notes, step_text,
+                      t_end_or_default)
 from ._output import Progress, emit
 from ._parsing import X0_HELP, add_common, finite_float, parse_range, parse_sets
 
@@ -23,7 +24,10 @@ def add_parser(sub) -> None:
     sp = sub.add_parser("sweep", help="adaptive closed loop over a grid of speeds, gains and imbalances")
     add_common(sp)
     sp.add_argument("--scenario", help="base scenario (its controller and parameters), e.g. fig6.4")
-    sp.add_argument("--omega", required=True, help="rotor speed(s), rad/s: VALUE, A,B,C or START:STOP:N")
+    sp.add_argument("--omega", help="rotor speed(s), rad/s: VALUE, A,B,C or START:STOP:N (required without --runup)")
+    sp.add_argument("--runup", metavar="START:END:TIME[:T_START]", help=RUNUP_HELP)
+    sp.add_argument("--ramp-time", dest="ramp_time", help="with --runup: ramp duration(s), s (the grid axis "
+                    "ramp_time): VALUE, A,B,C or START:STOP:N")
     sp.add_argument("--dG", help="Gp weight(s), thesis units: VALUE, A,B,C or START:STOP:N")
     sp.add_argument("--dH", help="Hp weight(s): VALUE, A,B,C or START:STOP:N")
     sp.add_argument("--imbalance", help="imbalance u (model units): VALUE, A,B,C or START:STOP:N")
@@ -81,11 +85,24 @@ class _StdoutToStderr:
 
 
 def _grid(args, spec, loop, ctrl_info) -> dict:
-    """The grid in the library's units: ``omega`` always; ``dG``, ``dH`` and ``u`` where given."""
+    """The grid in the library's units: ``omega`` (or, with ``--runup``, ``ramp_time``) always; ``dG``,
+    ``dH`` and ``u`` where given."""
     from ..params import parameter_names
 
     refuse_set_and_option(parse_sets(args.set), {"omega": args.omega, "u": args.imbalance})
-    grid = {"omega": parse_range(args.omega, "--omega")}
+    if args.runup is not None:
+        if args.omega is not None:
+            raise ValueError("--runup sets the speed; give it without --omega")
+        grid = {"ramp_time": (np.array([float(loop.plant.profile.ramp_time)]) if args.ramp_time is None
+                              else parse_range(args.ramp_time, "--ramp-time"))}
+        if "ramp_time" in grid and not np.all(grid["ramp_time"] > 0):
+            raise ValueError(f"--ramp-time must be > 0 s, got {args.ramp_time}")
+    elif args.omega is None:
+        raise ValueError("give --omega (the speed grid, rad/s) or --runup START:END:TIME")
+    elif args.ramp_time is not None:
+        raise ValueError("--ramp-time applies to --runup only")
+    else:
+        grid = {"omega": parse_range(args.omega, "--omega")}
     for opt, name in (("dG", "dG"), ("dH", "dH"), ("imbalance", "u")):
         text = getattr(args, opt)
         if text is not None:
@@ -234,10 +251,10 @@ def run(args) -> int:
         "preset": args.preset or spec.default_preset,
         "scenario": scenario.name if scenario else None,
         "system": args.system,
-        "parameters": {p.name: float(getattr(loop.plant, p.name)) for p in type(loop.plant).PARAMETERS
+        "parameters": {p.name: float(getattr(loop.plant, p.name)) for p in loop.plant.PARAMETERS
                        if np.ndim(getattr(loop.plant, p.name)) == 0},
         "controller": ctrl_info,
-        "grid_units": {"omega": "rad/s", "dG": "thesis units (as simulate --dG)", "dH": "thesis units", "u": "model units"},
+        "grid_units": {"omega": "rad/s", "ramp_time": "s", "dG": "thesis units (as simulate --dG)", "dH": "thesis units", "u": "model units"},
         "rotorjax_version": __version__,
         "jax_version": jax.__version__,
     }
@@ -297,7 +314,7 @@ def _plot(args, spec, loop, grid, grid_cli, arrays, preset) -> None:
 
     onset = None
     try:
-        omegas = grid["omega"]
+        omegas = grid.get("omega", ())
         if len(omegas) > 1:
             onset = onset_speeds(ClosedLoop(loop.plant), omegas).speeds
     except ValueError:
@@ -305,6 +322,6 @@ def _plot(args, spec, loop, grid, grid_cli, arrays, preset) -> None:
     # verdict map: 1 unstable, 0 stable, blank (NaN) undetermined
     determined = np.asarray(arrays["determined"]).astype(bool)
     shown_arrays = {**arrays, "unstable": np.where(determined, np.asarray(arrays["unstable"], float), np.nan)}
-    units = {"u": next((p.unit for p in type(loop.plant).PARAMETERS if p.name == "u"), "")}
+    units = {"u": next((p.unit for p in loop.plant.PARAMETERS if p.name == "u"), "")}
     units.update({n: f"x {spec.adr_scale(n):g}" for n in ("dG", "dH") if spec.adr_scale(n) != 1})
     plot_sweep(grid_cli, shown_arrays, onset, f"{spec.name} ({preset})", args.plot, units)

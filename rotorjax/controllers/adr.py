@@ -130,17 +130,27 @@ def phi_d(t, w, nd: int, harmonics: tuple | None = None):
     ``harmonics`` None: the listings' frequencies ``w_n = w (1 - (n-1)/(nd-1))`` (module
     docstring). Otherwise the multiples of ``w`` to include, e.g. ``(1, 2)`` for the
     synchronous and the twice-synchronous term or ``(0.5, 1, 2)`` with a half-synchronous one
-    (``nd = 2 len(harmonics) + 1``).
+    (``nd = 2 len(harmonics) + 1``). At constant speed this is :func:`phi_d_of_angle` at the
+    angle ``w t``.
     """
+    return phi_d_of_angle(w * t, nd, harmonics)
+
+
+def phi_d_of_angle(angle, nd: int, harmonics: tuple | None = None):
+    """:func:`phi_d` at the rotor angle ``angle`` (rad) instead of ``w t``, shape ``(nd,)``:
+    ``[sin(a1 angle), cos(a1 angle), ..., 1]`` with the factors ``a_n = 1 - (n-1)/(nd-1)``
+    (``harmonics`` None) or ``a = harmonics``. The ADR laws evaluate it at
+    :meth:`rotorjax.AbstractPlant.rotor_angle`, so phi_d follows the true angle when the speed
+    changes (:class:`rotorjax.RunUp`)."""
     k = (nd - 1) // 2
     if k == 0:
-        return jnp.ones((1,), dtype=jnp.result_type(t, w, float))
+        return jnp.ones((1,), dtype=jnp.result_type(angle, float))
     if harmonics is None:
         n = jnp.arange(k)
-        freqs = w * (1.0 - n / (nd - 1))
+        factors = 1.0 - n / (nd - 1)
     else:
-        freqs = w * jnp.asarray(harmonics, dtype=jnp.result_type(t, w, float))
-    arg = freqs * t
+        factors = jnp.asarray(harmonics, dtype=jnp.result_type(angle, float))
+    arg = factors * angle
     pairs = jnp.stack([jnp.sin(arg), jnp.cos(arg)], axis=-1).reshape(-1)
     return jnp.concatenate([pairs, jnp.ones((1,), dtype=pairs.dtype)])
 
@@ -256,14 +266,14 @@ class ADR(AbstractController):
 
     def output(self, t, state, x, plant):
         eyG = mv(self.CG, x)
-        phi = phi_d(t, plant.synchronous_frequency, self.nd, self.harmonics)
+        phi = phi_d_of_angle(plant.rotor_angle(t), self.nd, self.harmonics)
         return mv(state.Gp, eyG) + mv(state.Hp, phi)
 
     def _plain_rates(self, t, x, plant):
         """The laws' rates before any guard (Eq. 4.17/4.18) and the two activation flags."""
         eyG = mv(self.CG, x)
         eyH = mv(self.CH, x)
-        phi = phi_d(t, plant.synchronous_frequency, self.nd, self.harmonics)
+        phi = phi_d_of_angle(plant.rotor_angle(t), self.nd, self.harmonics)
         onG = jnp.where(t >= self.t_on_G, 1.0, 0.0)
         onH = jnp.where(t >= self.t_on_H, 1.0, 0.0)
         return -onG * _weighted(self.dG, eyG, eyG), -onH * _weighted(self.dH, eyH, phi), onG, onH

@@ -126,7 +126,9 @@ class ObservedADR(AbstractController):
     The observer is built on the plant's linear part ``(A, B) = plant.linearise()``
     (the PD-levitated loop, flexhub10.m's ``A + B KK``), recomputed from the plant
     at every evaluation, so it follows sweeps of Omega and is differentiable in
-    the poles.
+    the poles. Under a speed run-up (:class:`rotorjax.RunUp`) that model is the
+    frozen-speed plant at t = 0 (the start speed); the ``harmonic`` model, whose
+    oscillator runs at one speed, is refused.
 
     Parameters
     ----------
@@ -171,6 +173,9 @@ class ObservedADR(AbstractController):
         """The observer's model ``(A, B)``: the plant's linear part, augmented if ``harmonic``."""
         A, B = plant.linearise()
         if self.harmonic:
+            if not plant.constant_speed:
+                raise ValueError("ObservedADR(harmonic=True): the observer's oscillator runs at one fixed speed and "
+                                 "cannot follow a speed profile (RunUp); use harmonic=False")
             n, m = B.shape
             w = plant.synchronous_frequency
             osc = jnp.array([[0.0, 1.0], [-1.0, 0.0]]) * w

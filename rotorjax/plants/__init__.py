@@ -9,7 +9,10 @@ from .._lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
     "_base": ("AbstractPlant",),
+    "_harmonic": ("HarmonicForce",),
     "_params": ("ParamSpec",),
+    "_retainer": ("Retainer",),
+    "_runup": ("AbstractSpeedProfile", "RunUp", "SpeedRamp", "SpeedTable"),
     "flexhub": ("FlexHubPlant",),
     "flexshaft": ("FlexShaftPlant",),
     "jeffcott": ("JeffcottPlant",),

@@ -15,8 +15,6 @@ exactly and add the forcing on its own.
 - ``forcing(t)``: the imbalance term, shape ``(n_states,)``.
 """
 
-from __future__ import annotations
-
 import abc
 from typing import ClassVar
 
@@ -131,15 +129,15 @@ class AbstractPlant(eqx.Module):
         guess). Plants without one raise ``ValueError``."""
         raise ValueError(f"{type(self).__name__} gives no state guess from measured outputs")
 
-    def check_parameters(self) -> None:
-        """Check every concrete field named in ``PARAMETERS`` against its constraint
-        (``positive``, ``nonnegative``, ``finite``, ``positive_or_inf``) and its ``maximum``; ``ValueError`` names
-        the parameter.
+    def check_parameters(self, specs=None) -> None:
+        """Check every concrete field named in ``specs`` (default ``PARAMETERS``; rows of
+        :class:`rotorjax.ParamSpec`) against its constraint (``positive``, ``nonnegative``,
+        ``finite``, ``positive_or_inf``) and its ``maximum``; ``ValueError`` names the parameter.
         Tracers (values inside ``jit``/``vmap``/``grad``) are not checked."""
         from .._validate import check_at_most, check_finite, check_positive
 
         model = getattr(self, "PARAMETER_LABEL", type(self).__name__)
-        for spec in getattr(self, "PARAMETERS", ()):
+        for spec in getattr(self, "PARAMETERS", ()) if specs is None else specs:
             value = getattr(self, spec.name)
             what = f"{model} parameter {spec.name}"
             if spec.constraint == "positive":
@@ -170,6 +168,24 @@ class AbstractPlant(eqx.Module):
         (:func:`rotorjax.amb.coil_current_report`). Default: ``ValueError`` (no coil model)."""
         raise ValueError(f"{type(self).__name__} has no coil current model")
 
+    # ---- retainer (back-up) bearing stations (rotorjax.Retainer) ----------------
+    def retainer_pairs(self) -> tuple[tuple[int, int], ...]:
+        """``((i_x, i_y), ...)``: indices into :meth:`displacements` of the ``(x, y)`` pairs at
+        the stations where a retainer bearing sits (:class:`rotorjax.Retainer`). Static.
+        Default: ``ValueError`` (no retainer stations)."""
+        raise ValueError(f"{type(self).__name__} has no retainer stations")
+
+    def station_force_matrix(self) -> Float[Array, "n_states k"]:
+        """``G`` (n_states, k): a force ``f`` (N) acting at the ``k`` displacement signals (in the
+        order of ``displacement_labels``) adds ``G f`` to dx/dt. Default: ``ValueError``."""
+        raise ValueError(f"{type(self).__name__} has no retainer stations")
+
+    def spin_sense(self) -> float:
+        """+1.0 where the rotor spins about +z (from +x towards +y) in the plant's own equations
+        of motion, -1.0 where about -z; the retainer's friction and the whirl direction refer to
+        it. Static. Default: ``ValueError``."""
+        raise ValueError(f"{type(self).__name__} has no retainer stations")
+
     @property
     def is_linear(self) -> bool:
         """``free_dynamics(t, x, u) == A x + B u`` at every t (A, B of :meth:`linearise`).
@@ -186,6 +202,35 @@ class AbstractPlant(eqx.Module):
         itself may be traced. Stability of a periodic plant is a Floquet problem
         (:mod:`rotorjax.floquet`): the eigenvalues of ``A(0)`` say nothing about it."""
         return None
+
+    def rotor_angle(self, t):
+        """Angle (rad) of the imbalance forcing and of phi_d at time ``t`` (s):
+        ``synchronous_frequency * t`` at constant speed (the default). A plant whose speed
+        changes with time (:class:`rotorjax.RunUp`) returns the integral of its speed."""
+        return self.synchronous_frequency * t
+
+    def imbalance_forcing(self, angle, speed, acceleration) -> Float[Array, " n_states"]:
+        """The imbalance's contribution to dx/dt (n_states,) at the rotor angle ``angle`` (rad),
+        speed ``speed`` (rad/s) and angular acceleration ``acceleration`` (rad/s^2): an eccentric
+        mass ``m`` at ``e`` pushes with ``m e (speed^2 cos(angle + phase) + acceleration
+        sin(angle + phase), speed^2 sin(angle + phase) - acceleration cos(angle + phase))``.
+        At constant speed ``forcing(t) == imbalance_forcing(synchronous_frequency t, omega, 0)``.
+        Used by :class:`rotorjax.RunUp`; plants without it raise ``ValueError``."""
+        raise ValueError(f"{type(self).__name__} has no imbalance model for a speed profile "
+                         "(imbalance_forcing); a run-up of it is not available")
+
+    @property
+    def constant_speed(self) -> bool:
+        """True when the rotor speed is the constant ``omega`` (the default); False for a plant
+        whose speed follows a profile (:class:`rotorjax.RunUp`). Static."""
+        return True
+
+    def parameter_where(self, name: str):
+        """``where(plant)`` locating parameter ``name`` in this plant's pytree (for
+        ``eqx.tree_at``, :func:`rotorjax.set_params`): the field ``name`` (the default); a
+        wrapper (:class:`rotorjax.plants._wrapper.AbstractPlantWrapper`) points into the plant it
+        wraps."""
+        return lambda p: getattr(p, name)
 
     def vector_field(self, t, x, u):
         """Full state derivative ``free_dynamics(t, x, u) + forcing(t)``."""

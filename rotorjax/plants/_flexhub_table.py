@@ -29,6 +29,8 @@ PARAMETERS = (
     ParamSpec("u_scale", "-", 1.0, "imbalance force multiplier (2 in flexhub10.m: added to both bearings)",
               "nonnegative"),
     ParamSpec("phase", "rad", 0.0, "imbalance phase angle"),
+    ParamSpec("uR", "kg m", 0.0, "static imbalance of the rim (force uR Omega^2 on the rim)", "nonnegative"),
+    ParamSpec("phaseR", "rad", 0.0, "phase angle of the rim's imbalance"),
     ParamSpec("freq_factor", "-", 1.0, "imbalance/phi_d frequency over Omega (2 pi in the listings)", "positive"),
     ParamSpec("clearance", "m", 2.0e-3, "bearing clearance (air gap) for the verdict", "positive"),
 )

@@ -34,6 +34,8 @@ PARAMETERS = (
               "nonnegative", 0.5),
     ParamSpec("kr", "N/m", KR, "stiffness the loss factor eta refers to (default: -(Kx + Ki Kp) of the thesis)",
               "positive"),
+    ParamSpec("i_max", "A", float("inf"), "largest coil current of the amplifiers (bearing=nonlinear; inf: none)",
+              "positive_or_inf"),
 )
 """The plant's parameters: the fields of :class:`rotorjax.JeffcottPlant` with their units,
 defaults (the ``thesis`` preset's) and constraints."""

@@ -79,6 +79,8 @@ class FlexHubPlant(AbstractPlant):
     u_scale : imbalance force multiplier, 1 (Eq. 5.41) or 2 (flexhub10.m).
     phase : imbalance phase, rad (0).
     freq_factor : imbalance and phi_d frequency / Omega: 1 (Eq. 5.41) or 2 pi (listings).
+    uR : static imbalance of the rim, kg m (0; not in the thesis): force ``uR Omega^2 (cos, sin)(w_s t
+        + phaseR)`` on the rim. phaseR : its phase, rad (0).
     clearance : air gap for the verdict, m (2e-3).
     form : ``"isotropic"`` (Eq. 5.37-5.40; requires dkH = dcH = 0) or
         ``"anisotropic"`` (Eq. 5.32-5.36, time-periodic). Static.
@@ -99,6 +101,8 @@ class FlexHubPlant(AbstractPlant):
     u_scale: Float[Array, ""] = 1.0
     phase: Float[Array, ""] = 0.0
     freq_factor: Float[Array, ""] = 1.0
+    uR: Float[Array, ""] = 0.0
+    phaseR: Float[Array, ""] = 0.0
     clearance: Float[Array, ""] = 2.0e-3
     form: str = eqx.field(static=True, default="isotropic")
 
@@ -173,11 +177,31 @@ class FlexHubPlant(AbstractPlant):
         return jnp.concatenate([x[4:8], aS, aR])
 
     def forcing(self, t):
-        """Imbalance acceleration of the shaft, Eq. 5.41/5.42 divided by mS, shape (8,), m/s^2."""
+        """Imbalance acceleration of the shaft, Eq. 5.41/5.42 divided by mS, and of the rim's own
+        imbalance ``uR`` divided by mR, shape (8,), m/s^2."""
         arg = self.synchronous_frequency * t + self.phase
         amp = self.u_scale * self.u * self.omega**2 / self.mS
+        argR = self.synchronous_frequency * t + self.phaseR
+        ampR = self.uR * self.omega**2 / self.mR
         z = jnp.zeros_like(arg)
-        return jnp.stack([z, z, z, z, amp * jnp.cos(arg), amp * jnp.sin(arg), z, z])
+        return jnp.stack([z, z, z, z, amp * jnp.cos(arg), amp * jnp.sin(arg), ampR * jnp.cos(argR),
+                          ampR * jnp.sin(argR)])
+
+    def imbalance_forcing(self, angle, speed, acceleration):
+        """Imbalance acceleration of the shaft at the rotor angle ``angle`` (rad), speed ``speed``
+        (rad/s) and angular acceleration ``acceleration`` (rad/s^2): Eq. 5.41/5.42 / mS with the
+        tangential term, ``u_scale u / mS (speed^2 cos + acceleration sin, speed^2 sin -
+        acceleration cos)(angle + phase)``, and the rim's ``uR / mR (...)(angle + phaseR)`` likewise,
+        shape (8,). :meth:`forcing` is this at ``(w_s t, omega, 0)``."""
+        arg = angle + self.phase
+        c, s = jnp.cos(arg), jnp.sin(arg)
+        cR, sR = jnp.cos(angle + self.phaseR), jnp.sin(angle + self.phaseR)
+        w2 = speed**2
+        k = self.u_scale * self.u / self.mS
+        kR = self.uR / self.mR
+        z = jnp.zeros_like(arg)
+        return jnp.stack([z, z, z, z, k * (w2 * c + acceleration * s), k * (w2 * s - acceleration * c),
+                          kR * (w2 * cR + acceleration * sR), kR * (w2 * sR - acceleration * cR)])
 
     def kinematic_pairs(self):
         """Positions ``(xS, yS, xR, yR)`` = state 0..3; their velocities = state 4..7."""
@@ -186,6 +210,23 @@ class FlexHubPlant(AbstractPlant):
     def displacements(self, x):
         """``(xS, yS, xR, yR)``, m."""
         return x[0:4]
+
+    def retainer_pairs(self):
+        """The shaft ``(xS, yS)``: displacement signals 0, 1 (the retainer sits at the bearings of
+        the rigid shaft; :class:`rotorjax.Retainer`)."""
+        return ((0, 1),)
+
+    def station_force_matrix(self):
+        """``G`` (8, 4): a force (N) on the shaft adds ``f / mS`` to ``(xS'', yS'')``, on the rim
+        ``f / mR`` to ``(xR'', yR'')`` (Eq. 5.37-5.40 divided by the masses)."""
+        dtype = jnp.result_type(self.mS, self.mR, float)
+        G = jnp.zeros((8, 4), dtype=dtype)
+        G = G.at[4, 0].set(1.0 / self.mS).at[5, 1].set(1.0 / self.mS)
+        return G.at[6, 2].set(1.0 / self.mR).at[7, 3].set(1.0 / self.mR)
+
+    def spin_sense(self):
+        """+1: the hub damping ``-cH (d' + Omega J d)`` (Eq. 5.39/5.40) is that of a spin about +z."""
+        return 1.0
 
     @property
     def synchronous_frequency(self):

@@ -365,6 +365,22 @@ class FlexShaftPlant(AbstractPlant):
         zero = jnp.zeros(2 * nm, dtype=fx.dtype)
         return jnp.concatenate([zero, fx, fy, jnp.zeros(4, dtype=fx.dtype)])
 
+    def imbalance_forcing(self, angle, speed, acceleration):
+        """Modal imbalance forces at the rotor angle ``angle`` (rad), speed ``speed`` (rad/s) and
+        angular acceleration ``acceleration`` (rad/s^2): Eq. 5.68/5.69 with the tangential term of
+        each imbalance ``m_k e_k (speed^2 cos + acceleration sin, speed^2 sin - acceleration cos)``
+        at ``angle + phase_k`` (the y part times ``imbalance_sense``), projected as Eq. 5.66/5.67,
+        shape (n_states,). :meth:`forcing` is this at ``(w_s t, omega, 0)``."""
+        nm = self.n_modes
+        arg = angle + self.imbalance_phases()
+        c, s = jnp.cos(arg), jnp.sin(arg)
+        m = self.imbalance_magnitudes()
+        w2 = speed**2
+        fx = self.phi_imbalance.T @ (m * (w2 * c + acceleration * s))
+        fy = self.phi_imbalance.T @ (m * (w2 * s - acceleration * c)) * self.imbalance_sense
+        zero = jnp.zeros(2 * nm, dtype=fx.dtype)
+        return jnp.concatenate([zero, fx, fy, jnp.zeros(4, dtype=fx.dtype)])
+
     def sensor_matrix(self):
         """``C`` with the sensor positions ``(x_p1, y_p1, x_p2, y_p2)`` (Model.m ``cprox``), (4, n)."""
         nm = self.n_modes
@@ -394,6 +410,26 @@ class FlexShaftPlant(AbstractPlant):
         px = self.phi_sensor @ qx
         py = self.phi_sensor @ qy
         return jnp.stack([px[0], px[1], py[0], py[1]])
+
+    def retainer_pairs(self):
+        """The sensor stations ``(x_p1, y_p1)``, ``(x_p2, y_p2)``: displacement signals (0, 2) and
+        (1, 3) (:class:`rotorjax.Retainer`)."""
+        return ((0, 2), (1, 3))
+
+    def station_force_matrix(self):
+        """``G`` (4 nm + 4, 4): a force (N) at the sensor signals ``(x_p1, x_p2, y_p1, y_p2)`` enters
+        the mass-normalised modal accelerations as ``phi_sensor^T f`` per plane (Eq. 5.66/5.94 with
+        the sensor shapes in place of the bearing shapes)."""
+        nm = self.n_modes
+        P = jnp.asarray(self.phi_sensor)
+        G = jnp.zeros((self.n_states, 4), dtype=jnp.result_type(P, float))
+        G = G.at[2 * nm:3 * nm, 0].set(P[0]).at[2 * nm:3 * nm, 1].set(P[1])
+        return G.at[3 * nm:4 * nm, 2].set(P[0]).at[3 * nm:4 * nm, 3].set(P[1])
+
+    def spin_sense(self):
+        """-1: Eq. 5.76/5.77 are those of a shaft spinning from +y to +x (module docstring,
+        "Sign conventions")."""
+        return -1.0
 
     @property
     def synchronous_frequency(self):

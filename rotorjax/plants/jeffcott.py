@@ -46,6 +46,20 @@ coordinates ``z = x + i y`` the rotating-frame arm force ``f_j`` obeys
     F_j' = k_j (z' - i Omega z) - F_j / tau_j + i Omega F_j,
 
 and the rotor feels ``-sum_j F_j``. The states ``(F_jx, F_jy)``, N, follow ``(x, y, x', y')``.
+
+Nonlinear bearing (``bearing="nonlinear"``; default ``"linear"``, the thesis' Eq. 5.6/5.7). Each
+axis is a differential pair of electromagnets with the bias current ``IB`` (:data:`BIAS_CURRENT`)
+and the control current ``i``, pulling with Eq. 3.2 per coil (Eq. 5.72-5.75 for the pair):
+
+    F = k ((IB + i)^2 / (d - x)^2 - (IB - i)^2 / (d + x)^2),
+
+whose derivatives at the centre are ``dF/dx = 4 k IB^2 / d^3`` and ``dF/di = 4 k IB / d^2``. The
+pair is the one whose linearisation is the plant's ``Kx``, ``Ki``: ``d = IB Ki / Kx`` (2.0007 mm
+at the thesis values, the 2 mm gap of Table 5.1) and ``k = Ki d^2 / (4 IB)``. The control current
+is the PD levitation current plus the ADR command's current, ``i = Kp x + Kd x' + m u / Ki``
+(:meth:`JeffcottPlant.control_current`), clipped so that both coil currents ``IB +- i`` stay in
+``[0, i_max]`` (unipolar coils; ``i_max`` inf: ``|i| <= IB``). The model has no amplifier
+dynamics, so it has no slew limit (the flexible shaft's amplifiers have one).
 """
 
 from __future__ import annotations
@@ -75,6 +89,7 @@ MAXWELL_BAND = (0.1, 10.0)
 """Band of relative (rotating-frame) frequency, in units of ``omega_n``, where the arms hold
 ``tan(delta) = eta`` (default)."""
 _DAMPING = ("viscous", "hysteretic")
+_BEARINGS = ("linear", "nonlinear")
 
 
 class JeffcottPlant(AbstractPlant):
@@ -97,6 +112,9 @@ class JeffcottPlant(AbstractPlant):
     clearance : air gap used by the verdict, m (2e-3).
     eta : hysteretic loss factor of the rotating structure, 1 (0; needs ``internal_damping="hysteretic"``).
     kr : stiffness ``eta`` refers to, N/m (5508.1 = ``-(Kx + Ki Kp)`` at the thesis values).
+    i_max : largest coil current, A (inf; only with ``bearing="nonlinear"``).
+    bearing : ``"linear"`` (Eq. 5.6/5.7, the thesis) or ``"nonlinear"`` (the coil pairs' force law
+        with bias currents and current limits, module docstring). Static.
     internal_damping : ``"viscous"`` (``ci`` alone, Eq. 5.3/5.4; 4 states) or ``"hysteretic"``
         (``ci`` and the Maxwell arms of ``eta``; ``4 + 2 maxwell_elements`` states). Static.
     maxwell_elements : number of Maxwell arms (6). Static.
@@ -116,18 +134,24 @@ class JeffcottPlant(AbstractPlant):
     clearance: Float[Array, ""] = 2.0e-3
     eta: Float[Array, ""] = 0.0
     kr: Float[Array, ""] = _KR
+    i_max: Float[Array, ""] = float("inf")
+    bearing: str = eqx.field(static=True, default="linear")
     internal_damping: str = eqx.field(static=True, default="viscous")
     maxwell_elements: int = eqx.field(static=True, default=MAXWELL_ELEMENTS)
     band: tuple[float, float] = eqx.field(static=True, default=MAXWELL_BAND)
 
     PARAMETER_LABEL: ClassVar[str] = "jeffcott"
-    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"internal_damping": _DAMPING}
-    is_linear: ClassVar[bool] = True
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"internal_damping": _DAMPING, "bearing": _BEARINGS}
     n_inputs: ClassVar[int] = 2
     displacement_labels: ClassVar[tuple[str, ...]] = _DISPLACEMENT_LABELS
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = _PARAMETERS
 
     def __check_init__(self):
+        if self.bearing not in _BEARINGS:
+            raise ValueError(f"jeffcott bearing must be one of {', '.join(_BEARINGS)}, got {self.bearing!r}")
+        if self.bearing == "linear" and not isinstance(self.i_max, Tracer) \
+                and np.isfinite(float(np.asarray(self.i_max))):
+            raise ValueError("jeffcott parameter i_max needs bearing='nonlinear' (the linear bearing has no coils)")
         if self.internal_damping not in _DAMPING:
             raise ValueError(f"jeffcott internal_damping must be one of {', '.join(_DAMPING)}, "
                              f"got {self.internal_damping!r}")
@@ -159,16 +183,55 @@ class JeffcottPlant(AbstractPlant):
         tau_hat, g = _maxwell.fit_weights(self.eta, self.maxwell_elements, self.band)
         return self.kr * g, jnp.asarray(tau_hat) / self.natural_frequency
 
+    @property
+    def is_linear(self) -> bool:
+        """True with the linear bearing (Eq. 5.10/5.11), False with ``bearing="nonlinear"``."""
+        return self.bearing == "linear"
+
+    def coil_pair(self):
+        """``(d, k)`` of the nonlinear bearing's coil pair whose linearisation at the bias is
+        ``Kx``, ``Ki`` (module docstring): the nominal gap ``IB Ki / Kx``, m, and the force
+        constant ``Ki d^2 / (4 IB)``, N m^2 / A^2."""
+        d = BIAS_CURRENT * self.Ki / self.Kx
+        return d, self.Ki * d**2 / (4.0 * BIAS_CURRENT)
+
+    def _control_currents(self, x, u):
+        """Per axis the requested control current ``Kp x + Kd x' + m u / Ki`` (A, shape (2,)), the
+        current after the coil limits and whether it was clipped."""
+        i = self.Kp * x[0:2] + self.Kd * x[2:4] + self.control_current(u)
+        hi = jnp.minimum(BIAS_CURRENT, self.i_max - BIAS_CURRENT)
+        clipped = jnp.clip(i, -hi, hi)
+        return clipped, (i > hi) | (i < -hi)
+
+    def coil_currents(self, x, u):
+        """With ``bearing="nonlinear"``: the coil currents ``(IB + i, IB - i)`` per axis, A, shape
+        (2, 2), and per axis whether the limit clipped the control current (shape (2,), bool).
+        ``ValueError`` with the linear bearing (it has no coils)."""
+        if self.bearing != "nonlinear":
+            raise ValueError("jeffcott: coil currents need bearing='nonlinear' (the linear bearing has no coils)")
+        i, clipped = self._control_currents(x, u)
+        return jnp.stack([BIAS_CURRENT + i, BIAS_CURRENT - i]), clipped
+
     def free_dynamics(self, t, x, u):
         """Eq. 5.8 with Eq. 5.10/5.11: ``dq/dt = A q + B u`` (written out, not via A); with
-        hysteretic damping also the Maxwell arms' forces (module docstring)."""
+        hysteretic damping also the Maxwell arms' forces, with ``bearing="nonlinear"`` the coil
+        pairs' force instead of ``Kx x + Ki i`` (module docstring)."""
         px, py, vx, vy = x[0], x[1], x[2], x[3]
-        icx = self.Kp * px + self.Kd * vx
-        icy = self.Kp * py + self.Kd * vy
-        fx = self.Kx * px + self.Ki * icx
-        fy = self.Kx * py + self.Ki * icy
-        ax = (fx - self.ci * vx - self.omega * self.ci * py) / self.m + u[0]
-        ay = (fy - self.ci * vy + self.omega * self.ci * px) / self.m + u[1]
+        if self.bearing == "linear":
+            icx = self.Kp * px + self.Kd * vx
+            icy = self.Kp * py + self.Kd * vy
+            fx = self.Kx * px + self.Ki * icx
+            fy = self.Kx * py + self.Ki * icy
+            ux, uy = u[0], u[1]
+        else:
+            i, _ = self._control_currents(x, u)
+            d, k = self.coil_pair()
+            ib = BIAS_CURRENT
+            f = k * ((ib + i) ** 2 / (d - x[0:2]) ** 2 - (ib - i) ** 2 / (d + x[0:2]) ** 2)
+            fx, fy = f[0], f[1]
+            ux = uy = 0.0  # the command acts through the coil current
+        ax = (fx - self.ci * vx - self.omega * self.ci * py) / self.m + ux
+        ay = (fy - self.ci * vy + self.omega * self.ci * px) / self.m + uy
         if self.internal_damping == "viscous":
             return jnp.stack([vx, vy, ax, ay])
         k, tau = self.maxwell_arms()
@@ -191,6 +254,21 @@ class JeffcottPlant(AbstractPlant):
             return f
         return jnp.concatenate([f, jnp.zeros(self.n_states - 4, dtype=f.dtype)])
 
+    def imbalance_forcing(self, angle, speed, acceleration):
+        """Imbalance acceleration at the rotor angle ``angle`` (rad), speed ``speed`` (rad/s) and
+        angular acceleration ``acceleration`` (rad/s^2): Eq. 5.5 / m with the tangential term,
+        ``u (speed^2 cos + acceleration sin, speed^2 sin - acceleration cos)(angle + phase)``,
+        shape (n_states,) (zero on the Maxwell arms' states). :meth:`forcing` is this at
+        ``(w_s t, omega, 0)``."""
+        arg = angle + self.phase
+        c, s = jnp.cos(arg), jnp.sin(arg)
+        w2 = speed**2
+        zero = jnp.zeros_like(arg)
+        f = jnp.stack([zero, zero, self.u * (w2 * c + acceleration * s), self.u * (w2 * s - acceleration * c)])
+        if self.n_states == 4:
+            return f
+        return jnp.concatenate([f, jnp.zeros(self.n_states - 4, dtype=f.dtype)])
+
     def kinematic_pairs(self):
         """Positions ``(x, y)`` = state 0, 1; their velocities = state 2, 3."""
         return (0, 1), (2, 3)
@@ -198,6 +276,21 @@ class JeffcottPlant(AbstractPlant):
     def displacements(self, x):
         """``(x, y)`` of the disk, m."""
         return x[:2]
+
+    def retainer_pairs(self):
+        """The disk ``(x, y)``: displacement signals 0, 1 (:class:`rotorjax.Retainer`)."""
+        return ((0, 1),)
+
+    def station_force_matrix(self):
+        """``G`` (n_states, 2): a force (N) on the disk adds ``f / m`` to ``(x'', y'')`` (Eq. 5.3/5.4
+        divided by m); zero on the Maxwell arms' states."""
+        G = jnp.zeros((self.n_states, 2), dtype=jnp.result_type(self.m, float))
+        return G.at[2, 0].set(1.0 / self.m).at[3, 1].set(1.0 / self.m)
+
+    def spin_sense(self):
+        """+1: Eq. 5.3/5.4's internal damping ``-ci (x' + Omega y, y' - Omega x)`` is that of a spin
+        about +z."""
+        return 1.0
 
     @property
     def synchronous_frequency(self):

@@ -34,7 +34,7 @@ def _plot_run(o: _Outcome, s, preset, loop, params: dict, fig_dir: str) -> str:
 
     figure = f"figures/{s.name}_{preset}.png"
     plot_time_series(o, _title(s.name, preset, params, s), os.path.join(fig_dir, os.path.basename(figure)),
-                     float(loop.plant.clearance), type(loop.plant).plot_labels)
+                     float(loop.plant.clearance), loop.plant.plot_labels)
     return figure
 
 

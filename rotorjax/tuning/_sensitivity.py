@@ -119,7 +119,7 @@ def sensitivity(loop, metric: str, params, x0=None, t_end: float = 5.0, settings
         if omegas is None:
             raise ValueError("sensitivity: onset_speed needs a speed grid (omegas)")
         bare = ClosedLoop(loop.plant)
-        plant_names = {p.name for p in type(loop.plant).PARAMETERS}
+        plant_names = {p.name for p in loop.plant.PARAMETERS}
         for n in names:
             if n not in plant_names or n == "omega":
                 raise ValueError(f"sensitivity: onset_speed depends on plant parameters only, got {n!r}")

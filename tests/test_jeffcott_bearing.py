@@ -1,0 +1,77 @@
+"""The Jeffcott rotor's nonlinear bearing (bearing="nonlinear"): coil pairs with bias currents and
+current limits. References: numpy central differences of the force law (the linearisation at the
+bias point is Kx, Ki), the small-motion limit against the linear model's trajectory (the pair's
+force is odd, so the difference falls as the square of the amplitude), the limits on every sample."""
+
+import numpy as np
+import pytest
+
+import rotorjax
+from rotorjax import ClosedLoop, ETDRK4, JeffcottPlant
+from rotorjax.amb import coil_current_report
+
+MU0 = 4e-7 * np.pi
+
+
+def _force(x, i, d, k, ib=1.0):
+    return k * ((ib + i) ** 2 / (d - x) ** 2 - (ib - i) ** 2 / (d + x) ** 2)
+
+
+def test_coil_pair_of_the_thesis_coil_and_its_derivatives():
+    """The pair behind Kx, Ki: the thesis coil (N = 330, Ag = 3.22e-4 m^2, d = 2 mm, Table 5.1) gives
+    the same gap and force constant mu0 Ag N^2 / 4 up to the listings' rounding; central differences
+    of the force at the centre are Kx and Ki."""
+    p = JeffcottPlant(bearing="nonlinear")
+    d, k = (float(v) for v in p.coil_pair())
+    assert d == pytest.approx(2e-3, rel=1e-3)
+    assert k == pytest.approx(MU0 * 3.22e-4 * 330**2 / 4, rel=2e-3)
+    h = 1e-7
+    np.testing.assert_allclose((_force(h, 0, d, k) - _force(-h, 0, d, k)) / (2 * h), float(p.Kx), rtol=1e-8)
+    np.testing.assert_allclose((_force(0, h, d, k) - _force(0, -h, d, k)) / (2 * h), float(p.Ki), rtol=1e-8)
+    # the plant's own vector field: its Jacobian at the origin is the linear plant's A and B
+    lin = JeffcottPlant()
+    A_n, B_n = (np.asarray(M) for M in p.linearise())
+    A_l, B_l = (np.asarray(M) for M in lin.linearise())
+    np.testing.assert_allclose(A_n, A_l, rtol=1e-10, atol=1e-8)
+    np.testing.assert_allclose(B_n, B_l, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_small_motions_converge_to_the_linear_model():
+    settings = ETDRK4(dt=2e-4, allow_short=True)
+    diffs = []
+    for s in (1e-2, 1e-1):
+        x0 = s * np.array([0.5e-3, -1.2e-3, 0.0, 0.0])
+        runs = [settings.run(ClosedLoop(JeffcottPlant(omega=30.0, bearing=b)), x0, 0.5, save_series=True)
+                for b in ("linear", "nonlinear")]
+        d_lin, d_non = (np.asarray(r.displacements) for r in runs)
+        diffs.append(np.max(np.abs(d_non - d_lin)) / np.max(np.abs(d_lin)))
+    # relative difference ~ amplitude^2: 10x smaller motion, ~100x smaller relative difference
+    assert diffs[0] < 2e-3 and diffs[1] / diffs[0] == pytest.approx(100.0, rel=0.3)
+
+
+def test_coil_currents_stay_within_the_limits():
+    """Omega = 30 rad/s (stable levitation), u = 1e-4 m: the PD loop asks for more than the
+    0.3 A a 1.3 A coil limit leaves at the 1 A bias; the report's peak is the limit, never above,
+    and the rotor stays levitated. Requested currents from numpy on the saved states exceed it."""
+    plant = JeffcottPlant(omega=30.0, u=1e-4, bearing="nonlinear", i_max=1.3)
+    x0 = np.array([1e-4, -1e-4, 0.0, 0.0])
+    settings = ETDRK4(dt=1e-4, allow_short=True)
+    rep = coil_current_report(ClosedLoop(plant), x0, 2.0, settings)
+    assert rep.status == 0  # ok: levitated to the end
+    assert float(rep.peak_current) <= 1.3 + 1e-12
+    assert 0.01 < float(rep.saturated_share) < 1.0
+    res = rotorjax.simulate(ClosedLoop(plant), x0=x0, t_end=2.0)
+    s = np.asarray(res.states)[np.asarray(res.valid)]
+    requested = float(plant.Kp) * s[:, :2] + float(plant.Kd) * s[:, 2:4]
+    assert np.max(np.abs(requested)) > 0.3 and np.max(np.abs(s[:, :2])) < float(plant.clearance)
+
+
+def test_options_and_bad_input():
+    with pytest.raises(ValueError, match="i_max"):
+        JeffcottPlant(i_max=2.0)  # the linear bearing has no coils
+    with pytest.raises(ValueError, match="bearing"):
+        JeffcottPlant(bearing="magnetic")
+    with pytest.raises(ValueError, match="i_max"):
+        JeffcottPlant(bearing="nonlinear", i_max=-1.0)
+    assert not JeffcottPlant(bearing="nonlinear").is_linear and JeffcottPlant().is_linear
