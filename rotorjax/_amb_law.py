@@ -43,3 +43,20 @@ def linear_stiffness(k, IB, d):
 def thesis_coil_stiffness() -> tuple[float, float]:
     """``(Kx, Ki)`` of the thesis coil in the listings' convention: 5508.1 N/m, 11.02 N/A."""
     return linear_stiffness(force_constant(THESIS_N, THESIS_AG), THESIS_IB, THESIS_D)
+
+
+def pair_force(k, IB, d, x, i):
+    """Net force of a differential pair of magnets, Eq. 3.2 (Eq. 5.72-5.75 for one axis), N:
+    ``k ((IB + i)^2 / (d - x)^2 - (IB - i)^2 / (d + x)^2)`` for the prefactor ``k`` (N m^2/A^2),
+    bias ``IB`` (A), nominal gap ``d`` (m), displacement ``x`` towards the first magnet (m,
+    ``|x| < d``) and control current ``i`` (A). Plain arithmetic (floats or arrays)."""
+    return k * ((IB + i) ** 2 / (d - x) ** 2 - (IB - i) ** 2 / (d + x) ** 2)
+
+
+def pair_from_stiffness(Kx, Ki, IB):
+    """``(d, k)`` of the differential pair whose stiffnesses at the centre are ``Kx`` (N/m) and
+    ``Ki`` (N/A) at the bias ``IB`` (A): the inverse of :func:`linear_stiffness`,
+    ``d = IB Ki / Kx`` (m), ``k = Ki d^2 / (4 IB)`` (N m^2/A^2). Plain arithmetic."""
+    d = IB * Ki / Kx
+    return d, Ki * d**2 / (4.0 * IB)
+

@@ -33,7 +33,7 @@ from __future__ import annotations
 import equinox as eqx
 
 from ._amb_law import CONVENTIONS as _CONVENTIONS
-from ._amb_law import MU0, THESIS_AG, THESIS_D, THESIS_IB, THESIS_N, force_constant, linear_stiffness
+from ._amb_law import MU0, THESIS_AG, THESIS_D, THESIS_IB, THESIS_N, force_constant, linear_stiffness, pair_force
 from ._validate import check_positive
 
 
@@ -96,8 +96,18 @@ def amb_force(coil: AMBCoil, x, ic):
     Force along x, N (same shape as the broadcast of x and ic). Positive x
     increases the force (the open-loop negative stiffness of an AMB).
     """
-    k = coil.force_constant
-    return k * ((coil.IB + ic) ** 2 / (coil.d - x) ** 2 - (coil.IB - ic) ** 2 / (coil.d + x) ** 2)
+    return pair_force(coil.force_constant, coil.IB, coil.d, x, ic)
+
+
+def limit_current(i, IB, i_max):
+    """The control current ``i`` (A) of differential pairs with the bias ``IB`` (A), limited so
+    that both coil currents ``IB +- i`` stay in ``[0, i_max]`` (unipolar coils; ``i_max`` inf:
+    ``|i| <= IB``): ``(clipped, limited)`` with ``limited`` True where the limit acted. Arrays of
+    ``i``'s shape."""
+    import jax.numpy as jnp
+
+    hi = jnp.minimum(IB, i_max - IB)
+    return jnp.clip(i, -hi, hi), (i > hi) | (i < -hi)
 
 
 def linearise(coil: AMBCoil):

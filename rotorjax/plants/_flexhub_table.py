@@ -33,6 +33,8 @@ PARAMETERS = (
     ParamSpec("phaseR", "rad", 0.0, "phase angle of the rim's imbalance"),
     ParamSpec("freq_factor", "-", 1.0, "imbalance/phi_d frequency over Omega (2 pi in the listings)", "positive"),
     ParamSpec("clearance", "m", 2.0e-3, "bearing clearance (air gap) for the verdict", "positive"),
+    ParamSpec("i_max", "A", float("inf"), "largest coil current of the amplifiers (bearing=nonlinear; inf: none)",
+              "positive_or_inf"),
 )
 """The plant's scalar parameters: the fields of :class:`rotorjax.FlexHubPlant` with their units,
 defaults (Table 5.2 in the sign convention of Eq. 5.6/5.7) and constraints."""

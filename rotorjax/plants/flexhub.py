@@ -23,6 +23,15 @@ the linear force law of Eq. 3.1/5.44 in the sign convention of Eq. 5.6/5.7 and
 5.45: force on the shaft ``Kx xS + Ki i`` per bearing (``Kx > 0`` is the
 negative stiffness of an AMB), PD levitation current ``ic = Kp xS + Kd xS'``.
 
+Nonlinear bearings (``bearing="nonlinear"``; default ``"linear"``, Eq. 5.44). Each bearing axis is
+a differential pair of electromagnets with the bias ``IB`` (:data:`BIAS_CURRENT`) pulling with
+Eq. 3.2, ``F = k ((IB + i)^2 / (d - x)^2 - (IB - i)^2 / (d + x)^2)``, the pair whose derivatives at
+the centre are the plant's ``Kx``, ``Ki`` (``d = IB Ki / Kx``, ``k = Ki d^2 / (4 IB)``:
+:func:`rotorjax._amb_law.pair_from_stiffness`; 2.0007 mm at Table 5.2's values). The coil current
+``i = ic - u`` is limited so that both coil currents ``IB +- i`` stay in ``[0, i_max]``
+(:func:`rotorjax.amb.limit_current`). No amplifier dynamics (no slew limit). With the
+``thesis_code`` preset's Kx = 10 N/m the derived gap is 1.1 m: that preset's Kx is not a coil's.
+
 Controller input. ``u`` (shape (2,), A) is the ADR command current, entering as
 the thesis' input matrix Eq. 5.49, ``B = [0; -2 Ki/mS I; 0]``: coil current
 ``i = ic - u``. flexhub10.m computes ``i_cx = PD + Gp e + Hp phi`` and applies
@@ -47,6 +56,8 @@ import numpy as np
 from jax.core import Tracer
 from jaxtyping import Array, Float
 
+from .._amb_law import pair_force, pair_from_stiffness
+from ..amb import limit_current
 from ._base import AbstractPlant
 from ._flexhub_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._flexhub_table import KI as _KI
@@ -58,6 +69,7 @@ BIAS_CURRENT = 1.0
 """Bias current ib at which Kx, Ki are linearised, A (Table 5.2, the listings)."""
 
 _FORMS = ("isotropic", "anisotropic")
+_BEARINGS = ("linear", "nonlinear")
 
 
 class FlexHubPlant(AbstractPlant):
@@ -82,6 +94,9 @@ class FlexHubPlant(AbstractPlant):
     uR : static imbalance of the rim, kg m (0; not in the thesis): force ``uR Omega^2 (cos, sin)(w_s t
         + phaseR)`` on the rim. phaseR : its phase, rad (0).
     clearance : air gap for the verdict, m (2e-3).
+    i_max : largest coil current, A (inf; only with ``bearing="nonlinear"``).
+    bearing : ``"linear"`` (Eq. 5.44, the thesis) or ``"nonlinear"`` (coil pairs with bias
+        currents and current limits, module docstring). Static.
     form : ``"isotropic"`` (Eq. 5.37-5.40; requires dkH = dcH = 0) or
         ``"anisotropic"`` (Eq. 5.32-5.36, time-periodic). Static.
     """
@@ -104,7 +119,9 @@ class FlexHubPlant(AbstractPlant):
     uR: Float[Array, ""] = 0.0
     phaseR: Float[Array, ""] = 0.0
     clearance: Float[Array, ""] = 2.0e-3
+    i_max: Float[Array, ""] = float("inf")
     form: str = eqx.field(static=True, default="isotropic")
+    bearing: str = eqx.field(static=True, default="linear")
 
     PARAMETER_LABEL: ClassVar[str] = "flexhub"
     n_states: ClassVar[int] = 8
@@ -112,9 +129,14 @@ class FlexHubPlant(AbstractPlant):
     displacement_labels: ClassVar[tuple[str, ...]] = _DISPLACEMENT_LABELS
     plot_labels: ClassVar[tuple[str, ...]] = ("shaft X", "rim X")  # Figures 6.8-6.20
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = _PARAMETERS
-    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"form": _FORMS}
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"form": _FORMS, "bearing": _BEARINGS}
 
     def __check_init__(self):
+        if self.bearing not in _BEARINGS:
+            raise ValueError(f"flexhub bearing must be one of {', '.join(_BEARINGS)}, got {self.bearing!r}")
+        if self.bearing == "linear" and not isinstance(self.i_max, Tracer) \
+                and np.isfinite(float(np.asarray(self.i_max))):
+            raise ValueError("flexhub parameter i_max needs bearing='nonlinear' (the linear bearing has no coils)")
         if self.form not in _FORMS:
             raise ValueError(f"flexhub form must be one of {', '.join(_FORMS)}, got {self.form!r}")
         self.check_parameters()
@@ -130,9 +152,23 @@ class FlexHubPlant(AbstractPlant):
         return self.Kp * x[0:2] + self.Kd * x[4:6]
 
     def bearing_force(self, x, u):
-        """Total force of the two AMBs on the shaft, ``2 (Kx r_S + Ki (ic - u))``, shape (2,), N."""
+        """Total force of the two AMBs on the shaft, shape (2,), N: ``2 (Kx r_S + Ki (ic - u))``
+        (Eq. 5.44), with ``bearing="nonlinear"`` twice the coil pairs' force at the limited current
+        ``ic - u`` (module docstring)."""
         i = self.pd_current(x) - u
-        return 2.0 * (self.Kx * x[0:2] + self.Ki * i)
+        if self.bearing == "linear":
+            return 2.0 * (self.Kx * x[0:2] + self.Ki * i)
+        d, k = pair_from_stiffness(self.Kx, self.Ki, BIAS_CURRENT)
+        return 2.0 * pair_force(k, BIAS_CURRENT, d, x[0:2], limit_current(i, BIAS_CURRENT, self.i_max)[0])
+
+    def coil_currents(self, x, u):
+        """With ``bearing="nonlinear"``: the coil currents ``(IB + i, IB - i)`` per axis of each of
+        the two identical bearings, A, shape (2, 2), and per axis whether the limit clipped ``i``
+        (shape (2,), bool). ``ValueError`` with the linear bearing."""
+        if self.bearing != "nonlinear":
+            raise ValueError("flexhub: coil currents need bearing='nonlinear' (the linear bearing has no coils)")
+        i, limited = limit_current(self.pd_current(x) - u, BIAS_CURRENT, self.i_max)
+        return jnp.stack([BIAS_CURRENT + i, BIAS_CURRENT - i]), limited
 
     def hub_force_on_rim(self, t, x):
         """Hub spring + damper force on the rim (fixed frame), shape (2,), N.
@@ -160,7 +196,7 @@ class FlexHubPlant(AbstractPlant):
     def is_linear(self) -> bool:
         """Linear time-invariant in the isotropic form; the anisotropic hub's damping
         rotates with the shaft (Eq. 5.35/5.36), so its A depends on t."""
-        return self.form == "isotropic"
+        return self.form == "isotropic" and self.bearing == "linear"
 
     def period(self):
         """``pi / Omega`` (s) in the anisotropic form: the rotating damping's coefficients

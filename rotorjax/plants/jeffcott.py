@@ -72,6 +72,8 @@ import numpy as np
 from jax.core import Tracer
 from jaxtyping import Array, Float
 
+from .._amb_law import pair_force, pair_from_stiffness
+from ..amb import limit_current
 from . import _maxwell
 from ._base import AbstractPlant
 from ._jeffcott_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
@@ -192,16 +194,12 @@ class JeffcottPlant(AbstractPlant):
         """``(d, k)`` of the nonlinear bearing's coil pair whose linearisation at the bias is
         ``Kx``, ``Ki`` (module docstring): the nominal gap ``IB Ki / Kx``, m, and the force
         constant ``Ki d^2 / (4 IB)``, N m^2 / A^2."""
-        d = BIAS_CURRENT * self.Ki / self.Kx
-        return d, self.Ki * d**2 / (4.0 * BIAS_CURRENT)
+        return pair_from_stiffness(self.Kx, self.Ki, BIAS_CURRENT)
 
     def _control_currents(self, x, u):
         """Per axis the requested control current ``Kp x + Kd x' + m u / Ki`` (A, shape (2,)), the
         current after the coil limits and whether it was clipped."""
-        i = self.Kp * x[0:2] + self.Kd * x[2:4] + self.control_current(u)
-        hi = jnp.minimum(BIAS_CURRENT, self.i_max - BIAS_CURRENT)
-        clipped = jnp.clip(i, -hi, hi)
-        return clipped, (i > hi) | (i < -hi)
+        return limit_current(self.Kp * x[0:2] + self.Kd * x[2:4] + self.control_current(u), BIAS_CURRENT, self.i_max)
 
     def coil_currents(self, x, u):
         """With ``bearing="nonlinear"``: the coil currents ``(IB + i, IB - i)`` per axis, A, shape
@@ -226,9 +224,7 @@ class JeffcottPlant(AbstractPlant):
         else:
             i, _ = self._control_currents(x, u)
             d, k = self.coil_pair()
-            ib = BIAS_CURRENT
-            f = k * ((ib + i) ** 2 / (d - x[0:2]) ** 2 - (ib - i) ** 2 / (d + x[0:2]) ** 2)
-            fx, fy = f[0], f[1]
+            fx, fy = pair_force(k, BIAS_CURRENT, d, x[0:2], i)
             ux = uy = 0.0  # the command acts through the coil current
         ax = (fx - self.ci * vx - self.omega * self.ci * py) / self.m + ux
         ay = (fy - self.ci * vy + self.omega * self.ci * px) / self.m + uy

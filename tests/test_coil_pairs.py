@@ -1,5 +1,5 @@
-"""The Jeffcott rotor's nonlinear bearing (bearing="nonlinear"): coil pairs with bias currents and
-current limits. References: numpy central differences of the force law (the linearisation at the
+"""The nonlinear bearings of the Jeffcott rotor and the hub (bearing="nonlinear"): coil pairs with
+bias currents and current limits. References: numpy central differences of the force law (the linearisation at the
 bias point is Kx, Ki), the small-motion limit against the linear model's trajectory (the pair's
 force is odd, so the difference falls as the square of the amplitude), the limits on every sample."""
 
@@ -75,3 +75,27 @@ def test_options_and_bad_input():
     with pytest.raises(ValueError, match="i_max"):
         JeffcottPlant(bearing="nonlinear", i_max=-1.0)
     assert not JeffcottPlant(bearing="nonlinear").is_linear and JeffcottPlant().is_linear
+
+
+def test_hub_nonlinear_bearings_linearise_to_eq_5_44_and_respect_the_limits():
+    """The hub's two bearings as coil pairs: the Jacobian of the vector field at the origin is the
+    linear plant's (A, B) of Eq. 5.44-5.49; central differences of the pair force (numpy, written
+    here) at the centre are Kx and Ki; along a run the coil currents stay within [0, i_max]."""
+    hub = rotorjax.FlexHubPlant(omega=60.0, bearing="nonlinear", i_max=1.2)
+    A_n, B_n = (np.asarray(M) for M in hub.linearise())
+    A_l, B_l = (np.asarray(M) for M in rotorjax.FlexHubPlant(omega=60.0).linearise())
+    np.testing.assert_allclose(A_n, A_l, rtol=1e-10, atol=1e-7)
+    np.testing.assert_allclose(B_n, B_l, rtol=1e-10, atol=1e-10)
+    d, k = float(hub.Ki) / float(hub.Kx), float(hub.Ki) ** 3 / float(hub.Kx) ** 2 / 4.0
+    h = 1e-7
+    np.testing.assert_allclose((_force(h, 0, d, k) - _force(-h, 0, d, k)) / (2 * h), float(hub.Kx), rtol=1e-8)
+    np.testing.assert_allclose((_force(0, h, d, k) - _force(0, -h, d, k)) / (2 * h), float(hub.Ki), rtol=1e-8)
+    with pytest.raises(ValueError, match="i_max"):
+        rotorjax.FlexHubPlant(i_max=2.0)
+
+
+@pytest.mark.slow
+def test_hub_coil_currents_stay_within_the_limits():
+    hub = rotorjax.FlexHubPlant(omega=60.0, bearing="nonlinear", i_max=1.2)
+    rep = coil_current_report(ClosedLoop(hub), np.asarray(hub.default_state()), 1.0, ETDRK4(dt=1e-4, allow_short=True))
+    assert float(rep.peak_current) <= 1.2 + 1e-12 and float(rep.saturated_share) > 0.0
