@@ -105,10 +105,9 @@ def test_bad_limits_and_options():
         _shaft(slew=float("nan"))
     with pytest.raises(ValueError, match="bearing"):
         _shaft(bearing="magic")
-    with pytest.raises(ValueError, match="coil current model"):
-        coil_current_report(rotorjax.ClosedLoop(rotorjax.FlexHubPlant()), np.zeros(8), 0.1, ETDRK4())
-    with pytest.raises(ValueError, match="bearing='nonlinear'"):  # the Jeffcott rotor's linear bearing has no coils
-        coil_current_report(rotorjax.ClosedLoop(rotorjax.JeffcottPlant()), np.zeros(4), 0.1, ETDRK4())
+    for plant in (rotorjax.JeffcottPlant(), rotorjax.FlexHubPlant()):  # their linear bearings have no coils
+        with pytest.raises(ValueError, match="bearing='nonlinear'"):
+            coil_current_report(rotorjax.ClosedLoop(plant), np.zeros(plant.n_states), 0.1, ETDRK4())
 
 
 def test_cli_sets_the_bearing_option(capsys):
