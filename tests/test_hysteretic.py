@@ -215,3 +215,19 @@ def test_simulate_vs_rotating_frame_reference():
     ts = np.asarray(sol.ts)
     ref = solve_ivp(rhs, (0.0, 1.0), x0, t_eval=ts, method="DOP853", rtol=1e-11, atol=1e-15)
     np.testing.assert_allclose(np.asarray(sol.displacements), ref.y[:2].T, rtol=0, atol=1e-9)
+
+
+def test_adr_runs_on_the_hysteretic_plant_and_matches_the_viscous_limit():
+    """The model's ADR gets zero columns for the Maxwell arms' states. Reference: the viscous limit
+    (eta = 0: the arms have no stiffness and stay at rest), where the 16-state loop's displacements
+    equal the 4-state loop's."""
+    spec = rotorjax.get_model("jeffcott")
+    settings = rotorjax.ETDRK4(dt=2e-4, allow_short=True)
+    runs = []
+    for plant in (JeffcottPlant(omega=50.0), _hyst(eta=0.0, omega=50.0)):
+        adr = spec.make_adr("thesis", plant, dG=5000.0)
+        assert adr.CG.shape == (2, plant.n_states)
+        x0 = np.zeros(plant.n_states)
+        x0[:2] = (0.5e-3, -1.2e-3)
+        runs.append(np.asarray(settings.run(ClosedLoop(plant, adr), x0, 0.5, save_series=True).displacements))
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-12 * np.abs(runs[0]).max())

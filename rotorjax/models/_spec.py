@@ -199,14 +199,23 @@ class ModelSpec:
     def make_adr(self, preset, plant, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd: int | None = None):
         """The thesis' ADR for this model with weights ``dG``, ``dH`` (thesis units) and
         activation times (s). Models whose ADR needs more (an observer, preset-dependent
-        gain scalings) override this method."""
+        gain scalings) override this method.
+
+        ``CG``, ``CH`` are written for the model's own states; a plant with more states, which
+        follow those (the Jeffcott rotor's Maxwell arms under ``internal_damping="hysteretic"``),
+        gets zero columns for them: the laws' outputs do not read them."""
         import jax.numpy as jnp
 
         from ..controllers import ADR
 
+        def padded(C):
+            C = np.asarray(C, dtype=float)
+            extra = int(plant.n_states) - C.shape[1]
+            return jnp.asarray(np.pad(C, ((0, 0), (0, extra))) if extra > 0 else C)
+
         return ADR(
-            CG=jnp.asarray(self.CG),
-            CH=jnp.asarray(self.CH),
+            CG=padded(self.CG),
+            CH=padded(self.CH),
             dG=jnp.asarray(dG, dtype=float),
             dH=jnp.asarray(dH, dtype=float),
             nd=self.adr_nd if nd is None else nd,
