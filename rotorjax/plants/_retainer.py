@@ -45,6 +45,10 @@ stable and is merely coarse is not refused: measured on a 10 kg rotor hitting th
 0.03 m/s, the peak penetration at ``k`` = 1e8 N/m is 1.3 % low at 0.5 ms, at 1e9 N/m 2.4 % high at
 0.1 ms (and refused at 0.5 ms). Check a result at half the step.
 
+The run's :class:`rotorjax.Metrics` judge the displacements against the air gap only: a rotor
+rubbing on the ring at a constant radius reads ``stable`` there. The verdict of a run with a
+retainer is :attr:`rotorjax.TouchdownReport.verdict`.
+
 Under a speed run-up wrap the retainer in the run-up, ``RunUp(Retainer(plant), profile)``: the
 friction's ``Omega R`` then follows ``Omega(t)``.
 """
