@@ -282,8 +282,7 @@ def test_harmonic_observer_is_refused():
     s = scenarios.get("fig6.10")
     base = s.build(None, {}, controller="adr", dG=s.dG, dH=s.dH, t_on_G=0.0, t_on_H=0.0)
     ctrl = base.controller
-    if not isinstance(ctrl, rj.ObservedADR):
-        pytest.skip("fig6.10 is not observer-based")
+    assert isinstance(ctrl, rj.ObservedADR)  # the hub's observer-based ADR (flexhub10.m)
     import dataclasses
 
     harmonic = dataclasses.replace(ctrl, harmonic=True)
