@@ -74,7 +74,6 @@ Decisions where the thesis disagrees with itself (docs/flexshaft_notes.md)
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar, Sequence
 
 import equinox as eqx
@@ -84,6 +83,8 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._validate import check_finite, check_positive
+from .._amb_law import MU0, pair_force
+from ..amb import limit_current
 from ._base import AbstractPlant
 from ._flexshaft_table import BEARINGS as _BEARINGS
 from ._flexshaft_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
@@ -91,8 +92,6 @@ from ._flexshaft_table import PARAMETERS as _PARAMETERS
 from ._flexshaft_table import AG_LISTING, GAP, H1, H2, IB_LISTING, KA, N_TURNS, TAU_LISTING, TAU_TABLE  # noqa: F401
 from ._params import ParamSpec
 
-MU0 = 4e-7 * math.pi
-"""Permeability of air, H/m."""
 
 _SIGN_PARAMETERS = ("imbalance_sense",)  # must be +1 or -1
 _UNIT_PARAMETERS = ("amb_flexible", "levitation")  # must lie in [0, 1]
@@ -293,11 +292,8 @@ class FlexShaftPlant(AbstractPlant):
         ``IB +- delta`` stay in ``[0, i_max]``) and whether the target was clipped."""
         nm = self.n_modes
         delta = x[4 * nm:] / (2.0 * self.IB)
-        target = u - self.levitation * (self.KF @ x)
-        hi = jnp.minimum(self.IB, self.i_max - self.IB)
-        lo = -hi
-        clipped = jnp.clip(target, lo, hi)
-        return delta, clipped, (target > hi) | (target < lo)
+        clipped, limited = limit_current(u - self.levitation * (self.KF @ x), self.IB, self.i_max)
+        return delta, clipped, limited
 
     def coil_currents(self, x, u):
         """Coil currents ``(IB + delta, IB - delta)`` per axis, A, shape (2, 4) (axis order
@@ -338,8 +334,7 @@ class FlexShaftPlant(AbstractPlant):
         else:
             delta, target, _ = self._amplifier(x, u)
             xb = jnp.stack([(W @ qx)[0], (W @ qy)[0], (W @ qx)[1], (W @ qy)[1]])
-            k = MU0 * self.Ag * self.N**2
-            f = k * ((self.IB + delta) ** 2 / (self.d - xb) ** 2 - (self.IB - delta) ** 2 / (self.d + xb) ** 2)
+            f = pair_force(MU0 * self.Ag * self.N**2, self.IB, self.d, xb, delta)
             fx, fy = jnp.stack([f[0], f[2]]), jnp.stack([f[1], f[3]])
             dz = 2.0 * self.IB * jnp.clip((target - delta) / self.tau, -self.slew, self.slew)
         D = self.modal_damping
