@@ -7,6 +7,7 @@ jeff_fixed.m's mirror rule written out by hand.
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.signal
 
 import rotorjax
@@ -77,3 +78,80 @@ def test_uncontrollable_pole_raises():
     B = np.array([[1.0], [0.0]])
     with pytest.raises(ValueError, match="place_poles"):
         place_poles(A, B, [-1.0, -3.0])
+
+
+# ---- the minimum-energy mirror design (the shaft's levitation gain) ------------------------------
+@pytest.mark.parametrize("seed", range(4))
+def test_min_energy_mirror_vs_scipy_riccati(seed):
+    """Reference: scipy.linalg.solve_continuous_are with Q = 0, R = I (its stabilising solution P,
+    K = B^T P) on random 6 x 6, 2-input systems, and numpy eigenvalues of A - B K: the stable
+    eigenvalues of A stay, the unstable ones are mirrored (-p)."""
+    rng = np.random.default_rng(seed)
+    A, B = rng.normal(size=(6, 6)), rng.normal(size=(6, 2))
+    w = np.linalg.eigvals(A)
+    assert np.min(np.abs(w.real)) > 1e-3 and np.any(w.real > 0)
+    K = rotorjax.min_energy_mirror_design(A, B)
+    P = scipy.linalg.solve_continuous_are(A, B, np.zeros((6, 6)), np.eye(2))
+    np.testing.assert_allclose(K, B.T @ P, atol=1e-10 * np.abs(K).max())
+    target = np.where(w.real > 0, -w, w)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A - B @ K)), np.sort_complex(target), atol=1e-8)
+
+
+def test_min_energy_mirror_keeps_axis_modes_and_is_basis_free():
+    """Reference: numpy eigenvalues. Undamped modes (Re = 0) stay where they are; a change of
+    state basis T gives K T (the gain is a function of the system, not of its coordinates)."""
+    rng = np.random.default_rng(3)
+    # two undamped oscillators (+-2j, +-5j), one unstable real pair (+-1.5), one stable pole
+    A0 = scipy.linalg.block_diag([[0, 2.0], [-2.0, 0]], [[0, 5.0], [-5.0, 0]], [[0, 1.0], [2.25, 0]], [[-3.0]])
+    B0 = rng.normal(size=(7, 2))
+    K0 = rotorjax.min_energy_mirror_design(A0, B0)
+    got = np.sort_complex(np.linalg.eigvals(A0 - B0 @ K0))
+    np.testing.assert_allclose(got, np.sort_complex([2j, -2j, 5j, -5j, -1.5, -1.5, -3.0]), atol=1e-8)
+    T = rng.normal(size=(7, 7))
+    A1, B1 = np.linalg.solve(T, A0 @ T), np.linalg.solve(T, B0)
+    np.testing.assert_allclose(rotorjax.min_energy_mirror_design(A1, B1), K0 @ T, atol=1e-8 * np.abs(K0 @ T).max())
+    assert np.all(rotorjax.min_energy_mirror_design(-np.eye(3), np.ones((3, 1))) == 0.0)
+
+
+def test_min_energy_mirror_bad_input():
+    with pytest.raises(ValueError, match="not controllable"):
+        rotorjax.min_energy_mirror_design(np.diag([1.0, -1.0]), np.array([[0.0], [1.0]]))
+    with pytest.raises(ValueError, match="finite"):
+        rotorjax.min_energy_mirror_design(np.array([[np.nan]]), np.ones((1, 1)))
+    with pytest.raises(ValueError, match=r"\(n, n\)"):
+        rotorjax.min_energy_mirror_design(np.ones((2, 3)), np.ones((2, 1)))
+
+
+_KERNEL_CHILD = """
+import sys, numpy as np
+from rotorjax.controllers import min_energy_mirror_design, mirror_design
+d = np.load(sys.argv[1])
+np.savez(sys.argv[2], me=min_energy_mirror_design(d["A"], d["B"]), knv=mirror_design(d["A"], d["B"]))
+"""
+
+
+def test_shaft_levitation_gain_does_not_follow_the_blas_kernel(tmp_path):
+    """The shaft's bare model (fe preset, 150 rad/s) designed in two processes with numpy's
+    OpenBLAS forced to different kernels (OPENBLAS_CORETYPE): the KNV placement (MATLAB's
+    ``place``) lands on gains that differ by percent, the minimum-energy design KF uses agrees
+    to 1e-8. Skipped where the kernel cannot be switched (the KNV gains then agree too)."""
+    import os
+    import subprocess
+    import sys
+
+    from rotorjax.models.flexshaft import thesis_plant
+
+    A, B = thesis_plant("fe").bare_matrices(zeta=0.0)
+    np.savez(tmp_path / "ab.npz", A=A, B=B)
+    out = {}
+    for kernel in ("Haswell", "Sandybridge"):
+        env = {**os.environ, "OPENBLAS_CORETYPE": kernel}
+        subprocess.run([sys.executable, "-c", _KERNEL_CHILD, str(tmp_path / "ab.npz"), str(tmp_path / f"{kernel}.npz")],
+                       check=True, env=env, timeout=120)
+        out[kernel] = np.load(tmp_path / f"{kernel}.npz")
+    scale = np.abs(out["Haswell"]["me"]).max()
+    knv_spread = np.abs(out["Haswell"]["knv"] - out["Sandybridge"]["knv"]).max() / scale
+    if knv_spread < 1e-12:
+        pytest.skip("numpy's BLAS kernel could not be switched here")
+    assert knv_spread > 1e-3
+    assert np.abs(out["Haswell"]["me"] - out["Sandybridge"]["me"]).max() <= 1e-8 * scale

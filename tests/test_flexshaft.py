@@ -413,9 +413,11 @@ def _independent_cause(s, preset, loop, r):
     if kind == "AdaptationTooSlow":  # the run grows at the rate of the loop without ADR; Gp stays small
         re = float(np.max(np.linalg.eigvals(_loop_matrix(p)).real))
         g = float(m.growth_rate)
-        assert re > 0 and not bool(r.stopped) and float(m.t_final) == s.t_end and abs(g - re) <= 0.25 * re
-        # Gp(T) = -dG int eyG eyG^T dt along the exact linear trajectory (trapezoid, 2e-4 s) from t_on_G
-        ts = np.linspace(s.t_on_G, s.t_end, int(round((s.t_end - s.t_on_G) / 2e-4)) + 1)
+        t_end = float(m.t_final)  # the run's end: s.t_end, or the gap after a second of adapting
+        assert re > 0 and (t_end == s.t_end) != bool(r.stopped) and t_end >= s.t_on_G + 1.0
+        assert abs(g - re) <= d.check.rtol * re
+        # Gp(t_end) = -dG int eyG eyG^T dt along the exact linear trajectory (trapezoid, ~2e-4 s) from t_on_G
+        ts = np.linspace(s.t_on_G, t_end, int(round((t_end - s.t_on_G) / 2e-4)) + 1)
         CG = np.asarray(loop.controller.CG)
         e = _linear_states(p, ts)[0] @ CG.T
         G = float(rotorjax.get_param(loop, "dG")) * np.trapezoid(e[:, :, None] * e[:, None, :], ts, axis=0)

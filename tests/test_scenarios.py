@@ -144,7 +144,7 @@ def test_other_presets_disagreements(other_runs, name, preset):
     loop, r = other_runs[(name, preset)]
     assert r.metrics.verdict == d.verdict == s.expected_verdict(preset), (name, preset)
     c = _assert_cause(d, loop, r)
-    if isinstance(d.check, AdaptationTooSlow):
+    if isinstance(d.check, AdaptationTooSlow) and "gain_linear" in d.stated:
         gp = float(np.max(np.abs(np.asarray(r.final_controller_state.Gp))))
         np.testing.assert_allclose(gp, c.values["gain_linear"], rtol=0.15)
 

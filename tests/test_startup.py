@@ -27,7 +27,7 @@ EXPORTED = (
     "scenarios MU0 AMBCoil amb_force linear_force linearise OnsetResult SPRReport closed_loop_matrices eigenvalues "
     "max_real_part onset_speeds spr_check transmission_zeros floquet_exponents floquet_growth_rate "
     "floquet_multipliers monodromy_matrices ADR ADRState AbstractController AbstractGuard NoControl "
-    "ObservedADR Parallel Projection ReducedOrderObserver SigmaModification StateFeedback mirror_design "
+    "ObservedADR Parallel Projection ReducedOrderObserver SigmaModification StateFeedback min_energy_mirror_design mirror_design "
     "mirror_unstable_poles phi_d place_poles ClosedLoop AMPLITUDE_FLOOR GROWTH_TOL Metrics SteadySettling "
     "compute_metrics smooth_growth_rate steady_state_settling MODELS ModelSpec Preset Scenario fe_rotor_model "
     "get_model model_names register_model unregister_model RotorSystem load_system save_system get_param "

@@ -3,7 +3,7 @@
 from ._base import AbstractController, NoControl, Parallel
 from .adr import ADR, AbstractGuard, ADRState, Projection, SigmaModification, phi_d
 from .observer import ObservedADR, ObservedADRState, ReducedOrderObserver, printed_observer
-from .fixed_gain import StateFeedback, mirror_design, mirror_unstable_poles, place_poles
+from .fixed_gain import StateFeedback, min_energy_mirror_design, mirror_design, mirror_unstable_poles, place_poles
 
 __all__ = [
     "ADR",
@@ -19,6 +19,7 @@ __all__ = [
     "NoControl",
     "Parallel",
     "StateFeedback",
+    "min_energy_mirror_design",
     "mirror_design",
     "mirror_unstable_poles",
     "phi_d",

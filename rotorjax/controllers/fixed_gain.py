@@ -164,6 +164,70 @@ def place_poles(A, B, poles, iterations: int = 40) -> np.ndarray:
 
 
 def mirror_design(A, B, tiny: float = 1e-5) -> np.ndarray:
-    """``K`` placing the mirrored eigenvalues of ``A`` (the listings' fixed-gain design)."""
+    """``K`` placing the mirrored eigenvalues of ``A`` (the listings' fixed-gain design).
+
+    Parameters
+    ----------
+    A : (n, n) real array, 1/s. B : (n, m) real array of full column rank.
+    tiny : real parts below this magnitude (1/s) are set to zero (:func:`mirror_unstable_poles`).
+
+    Returns ``K`` (m, n) placed by :func:`place_poles` (KNV, as MATLAB's ``place``). With more
+    than one input the gain that places a pole set is not unique, and for near-repeated poles
+    KNV's answer follows the rounding of the linear algebra; :func:`min_energy_mirror_design`
+    places the same mirrored poles with the unique minimum-energy gain.
+    """
     A = np.asarray(A, dtype=float)
     return place_poles(A, B, mirror_unstable_poles(np.linalg.eigvals(A), tiny))
+
+
+def min_energy_mirror_design(A, B, tiny: float = 1e-5) -> np.ndarray:
+    """The unique minimum-energy gain that mirrors the unstable eigenvalues of ``A``.
+
+    ``u = -K x`` with ``eig(A - B K)`` = the eigenvalues of ``A`` with ``Re <= tiny`` (kept as
+    they are) and ``-p`` for each ``p`` with ``Re p > tiny``: the pole set of the listings'
+    mirror design (:func:`mirror_design`, except that real parts within ``tiny`` of zero are
+    kept instead of set to zero). It is the limit ``Q -> 0`` of LQR with ``R = I``: in the real
+    Schur basis ``A = Z [[A11, A12], [0, A22]] Z^T``, ordered so that ``A22`` holds the
+    eigenvalues with ``Re > tiny``, ``B2 = Z2^T B``,
+
+        A22 X + X A22^T = B2 B2^T,    K = B2^T X^{-1} Z2^T,
+
+    and ``(A22 - B2 K2) X = -X A22^T`` gives the mirrored poles. ``X`` is unique and
+    positive definite when the unstable part is controllable, so ``K`` is a well-conditioned
+    function of ``(A, B)`` (it does not depend on the Schur basis chosen), unlike pole
+    placement with several inputs.
+
+    Parameters
+    ----------
+    A : (n, n) real array, 1/s. B : (n, m) real array.
+    tiny : eigenvalues with real part at most this (1/s) are left where they are.
+
+    Returns
+    -------
+    K : (m, n) real numpy array (zero when no eigenvalue has ``Re > tiny``).
+
+    Raises ``ValueError`` for malformed or non-finite input, or when an unstable mode is not
+    controllable from ``B``.
+    """
+    import scipy.linalg
+
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n = A.shape[0] if A.ndim == 2 else -1
+    if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"min_energy_mirror_design: A must be (n, n) and B (n, m), got {A.shape} and {B.shape}")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError("min_energy_mirror_design: A and B must be finite")
+    if not (np.isfinite(tiny) and tiny >= 0):
+        raise ValueError(f"min_energy_mirror_design: tiny must be finite and >= 0, got {tiny}")
+    T, Z, kept = scipy.linalg.schur(A, output="real", sort=lambda re, im: re <= tiny)
+    if kept == n:
+        return np.zeros((B.shape[1], n))
+    A22, Z2 = T[kept:, kept:], Z[:, kept:]
+    B2 = Z2.T @ B
+    X = scipy.linalg.solve_continuous_lyapunov(A22, B2 @ B2.T)
+    X = 0.5 * (X + X.T)
+    eig = np.linalg.eigvalsh(X)
+    if not eig[0] > 1e-12 * max(eig[-1], np.finfo(float).tiny):
+        raise ValueError("min_energy_mirror_design: an unstable mode is not controllable from B")
+    return np.linalg.solve(X, B2).T @ Z2.T

@@ -456,8 +456,9 @@ class AdaptationTooSlow(Check):
     ``measured`` = the run's envelope growth rate over its last second
     (:class:`rotorjax.Metrics` ``growth_rate``), 1/s; ``reference`` = the largest real part of
     the eigenvalues of ``A - B K`` (:func:`max_real_part`, numpy), 1/s. Holds when the
-    reference is positive (the loop without adaptation is unstable), the run did not stop at
-    the gap (its growth rate is measured over a full last second) and
+    reference is positive (the loop without adaptation is unstable), the run lasted at least
+    one second after the adaptation switched on (its growth rate is then measured over a
+    second of adapting; the run may end at the gap) and
     ``|measured - reference| <= rtol * reference``.
 
     ``values["gain_linear"]``: how far the stabilising gain gets, in closed form: the largest
@@ -474,10 +475,10 @@ class AdaptationTooSlow(Check):
     def evaluate(self, loop, run) -> CauseCheck:
         re = max_real_part(loop)
         g = _run_float(run, "growth_rate")
-        gap = float(np.asarray(loop.plant.clearance))
         t_end = _run_float(run, "t_final")
-        full = not _stopped(run, gap) and t_end >= 1.0
-        holds = re > 0.0 and full and abs(g - re) <= self.rtol * re
+        adr = _find_adr(loop.controller)
+        t_on = 0.0 if adr is None else float(np.asarray(adr.t_on_G))
+        holds = re > 0.0 and t_end >= t_on + 1.0 and abs(g - re) <= self.rtol * re
         return CauseCheck(self.name, g, re, bool(holds),
                           f"the run's growth rate = max Re eig(A - B K) of the loop without adaptation "
                           f"within {self.rtol:.0%} (and > 0)", "1/s",

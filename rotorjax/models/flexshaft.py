@@ -227,13 +227,22 @@ def _gp(rows: dict) -> dict:
     }
 
 
-def _gp_forced(rows: dict) -> dict:
+def _gp_slowed(g: str, re: str) -> Disagreement:
+    """Gp slows the unforced loop's growth but has not stabilised it by the end of the run."""
+    return Disagreement(
+        "unstable",
+        f"Gp adapts at a rate proportional to |eyG|^2 and slows the growth without stopping it: the run still "
+        f"grows at {g} 1/s at t = 5 s, against {re} 1/s for the loop without ADR (max Re; within 40 %)",
+        AdaptationTooSlow(rtol=0.4), stated={"measured": g, "reference": re})
+
+
+def _gp_forced(rows: dict, end: str = "by t = 5 s") -> dict:
     """As :func:`_gp` with imbalance (fig6.30): Gp grows on the synchronous response but the
     loop keeps the growth rate of the loop without ADR."""
     return {
         preset: Disagreement(
             "unstable",
-            f"Gp, driven by the synchronous response in eyG, grows to {gain} by t = 5 s (largest entry, in closed "
+            f"Gp, driven by the synchronous response in eyG, grows to {gain} {end} (largest entry, in closed "
             f"form along the loop without ADR) but does not stabilise: the run grows at {g} 1/s, like the loop "
             f"without ADR (max Re {re} 1/s)",
             AdaptationTooSlow(), stated={"measured": g, "reference": re, "gain_linear": gain})
@@ -284,25 +293,26 @@ SCENARIOS = (
         "fig6.24", "flexshaft",
         "Omega=150 rad/s, zeta=0.01, u=0, dG=50, dH=0: Gp stabilises the response.",
         "stable", params={**_B, "zeta": 0.01, "u": 0.0}, controller="adr", dG=50.0, **_T_ON,
-        disagreements=_gp({"fe": ("0.23", "0.26", "0.0034"), "thesis_table": ("0.50", "0.53", "0.043"),
-                           "listing": ("0.57", "0.55", "8.2e-11"), "fe_listing": ("0.27", "0.27", "3.6e-11")}),
+        disagreements=_gp({"fe": ("0.265", "0.2845", "0.0037"), "thesis_table": ("0.46", "0.55", "0.0636"),
+                           "listing": ("0.573", "0.55", "4.9e-07"), "fe_listing": ("0.277", "0.27", "6.7e-09")}),
     ),
     Scenario(
         "fig6.25", "flexshaft",
         "Omega=150 rad/s, zeta=0.01, u=0, dG=100, dH=0: Gp stabilises the response.",
         "stable", params={**_B, "zeta": 0.01, "u": 0.0}, controller="adr", dG=100.0, **_T_ON,
-        disagreements=_gp({"fe": ("0.20", "0.26", "0.0069"), "thesis_table": ("0.44", "0.53", "0.086"),
-                           "listing": ("0.57", "0.55", "1.6e-10"), "fe_listing": ("0.27", "0.27", "7.3e-11")}),
+        disagreements={**_gp({"fe": ("0.24", "0.2845", "0.00736"), "listing": ("0.573", "0.55", "9.8e-07"),
+                                "fe_listing": ("0.277", "0.27", "1.335e-08")}),
+                       "thesis_table": _gp_slowed("0.36", "0.55")},
     ),
     Scenario(
         "fig6.26", "flexshaft",
         "Omega=150 rad/s, zeta=0, u=0.01, dG=0, dH=0: persistent synchronous vibration that does not decay.",
         "stable", params={**_B, "zeta": 0.0, "u": 0.01}, claim="sync_persistent",
         disagreements={
-            "fe": _gap_omega("0.0031", "9.3"),
-            "thesis_table": _gap_omega("0.0031", "11.2"),
-            "listing": _gap_listing("0.0054", "0.24"),
-            "fe_listing": _gap_listing("0.0098", "0.24"),
+            "fe": _gap_omega("0.0031", "9.15"),
+            "thesis_table": _gap_omega("0.00307", "10.87"),
+            "listing": _gap_listing("0.00573", "0.236"),
+            "fe_listing": _gap_listing("0.0101", "0.24"),
         },
     ),
     Scenario(
@@ -311,8 +321,8 @@ SCENARIOS = (
         "stable", params={**_B, "zeta": 0.0, "u": 0.005}, claim="sync_persistent",
         disagreements={
             "fe": _gap_omega("0.0045", "4.6"),
-            "thesis_table": _gap_omega("0.0044", "5.6"),
-            "listing": _gap_listing("0.017", "0.12"),
+            "thesis_table": _gap_omega("0.0044", "5.43"),
+            "listing": _gap_listing("0.035", "0.12"),
         },
     ),
     Scenario(
@@ -322,8 +332,8 @@ SCENARIOS = (
         claim="sync_reduced",
         disagreements={
             "fe": _gap_omega("0.0045", "4.6"),
-            "thesis_table": _gap_omega("0.0044", "5.6"),
-            "listing": _gap_listing("0.017", "0.12"),
+            "thesis_table": _gap_omega("0.0044", "5.43"),
+            "listing": _gap_listing("0.035", "0.12"),
         },
     ),
     Scenario(
@@ -337,9 +347,10 @@ SCENARIOS = (
         "stable", params={**_B, "zeta": 0.01, "u": 0.001}, controller="adr", dG=50.0, dH=25.0, **_T_ON,
         claim="sync_reduced",
         disagreements={
-            "fe": _gap_omega("0.019", "0.93", "; the initial state adds 0.33 mm"),
-            "thesis_table": _gap_omega("0.012", "1.12"),
-            **_gp_forced({"listing": ("0.56", "0.55", "1.5"), "fe_listing": ("0.28", "0.27", "0.46")}),
+            "fe": _gap_omega("0.0207", "0.914", "; the decaying response to the initial state adds the rest"),
+            "thesis_table": _gap_omega("0.0128", "1.09"),
+            **_gp_forced({"listing": ("0.573", "0.55", "1.5")}, "by the time the sensors reach the gap, just before t = 5 s"),
+            **_gp_forced({"fe_listing": ("0.285", "0.27", "0.464")}),
         },
     ),
     Scenario(

@@ -595,16 +595,20 @@ class FlexShaftPlant(AbstractPlant):
 def levitation_gain(plant: FlexShaftPlant, zero_currents: bool = True) -> np.ndarray:
     """Flex_Damp.m's levitation feedback ``KF`` (Eq. 5.101), (4, 4 nm + 4).
 
-    The eigenvalues of the model without internal damping (``a1``, Eq. 5.97) are
-    mirrored into the left half plane (real parts below 1e-5 1/s set to zero) and
-    placed with :func:`rotorjax.controllers.mirror_design` (KNV, as MATLAB's
-    ``place``) on ``(a1, b1)``; then the current-state columns are zeroed
-    (``Kc(1:4, 4nm+1:4nm+4) = 0``). Designed at ``plant.omega``.
+    Flex_Damp.m mirrors the unstable eigenvalues of the model without internal damping
+    (``a1``, Eq. 5.97) into the left half plane and places them with MATLAB's ``place`` on
+    ``(a1, b1)``; then it zeroes the current-state columns (``Kc(1:4, 4nm+1:4nm+4) = 0``).
+    With four inputs many gains place those poles, and they come in near-repeated pairs
+    (-32.150 +- 0.013j 1/s under ``fe``), so ``place``'s iteration (KNV) ends on a gain that
+    follows the rounding of the linear algebra: 5.7 % apart between two BLAS kernels of one CPU.
+    ``KF`` here places the same poles with the unique minimum-energy gain
+    (:func:`rotorjax.controllers.min_energy_mirror_design`), then zeroes the current columns
+    as the listing does. Designed at ``plant.omega``.
     """
-    from ..controllers import mirror_design
+    from ..controllers import min_energy_mirror_design
 
     A, B = plant.bare_matrices(zeta=0.0)
-    K = mirror_design(A, B)
+    K = min_energy_mirror_design(A, B)
     if zero_currents:
         K[:, 4 * plant.n_modes:] = 0.0
     return K
