@@ -91,7 +91,7 @@ if args.explore:
     print("|---|---|---|---|---|")
     s = scenarios.get("fig6.24")
     for preset in presets:
-        for dG in (50.0, 5e3, 5e5, 5e7):
+        for dG in (50.0, 2e3, 5e3, 5e5, 5e7):
             loop = s.build(preset, dG=dG)
             r = sim(loop, spec.default_x0(loop.plant), s.t_end, settings)
             gp = float(np.max(np.abs(np.asarray(r.controller_states.Gp[-1]))))

@@ -472,10 +472,10 @@ def test_fe_listing_fig627_persistent_sync(sim):
 
 
 def test_fig624_fe_stabilised_by_larger_dG(sim):
-    """docs/flexshaft_notes.md: under fe, fig6.24 with dG = 5000 (100 x the caption) is stable, and
+    """docs/flexshaft_notes.md: under fe, fig6.24 with dG = 2000 (40 x the caption) is stable, and
     the same loop with Gp frozen (dG = 0) grows at the linear rate (numpy eigenvalues)."""
     s = scenarios.get("fig6.24")
-    loop = s.build("fe", dG=5000.0)
+    loop = s.build("fe", dG=2000.0)
     r = sim(loop, SPEC.default_x0(loop.plant), s.t_end, rotorjax.SolverSettings())
     assert r.metrics.verdict == "stable" and float(r.metrics.growth_rate) < -0.1
     assert _max_real(s.reference_loop("fe")) > 0.2
