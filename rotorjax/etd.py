@@ -500,8 +500,10 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     def held(take, new, old):
         return jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
 
+    touchdown = plant.touchdown_penetration(x) is not None  # static: a plant with a retainer
+
     def advance(carry, turn, base):
-        k, x, c, out, t_stop, stopped, refused, bad, err_max = carry
+        k, x, c, out, t_stop, stopped, refused, bad, err_max, touched = carry
 
         def N(t, xx, cc, j):
             def trig(g):
@@ -521,12 +523,16 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
         t_stop1 = jnp.where(take & hit, (kf + frac) * h, t_stop)
         k1 = jnp.where(take, k + 1, k)
         err_max1 = jnp.where(active & ~jnp.isnan(err), jnp.maximum(err_max, err), err_max)
-        carry1 = (k1, x1, c1, out1, t_stop1, stopped | (take & hit), refused | unresolved, bad | nonfinite, err_max1)
+        if touchdown:
+            touched = touched | (take & (plant.touchdown_penetration(x1) > 0))
+        carry1 = (k1, x1, c1, out1, t_stop1, stopped | (take & hit), refused | unresolved, bad | nonfinite, err_max1,
+                  touched)
         return carry1, (plant.displacements(x1), take, out1)
 
     out0 = sample(zero, x, c)
     false = jnp.asarray(False)
-    carry0 = (jnp.asarray(0), x, c, out0, jnp.asarray(n_steps * h, dtype=x.dtype), false, false, false, zero)
+    touched0 = (plant.touchdown_penetration(x) > 0) if touchdown else false
+    carry0 = (jnp.asarray(0), x, c, out0, jnp.asarray(n_steps * h, dtype=x.dtype), false, false, false, zero, touched0)
 
     def steps(cr, base):
         return jax.lax.scan(lambda cc, turn: advance(cc, turn, base), cr, turns, length=spb)
@@ -553,13 +559,14 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     # A plain scan: a run frozen at the clearance costs the same as a live one.
     (carry, acc, snap), (ds, outs) = jax.lax.scan(one_bin, (carry0, acc0, (carry0[0], x, c)), None,
                                                   length=n_steps // spb)
-    k, x, c, _, t_stop, stopped, refused, bad, err_max = carry
+    k, x, c, _, t_stop, stopped, refused, bad, err_max, touched = carry
     series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0) if save_series else None
     sampled = None
     if outputs is not None:
         sampled = jax.tree.map(lambda a0, a: jnp.concatenate([a0[None], a.reshape(-1, *a.shape[2:])], axis=0),
                                out0, outs)
-    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=refused)
+    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=refused,
+                         touched=touched)
     # the explicit part's stiffness at the start of the bin of the refused step sets the step
     # (the held state itself may already carry the growth the guard saw)
     k_s, x_s, c_s = jax.lax.stop_gradient(snap)  # a suggestion, not differentiated

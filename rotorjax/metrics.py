@@ -34,7 +34,10 @@ and ``W = 0.5 s``.
   the envelope still grows over the final second: ``growth_rate > GROWTH_TOL``
   while ``final_amplitude > AMPLITUDE_FLOOR``.
   **stable** only when the run's ``status`` is ``ok`` and every metric it
-  defines is finite. Otherwise **undetermined**. GROWTH_TOL = 0.1 1/s (10 % per
+  defines is finite. Otherwise **undetermined**. A determined run whose rotor
+  touched a touchdown (retainer) bearing (``touched``: some sample with
+  :meth:`~rotorjax.AbstractPlant.touchdown_penetration` > 0; only plants with one,
+  :class:`rotorjax.Retainer`) reads **touchdown** instead of stable or unstable. GROWTH_TOL = 0.1 1/s (10 % per
   second; slower growth cannot be told from sampling error and slow transients
   in a 5 s run); AMPLITUDE_FLOOR = 1e-9 m (motion below a nanometre is rest).
 
@@ -170,6 +173,8 @@ class Metrics(eqx.Module):
     determined : bool, the verdict is stable or unstable (status ``ok`` or ``reached_gap``).
     short : bool, status ``ok`` from a run shorter than the final second (``allow_short=True``):
         its verdict rests on the gap alone.
+    touched : bool, the rotor touched a touchdown (retainer) bearing in the run (False for a
+        plant without one); the verdict of a determined run is then ``touchdown``.
     """
 
     max_displacement: Float[Array, "..."]
@@ -183,13 +188,16 @@ class Metrics(eqx.Module):
     status: Int[Array, "..."]
     determined: Bool[Array, "..."]
     short: Bool[Array, "..."]
+    touched: Bool[Array, "..."] = False
 
     @property
     def verdict(self):
-        """``"stable"``/``"unstable"``/``"undetermined"`` (a str, or a numpy array of str for grids)."""
+        """``"stable"``/``"unstable"``/``"touchdown"``/``"undetermined"`` (a str, or a numpy array
+        of str for grids)."""
         u = np.asarray(self.unstable)
         d = np.asarray(self.determined)
         v = np.where(u, "unstable", np.where(d, "stable", "undetermined"))
+        v = np.where(d & np.asarray(self.touched), "touchdown", v)
         return str(v) if v.ndim == 0 else v
 
     @property
@@ -211,6 +219,8 @@ class Metrics(eqx.Module):
             return "Metrics(" + ", ".join(fields) + ")"
         verdicts = np.asarray(self.verdict)
         counts = ", ".join(f"{int(np.sum(verdicts == v))} {v}" for v in ("stable", "unstable", "undetermined"))
+        if np.any(verdicts == "touchdown"):
+            counts += f", {int(np.sum(verdicts == 'touchdown'))} touchdown"
         lines = [f"Metrics over a grid of shape {shape}: {counts}"]
         lines += [f"  {name}: {_format_range(getattr(self, name), unit)}" for name, unit in _METRIC_UNITS]
         lines.append(f"  settled: {int(np.sum(np.asarray(self.settled)))} of {verdicts.size}")
@@ -229,6 +239,7 @@ class Metrics(eqx.Module):
             "status": self.status_name if np.ndim(self.status) == 0 else self.status_name.tolist(),
             "determined": _python_bool(self.determined),
             "short": _python_bool(self.short),
+            "touched": _python_bool(self.touched),
             "verdict": self.verdict if np.ndim(self.unstable) == 0 else self.verdict.tolist(),
         }
 
@@ -242,7 +253,7 @@ def _basis(sync_freq, t):
 
 
 def _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling_time, band, *,
-              allow_short=False, nonfinite=False, step_unstable=False, max_steps=False) -> Metrics:
+              allow_short=False, nonfinite=False, step_unstable=False, max_steps=False, touched=False) -> Metrics:
     """Metrics and status from the envelope maxima, the fit's normal equations and the integrator's flags.
 
     ``nonfinite``, ``step_unstable``, ``max_steps``: bool (arrays of the run's shape), what the
@@ -288,11 +299,12 @@ def _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling_t
         status=status,
         determined=determined,
         short=(status == OK) & ~window,
+        touched=jnp.asarray(touched, dtype=bool),
     )
 
 
 def compute_metrics(ts, disp, valid, sync_freq, clearance, *, allow_short: bool = False,
-                    max_steps=False, nonfinite=False) -> Metrics:
+                    max_steps=False, nonfinite=False, touched=False) -> Metrics:
     """Metrics of one run.
 
     Parameters
@@ -306,6 +318,7 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance, *, allow_short: bool 
     max_steps : bool, the solver stopped before ``t_end`` (status ``max_steps``).
     nonfinite : bool, the integrator saw a NaN or inf (status ``nonfinite``); NaN/inf in the
         valid samples count as well.
+    touched : bool, the rotor touched a touchdown bearing (``Metrics.touched``).
     """
     ts = jnp.asarray(ts)
     disp = jnp.asarray(disp)
@@ -330,7 +343,7 @@ def compute_metrics(ts, disp, valid, sync_freq, clearance, *, allow_short: bool 
     exceed = valid & (r > band)
     settling = jnp.max(jnp.where(exceed, ts, 0.0))
     return _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling, band,
-                     allow_short=allow_short, nonfinite=bad, max_steps=max_steps)
+                     allow_short=allow_short, nonfinite=bad, max_steps=max_steps, touched=touched)
 
 
 def smooth_growth_rate(disp, dt: float):
@@ -530,11 +543,13 @@ class MetricsAccumulator(eqx.Module):
             ),
         )
 
-    def finish(self, clearance, *, allow_short: bool = False, nonfinite=False, step_unstable=False) -> Metrics:
+    def finish(self, clearance, *, allow_short: bool = False, nonfinite=False, step_unstable=False,
+               touched=False) -> Metrics:
         """The :class:`Metrics` of the samples added so far.
 
         ``clearance`` in m; ``allow_short`` as :func:`compute_metrics`; ``nonfinite``,
-        ``step_unstable``: bool, what the integrator saw (the run's status).
+        ``step_unstable``: bool, what the integrator saw (the run's status); ``touched``: bool,
+        the rotor touched a touchdown bearing (``Metrics.touched``).
         """
         acc = self.close_bin()
         T = acc.k_last.astype(acc.bin_max.dtype) * acc.dt
@@ -545,4 +560,4 @@ class MetricsAccumulator(eqx.Module):
         normal = jnp.sum(jnp.where(exists[:, None, None], acc.bin_normal, 0.0), axis=0)
         rhs = jnp.sum(jnp.where(exists[:, None, None], acc.bin_rhs, 0.0), axis=0)
         return _assemble(acc.r_max, e1, e2, normal, rhs, acc.sync_freq, clearance, T, acc.last_exceed, acc.band,
-                         allow_short=allow_short, nonfinite=nonfinite, step_unstable=step_unstable)
+                         allow_short=allow_short, nonfinite=nonfinite, step_unstable=step_unstable, touched=touched)

@@ -211,8 +211,13 @@ def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float)
     disp_m = jnp.concatenate([disp, plant.displacements(x_end)[None]])
     valid_m = jnp.concatenate([valid, jnp.array([True])])
     finite = _finite_tree(loop.vector_field(0.0, y0)) & _finite_tree((xs, cs, x_end, c_end)) & jnp.isfinite(t_stop)
+    touched = False
+    if plant.touchdown_penetration(x_end) is not None:  # a plant with a touchdown bearing: any sample in contact
+        pen = jnp.concatenate([jax.vmap(plant.touchdown_penetration)(xs), plant.touchdown_penetration(x_end)[None]])
+        touched = jnp.any(valid_m & (pen > 0))
     metrics = compute_metrics(ts_m, disp_m, valid_m, plant.synchronous_frequency, plant.clearance,
-                              allow_short=settings.allow_short, max_steps=max_steps, nonfinite=~finite)
+                              allow_short=settings.allow_short, max_steps=max_steps, nonfinite=~finite,
+                              touched=touched)
     del success  # the status carries it (Solution.success)
     return Solution(
         ts=ts,

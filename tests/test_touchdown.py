@@ -74,6 +74,7 @@ def test_impact_against_scipy_event_reference():
     dt = 1e-5
     rep = rj.touchdown_report(loop, x0, t_end, rj.ETDRK4(dt=dt, allow_short=True))
     assert bool(rep.contact) and rep.verdict == "touchdown" and not bool(rep.backward_whirl)
+    assert bool(rep.metrics.touched) and rep.metrics.verdict == "touchdown"  # the run's own verdict knows
     assert abs(float(rep.first_contact_time) - ref["t_in"]) < 1e-3 * dt
     assert float(rep.peak_penetration) == pytest.approx(ref["peak_penetration"], rel=1e-4)
     assert float(rep.peak_force) == pytest.approx(ref["peak_force"], rel=1e-3)
@@ -86,7 +87,25 @@ def test_impact_against_scipy_event_reference():
     bad = rj.touchdown_report(stiff, x0, t_end, rj.ETDRK4(dt=dt, allow_short=True))
     assert bad.metrics.status_name == "step_unstable" and bad.verdict == "undetermined"
     assert np.isnan(float(bad.peak_penetration)) and np.isnan(float(bad.first_contact_time))
-    assert not bool(bad.contact)
+    assert not bool(bad.contact) and bad.metrics.verdict == "undetermined"
+
+
+def test_adaptive_run_verdict_reads_touchdown():
+    """The metrics of an adaptive run: ``touched`` where the saved states penetrate the ring (the
+    penetration recomputed here in numpy from the states), so the verdict is ``touchdown``; a
+    run that stays clear of it keeps the plain plant's verdict and metrics."""
+    plant, loop = _impact_loop()
+    settings = rj.SolverSettings(allow_short=True, sample_rate=20000.0)
+    sol = rj.simulate(loop, jnp.array([0.0, 0.0, 0.03, 0.0]), 0.02, settings)
+    r = np.hypot(np.asarray(sol.states[:, 0]), np.asarray(sol.states[:, 1]))
+    assert np.any(np.asarray(sol.valid) & (r > C_R))
+    assert bool(sol.metrics.touched) and sol.metrics.verdict == "touchdown"
+    assert sol.metrics.as_dict()["touched"] is True
+    clear = rj.simulate(loop, jnp.array([0.0, 0.0, 0.003, 0.0]), 0.02, settings)
+    plain = rj.simulate(rj.ClosedLoop(plant, loop.controller), jnp.array([0.0, 0.0, 0.003, 0.0]), 0.02, settings)
+    assert np.max(np.hypot(np.asarray(clear.states[:, 0]), np.asarray(clear.states[:, 1]))) < C_R
+    assert not bool(clear.metrics.touched) and clear.metrics.verdict == plain.metrics.verdict == "stable"
+    assert float(clear.metrics.max_displacement) == pytest.approx(float(plain.metrics.max_displacement), rel=1e-9)
 
 
 @pytest.mark.slow

@@ -194,10 +194,13 @@ def _check_horizon(t_end: float, dt: float) -> None:
 
 
 def _verdicts(arrays) -> np.ndarray:
-    """stable / unstable / undetermined per point (``unstable`` counts only where ``determined``)."""
+    """stable / unstable / touchdown / undetermined per point, as :attr:`rotorjax.Metrics.verdict`
+    (``unstable`` and ``touched`` count only where ``determined``)."""
     unstable = np.asarray(arrays["unstable"]).astype(bool)
     determined = np.asarray(arrays["determined"]).astype(bool)
-    return np.where(determined & unstable, "unstable", np.where(determined, "stable", "undetermined"))
+    touched = np.asarray(arrays.get("touched", np.zeros_like(determined))).astype(bool)
+    v = np.where(determined & unstable, "unstable", np.where(determined, "stable", "undetermined"))
+    return np.where(determined & touched, "touchdown", v)
 
 
 def _point_text(verdict, status, short, t_final, dt_suggested, peak, final, settling) -> str:
@@ -281,13 +284,13 @@ def run(args) -> int:
         "status": status.tolist(),  # names (STATUS_NAMES), not codes
         "out": args.out,
     }
-    counts = {v: int((verdict == v).sum()) for v in ("stable", "unstable", "undetermined")}
+    counts = {v: int((verdict == v).sum()) for v in ("stable", "unstable", "undetermined", "touchdown")}
     why = ", ".join(f"{name}: {int((status == name).sum())}" for name in STATUS_NAMES
                     if name not in ("ok", "reached_gap") and (status == name).any())
     lines = [f"{spec.name} ({payload['preset']}): {verdict.size} runs of {t_end:g} s, grid "
              + " x ".join(f"{k}[{len(v)}]" for k, v in grid_cli.items()),
              f"  stable: {counts['stable']}, unstable: {counts['unstable']}, undetermined: {counts['undetermined']}"
-             + (f" ({why})" if why else "")]
+             + (f" ({why})" if why else "") + (f", touchdown: {counts['touchdown']}" if counts["touchdown"] else "")]
     if verdict.size <= 50:
         flatgrid, _ = grid_points(grid_cli)
         flat = {k: np.asarray(arrays[k]).reshape(-1)

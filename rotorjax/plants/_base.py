@@ -180,6 +180,13 @@ class AbstractPlant(eqx.Module):
         order of ``displacement_labels``) adds ``G f`` to dx/dt. Default: ``ValueError``."""
         raise ValueError(f"{type(self).__name__} has no retainer stations")
 
+    def touchdown_penetration(self, x):
+        """The largest penetration into a touchdown (retainer) bearing at state ``x``, m (a
+        scalar, negative while the rotor is clear of it), or ``None`` for a plant without one
+        (the default; :class:`rotorjax.Retainer` has one). The metrics' ``touched`` flag and the
+        verdict ``touchdown`` read it."""
+        return None
+
     def spin_sense(self) -> float:
         """+1.0 where the rotor spins about +z (from +x towards +y) in the plant's own equations
         of motion, -1.0 where about -z; the retainer's friction and the whirl direction refer to

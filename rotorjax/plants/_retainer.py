@@ -158,6 +158,10 @@ class Retainer(AbstractPlantWrapper):
         delta = jnp.sqrt(r2_safe) * (r2 > 0) - c_r
         return f, delta, fn, whirl
 
+    def touchdown_penetration(self, x):
+        """The largest ``delta`` over the retainer stations at state ``x``, m (negative when clear)."""
+        return jnp.max(self.contact(x)[1])
+
     def free_dynamics(self, t, x, u):
         """The wrapped plant's ``free_dynamics`` plus ``G f`` (module docstring)."""
         f = self.contact(x)[0]

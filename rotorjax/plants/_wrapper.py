@@ -148,6 +148,9 @@ class AbstractPlantWrapper(AbstractPlant):
     def spin_sense(self):
         return self.plant.spin_sense()
 
+    def touchdown_penetration(self, x):
+        return self.plant.touchdown_penetration(x)
+
     def period(self):
         return self.plant.period()
 
