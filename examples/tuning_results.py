@@ -32,7 +32,7 @@ Cases and presets (why):
   with the default objective and once with the growth term (growth_weight 10),
   started from the lowest loss of a vmapped 23-point dG scan
   (:func:`rotorjax.tuning.grid_start`): from the thesis' dG = 50 the growth rate
-  rises with dG up to ~1000, so a local method started there walks away from
+  rises with dG up to ~500, so a local method started there walks away from
   the stable region.
 
 Every tune() ends with its discretisation check (the tuned loss at dt/2;
@@ -73,7 +73,7 @@ CASES = (
      ((0.5, 15), (1.5, 15), (5.0, 15)), 0.3, {}),
     ("shaft 6.30", "flexshaft", "fe_listing", None, ("fig6.30",), ("dG", "dH"), 5.0, 0.3, {}),
     # 6.30 with stability asked for: the growth term on, started from the lowest loss of a vmapped dG scan
-    # (from the thesis' dG = 50 the growth rises with dG up to ~1000)
+    # (from the thesis' dG = 50 the growth rises with dG up to ~500)
     ("shaft 6.30, growth term", "flexshaft", "fe_listing", None, ("fig6.30",), ("dG", "dH"), 5.0, 0.1,
      {"growth_weight": 10.0}),
 )
