@@ -267,3 +267,26 @@ def test_cli_simulate_reports_touchdown(capsys):
     d = json.loads(out)
     assert d["verdict"] == "touchdown" and d["touchdown"]["contact"] and not d["stopped_at_clearance"]
     assert d["max_displacement"] < 2e-3 and d["parameters"]["friction"] == 0.1
+
+
+def test_cli_sweep_reads_touchdown_per_point(capsys):
+    """``rotorjax sweep --retainer``: per point the verdict ``touchdown`` exactly where the fixed-step
+    touchdown report of the same loop (rotorjax.touchdown_report, its own per-step penetration)
+    finds contact, and the plain verdict elsewhere."""
+    import json
+
+    code, out, _ = _cli(capsys, "sweep", "jeffcott", "--omega", "40,60", "--dG", "0", "--t-end", "0.5",
+                        "--allow-short", "--retainer", "1.3e-3", "--set", "friction=0.1", "--set",
+                        "contact_damping=100", "--json")
+    assert code == 0
+    d = json.loads(out)
+    verdicts = np.asarray(d["verdict"]).reshape(-1)
+    base = rj.scenarios.Scenario(name="custom", model="jeffcott", statement="", thesis_verdict=None,
+                                 controller="adr", dG=0.0).build("thesis")
+    for omega, v in zip((40.0, 60.0), verdicts):
+        plant = rj.Retainer(rj.set_params(base, {"omega": omega}).plant, retainer_clearance=1.3e-3, friction=0.1,
+                            contact_damping=100.0)
+        rep = rj.touchdown_report(rj.ClosedLoop(plant, base.controller), plant.default_state(), 0.5,
+                                  rj.ETDRK4(allow_short=True))
+        assert (v == "touchdown") == bool(rep.contact), (omega, v)
+    assert list(verdicts) == ["stable", "touchdown"]

@@ -12,7 +12,7 @@ import tempfile
 import numpy as np
 
 from .. import __version__
-from ._common import (MAX_STEPS, RUNUP_HELP, add_allow_short, add_mode, build_loop, initial_state,
+from ._common import (MAX_STEPS, RETAINER_HELP, RUNUP_HELP, add_allow_short, add_mode, build_loop, initial_state,
                       refuse_set_and_option, sampled_settings, save_system_of, shown, status_notes, step_text,
                       t_end_or_default)
 from ._output import Progress, emit
@@ -31,6 +31,8 @@ def add_parser(sub) -> None:
     sp.add_argument("--dG", help="Gp weight(s), thesis units: VALUE, A,B,C or START:STOP:N")
     sp.add_argument("--dH", help="Hp weight(s): VALUE, A,B,C or START:STOP:N")
     sp.add_argument("--imbalance", help="imbalance u (model units): VALUE, A,B,C or START:STOP:N")
+    sp.add_argument("--retainer", metavar="CLEARANCE", type=finite_float,
+                    help=RETAINER_HELP + "; a point whose rotor touched it reads touchdown")
     sp.add_argument("--t-on-G", dest="t_on_G", type=finite_float, help="Gp activation time, s")
     sp.add_argument("--t-on-H", dest="t_on_H", type=finite_float, help="Hp activation time, s")
     sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
