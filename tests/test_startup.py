@@ -93,12 +93,15 @@ def test_params_lists_the_plant_classes_tables(cli_runs, name):
                         "meaning": p.meaning} for p in cls.PARAMETERS],
         "presets": {k: p.description for k, p in spec.presets.items()},
         "displacement_signals": list(cls.displacement_labels),
+        "options": {k: list(v) for k, v in cls.OPTIONS.items()},
         "observers": list(spec.observer_names),
     }
     assert json.loads(cli_runs[f"params {name} --json"]["stdout"]) == expected
     for p in cls.PARAMETERS:  # the plant's own field defaults are the table's
         field_default = cls.__dataclass_fields__[p.name].default
         assert float(field_default) == p.default, p.name
+    for option, values in cls.OPTIONS.items():  # the first choice listed is the plant's own default
+        assert cls.__dataclass_fields__[option].default == values[0], option
 
 
 def test_params_text_is_the_same_without_and_with_jax(cli_runs, capsys):

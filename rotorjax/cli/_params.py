@@ -34,6 +34,10 @@ def run(args) -> int:
     signals = list(spec.displacement_labels)
     text.append("")
     text.append(f"displacement signals (--x0, m): {', '.join(signals)}")
+    options = spec.plant_options()
+    if options:
+        text.append("options (--set NAME=VALUE; the first is the default): "
+                    + "; ".join(f"{k} = {' | '.join(v)}" for k, v in options.items()))
     if spec.observer_names:
         text.append(f"observer variants (--observer): {', '.join(spec.observer_names)}")
     text.append("")
@@ -41,5 +45,6 @@ def run(args) -> int:
     for name, desc in presets.items():
         text.append(f"  {name}: {desc}")
     emit(args, {"model": spec.name, "parameters": rows, "presets": presets, "displacement_signals": signals,
-                "observers": list(spec.observer_names)}, "\n".join(text))
+                "options": {k: list(v) for k, v in options.items()}, "observers": list(spec.observer_names)},
+         "\n".join(text))
     return 0

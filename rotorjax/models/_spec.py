@@ -59,6 +59,11 @@ def _check_plant_class(spec, cls) -> None:
             object.__setattr__(spec, name, table)
         elif tuple(given) != table:
             raise ValueError(f"model {spec.name}: {name} differ from {cls.__name__}.{attr}")
+    options = {k: tuple(v) for k, v in dict(getattr(cls, "OPTIONS", {})).items()}
+    if spec.options is None:
+        object.__setattr__(spec, "options", options)
+    elif {k: tuple(v) for k, v in spec.options.items()} != options:
+        raise ValueError(f"model {spec.name}: options differ from {cls.__name__}.OPTIONS")
 
 
 @dataclass(frozen=True)
@@ -106,6 +111,9 @@ class ModelSpec:
         class when it is imported.
     displacement_labels : the plant class's ``displacement_labels`` (the signals of ``--x0``
         and of the plots); the same rules as ``parameters``.
+    options : the plant class's ``OPTIONS`` (``{field: allowed strings}``, the first the
+        default; ``rotorjax params`` lists them); None (default): read from ``plant_cls`` (with
+        an import path, when the class is imported: :meth:`plant_options`).
     """
 
     name: str
@@ -123,6 +131,15 @@ class ModelSpec:
     title_parameters: tuple[str, ...] = ("omega", "u")
     parameters: tuple | None = None
     displacement_labels: tuple | None = None
+    options: dict | None = None
+
+    def plant_options(self) -> dict:
+        """``{field: allowed strings}`` of the plant's static options, the first the default
+        (:attr:`rotorjax.AbstractPlant.OPTIONS`); imports the plant class only where the spec
+        does not give them."""
+        if self.options is None:
+            self.plant_cls  # noqa: B018  (importing the class fills in options)
+        return {k: tuple(v) for k, v in self.options.items()}
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.isidentifier():

@@ -381,6 +381,7 @@ FLEXHUB = FlexHubSpec(
     plant_cls="rotorjax.plants.flexhub:FlexHubPlant",
     parameters=_flexhub_table.PARAMETERS,
     displacement_labels=_flexhub_table.DISPLACEMENT_LABELS,
+    options=_flexhub_table.OPTIONS,
     presets={
         "thesis": Preset(
             "thesis",

@@ -385,6 +385,7 @@ FLEXSHAFT = FlexShaftModelSpec(
     plant_cls="rotorjax.plants.flexshaft:FlexShaftPlant",
     parameters=_flexshaft_table.PARAMETERS,
     displacement_labels=_flexshaft_table.DISPLACEMENT_LABELS,
+    options=_flexshaft_table.OPTIONS,
     presets={
         "fe": Preset("fe", _DESCRIPTIONS["fe"], dict(_TEXT_VALUES)),
         "thesis_table": Preset("thesis_table", _DESCRIPTIONS["thesis_table"], dict(_TEXT_VALUES)),

@@ -117,6 +117,7 @@ JEFFCOTT = ModelSpec(
     plant_cls="rotorjax.plants.jeffcott:JeffcottPlant",
     parameters=_jeffcott_table.PARAMETERS,
     displacement_labels=_jeffcott_table.DISPLACEMENT_LABELS,
+    options=_jeffcott_table.OPTIONS,
     presets={
         "thesis": Preset(
             "thesis",

@@ -38,3 +38,7 @@ PARAMETERS = (
 )
 """The plant's scalar parameters: the fields of :class:`rotorjax.FlexHubPlant` with their units,
 defaults (Table 5.2 in the sign convention of Eq. 5.6/5.7) and constraints."""
+
+OPTIONS = {"form": ("isotropic", "anisotropic"), "bearing": ("linear", "nonlinear")}
+"""The plant's options (:attr:`rotorjax.AbstractPlant.OPTIONS`): ``{field: allowed strings}``, the
+first the default."""

@@ -52,3 +52,7 @@ PARAMETERS = (
 )
 """The plant's scalar parameters with their units, defaults (the ``fe`` preset's) and
 constraints; the modal data are array fields of :class:`rotorjax.FlexShaftPlant`."""
+
+OPTIONS = {"bearing": BEARINGS}
+"""The plant's options (:attr:`rotorjax.AbstractPlant.OPTIONS`): ``{field: allowed strings}``, the
+first the default."""

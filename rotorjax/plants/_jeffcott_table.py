@@ -39,3 +39,7 @@ PARAMETERS = (
 )
 """The plant's parameters: the fields of :class:`rotorjax.JeffcottPlant` with their units,
 defaults (the ``thesis`` preset's) and constraints."""
+
+OPTIONS = {"internal_damping": ("viscous", "hysteretic"), "bearing": ("linear", "nonlinear")}
+"""The plant's options (:attr:`rotorjax.AbstractPlant.OPTIONS`): ``{field: allowed strings}``, the
+first the default."""

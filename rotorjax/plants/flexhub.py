@@ -60,6 +60,7 @@ from .._amb_law import pair_force, pair_from_stiffness
 from ..amb import limit_current
 from ._base import AbstractPlant
 from ._flexhub_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
+from ._flexhub_table import OPTIONS as _OPTIONS
 from ._flexhub_table import KI as _KI
 from ._flexhub_table import KX as _KX
 from ._flexhub_table import PARAMETERS as _PARAMETERS
@@ -68,8 +69,8 @@ from ._params import ParamSpec
 BIAS_CURRENT = 1.0
 """Bias current ib at which Kx, Ki are linearised, A (Table 5.2, the listings)."""
 
-_FORMS = ("isotropic", "anisotropic")
-_BEARINGS = ("linear", "nonlinear")
+_FORMS = _OPTIONS["form"]
+_BEARINGS = _OPTIONS["bearing"]
 
 
 class FlexHubPlant(AbstractPlant):
@@ -129,7 +130,7 @@ class FlexHubPlant(AbstractPlant):
     displacement_labels: ClassVar[tuple[str, ...]] = _DISPLACEMENT_LABELS
     plot_labels: ClassVar[tuple[str, ...]] = ("shaft X", "rim X")  # Figures 6.8-6.20
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = _PARAMETERS
-    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"form": _FORMS, "bearing": _BEARINGS}
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = _OPTIONS
 
     def __check_init__(self):
         if self.bearing not in _BEARINGS:

@@ -87,6 +87,7 @@ from .._amb_law import MU0, pair_force
 from ..amb import limit_current
 from ._base import AbstractPlant
 from ._flexshaft_table import BEARINGS as _BEARINGS
+from ._flexshaft_table import OPTIONS as _OPTIONS
 from ._flexshaft_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._flexshaft_table import PARAMETERS as _PARAMETERS
 from ._flexshaft_table import AG_LISTING, GAP, H1, H2, IB_LISTING, KA, N_TURNS, TAU_LISTING, TAU_TABLE  # noqa: F401
@@ -191,7 +192,7 @@ class FlexShaftPlant(AbstractPlant):
     PARAMETER_LABEL: ClassVar[str] = "flexshaft"
     n_inputs: ClassVar[int] = 4
     displacement_labels: ClassVar[tuple[str, ...]] = _DISPLACEMENT_LABELS
-    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"bearing": _BEARINGS}
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = _OPTIONS
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = _PARAMETERS
 
     def __check_init__(self):

@@ -80,6 +80,7 @@ from ._jeffcott_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._jeffcott_table import KI as _KI
 from ._jeffcott_table import KR as _KR
 from ._jeffcott_table import KX as _KX
+from ._jeffcott_table import OPTIONS as _OPTIONS
 from ._jeffcott_table import PARAMETERS as _PARAMETERS
 from ._params import ParamSpec
 
@@ -90,8 +91,8 @@ MAXWELL_ELEMENTS = 6
 MAXWELL_BAND = (0.1, 10.0)
 """Band of relative (rotating-frame) frequency, in units of ``omega_n``, where the arms hold
 ``tan(delta) = eta`` (default)."""
-_DAMPING = ("viscous", "hysteretic")
-_BEARINGS = ("linear", "nonlinear")
+_DAMPING = _OPTIONS["internal_damping"]
+_BEARINGS = _OPTIONS["bearing"]
 
 
 class JeffcottPlant(AbstractPlant):
@@ -143,7 +144,7 @@ class JeffcottPlant(AbstractPlant):
     band: tuple[float, float] = eqx.field(static=True, default=MAXWELL_BAND)
 
     PARAMETER_LABEL: ClassVar[str] = "jeffcott"
-    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"internal_damping": _DAMPING, "bearing": _BEARINGS}
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = _OPTIONS
     n_inputs: ClassVar[int] = 2
     displacement_labels: ClassVar[tuple[str, ...]] = _DISPLACEMENT_LABELS
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = _PARAMETERS
