@@ -29,10 +29,23 @@ def _default_batch_size() -> int | None:
 
 
 def _map_points(one, flat: dict, batch_size: int | None):
+    """``one`` over the points of ``flat`` ({name: (n,) array}): one ``vmap``, or a ``lax.map``
+    over batches of ``batch_size`` points (a ``vmap`` each) and one ``vmap`` for the rest.
+
+    The batches are formed here with explicit shapes: ``jax.lax.map(..., batch_size=...)``
+    reshapes its outputs with an inferred axis, which fails (ZeroDivisionError) for the empty
+    arrays a run without controller states returns (jax 0.10.2)."""
     n = len(next(iter(flat.values())))
     if batch_size is None or n <= batch_size:
         return jax.vmap(one)(flat)
-    return jax.lax.map(one, flat, batch_size=batch_size)
+    nb = n // batch_size
+    head = jax.tree.map(lambda a: a[: nb * batch_size].reshape((nb, batch_size) + a.shape[1:]), flat)
+    out = jax.lax.map(jax.vmap(one), head)
+    out = jax.tree.map(lambda a: a.reshape((nb * batch_size,) + a.shape[2:]), out)
+    if nb * batch_size == n:
+        return out
+    rest = jax.vmap(one)(jax.tree.map(lambda a: a[nb * batch_size:], flat))
+    return jax.tree.map(lambda a, b: jnp.concatenate([a, b]), out, rest)
 
 
 def _mesh():

@@ -5,6 +5,7 @@ ADR written out in numpy (Eq. 5.3-5.19), so that each point's parameters are sho
 plant and controller they name; batching is an invariant (the numbers may not depend on it).
 """
 
+import jax
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -81,6 +82,29 @@ def test_batch_size_does_not_change_results():
     np.testing.assert_allclose(np.asarray(two.metrics.sync_amplitude), np.asarray(one.metrics.sync_amplitude), rtol=1e-12)
     with pytest.raises(ValueError, match="batch_size"):
         rotorjax.sweep(base, grid, t_end=0.2, settings=rotorjax.ETDRK4(), batch_size=0)
+
+
+@pytest.mark.parametrize("controller", ["none", "fixed"])
+def test_batched_sweep_of_a_loop_without_controller_states(controller):
+    """A loop whose controller has no states (no control, a fixed gain: empty state arrays)
+    swept in batches with a remainder: each point's final state and verdict equal a single
+    ETDRK4 run of that point (rotorjax.etd.run, no batching). Such a sweep used to raise
+    ZeroDivisionError in jax.lax.map's batching."""
+    from rotorjax import etd
+
+    base = scenarios.get("fig6.1").build("thesis")
+    if controller == "fixed":  # the fixed gain alone (a StateFeedback)
+        fixed = scenarios.get("fig6.5").build("thesis")
+        base = ClosedLoop(fixed.plant, fixed.controller.members[0])
+    assert all(np.size(a) == 0 for a in jax.tree.leaves(base.initial_state(base.plant.default_state())[1]))
+    grid = {"omega": [35.0, 42.0, 50.0, 58.0, 65.0]}
+    swept = rotorjax.sweep(base, grid, t_end=0.2, settings=rotorjax.ETDRK4(allow_short=True), batch_size=2)
+    for i, w in enumerate(grid["omega"]):
+        loop = rotorjax.set_params(base, {"omega": w})
+        single = etd.run(loop, loop.plant.default_state(), 0.2, rotorjax.ETDRK4(allow_short=True))
+        np.testing.assert_allclose(np.asarray(swept.final_state[i]), np.asarray(single.final_state), rtol=1e-12,
+                                   atol=1e-20)
+        assert swept.metrics.verdict[i] == single.metrics.verdict
 
 
 def test_adaptive_sweep_with_and_without_gap_crossings_in_one_batch():
