@@ -549,3 +549,18 @@ def test_named_parameters_reach_the_wrapped_adr():
     assert float(rotorjax.get_param(loop, "dG")) == 1500e6
     assert float(rotorjax.get_param(rotorjax.set_params(loop, {"dG": 5e8}), "dG")) == 5e8
     assert float(rotorjax.get_param(scenarios.get("fig6.19").build("thesis"), "dH")) == 0.0
+
+
+@pytest.mark.parametrize("preset", ["thesis", "thesis_code"])
+def test_fixed_gain_places_the_mirrored_poles(preset):
+    """flexhub_fixed.m's design at Omega = 80, cH = 4.84 (fig6.18): numpy eigenvalues of the design
+    loop with the fixed gain are those of the loop without it, the unstable ones mirrored; under
+    `thesis` none is unstable and the gain is zero."""
+    loop = scenarios.get("fig6.18").build(preset)
+    K = np.asarray([m for m in loop.controller.members if hasattr(m, "K")][0].K)
+    A, B = (np.asarray(M) for M in loop.plant.linearise())
+    w = np.linalg.eigvals(A)
+    target = np.where(w.real > 1e-5, -w, w)
+    got = np.linalg.eigvals(A - B @ K)
+    np.testing.assert_allclose(np.sort_complex(got), np.sort_complex(target), atol=1e-8 * np.abs(w).max())
+    assert np.any(w.real > 1e-5) == (preset == "thesis_code") and (np.all(K == 0.0) == (preset == "thesis"))
