@@ -194,10 +194,7 @@ class Metrics(eqx.Module):
     def verdict(self):
         """``"stable"``/``"unstable"``/``"touchdown"``/``"undetermined"`` (a str, or a numpy array
         of str for grids)."""
-        u = np.asarray(self.unstable)
-        d = np.asarray(self.determined)
-        v = np.where(u, "unstable", np.where(d, "stable", "undetermined"))
-        v = np.where(d & np.asarray(self.touched), "touchdown", v)
+        v = verdict_names(self.unstable, self.determined, self.touched)
         return str(v) if v.ndim == 0 else v
 
     @property
@@ -242,6 +239,15 @@ class Metrics(eqx.Module):
             "touched": _python_bool(self.touched),
             "verdict": self.verdict if np.ndim(self.unstable) == 0 else self.verdict.tolist(),
         }
+
+
+def verdict_names(unstable, determined, touched=False) -> np.ndarray:
+    """The verdicts (numpy array of str, the flags' shape) of :attr:`Metrics.verdict` from its
+    flags ``unstable``, ``determined`` and ``touched`` (bool arrays; ``unstable`` and
+    ``touched`` count only where ``determined``)."""
+    d = np.asarray(determined).astype(bool)
+    v = np.where(np.asarray(unstable).astype(bool), "unstable", np.where(d, "stable", "undetermined"))
+    return np.where(d & np.asarray(touched).astype(bool), "touchdown", v)
 
 
 def _band(r0, clearance):

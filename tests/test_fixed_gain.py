@@ -134,7 +134,8 @@ def test_shaft_levitation_gain_does_not_follow_the_blas_kernel(tmp_path):
     """The shaft's bare model (fe preset, 150 rad/s) designed in two processes with numpy's
     OpenBLAS forced to different kernels (OPENBLAS_CORETYPE): the KNV placement (MATLAB's
     ``place``) lands on gains that differ by percent, the minimum-energy design KF uses agrees
-    to 1e-8. Skipped where the kernel cannot be switched (the KNV gains then agree too)."""
+    to 1e-8 (where the kernel cannot be switched, the KNV gains agree too and only the
+    agreement of the minimum-energy gains is checked)."""
     import os
     import subprocess
     import sys
@@ -151,7 +152,5 @@ def test_shaft_levitation_gain_does_not_follow_the_blas_kernel(tmp_path):
         out[kernel] = np.load(tmp_path / f"{kernel}.npz")
     scale = np.abs(out["Haswell"]["me"]).max()
     knv_spread = np.abs(out["Haswell"]["knv"] - out["Sandybridge"]["knv"]).max() / scale
-    if knv_spread < 1e-12:
-        pytest.skip("numpy's BLAS kernel could not be switched here")
-    assert knv_spread > 1e-3
     assert np.abs(out["Haswell"]["me"] - out["Sandybridge"]["me"]).max() <= 1e-8 * scale
+    assert knv_spread < 1e-12 or knv_spread > 1e-3  # switched kernels: KNV's gains move by percent

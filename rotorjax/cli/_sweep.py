@@ -198,11 +198,9 @@ def _check_horizon(t_end: float, dt: float) -> None:
 def _verdicts(arrays) -> np.ndarray:
     """stable / unstable / touchdown / undetermined per point, as :attr:`rotorjax.Metrics.verdict`
     (``unstable`` and ``touched`` count only where ``determined``)."""
-    unstable = np.asarray(arrays["unstable"]).astype(bool)
-    determined = np.asarray(arrays["determined"]).astype(bool)
-    touched = np.asarray(arrays.get("touched", np.zeros_like(determined))).astype(bool)
-    v = np.where(determined & unstable, "unstable", np.where(determined, "stable", "undetermined"))
-    return np.where(determined & touched, "touchdown", v)
+    from ..metrics import verdict_names
+
+    return verdict_names(arrays["unstable"], arrays["determined"], arrays.get("touched", False))
 
 
 def _point_text(verdict, status, short, t_final, dt_suggested, peak, final, settling) -> str:

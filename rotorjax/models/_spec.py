@@ -241,13 +241,21 @@ class ModelSpec:
         )
 
     def make_fixed_gain(self, preset, design_plant: AbstractPlant):
-        """Fixed-gain baseline designed on ``design_plant`` by mirroring its unstable poles."""
+        """Fixed-gain baseline designed on ``design_plant`` by mirroring its unstable poles
+        (:meth:`fixed_gain_design` on its linearisation)."""
         import jax.numpy as jnp
 
-        from ..controllers import StateFeedback, mirror_design
+        from ..controllers import StateFeedback
 
         A, B = design_plant.linearise()
-        return StateFeedback(K=jnp.asarray(mirror_design(np.asarray(A), np.asarray(B))))
+        return StateFeedback(K=jnp.asarray(self.fixed_gain_design(np.asarray(A), np.asarray(B))))
+
+    def fixed_gain_design(self, A, B) -> np.ndarray:
+        """``K`` (m, n) of the fixed-gain baseline from the design model's ``A`` (n, n), ``B``
+        (n, m): :func:`rotorjax.controllers.mirror_design` (the listings' ``place``)."""
+        from ..controllers import mirror_design
+
+        return mirror_design(A, B)
 
     def make_controller(
         self, kind: str, preset, plant, *, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, design_plant=None, observer=None

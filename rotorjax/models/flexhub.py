@@ -137,7 +137,7 @@ class FlexHubSpec(ModelSpec):
     def has_observer(self) -> bool:
         return True
 
-    def make_fixed_gain(self, preset, design_plant):
+    def fixed_gain_design(self, A, B):
         """flexhub_fixed.m's baseline: the design model's unstable poles mirrored, placed with
         the unique minimum-energy gain (:func:`rotorjax.controllers.min_energy_mirror_design`).
 
@@ -147,12 +147,9 @@ class FlexHubSpec(ModelSpec):
         or 14.1 on two BLAS kernels of one CPU (measured 2026-12-22). The minimum-energy gain is
         unique; under ``thesis`` it is zero (nothing to mirror).
         """
-        import jax.numpy as jnp
+        from ..controllers import min_energy_mirror_design
 
-        from ..controllers import StateFeedback, min_energy_mirror_design
-
-        A, B = design_plant.linearise()
-        return StateFeedback(K=jnp.asarray(min_energy_mirror_design(np.asarray(A), np.asarray(B))))
+        return min_energy_mirror_design(A, B)
 
     def make_adr(self, preset, plant, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd=None, *,
                  observer: str | ObserverOptions | None = None, guard=None):
