@@ -432,6 +432,12 @@ def _nice_step(limit):
     return jnp.max(jnp.where(cand <= limit, cand, cand[0]))
 
 
+def _bin_scan(body, init, xs, length: int):
+    """The scan over one metrics bin's steps, ``jax.lax.scan(body, init, xs, length=length)``
+    (``benchmarks/bench_soa.py`` times a batch-minor evaluation of the same step in its place)."""
+    return jax.lax.scan(body, init, xs, length=length)
+
+
 def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False, *,
         outputs=None, checkpoint: bool = False) -> ETDResult:
     """Integrate ``loop`` from ``x0`` over ``[0, t_end]`` with ETDRK4, metrics on the way.
@@ -535,7 +541,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     carry0 = (jnp.asarray(0), x, c, out0, jnp.asarray(n_steps * h, dtype=x.dtype), false, false, false, zero, touched0)
 
     def steps(cr, base):
-        return jax.lax.scan(lambda cc, turn: advance(cc, turn, base), cr, turns, length=spb)
+        return _bin_scan(lambda cc, turn: advance(cc, turn, base), cr, turns, spb)
 
     if checkpoint:
         steps = jax.checkpoint(steps)
