@@ -111,7 +111,8 @@ def run_points(
     batches (``None``: :data:`rotorjax._devices.BATCH_SIZE_CPU` on CPUs, all of a device's points
     in one ``vmap`` on GPUs/TPUs); the results do not depend on it.
     Returns the per-point :class:`rotorjax.Solution` with a leading axis P (``settings``: any
-    :class:`rotorjax.AbstractIntegrator`).
+    :class:`rotorjax.AbstractIntegrator`): jax arrays, or numpy arrays where the results were
+    gathered from several processes or the grid was padded to fill several devices.
     """
     n = len(next(iter(flat.values())))
     if batch_size is not None and int(batch_size) < 1:
@@ -122,6 +123,12 @@ def run_points(
     x0 = jnp.asarray(x0, float)
     save = bool(save_series)
     res = _gather(_batch_runner()(loop, arrays, x0, float(t_end), settings, save, bs))
+    if jax.device_count() > 1 and len(next(iter(arrays.values()))) != n:
+        # The padding cut off on the host. On the devices, cutting a sharded array is a program
+        # with an all-gather into a copy on every device, and XLA:CPU aborts the process when a
+        # device waits at that rendezvous longer than its collective timeout (a minute in jaxlib
+        # 0.10.2), which cutting a diffrax sweep's gigabytes of saved series took.
+        return jax.tree.map(lambda a: np.asarray(a)[:n], res)
     return jax.tree.map(lambda a: a[:n], res)
 
 

@@ -255,22 +255,30 @@ def test_cli_sweep_json_and_errors(tmp_path, capsys):
 
 def test_sharded_sweep_over_two_cpu_devices():
     """Invariant (no numerical reference): the grid sharded over 2 forced host devices gives the
-    1-device run's numbers."""
+    1-device run's numbers, for ETDRK4 and for the adaptive diffrax run with its saved series.
+    Three points fill two devices with one padded point, which is cut off on the host: the
+    results come back as host arrays, not as a resharded device copy (an all-gather program,
+    whose rendezvous XLA:CPU aborts after a minute of waiting)."""
     code = (
         "import numpy as np, jax, rotorjax\n"
         "from rotorjax import scenarios, etd\n"
         "assert len(jax.local_devices()) == 2\n"
         "base = scenarios.get('fig6.3').build('thesis')\n"
         "r = rotorjax.sweep(base, {'omega': [35.0, 45.0, 55.0]}, t_end=0.5, settings=etd.ETDRK4())\n"
-        "print(repr(np.asarray(r.final_state).tolist()))\n"
+        "a = rotorjax.sweep(base, {'omega': [35.0, 45.0, 55.0]}, t_end=0.5, settings=rotorjax.SolverSettings(allow_short=True))\n"
+        "assert all(isinstance(x, np.ndarray) for x in jax.tree.leaves((r, a)))\n"
+        "print(repr([np.asarray(r.final_state).tolist(), np.asarray(a.displacements).tolist()]))\n"
     )
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
     outp = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert outp.returncode == 0, outp.stderr[-2000:]
-    sharded = np.array(eval(outp.stdout.strip().splitlines()[-1]))
+    sharded, series = (np.array(v) for v in eval(outp.stdout.strip().splitlines()[-1]))
     base = scenarios.get("fig6.3").build("thesis")
     one = rotorjax.sweep(base, {"omega": [35.0, 45.0, 55.0]}, t_end=0.5, settings=etd.ETDRK4())
     np.testing.assert_allclose(sharded, np.asarray(one.final_state), rtol=1e-12, atol=1e-18)
+    adaptive = rotorjax.sweep(base, {"omega": [35.0, 45.0, 55.0]}, t_end=0.5,
+                              settings=rotorjax.SolverSettings(allow_short=True))
+    np.testing.assert_allclose(series, np.asarray(adaptive.displacements), rtol=1e-12, atol=1e-18)
 
 
 def _free_port():
