@@ -100,6 +100,44 @@ def _batch_runner():
     return _run_batch
 
 
+RESULT_MEMORY_SHARE = 0.5
+"""Largest share of the machine's physical memory that a CPU sweep's results may take
+(:func:`run_points` refuses a larger one). A sweep's peak memory was 1.5 to 2.1 times its
+results (diffrax sweeps of 2,401 and 2,500 points with their saved series, 2-core CPU,
+2026-12-22), so results above half the memory would not fit."""
+_POINT_BYTES: dict = {}
+
+
+def _point_bytes(loop, flat: dict, x0, t_end: float, settings, save_series: bool) -> int:
+    """Bytes of one grid point's results (``jax.eval_shape`` of one run, no computation), cached
+    by the loop's structure and leaf shapes, the settings, ``t_end``, ``save_series``."""
+    leaves, tree = jax.tree.flatten(loop)
+    key = (tree, tuple(jnp.shape(a) for a in leaves), tuple(flat), jnp.shape(x0), float(t_end), settings,
+           bool(save_series))
+    if key not in _POINT_BYTES:
+        point = {k: jnp.asarray(v[0], float) for k, v in flat.items()}
+        out = jax.eval_shape(lambda values: settings.run(set_params(loop, values), x0, t_end, save_series), point)
+        _POINT_BYTES[key] = sum(int(np.prod(a.shape)) * a.dtype.itemsize for a in jax.tree.leaves(out))
+    return _POINT_BYTES[key]
+
+
+def _check_result_memory(loop, flat: dict, x0, t_end: float, settings, save_series: bool, points: int) -> None:
+    """ValueError, before anything runs, when ``points`` results would take more than
+    :data:`RESULT_MEMORY_SHARE` of the physical memory (CPU backend; elsewhere no check)."""
+    if jax.default_backend() != "cpu":
+        return
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # no such sysconf names on this platform
+        return
+    need = _point_bytes(loop, flat, x0, t_end, settings, save_series) * points
+    if need > RESULT_MEMORY_SHARE * memory:
+        raise ValueError(
+            f"sweep: the results of {points} points would take {need / 2**30:.1f} GiB, more than half of this "
+            f"machine's {memory / 2**30:.1f} GiB (a sweep peaks at about twice its results); use fewer points, "
+            "a shorter t_end, or ETDRK4 without save_series (metrics accumulated, no saved series)")
+
+
 def run_points(
     loop, flat: dict, x0, t_end: float, settings, save_series: bool = False, batch_size: int | None = None
 ):
@@ -110,6 +148,8 @@ def run_points(
     takes a slice of the grid and advances at most ``batch_size`` points at a time, in equal
     batches (``None``: :data:`rotorjax._devices.BATCH_SIZE_CPU` on CPUs, all of a device's points
     in one ``vmap`` on GPUs/TPUs); the results do not depend on it.
+    ``ValueError`` (before anything runs) where the results would take more than
+    :data:`RESULT_MEMORY_SHARE` of a CPU machine's physical memory.
     Returns the per-point :class:`rotorjax.Solution` with a leading axis P (``settings``: any
     :class:`rotorjax.AbstractIntegrator`): jax arrays, or numpy arrays where the results were
     gathered from several processes or the grid was padded to fill several devices.
@@ -119,9 +159,10 @@ def run_points(
         raise ValueError(f"batch_size must be >= 1 or None, got {batch_size}")
     bs = _default_batch_size() if batch_size is None else int(batch_size)
     flat, bs = _equal_batches(flat, n, bs)
-    arrays = _shard(flat, len(next(iter(flat.values()))))
     x0 = jnp.asarray(x0, float)
     save = bool(save_series)
+    _check_result_memory(loop, flat, x0, t_end, settings, save, len(next(iter(flat.values()))))
+    arrays = _shard(flat, len(next(iter(flat.values()))))
     res = _gather(_batch_runner()(loop, arrays, x0, float(t_end), settings, save, bs))
     if jax.device_count() > 1 and len(next(iter(arrays.values()))) != n:
         # The padding cut off on the host. On the devices, cutting a sharded array is a program

@@ -125,3 +125,31 @@ def test_adaptive_sweep_with_and_without_gap_crossings_in_one_batch():
         one = rotorjax.simulate(rotorjax.set_params(loop, {"omega": w}), t_end=2.0)
         assert str(one.metrics.verdict) == v
         np.testing.assert_allclose(d, float(one.metrics.max_displacement), rtol=1e-9)
+
+
+def test_results_too_large_for_memory_are_refused_before_running(monkeypatch, capsys):
+    """Reference: the bytes of a real one-point sweep's arrays (the estimate is ``jax.eval_shape``
+    of one run); a sweep whose results exceed the memory share is refused in one line, and the
+    command exits 2."""
+    import importlib
+
+    from rotorjax.cli import main
+
+    sweep_mod = importlib.import_module("rotorjax.sweep")
+    loop = scenarios.get("fig6.3").build("thesis")
+    x0 = jax.numpy.asarray(loop.plant.default_state(), float)
+    settings = rotorjax.SolverSettings(allow_short=True)
+    real = rotorjax.sweep(loop, {"omega": [40.0]}, t_end=0.5, settings=settings)
+    actual = sum(np.asarray(a).nbytes for a in jax.tree.leaves(real))
+    estimate = sweep_mod._point_bytes(loop, {"omega": np.array([40.0])}, x0, 0.5, settings, True)
+    assert estimate == actual
+    memory = sweep_mod.os.sysconf("SC_PAGE_SIZE") * sweep_mod.os.sysconf("SC_PHYS_PAGES")
+    # a share at which three points of 0.5 s no longer fit
+    monkeypatch.setattr(sweep_mod, "RESULT_MEMORY_SHARE", 2.5 * actual / memory)
+    rotorjax.sweep(loop, {"omega": [40.0, 50.0]}, t_end=0.5, settings=settings)  # two fit
+    with pytest.raises(ValueError, match=r"results of 3 points would take .* GiB"):
+        rotorjax.sweep(loop, {"omega": [40.0, 50.0, 60.0]}, t_end=0.5, settings=settings)
+    monkeypatch.setattr(sweep_mod, "RESULT_MEMORY_SHARE", 1e-12)
+    assert main(["sweep", "jeffcott", "--omega", "40:50:2", "--t-end", "0.2", "--allow-short"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "GiB" in err[0]
