@@ -110,15 +110,24 @@ _POINT_BYTES: dict = {}
 
 def _point_bytes(loop, flat: dict, x0, t_end: float, settings, save_series: bool) -> int:
     """Bytes of one grid point's results (``jax.eval_shape`` of one run, no computation), cached
-    by the loop's structure and leaf shapes, the settings, ``t_end``, ``save_series``."""
+    by the loop's structure and leaf shapes, the settings, ``t_end``, ``save_series`` (not cached
+    for settings that cannot be hashed)."""
     leaves, tree = jax.tree.flatten(loop)
     key = (tree, tuple(jnp.shape(a) for a in leaves), tuple(flat), jnp.shape(x0), float(t_end), settings,
            bool(save_series))
-    if key not in _POINT_BYTES:
-        point = {k: jnp.asarray(v[0], float) for k, v in flat.items()}
-        out = jax.eval_shape(lambda values: settings.run(set_params(loop, values), x0, t_end, save_series), point)
-        _POINT_BYTES[key] = sum(int(np.prod(a.shape)) * a.dtype.itemsize for a in jax.tree.leaves(out))
-    return _POINT_BYTES[key]
+    try:
+        if key in _POINT_BYTES:
+            return _POINT_BYTES[key]
+    except TypeError:  # an integrator of the user's that is not hashable: no cache
+        key = None
+    point = {k: jnp.asarray(v[0], float) for k, v in flat.items()}
+    out = jax.eval_shape(lambda values: settings.run(set_params(loop, values), x0, t_end, save_series), point)
+    nbytes = sum(int(np.prod(a.shape)) * a.dtype.itemsize for a in jax.tree.leaves(out))
+    if key is not None:
+        if len(_POINT_BYTES) >= 256:  # bounded: a program that builds many loop structures
+            _POINT_BYTES.clear()
+        _POINT_BYTES[key] = nbytes
+    return nbytes
 
 
 def _check_result_memory(loop, flat: dict, x0, t_end: float, settings, save_series: bool, points: int) -> None:
