@@ -100,11 +100,11 @@ def _batch_runner():
     return _run_batch
 
 
-RESULT_MEMORY_SHARE = 0.5
+RESULT_MEMORY_SHARE = 0.9
 """Largest share of the machine's physical memory that a CPU sweep's results may take
-(:func:`run_points` refuses a larger one). A sweep's peak memory was 1.5 to 2.1 times its
-results (diffrax sweeps of 2,401 and 2,500 points with their saved series, 2-core CPU,
-2026-12-22), so results above half the memory would not fit."""
+(:func:`run_points` refuses a larger one: such a sweep cannot finish). A sweep's peak memory is
+above its results: 14.4 GB for the 13.7 GB of 10,000 diffrax runs with their saved series, 2.1x
+for a padded sweep of 2,401 points (2-core CPU, 2026-12-22)."""
 _POINT_BYTES: dict = {}
 
 
@@ -142,9 +142,10 @@ def _check_result_memory(loop, flat: dict, x0, t_end: float, settings, save_seri
     need = _point_bytes(loop, flat, x0, t_end, settings, save_series) * points
     if need > RESULT_MEMORY_SHARE * memory:
         raise ValueError(
-            f"sweep: the results of {points} points would take {need / 2**30:.1f} GiB, more than half of this "
-            f"machine's {memory / 2**30:.1f} GiB (a sweep peaks at about twice its results); use fewer points, "
-            "a shorter t_end, or ETDRK4 without save_series (metrics accumulated, no saved series)")
+            f"sweep: the results of {points} points would take {need / 2**30:.1f} GiB, more than "
+            f"{RESULT_MEMORY_SHARE:.0%} of this machine's {memory / 2**30:.1f} GiB (a sweep's peak memory "
+            "exceeds its results); use fewer points, a shorter t_end, or ETDRK4 without save_series "
+            "(metrics accumulated, no saved series)")
 
 
 def run_points(
@@ -170,7 +171,7 @@ def run_points(
     flat, bs = _equal_batches(flat, n, bs)
     x0 = jnp.asarray(x0, float)
     save = bool(save_series)
-    _check_result_memory(loop, flat, x0, t_end, settings, save, len(next(iter(flat.values()))))
+    _check_result_memory(loop, flat, x0, t_end, settings, save, n)
     arrays = _shard(flat, len(next(iter(flat.values()))))
     res = _gather(_batch_runner()(loop, arrays, x0, float(t_end), settings, save, bs))
     if jax.device_count() > 1 and len(next(iter(arrays.values()))) != n:
