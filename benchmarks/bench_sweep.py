@@ -12,13 +12,16 @@ the speed; the shaft fig6.24 with the scenarios' nd = 71 and with the issue's nd
 ``--previous``: also the step loop before the fused sweep step (benchmarks/_etd_previous.py:
 a library sine per phase value and stage, metrics per step, ``matmul`` products), timed in a
 child process as it ran then (without :data:`rotorjax.sweep.LOOP_FLAGS`), and the ratios.
+``--vmap``: also the library's step loop with every batch under ``jax.vmap`` (not evaluated as
+rows over the runs, :mod:`rotorjax._rows`), timed in a child process whose XLA:CPU runs with the
+loop hoisting but without the multi-output fusion option, and the ratios.
 ``--cli``: also the wall time of the ``rotorjax sweep`` command for the Jeffcott grid, with an
 empty compilation cache and again with the one that run left.
 
 Uses every CPU core as a JAX device with the loop options (:func:`rotorjax.sweep.use_cpu_cores`,
 as ``rotorjax sweep`` does). Prints medians and ratios measured in the same run, the machine,
 and the peak memory of the process (ru_maxrss).
-Usage: python benchmarks/bench_sweep.py [N_JEFFCOTT] [N_SHAFT] [--previous] [--cli]
+Usage: python benchmarks/bench_sweep.py [N_JEFFCOTT] [N_SHAFT] [--previous] [--vmap] [--cli]
 """
 
 import json
@@ -34,6 +37,7 @@ from rotorjax.sweep import use_cpu_cores
 
 ARGS = [a for a in sys.argv[1:] if not a.startswith("--")]
 PREVIOUS_CHILD = "--previous-child" in sys.argv
+VMAP_CHILD = "--vmap-child" in sys.argv
 if PREVIOUS_CHILD:
     from rotorjax._devices import use_cpu_cores as use_cores_only
 
@@ -93,6 +97,10 @@ def time_sweeps(settings, repeats):
 
 REPEATS = {"jeffcott": 3, "hub": 3, "shaft3": 3, "shaft": 1}
 
+if VMAP_CHILD:
+    print(json.dumps(time_sweeps(ETDRK4(), REPEATS)))
+    sys.exit(0)
+
 if PREVIOUS_CHILD:
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from _etd_previous import PreviousETDRK4, use_previous_products
@@ -119,6 +127,22 @@ def run_previous(attempts=2, timeout=1800):
 
 
 previous = run_previous() if "--previous" in sys.argv else None
+
+
+def run_vmap():
+    """The timings with every batch under ``jax.vmap``, from a child process whose XLA flags hold
+    the loop hoisting only (so :func:`rotorjax._rows.enabled` is false there)."""
+    from rotorjax.sweep import HOISTING_OPTION
+
+    argv = [sys.executable, os.path.abspath(__file__), str(N), str(NS), "--vmap-child"]
+    flags = f"--xla_force_host_platform_device_count={os.cpu_count()} --xla_backend_extra_options={HOISTING_OPTION}"
+    child = subprocess.run(argv, capture_output=True, text=True, timeout=3600, env={**os.environ, "XLA_FLAGS": flags})
+    if child.returncode != 0:
+        sys.exit("the vmap child process failed:\n" + child.stderr[-3000:])
+    return json.loads(child.stdout.strip().splitlines()[-1])
+
+
+vmapped = run_vmap() if "--vmap" in sys.argv else None
 
 new = time_sweeps(ETDRK4(), REPEATS)
 
@@ -175,6 +199,11 @@ def line(label, name, n, unit_runs=True):
     text = (f"  ETDRK4 sweep (dt 0.5 ms)     {run:8.2f} s  ({run / n * 1e3:.2f} ms/run, {unstable} unstable), "
             f"compile+first {first:.1f} s")
     print(text)
+    if vmapped is not None:
+        v_first, v_run, v_unstable = vmapped[name]
+        same = "same verdicts" if v_unstable == unstable else f"unstable counts differ: {v_unstable}"
+        print(f"  batches under vmap           {v_run:8.2f} s  (compile+first {v_first:.1f} s; {same})")
+        print(f"  ratio vmap / ETDRK4          {v_run / run:8.2f} x")
     if previous is not None:
         p_first, p_run, p_unstable = previous[name]
         same = "same verdicts" if p_unstable == unstable else f"unstable counts differ: {p_unstable}"

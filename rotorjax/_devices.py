@@ -16,6 +16,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _rows
+
 BATCH_SIZE_CPU = 256
 """Grid points advanced together on a CPU device (``jax.lax.map`` over batches of
 ``jax.vmap``). Measured on a 2-core CPU (Jeffcott, ETDRK4, 4096 points): one
@@ -24,8 +26,17 @@ whose working set stays in cache (benchmarks/bench_sweep.py). On GPUs and TPUs
 the default is one vmap over each device's points. Results do not depend on it."""
 
 
+BATCH_SIZE_ROWS = 64
+"""Grid points advanced together on a CPU device where the fixed-step loops run as rows over the
+runs (:mod:`rotorjax._rows`): the step's few hundred rows of a batch then stay in cache. Measured
+on a 2-core CPU (10,000 Jeffcott ADR runs, ETDRK4): 6.5, 5.5, 5.6 and 6.6 s at 32, 64, 128 and
+256 points per batch."""
+
+
 def _default_batch_size() -> int | None:
-    return BATCH_SIZE_CPU if jax.local_devices()[0].platform == "cpu" else None
+    if jax.local_devices()[0].platform != "cpu":
+        return None
+    return BATCH_SIZE_ROWS if _rows.enabled() else BATCH_SIZE_CPU
 
 
 def _map_points(one, flat: dict, batch_size: int | None):

@@ -129,6 +129,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
+from . import _rows
 from ._linalg import expm_fixed, mv
 from ._phases import Phases
 from ._solution import AbstractIntegrator, Solution, onto_gap
@@ -433,9 +434,9 @@ def _nice_step(limit):
 
 
 def _bin_scan(body, init, xs, length: int):
-    """The scan over one metrics bin's steps, ``jax.lax.scan(body, init, xs, length=length)``
-    (``benchmarks/bench_soa.py`` times a batch-minor evaluation of the same step in its place)."""
-    return jax.lax.scan(body, init, xs, length=length)
+    """The scan over one metrics bin's steps: :func:`rotorjax._rows.scan` (``jax.lax.scan``, with
+    a batch of runs evaluated as rows over the runs where XLA:CPU's multi-output fusion is on)."""
+    return _rows.scan(body, init, xs, length=length)
 
 
 def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False, *,

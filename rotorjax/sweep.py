@@ -9,23 +9,35 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _devices
+from . import _devices, _rows
 from ._devices import _default_batch_size, _gather, _map_points, _over_devices, _shard
 from .loop import ClosedLoop
 from .params import set_params, validated
 from .simulate import SolverSettings, default_initial_state
 
 
-LOOP_FLAGS = ("--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000",)
-"""XLA:CPU option for the batched fixed-step loops (:func:`use_cpu_cores`): run every while loop
-whose iteration moves less than 1 GB as one compiled kernel instead of one dispatched kernel per
-fused operation (XLA's small-while-loop hoisting; its default bound is 1 KB). The numbers do not
-change. With it, the sweep's program is compiled without YNNPACK fusions
-(:data:`_HOISTED_OPTIONS`): those are library calls that the hoisting cannot take in. Measured:
-benchmarks/bench_sweep.py."""
+HOISTING_OPTION = "xla_cpu_small_while_loop_byte_threshold=1000000000"
+"""XLA:CPU backend option: run every while loop whose iteration moves less than 1 GB as one
+compiled kernel instead of one dispatched kernel per fused operation (XLA's small-while-loop
+hoisting; its default bound is 1 KB)."""
+LOOP_FLAGS = (f"--xla_backend_extra_options={HOISTING_OPTION},{_rows.MULTI_OUTPUT_OPTION}",
+              "--xla_disable_hlo_passes=cpu_multi_output_fusion")
+"""XLA:CPU options for the batched fixed-step loops (:func:`use_cpu_cores`). The numbers do not
+change; the time of a sweep does (benchmarks/bench_sweep.py):
+
+- :data:`HOISTING_OPTION`. With it, the sweep's program is compiled without YNNPACK fusions
+  (:data:`_HOISTED_OPTIONS`): those are library calls that the hoisting cannot take in.
+- :data:`rotorjax._rows.MULTI_OUTPUT_OPTION`: XLA's instruction fusion no longer duplicates a
+  value into each of its consumers, under which a batch of runs is evaluated as rows over the
+  runs (:mod:`rotorjax._rows`), the step fused into loops vectorised across the runs.
+- XLA:CPU's separate multi-output fusion pass stays off (``--xla_disable_hlo_passes``): it
+  makes the row-evaluated step slower, and in jaxlib 0.10.2 it merges sibling scatters (the FE
+  assembly's) into a fusion that XLA then cannot emit (a failed CHECK in symbolic_map.cc
+  aborts the process).
+"""
 _HOISTED_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
-"""XLA compile options of the sweep's program where :data:`LOOP_FLAGS` is in effect (small dots
-and reductions as XLA's own loops, not YNNPACK calls)."""
+"""XLA compile options of the sweep's program where :data:`HOISTING_OPTION` is in effect (small
+dots and reductions as XLA's own loops, not YNNPACK calls)."""
 _XLA_OPTIONS_JAXLIB = ((0, 10), (0, 11))
 """jaxlib versions (from, below) whose XLA knows these options (an unknown flag aborts XLA)."""
 
@@ -58,9 +70,13 @@ def use_cpu_cores() -> None:
     if not _known_jaxlib():
         return
     flags = os.environ.get("XLA_FLAGS", "")
-    extra = [f for f in LOOP_FLAGS if f.split("=")[0] not in flags]
-    if extra:
-        os.environ["XLA_FLAGS"] = " ".join([flags, *extra]).strip()
+    if "--xla_backend_extra_options" in flags:
+        return
+    if "--xla_disable_hlo_passes" in flags:  # the fusion option only with its pass off
+        extra = [f"--xla_backend_extra_options={HOISTING_OPTION}"]
+    else:
+        extra = list(LOOP_FLAGS)
+    os.environ["XLA_FLAGS"] = " ".join([flags, *extra]).strip()
 
 
 def grid_points(grid: dict) -> tuple[dict, tuple[int, ...]]:
@@ -93,8 +109,8 @@ _run_batch_hoisted = eqx.filter_jit(_batch_program, compiler_options=_HOISTED_OP
 
 def _batch_runner():
     """The compiled batch program: with :data:`_HOISTED_OPTIONS` where XLA:CPU runs with
-    :data:`LOOP_FLAGS`."""
-    hoisting = LOOP_FLAGS[0].split("=", 1)[1] in os.environ.get("XLA_FLAGS", "")
+    :data:`HOISTING_OPTION`."""
+    hoisting = HOISTING_OPTION in os.environ.get("XLA_FLAGS", "")
     if hoisting and _known_jaxlib() and jax.default_backend() == "cpu":
         return _run_batch_hoisted
     return _run_batch

@@ -165,7 +165,9 @@ def test_etd_sweep_point_equals_single_run():
     for i, w in enumerate(grid["omega"]):
         for j, g in enumerate(grid["dG"]):
             one = RUN(rotorjax.set_params(base, {"omega": w, "dG": g}), x0, 1.0, etd.ETDRK4(), False)
-            np.testing.assert_allclose(res.final_state[i, j], one.final_state, rtol=1e-12, atol=1e-18)
+            # 1e-10: a sweep evaluated as rows over the runs (rotorjax._rows) orders a product's sums
+            # differently (3e-12 measured)
+            np.testing.assert_allclose(res.final_state[i, j], one.final_state, rtol=1e-10, atol=1e-18)
             assert res.metrics.verdict[i, j] == one.metrics.verdict
 
 

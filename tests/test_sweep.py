@@ -102,7 +102,9 @@ def test_batched_sweep_of_a_loop_without_controller_states(controller):
     for i, w in enumerate(grid["omega"]):
         loop = rotorjax.set_params(base, {"omega": w})
         single = etd.run(loop, loop.plant.default_state(), 0.2, rotorjax.ETDRK4(allow_short=True))
-        np.testing.assert_allclose(np.asarray(swept.final_state[i]), np.asarray(single.final_state), rtol=1e-12,
+        # 1e-10: a sweep evaluated as rows over the runs (rotorjax._rows) orders a product's sums
+        # differently (2e-12 measured)
+        np.testing.assert_allclose(np.asarray(swept.final_state[i]), np.asarray(single.final_state), rtol=1e-10,
                                    atol=1e-20)
         assert swept.metrics.verdict[i] == single.metrics.verdict
 

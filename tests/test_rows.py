@@ -1,0 +1,139 @@
+"""The batch evaluated as rows over the runs (rotorjax._rows) against jax.vmap of lax.scan.
+
+The row evaluation is on in a process whose XLA:CPU runs with multi-output fusion
+(rotorjax.sweep.use_cpu_cores); here it is switched on directly (``_rows.enabled``), which
+changes the program, not its meaning: the reference is XLA's own batching of the same scan.
+"""
+
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rotorjax
+from rotorjax import _rows, etd, get_model, scenarios
+
+
+@pytest.fixture
+def rows_on(monkeypatch):
+    monkeypatch.setattr(_rows, "enabled", lambda: True)
+
+
+def _body(M, w, no_rule=False):
+    """A step that exercises the interpreter's rules: products with a per-run matrix and a shared
+    vector, reductions, a select, bool and int carries, transposes, slices, concatenations and a
+    scanned input; ``no_rule``: also a primitive without a row rule (cumsum)."""
+
+    def body(carry, x):
+        v, k, flag, acc = carry
+        u = M @ v + w * x[0]
+        s = jnp.sum(M * v[None, :], axis=1) - jnp.max(jnp.abs(u))
+        z = jnp.concatenate([u[:2], s[2:]]) + (jnp.cumsum(v) if no_rule else v)
+        z = jnp.where(jnp.all(jnp.isfinite(z)) & (k % 2 == 0), z, 0.5 * z)
+        t = (jnp.outer(z, u) @ M.T)[:, ::-1].T
+        v1 = 0.1 * jnp.tanh(t[0] + z)
+        return (v1, k + 1, flag | (s[0] > 0), acc + jnp.max(v1)), (v1[1:3], flag)
+
+    return body
+
+
+def _run(M, v0, w, xs, scan, no_rule=False):
+    init = (v0, jnp.asarray(0), jnp.asarray(False), jnp.asarray(0.0))
+    return scan(_body(M, w, no_rule), init, xs, length=xs.shape[0])
+
+
+@pytest.mark.parametrize("no_rule", [False, True])
+def test_rows_equal_vmap_of_scan(no_rule, rows_on):
+    """Reference: jax.vmap of jax.lax.scan of the same body (XLA's batching). With a primitive that
+    has no row rule the batch is left to vmap (its batched products remain in the program)."""
+    rng = np.random.default_rng(0)
+    n, runs, steps = 4, 5, 7
+    M = jnp.asarray(rng.normal(size=(runs, n, n)))
+    v0 = jnp.asarray(rng.normal(size=(runs, n)))
+    w = jnp.asarray(rng.normal(size=n))  # shared by all runs
+    xs = jnp.asarray(rng.normal(size=(runs, steps, 2)))
+    rows = jax.vmap(lambda M, v, x: _run(M, v, w, x, _rows.scan, no_rule))
+    assert ("dot_general" in str(jax.make_jaxpr(rows)(M, v0, xs))) == no_rule
+    got = jax.jit(rows)(M, v0, xs)
+    ref = jax.jit(jax.vmap(lambda M, v, x: _run(M, v, w, x, jax.lax.scan, no_rule)))(M, v0, xs)
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(ref)):
+        assert a.shape == b.shape and a.dtype == b.dtype
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=1e-15)
+
+
+def test_rows_shared_scanned_input_and_derivative(rows_on):
+    """A scanned input shared by all runs, and a derivative (taken through the plain scan) against
+    central differences."""
+    rng = np.random.default_rng(1)
+    M = jnp.asarray(rng.normal(size=(3, 4, 4))) * 0.5
+    v0 = jnp.asarray(rng.normal(size=(3, 4)))
+    xs = jnp.asarray(rng.normal(size=(6, 2)))
+    w = jnp.ones(4)
+
+    def loss(scale):
+        out = jax.vmap(lambda M, v: _run(M * scale, v, w, xs, _rows.scan))(M, v0)
+        return jnp.sum(out[0][0] ** 2)
+
+    ref = jax.vmap(lambda M, v: _run(M, v, w, xs, jax.lax.scan))(M, v0)
+    got = jax.vmap(lambda M, v: _run(M, v, w, xs, _rows.scan))(M, v0)
+    np.testing.assert_allclose(np.asarray(got[0][0]), np.asarray(ref[0][0]), rtol=1e-13, atol=1e-15)
+    g = float(jax.grad(loss)(1.0))
+    e = 1e-6
+    fd = (float(loss(1.0 + e)) - float(loss(1.0 - e))) / (2 * e)
+    assert g == pytest.approx(fd, rel=1e-6)
+
+
+@pytest.mark.parametrize("name,preset,grid", [
+    ("fig6.3", "thesis", {"omega": [35.0, 60.0], "dG": [0.0, 5000.0]}),
+    ("fig6.4", "thesis", {"omega": [40.0, 55.0], "u": [0.002, 0.005]}),
+    ("fig6.14", "thesis_code", {"omega": [60.0, 80.0]}),
+])
+def test_sweep_as_rows_equals_vmap_sweep(name, preset, grid, rows_on, monkeypatch):
+    """Reference: the same ETDRK4 sweep under jax.vmap (the row evaluation switched off); the
+    Jeffcott loop with and without imbalance and Hp, and the hub's observer-based ADR."""
+    loop = scenarios.get(name).build(preset)
+    x0 = rotorjax.default_initial_state(loop.plant)
+    settings = etd.ETDRK4()
+    got = rotorjax.sweep(loop, grid, x0=x0, t_end=1.0, settings=settings, save_series=True)
+    monkeypatch.setattr(_rows, "enabled", lambda: False)
+    ref = rotorjax.sweep(loop, grid, x0=x0, t_end=1.0, settings=settings, save_series=True)
+    np.testing.assert_array_equal(np.asarray(got.metrics.status), np.asarray(ref.metrics.status))
+    for field in ("final_state", "displacements", "t_stop"):
+        np.testing.assert_allclose(np.asarray(getattr(got, field)), np.asarray(getattr(ref, field)),
+                                   rtol=1e-10, atol=1e-16, err_msg=field)
+    # the step guard's estimate is a difference of two nearly equal values (~1e-9 of the clearance)
+    np.testing.assert_allclose(np.asarray(got.step_error), np.asarray(ref.step_error), rtol=1e-6, atol=1e-15)
+    for field in ("growth_rate", "final_amplitude", "max_displacement"):
+        np.testing.assert_allclose(np.asarray(getattr(got.metrics, field)), np.asarray(getattr(ref.metrics, field)),
+                                   rtol=1e-9, atol=1e-16, err_msg=field)
+
+
+def test_large_step_keeps_the_vmap_loop(rows_on):
+    """The 20-state shaft's step exceeds MAX_ELEMENT_OPS: the scan is left to jax.vmap (the
+    program has no row evaluation; its lowering equals the one with the evaluation off)."""
+    loop = scenarios.get("fig6.24").build("fe")
+    x0 = get_model("flexshaft").default_x0(loop.plant)
+    f = jax.jit(jax.vmap(lambda w: etd.run(rotorjax.set_params(loop, {"omega": w}), x0, 0.05, etd.ETDRK4(
+        allow_short=True)).final_state))
+    text = f.lower(jnp.asarray([120.0, 130.0])).as_text()
+    assert "custom_vmap" not in text and text.count("while") >= 2
+
+
+def test_use_cpu_cores_sets_the_fusion_option_with_its_pass_off():
+    """The XLA flags `use_cpu_cores` adds: the loop options with XLA:CPU's multi-output fusion
+    pass disabled; with a pass list of the user's, no fusion option (it needs the pass off)."""
+    code = ("import os\nfrom rotorjax.sweep import use_cpu_cores\nuse_cpu_cores()\n"
+            "print(os.environ.get('XLA_FLAGS', ''))\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "ROTORJAX_CPU_DEVICES")}
+    plain = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert plain.returncode == 0, plain.stderr[-1000:]
+    flags = plain.stdout.strip().splitlines()[-1]
+    assert _rows.MULTI_OUTPUT_OPTION in flags and "--xla_disable_hlo_passes=cpu_multi_output_fusion" in flags
+    env["XLA_FLAGS"] = "--xla_disable_hlo_passes=foo"
+    user = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    flags = user.stdout.strip().splitlines()[-1]
+    assert _rows.MULTI_OUTPUT_OPTION not in flags and "xla_cpu_small_while_loop_byte_threshold" in flags
