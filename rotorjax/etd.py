@@ -114,7 +114,12 @@ multiply-adds (Jeffcott), so what costs is what XLA:CPU makes of them. Measured
   calls it before JAX starts), each while loop of a batch runs as one compiled kernel
   (small-while-loop hoisting; the sweep then compiles without YNNPACK fusions, which the
   hoisting cannot take in): the ~70 kernels of a step no longer pay ~1.3 us of dispatch
-  each.
+  each;
+- with the multi-output fusion option it also sets, a batch's bin of steps runs as rows over
+  the runs (:mod:`rotorjax._rows`, through :func:`_bin_scan`): every per-run number its own
+  array over the batch, the step fused into loops vectorised across the runs (the Jeffcott
+  sweep about 1.9x faster; a step with a linear solve, the hub's observer, or with more than
+  :data:`rotorjax._rows.MAX_ELEMENT_OPS` element operations, the shaft's, keeps ``vmap``).
 
 How the small matrix-vector products are formed is :func:`rotorjax._linalg.mv`'s choice.
 """
