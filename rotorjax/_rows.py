@@ -189,6 +189,8 @@ class _Interpreter:
             return [_Rows(r, True) for r in np.split(ins[0].rows, cuts, axis=p["axis"])]
         if name == "dot_general":
             return self.dot_general(eqn, ins)
+        if name == "triangular_solve" and p["left_side"] and not p["conjugate_a"]:
+            return self.triangular_solve(eqn, ins)
         if name in _REDUCERS:
             return self.reduce(eqn, ins, _REDUCERS[name])
         return self.fallback(eqn, ins)
@@ -219,6 +221,27 @@ class _Interpreter:
                     else:
                         out[b, i, j] = functools.reduce(operator.add, [x[b, i, k] * y[b, j, k] for k in range(nc)])
         return _Rows(out.reshape(tuple(bshape) + tuple(lfs) + tuple(rfs)), True)
+
+    def triangular_solve(self, eqn, ins):
+        """``op(a) x = b`` by substitution, row by row (``op(a)`` = ``a`` or ``a^T``; ``b`` (n, k))."""
+        p, dtype = eqn.params, eqn.outvars[0].aval.dtype
+        a = self.rows_of(ins[0], eqn.invars[0].aval.shape, dtype)
+        b = self.rows_of(ins[1], eqn.invars[1].aval.shape, dtype)
+        if a.ndim != 2 or b.ndim != 2:
+            return self.fallback(eqn, ins)
+        lower = p["lower"]
+        if p["transpose_a"]:
+            a, lower = a.T, not lower
+        n, k = b.shape
+        x = _object((n, k))
+        for i in (range(n) if lower else range(n - 1, -1, -1)):
+            known = range(i) if lower else range(i + 1, n)
+            for c in range(k):
+                acc = b[i, c]
+                for j in known:
+                    acc = acc - a[i, j] * x[j, c]
+                x[i, c] = acc if p["unit_diagonal"] else acc / a[i, i]
+        return _Rows(x, True)
 
     def reduce(self, eqn, ins, op):
         """A reduction as a chain of row operations over the reduced axes."""

@@ -65,6 +65,33 @@ def test_rows_equal_vmap_of_scan(no_rule, rows_on):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=1e-15)
 
 
+@pytest.mark.parametrize("lower,transpose,unit", [(True, False, True), (False, False, False), (True, True, False)])
+def test_rows_triangular_solve_equals_vmap(lower, transpose, unit, rows_on):
+    """Reference: jax.vmap of the scan with XLA's own triangular solves, per-run matrices (the
+    hub observer's LU solve, rotorjax.controllers.observer); and numpy's solve of one step."""
+    rng = np.random.default_rng(2)
+    runs, n = 3, 5
+    A = jnp.asarray(rng.normal(size=(runs, n, n)) + 4 * np.eye(n))
+    b0 = jnp.asarray(rng.normal(size=(runs, n)))
+
+    def run(A, b, scan):
+        def body(b, _):
+            x = jax.scipy.linalg.solve_triangular(A, b, lower=lower, trans=1 if transpose else 0, unit_diagonal=unit)
+            return 0.5 * x + 0.1 * b, x
+        return scan(body, b, None, length=3)
+
+    got = jax.jit(jax.vmap(lambda A, b: run(A, b, _rows.scan)))(A, b0)
+    ref = jax.jit(jax.vmap(lambda A, b: run(A, b, jax.lax.scan)))(A, b0)
+    assert "triangular_solve" not in str(jax.make_jaxpr(jax.vmap(lambda A, b: run(A, b, _rows.scan)))(A, b0))
+    for a, r in zip(jax.tree.leaves(got), jax.tree.leaves(ref)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(r), rtol=1e-13, atol=1e-15)
+    tri = np.tril(np.asarray(A[0])) if lower else np.triu(np.asarray(A[0]))
+    if unit:
+        np.fill_diagonal(tri, 1.0)
+    np.testing.assert_allclose(np.asarray(got[1][0, 0]), np.linalg.solve(tri.T if transpose else tri, np.asarray(b0[0])),
+                               rtol=1e-12)
+
+
 def test_rows_shared_scanned_input_and_derivative(rows_on):
     """A scanned input shared by all runs, and a derivative (taken through the plain scan) against
     central differences."""

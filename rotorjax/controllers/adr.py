@@ -276,7 +276,9 @@ class ADR(AbstractController):
         phi = phi_d_of_angle(plant.rotor_angle(t), self.nd, self.harmonics)
         onG = jnp.where(t >= self.t_on_G, 1.0, 0.0)
         onH = jnp.where(t >= self.t_on_H, 1.0, 0.0)
-        return -onG * _weighted(self.dG, eyG, eyG), -onH * _weighted(self.dH, eyH, phi), onG, onH
+        # the switch folded into the weight (one product per gain entry fewer; the same values:
+        # onG is exactly 0 or 1)
+        return _weighted(-onG * self.dG, eyG, eyG), _weighted(-onH * self.dH, eyH, phi), onG, onH
 
     def rates(self, t, state, x, plant):
         dGp, dHp, onG, onH = self._plain_rates(t, x, plant)

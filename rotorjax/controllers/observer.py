@@ -159,9 +159,9 @@ class ObservedADR(AbstractController):
     z0: str = eqx.field(static=True, default="zero")
     harmonic: bool = eqx.field(static=True, default=False)
     cache: tuple | None = None
-    """Set by :meth:`prepare` only: ``(T, B, lu, piv)`` of one plant (T, the model's B
-    and the LU factors of ``[C; T]``), so that a run does not re-solve them at every
-    evaluation. ``None``: recomputed from the plant each time."""
+    """Set by :meth:`prepare` only: ``(T, B, lu, P)`` of one plant (T, the model's B, the LU
+    factors of ``[C; T]`` and their row permutation as a 0/1 matrix), so that a run does not
+    re-solve them at every evaluation. ``None``: recomputed from the plant each time."""
 
     def __check_init__(self):
         if self.feed not in _FEEDS:
@@ -200,12 +200,19 @@ class ObservedADR(AbstractController):
         (differentiable in the poles like the uncached path; same outputs to round-off)."""
         T, B = self._matrices(plant)
         lu, piv = jax.scipy.linalg.lu_factor(self.observer.estimator_matrix(T))
-        return eqx.tree_at(lambda c: c.cache, self, (T, B, lu, piv), is_leaf=lambda v: v is None)
+        n = lu.shape[0]
+        P = jnp.eye(n, dtype=lu.dtype)[jax.lax.linalg.lu_pivots_to_permutation(piv, n)]
+        return eqx.tree_at(lambda c: c.cache, self, (T, B, lu, P), is_leaf=lambda v: v is None)
 
     def _x_hat(self, T, y, z, plant):
         if self.cache is not None:
-            _, _, lu, piv = self.cache
-            return jax.scipy.linalg.lu_solve((lu, piv), jnp.concatenate([y, z]))[: plant.n_states]
+            # lu_solve with the permutation as a product (exact: one 1.0 per row) and the two
+            # triangular solves: no gather of the right-hand side in the loop (a batch of runs
+            # evaluated as rows, rotorjax._rows, has no rule for a gather)
+            _, _, lu, P = self.cache
+            rhs = P @ jnp.concatenate([y, z])
+            w = jax.scipy.linalg.solve_triangular(lu, rhs, lower=True, unit_diagonal=True)
+            return jax.scipy.linalg.solve_triangular(lu, w, lower=False)[: plant.n_states]
         return self.observer.estimate(T, y, z)[: plant.n_states]
 
     def _y(self, x):
