@@ -27,9 +27,11 @@ Outside ``vmap`` (one run) and for derivatives (``custom_jvp``: tangents take th
 ``lax.scan``); where XLA:CPU's multi-output fusion is off (without it XLA duplicates shared
 row computations into every consumer: measured 6x slower than the ``vmap`` loop); and for a
 step of more than :data:`MAX_ELEMENT_OPS` per-run element operations (the 20-state shaft,
-whose 20 x 20 propagators would compile to tens of thousands of row operations); and for a
-step with a per-run operation that has no row rule here (a linear solve, a gather: the hub's
-observer), which runs as the ``vmap`` loop.
+whose 20 x 20 propagators would compile to tens of thousands of row operations: measured at
+nd = 3, 8,114 element operations, 215 s of compilation and 1.3x the ``vmap`` loop's run time);
+and for a step with a per-run operation that has no row rule here (a gather, a factorisation),
+which runs as the ``vmap`` loop. Triangular solves have a rule (substitution row by row: the
+hub observer's LU solve).
 """
 
 from __future__ import annotations

@@ -117,9 +117,9 @@ multiply-adds (Jeffcott), so what costs is what XLA:CPU makes of them. Measured
   each;
 - with the multi-output fusion option it also sets, a batch's bin of steps runs as rows over
   the runs (:mod:`rotorjax._rows`, through :func:`_bin_scan`): every per-run number its own
-  array over the batch, the step fused into loops vectorised across the runs (the Jeffcott
-  sweep about 1.9x faster; a step with a linear solve, the hub's observer, or with more than
-  :data:`rotorjax._rows.MAX_ELEMENT_OPS` element operations, the shaft's, keeps ``vmap``).
+  array over the batch, the step fused into loops vectorised across the runs (measured in
+  benchmarks/bench_sweep.py; a step with more than :data:`rotorjax._rows.MAX_ELEMENT_OPS`
+  element operations, the shaft's, keeps ``vmap``).
 
 How the small matrix-vector products are formed is :func:`rotorjax._linalg.mv`'s choice.
 """
