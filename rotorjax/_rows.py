@@ -133,7 +133,7 @@ class _Interpreter:
         for eqn in jaxpr.eqns:
             ins = [read(v) for v in eqn.invars]
             if not any(x.batched for x in ins):
-                outs = eqn.primitive.bind(*[x.rows for x in ins], **eqn.params)
+                outs = eqn.primitive.bind(*[x.rows for x in ins], **eqn.primitive.get_bind_params(eqn.params))
                 outs = [_Rows(o, False) for o in (outs if eqn.primitive.multiple_results else [outs])]
             else:
                 outs = self.eqn(eqn, ins)
@@ -365,8 +365,7 @@ def scan(body, init, xs, length: int):
             ys = [list(interp.rows_of(o, av.shape, av.dtype).reshape(-1)) for o, av in zip(outs[nc:], y_avals)]
             return c1, ys
 
-        xs_scan = [a for a in xs_in]
-        c_rows, ys_rows = jax.lax.scan(f, [r for rows in init_rows for r in rows.reshape(-1)], xs_scan, length=length)
+        c_rows, ys_rows = jax.lax.scan(f, [r for rows in init_rows for r in rows.reshape(-1)], xs_in, length=length)
         carry, k = [], 0
         for shape, av in zip(shapes, carry_avals):
             n = int(np.prod(shape))
