@@ -313,10 +313,12 @@ def test_two_process_distributed_sweep(tmp_path):
         assert p.returncode == 0, e[-2000:]
     # process 0 reports, process 1 does not; gloo's "[Gloo] Rank i is connected" goes to stderr
     assert "5 runs" in outs[0][0] and "Gloo" not in outs[0][0] and outs[1][0].strip() == ""
-    from rotorjax.cli import main
-
+    # the reference in a process of its own too, under the same XLA flags (the CLI sets them before
+    # JAX starts; in this process JAX may have started without them)
     single = tmp_path / "single.npz"
-    assert main([*argv, "--out", str(single)]) == 0
+    one = subprocess.run([sys.executable, "-m", "rotorjax", *argv, "--out", str(single)], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert one.returncode == 0, one.stderr[-2000:]
     a, b = np.load(out), np.load(single)
     assert sorted(a.files) == sorted(b.files)
     for k in a.files:

@@ -20,7 +20,13 @@ from rotorjax import _rows, etd, get_model, scenarios
 
 @pytest.fixture
 def rows_on(monkeypatch):
+    """The row evaluation on; jit's caches cleared before and after (a program traced with the rows
+    must not be reused by a later test of the same worker, and vice versa)."""
+    jax.clear_caches()
     monkeypatch.setattr(_rows, "enabled", lambda: True)
+    yield
+    monkeypatch.undo()
+    jax.clear_caches()
 
 
 def _body(M, w, no_rule=False):
