@@ -27,8 +27,10 @@ the default is one vmap over each device's points. Results do not depend on it."
 
 
 BATCH_SIZE_ROWS = 64
-"""Grid points advanced together on a CPU device where the fixed-step loops run as rows over the
-runs (:mod:`rotorjax._rows`): the step's few hundred rows of a batch then stay in cache. Measured
+"""Grid points advanced together on a CPU device in a process where the fixed-step loops can run
+as rows over the runs (:func:`rotorjax._rows.enabled`), for every sweep of it, also those whose
+step does not run as rows (the sampled-data loop: probably about 20 % slower than at 256, see
+docs/benchmarks.md). The step's few hundred rows of a batch then stay in cache. Measured
 on a 2-core CPU (10,000 Jeffcott ADR runs, ETDRK4): 6.5, 5.5, 5.6 and 6.6 s at 32, 64, 128 and
 256 points per batch."""
 
