@@ -320,8 +320,6 @@ def scan(body, init, xs, length: int):
     avals += [jax.ShapeDtypeStruct(jnp.shape(a)[1:], jnp.result_type(a)) for a in xs_leaves]
     closed = jax.make_jaxpr(flat_body)(*avals)
     jaxpr, consts = closed.jaxpr, list(closed.consts)
-    if _element_ops(jaxpr) > MAX_ELEMENT_OPS:
-        return jax.lax.scan(body, init, xs, length=length)
     carry_avals = [v.aval for v in jaxpr.invars[:nc]]
     y_avals = [v.aval for v in jaxpr.outvars[nc:]]
 
@@ -331,6 +329,10 @@ def scan(body, init, xs, length: int):
             return list(out[:nc]), list(out[nc:])
 
         return jax.lax.scan(f, list(init_leaves), list(xs_leaves), length=length)
+
+    if _element_ops(jaxpr) > MAX_ELEMENT_OPS:  # the body as traced above, not traced again
+        carry, ys = plain(consts, init_leaves, xs_leaves)
+        return init_tree.unflatten(carry), y_tree[0].unflatten(ys)
 
     def as_rows(size, batched, consts, init_leaves, xs_leaves):
         interp = _Interpreter(size)

@@ -172,7 +172,8 @@ def run_points(
     Each device (of every process, after ``jax.distributed.initialize``; then every
     process must call this with the same arguments, and each gets all results)
     takes a slice of the grid and advances at most ``batch_size`` points at a time, in equal
-    batches (``None``: :data:`rotorjax._devices.BATCH_SIZE_CPU` on CPUs, all of a device's points
+    batches (``None``: :data:`rotorjax._devices.BATCH_SIZE_CPU` on CPUs, or
+    :data:`rotorjax._devices.BATCH_SIZE_ROWS` where the loops run as rows; all of a device's points
     in one ``vmap`` on GPUs/TPUs); the results do not depend on it.
     ``ValueError`` (before anything runs) where the results would take more than
     :data:`RESULT_MEMORY_SHARE` of a CPU machine's physical memory.
@@ -245,7 +246,8 @@ def sweep(
         ``save_series``).
     save_series : with ETDRK4, also return the sampled displacements.
     batch_size : at most this many grid points advanced together on each device (``None``: 256
-        on CPUs, see :data:`rotorjax._devices.BATCH_SIZE_CPU`; all of a device's points on GPUs),
+        on CPUs, see :data:`rotorjax._devices.BATCH_SIZE_CPU`, 64 after :func:`use_cpu_cores`,
+        :data:`rotorjax._devices.BATCH_SIZE_ROWS`; all of a device's points on GPUs),
         in batches of equal size; speed only, the results do not depend on it.
 
     Returns
