@@ -12,6 +12,7 @@ import rotorjax  # noqa: E402
 
 LONG_CHECKS = (
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.14-thesis_code-grid2]",
+    "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.4-thesis-grid1]",
     "tests/test_etd.py::test_spectral_radius_vs_numpy_eigenvalues",
     "tests/test_flexhub.py::test_verdict[fig6.11-thesis]",
     "tests/test_flexhub.py::test_verdict[fig6.8-thesis_code]",
