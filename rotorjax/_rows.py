@@ -21,6 +21,20 @@ Nothing is approximated. Per run the operations are those of the jaxpr; the only
 is the order of the terms of a matrix product's sums (here left to right over the
 contracted index), so the numbers agree with the ``vmap`` loop's to rounding (tests).
 
+Numbers known at trace time
+---------------------------
+A row may also be a number known when the program is traced: a constant of the step, or a
+loop parameter that :func:`rotorjax.sweep` compiled in as a constant (``sweep._Constants``:
+every parameter but the grid's, for loops of up to ``sweep.FOLD_MAX_NUMBERS`` numbers). Such
+rows are folded: ``0 x = 0``, ``1 x = x``, ``x + 0 = x``, ``x - 0 = x``, a select on a known
+predicate or between one value, logical operations with a known operand, and any operation on
+known numbers is computed once. A weight switched off (``dH = 0``), a zero imbalance, the zero
+entries of an output matrix or of the input matrix ``B`` then cost nothing per run: the
+Jeffcott ADR step (fig6.3) drops from about 1,160 to about 890 row operations before XLA's own
+simplification. ``0 x = 0`` is the one fold that is not IEEE arithmetic: it is ``NaN`` for
+``x = inf`` or ``NaN``. A run whose state is not finite is still reported as such (the step's
+check reads the state itself, not a product of it with a zero).
+
 Where it is not used
 --------------------
 Outside ``vmap`` (one run) and for derivatives (``custom_jvp``: tangents take the plain
@@ -60,12 +74,34 @@ or not xor select_n convert_element_type nextafter logistic erf erfc square rem 
 copy_p reduce_precision shift_left shift_right_logical shift_right_arithmetic population_count
 """.split())
 _REDUCERS = {
-    "reduce_sum": operator.add, "reduce_max": jax.lax.max, "reduce_min": jax.lax.min,
-    "reduce_and": jax.lax.bitwise_and, "reduce_or": jax.lax.bitwise_or, "reduce_prod": operator.mul,
+    "reduce_sum": jax.lax.add_p, "reduce_max": jax.lax.max_p, "reduce_min": jax.lax.min_p,
+    "reduce_and": jax.lax.and_p, "reduce_or": jax.lax.or_p, "reduce_prod": jax.lax.mul_p,
 }
 _CALLS = {"pjit": "jaxpr", "jit": "jaxpr", "closed_call": "call_jaxpr", "core_call": "call_jaxpr",
           "custom_jvp_call": "call_jaxpr", "custom_vjp_call": "call_jaxpr",
           "custom_vjp_call_jaxpr": "fun_jaxpr", "remat": "jaxpr", "checkpoint": "jaxpr"}
+
+
+_NUMPY = {
+    "add": np.add, "sub": np.subtract, "mul": np.multiply, "div": np.divide, "neg": np.negative,
+    "max": np.maximum, "min": np.minimum, "abs": np.abs, "sqrt": np.sqrt, "exp": np.exp, "log": np.log,
+    "sin": np.sin, "cos": np.cos, "eq": np.equal, "ne": np.not_equal, "lt": np.less, "le": np.less_equal,
+    "gt": np.greater, "ge": np.greater_equal, "and": np.bitwise_and, "or": np.bitwise_or,
+    "not": np.invert, "is_finite": np.isfinite, "sign": np.sign,
+}
+"""Elementwise primitives whose value on known numbers numpy computes (others: JAX, eagerly)."""
+_LAX = {"add": jax.lax.add, "sub": jax.lax.sub, "mul": jax.lax.mul, "div": jax.lax.div, "max": jax.lax.max,
+        "min": jax.lax.min, "and": jax.lax.bitwise_and, "or": jax.lax.bitwise_or}
+"""The operations the interpreter forms itself (sums, products, reductions, substitution)."""
+
+
+def _known(r) -> bool:
+    """Whether a row is a number known at trace time (a numpy scalar, the same for every run)."""
+    return not isinstance(r, jax.Array)
+
+
+def _is(r, value) -> bool:
+    return _known(r) and bool(np.all(r == value))
 
 
 def enabled() -> bool:
@@ -97,27 +133,118 @@ def _pack(rows, shape) -> np.ndarray:
 
 
 class _Interpreter:
-    """Evaluates a per-run jaxpr on :class:`_Rows` values over ``size`` runs."""
+    """Evaluates a per-run jaxpr on :class:`_Rows` values over ``size`` runs.
+
+    A row is a ``(size,)`` array, or a numpy scalar where its number is known at trace time
+    (a constant of the step, a loop parameter compiled in as a constant): such numbers are
+    folded (``0 x = 0``, ``1 x = x``, ``x + 0 = x``, a select on a known predicate), so that a
+    known zero (a weight switched off, a zero imbalance, a zero entry of an output matrix)
+    costs nothing per run (module docstring).
+    """
 
     def __init__(self, size: int):
         self.size = size
 
+    # -- single rows
+    def full(self, r, dtype):
+        """A row as a ``(size,)`` array."""
+        if _known(r):
+            return jnp.full((self.size,), r, dtype)
+        return r
+
+    def bind(self, prim, rows, params, dtype):
+        """``prim`` on rows of one shape, folded where the numbers allow (class docstring)."""
+        name = prim.name
+        if all(_known(r) for r in rows):
+            if name in _NUMPY:
+                with np.errstate(all="ignore"):
+                    return np.asarray(_NUMPY[name](*rows)).astype(dtype)[()]
+            with jax.ensure_compile_time_eval():
+                args = [jnp.asarray(r) for r in rows]
+                return np.asarray(_LAX[name](*args) if params is None else prim.bind(*args, **params))[()]
+        if name == "mul":
+            a, b = rows
+            if _is(a, 0) or _is(b, 0):
+                return np.zeros((), dtype)[()]
+            if _is(a, 1):
+                return b
+            if _is(b, 1):
+                return a
+        elif name == "add":
+            a, b = rows
+            if _is(a, 0):
+                return b
+            if _is(b, 0):
+                return a
+        elif name == "sub":
+            a, b = rows
+            if _is(b, 0):
+                return a
+            if _is(a, 0):
+                return jax.lax.neg(b)
+        elif name == "div":
+            if _is(rows[1], 1):
+                return rows[0]
+        elif name == "select_n":
+            pred, cases = rows[0], rows[1:]
+            if _known(pred):
+                return cases[int(pred)]
+            if all(c is cases[0] for c in cases[1:]):
+                return cases[0]
+        elif name == "and":
+            a, b = rows
+            if _is(a, False) or _is(b, False):
+                return np.zeros((), dtype)[()]
+            if _is(a, True):
+                return b
+            if _is(b, True):
+                return a
+        elif name == "or":
+            a, b = rows
+            if _is(a, True) or _is(b, True):
+                return np.ones((), dtype)[()]
+            if _is(a, False):
+                return b
+            if _is(b, False):
+                return a
+        dtypes = [jnp.result_type(r) for r in rows]
+        args = [self.full(r, d) for r, d in zip(rows, dtypes)]
+        if params is None:  # the interpreter's own sums and products
+            return _LAX[name](*args)
+        return prim.bind(*args, **params)
+
+    def mul(self, a, b, dtype):
+        return self.bind(jax.lax.mul_p, [a, b], None, dtype)
+
+    def add(self, a, b, dtype):
+        return self.bind(jax.lax.add_p, [a, b], None, dtype)
+
+    def sub(self, a, b, dtype):
+        return self.bind(jax.lax.sub_p, [a, b], None, dtype)
+
+    # -- values
     def rows_of(self, v: _Rows, shape, dtype) -> np.ndarray:
-        """``v`` broadcast to the per-run ``shape`` as an object array of ``(size,)`` rows."""
+        """``v`` broadcast to the per-run ``shape`` as an object array of rows."""
         if v.batched:
             r = v.rows
             if r.shape != tuple(shape):
                 r = np.broadcast_to(r.reshape((1,) * (len(shape) - r.ndim) + r.shape), tuple(shape))
-            if r.size and r.flat[0].dtype != dtype:  # the rows of one value share its dtype
+            if r.size and jnp.result_type(r.flat[0]) != dtype:  # the rows of one value share its dtype
                 out = _object(r.shape)
                 for idx in np.ndindex(*r.shape):
-                    out[idx] = r[idx].astype(dtype)
+                    e = r[idx]
+                    out[idx] = np.asarray(e).astype(dtype)[()] if _known(e) else e.astype(dtype)
                 return out
             return r
-        a = jnp.broadcast_to(jnp.asarray(v.rows, dtype), tuple(shape))
         out = _object(shape)
-        for idx in np.ndindex(*shape):
-            out[idx] = jnp.broadcast_to(a[idx], (self.size,))
+        if isinstance(v.rows, jax.core.Tracer):
+            a = jnp.broadcast_to(jnp.asarray(v.rows, dtype), tuple(shape))
+            for idx in np.ndindex(*shape):
+                out[idx] = jnp.broadcast_to(a[idx], (self.size,))
+        else:
+            a = np.broadcast_to(np.asarray(v.rows).astype(dtype), tuple(shape))
+            for idx in np.ndindex(*shape):
+                out[idx] = a[idx][()]
         return out
 
     def run(self, jaxpr, consts, args):
@@ -133,7 +260,14 @@ class _Interpreter:
         for eqn in jaxpr.eqns:
             ins = [read(v) for v in eqn.invars]
             if not any(x.batched for x in ins):
-                outs = eqn.primitive.bind(*[x.rows for x in ins], **eqn.primitive.get_bind_params(eqn.params))
+                vals = [x.rows for x in ins]
+                params = eqn.primitive.get_bind_params(eqn.params)
+                if any(isinstance(x, jax.core.Tracer) for x in vals):
+                    outs = eqn.primitive.bind(*vals, **params)
+                else:  # numbers known at trace time stay known
+                    with jax.ensure_compile_time_eval():
+                        outs = eqn.primitive.bind(*vals, **params)
+                    outs = jax.tree.map(np.asarray, outs)
                 outs = [_Rows(o, False) for o in (outs if eqn.primitive.multiple_results else [outs])]
             else:
                 outs = self.eqn(eqn, ins)
@@ -150,7 +284,7 @@ class _Interpreter:
             args = [self.rows_of(x, shape, v.aval.dtype) for x, v in zip(ins, eqn.invars)]
             out = _object(shape)
             for idx in np.ndindex(*shape):
-                out[idx] = eqn.primitive.bind(*[a[idx] for a in args], **p)
+                out[idx] = self.bind(eqn.primitive, [a[idx] for a in args], p, out_aval.dtype)
             return _Rows(out, True)
         if name in _CALLS and _CALLS[name] in p:
             inner = p[_CALLS[name]]
@@ -219,9 +353,10 @@ class _Interpreter:
             for i in range(nl):
                 for j in range(nr):
                     if nc == 0:
-                        out[b, i, j] = jnp.zeros((self.size,), dtype)
+                        out[b, i, j] = np.zeros((), dtype)[()]
                     else:
-                        out[b, i, j] = functools.reduce(operator.add, [x[b, i, k] * y[b, j, k] for k in range(nc)])
+                        out[b, i, j] = functools.reduce(lambda u, v: self.add(u, v, dtype),
+                                                        [self.mul(x[b, i, k], y[b, j, k], dtype) for k in range(nc)])
         return _Rows(out.reshape(tuple(bshape) + tuple(lfs) + tuple(rfs)), True)
 
     def triangular_solve(self, eqn, ins):
@@ -241,13 +376,14 @@ class _Interpreter:
             for c in range(k):
                 acc = b[i, c]
                 for j in known:
-                    acc = acc - a[i, j] * x[j, c]
-                x[i, c] = acc if p["unit_diagonal"] else acc / a[i, i]
+                    acc = self.sub(acc, self.mul(a[i, j], x[j, c], dtype), dtype)
+                x[i, c] = acc if p["unit_diagonal"] else self.bind(jax.lax.div_p, [acc, a[i, i]], None, dtype)
         return _Rows(x, True)
 
     def reduce(self, eqn, ins, op):
         """A reduction as a chain of row operations over the reduced axes."""
         axes = tuple(eqn.params["axes"])
+        dtype = eqn.outvars[0].aval.dtype
         r = ins[0].rows
         keep = [d for d in range(r.ndim) if d not in axes]
         r = np.transpose(r, list(axes) + keep)
@@ -257,7 +393,7 @@ class _Interpreter:
         r = r.reshape((n,) + r.shape[len(axes):])
         out = _object(r.shape[1:])
         for idx in np.ndindex(*out.shape):
-            out[idx] = functools.reduce(op, [r[(k,) + idx] for k in range(n)])
+            out[idx] = functools.reduce(lambda u, v: self.bind(op, [u, v], None, dtype), [r[(k,) + idx] for k in range(n)])
         return _Rows(out, True)
 
     def split_rows(self, a) -> np.ndarray:
@@ -295,6 +431,10 @@ def _element_ops(jaxpr) -> int:
     return total
 
 
+def _tracer(a) -> bool:
+    return isinstance(a, jax.core.Tracer)
+
+
 def scan(body, init, xs, length: int):
     """``jax.lax.scan(body, init, xs, length=length)`` of one run; as rows under ``jax.vmap``
     where :func:`enabled` (module docstring).
@@ -319,30 +459,53 @@ def scan(body, init, xs, length: int):
     avals = [jax.ShapeDtypeStruct(jnp.shape(a), jnp.result_type(a)) for a in init_leaves]
     avals += [jax.ShapeDtypeStruct(jnp.shape(a)[1:], jnp.result_type(a)) for a in xs_leaves]
     closed = jax.make_jaxpr(flat_body)(*avals)
-    jaxpr, consts = closed.jaxpr, list(closed.consts)
+    jaxpr, all_consts = closed.jaxpr, list(closed.consts)
     carry_avals = [v.aval for v in jaxpr.invars[:nc]]
     y_avals = [v.aval for v in jaxpr.outvars[nc:]]
+    # numbers known at trace time (not traced: the step's constants, a loop compiled in as
+    # constants) are closed over, not passed: they stay known to the row evaluation
+    dyn_c = [i for i, c in enumerate(all_consts) if _tracer(c)]
+    dyn_i = [i for i, a in enumerate(init_leaves) if _tracer(a)]
+    known_c = {i: np.asarray(c) for i, c in enumerate(all_consts) if not _tracer(c)}
+    known_i = {i: np.asarray(a) for i, a in enumerate(init_leaves) if not _tracer(a)}
 
-    def plain(consts, init_leaves, xs_leaves):
+    def merged(known, dyn_index, values, n):
+        out, it = [None] * n, iter(values)
+        for i in range(n):
+            out[i] = known[i] if i in known else next(it)
+        return out
+
+    def plain(consts, init_dyn, xs_leaves):
+        consts_full = merged(known_c, dyn_c, consts, len(all_consts))
+        init_full = merged(known_i, dyn_i, init_dyn, nc)
+
         def f(c, x):
-            out = jax.core.eval_jaxpr(jaxpr, consts, *c, *x)
+            out = jax.core.eval_jaxpr(jaxpr, consts_full, *c, *x)
             return list(out[:nc]), list(out[nc:])
 
-        return jax.lax.scan(f, list(init_leaves), list(xs_leaves), length=length)
+        return jax.lax.scan(f, list(init_full), list(xs_leaves), length=length)
 
+    consts = [all_consts[i] for i in dyn_c]
+    init_dyn = [init_leaves[i] for i in dyn_i]
     if _element_ops(jaxpr) > MAX_ELEMENT_OPS:  # the body as traced above, not traced again
-        carry, ys = plain(consts, init_leaves, xs_leaves)
+        carry, ys = plain(consts, init_dyn, xs_leaves)
         return init_tree.unflatten(carry), y_tree[0].unflatten(ys)
 
-    def as_rows(size, batched, consts, init_leaves, xs_leaves):
+    def as_rows(size, batched, consts, init_dyn, xs_leaves):
         interp = _Interpreter(size)
         cb, ib, xb = batched
-        consts_r = [_Rows(interp.split_rows(c), True) if b else _Rows(c, False) for c, b in zip(consts, cb)]
-        # every carried value batched (a carry that starts shared need not stay so), as a flat
-        # list of rows; each batched scanned input as rows (length, size)
+        consts_b = merged({i: False for i in known_c}, dyn_c, cb, len(all_consts))
+        init_b = merged({i: False for i in known_i}, dyn_i, ib, nc)
+        consts_full = merged(known_c, dyn_c, consts, len(all_consts))
+        init_full = merged(known_i, dyn_i, init_dyn, nc)
+        consts_r = [_Rows(interp.split_rows(c), True) if b else _Rows(c, False) for c, b in zip(consts_full, consts_b)]
+        # every carried value as a flat list of rows (a carry that starts shared need not stay
+        # so); each batched scanned input as rows (length, size)
         init_rows = [interp.split_rows(a) if b else interp.rows_of(_Rows(a, False), av.shape, av.dtype)
-                     for a, b, av in zip(init_leaves, ib, carry_avals)]
+                     for a, b, av in zip(init_full, init_b, carry_avals)]
         shapes = [r.shape for r in init_rows]
+        flat_init = [r for rows in init_rows for r in rows.reshape(-1)]
+        dtypes = [av.dtype for av, rows in zip(carry_avals, init_rows) for _ in range(rows.size)]
         xs_in = []
         for a, b in zip(xs_leaves, xb):
             if b:  # (size, length, *shape) -> rows (length, size)
@@ -351,7 +514,7 @@ def scan(body, init, xs, length: int):
             else:
                 xs_in.append(a)
 
-        def f(carry, x):
+        def step(carry, x):
             args, k = [], 0
             for shape in shapes:
                 n = int(np.prod(shape))
@@ -367,7 +530,35 @@ def scan(body, init, xs, length: int):
             ys = [list(interp.rows_of(o, av.shape, av.dtype).reshape(-1)) for o, av in zip(outs[nc:], y_avals)]
             return c1, ys
 
-        c_rows, ys_rows = jax.lax.scan(f, [r for rows in init_rows for r in rows.reshape(-1)], xs_in, length=length)
+        # Carried numbers that the step leaves as they are (a gain whose law is switched off):
+        # assume every carry known at the start stays so, evaluate the step once with all of
+        # them fixed, and drop those whose new value differs, until none does; those left stay
+        # known for the whole loop (each is its own value again given only the others).
+        fixed = {i for i, r in enumerate(flat_init) if _known(r)}
+        while fixed:
+            probe = [r if i in fixed else jnp.zeros((size,), d) for i, (r, d) in enumerate(zip(flat_init, dtypes))]
+            c1, _ = step(probe, [[r[0] for r in a] if b else a[0] for a, b in zip(xs_in, xb)])
+            same = {i for i in fixed if c1[i] is flat_init[i]
+                    or (_known(c1[i]) and np.asarray(c1[i]).dtype == np.asarray(flat_init[i]).dtype
+                        and bool(np.all(c1[i] == flat_init[i])))}
+            if same == fixed:
+                break
+            fixed = same
+        live = [i for i in range(len(flat_init)) if i not in fixed]
+
+        def f(carry, x):
+            full = list(flat_init)
+            for i, r in zip(live, carry):
+                full[i] = r
+            c1, ys = step(full, x)
+            return ([interp.full(c1[i], dtypes[i]) for i in live],
+                    [[interp.full(r, av.dtype) for r in rows] for rows, av in zip(ys, y_avals)])
+
+        c_live, ys_rows = jax.lax.scan(f, [interp.full(flat_init[i], dtypes[i]) for i in live], xs_in, length=length)
+        c_rows = list(flat_init)
+        for i, r in zip(live, c_live):
+            c_rows[i] = r
+        c_rows = [interp.full(r, d) for r, d in zip(c_rows, dtypes)]
         carry, k = [], 0
         for shape, av in zip(shapes, carry_avals):
             n = int(np.prod(shape))
@@ -386,21 +577,21 @@ def scan(body, init, xs, length: int):
     minor = jax.custom_batching.custom_vmap(plain)
 
     @minor.def_vmap
-    def _rule(size, batched, consts, init_leaves, xs_leaves):
+    def _rule(size, batched, consts, init_dyn, xs_leaves):
         try:
-            out = as_rows(size, batched, consts, init_leaves, xs_leaves)
+            out = as_rows(size, batched, consts, init_dyn, xs_leaves)
         except _NoRule:  # e.g. a linear solve in the step: the whole batch under vmap
             axes = jax.tree.map(lambda b: 0 if b else None, batched)
-            out = jax.vmap(plain, in_axes=tuple(axes), axis_size=size)(consts, init_leaves, xs_leaves)
+            out = jax.vmap(plain, in_axes=tuple(axes), axis_size=size)(consts, init_dyn, xs_leaves)
         return out, jax.tree.map(lambda _: True, out)
 
     @jax.custom_jvp
-    def fused(consts, init_leaves, xs_leaves):
-        return minor(consts, init_leaves, xs_leaves)
+    def fused(consts, init_dyn, xs_leaves):
+        return minor(consts, init_dyn, xs_leaves)
 
     @fused.defjvp
     def _jvp(primals, tangents):
         return jax.jvp(plain, primals, tangents)
 
-    carry, ys = fused(consts, init_leaves, xs_leaves)
+    carry, ys = fused(consts, init_dyn, xs_leaves)
     return init_tree.unflatten(carry), y_tree[0].unflatten(ys)

@@ -137,7 +137,7 @@ from jax.flatten_util import ravel_pytree
 from . import _rows
 from ._linalg import expm_fixed, mv
 from ._phases import Phases
-from ._solution import AbstractIntegrator, Solution, onto_gap
+from ._solution import AbstractIntegrator, Solution, compiled_when_eager, onto_gap
 from ._validate import check_finite, check_positive
 from .metrics import BIN, MetricsAccumulator
 
@@ -480,6 +480,14 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     n_steps = int(round(float(t_end) / h))
     if abs(n_steps * h - float(t_end)) > 1e-9 * float(t_end) or n_steps % settings.steps_per_bin:
         raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s for ETDRK4 (the metrics' bins)")
+    return _run(loop, x0, float(t_end), settings, bool(save_series), outputs, bool(checkpoint))
+
+
+@compiled_when_eager
+def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, checkpoint: bool) -> ETDResult:
+    """:func:`run` after its argument checks (compiled as a whole when called eagerly)."""
+    h = float(settings.dt)
+    n_steps = int(round(float(t_end) / h))
     loop = loop.prepared()
     plant = loop.plant
     x, c = loop.initial_state(x0)

@@ -73,7 +73,7 @@ import jax
 import jax.numpy as jnp
 
 from ._linalg import expm_fixed, mv
-from ._solution import AbstractIntegrator, Solution, onto_gap
+from ._solution import AbstractIntegrator, Solution, compiled_when_eager, onto_gap
 from ._validate import check_finite, check_positive
 from .metrics import BIN, MetricsAccumulator
 
@@ -247,6 +247,15 @@ def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool
     n_samples = int(round(float(t_end) / h))
     if abs(n_samples * h - float(t_end)) > 1e-9 * float(t_end) or n_samples % spb:
         raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s in sampled mode (the metrics' bins)")
+    return _run(loop, x0, float(t_end), settings, bool(save_series), outputs, bool(checkpoint))
+
+
+@compiled_when_eager
+def _run(loop, x0, t_end: float, settings: Sampled, save_series: bool, outputs, checkpoint: bool) -> Solution:
+    """:func:`run` after its argument checks (compiled as a whole when called eagerly)."""
+    h = settings.h
+    spb = settings.samples_per_bin
+    n_samples = int(round(float(t_end) / h))
     plant = loop.plant
     if not plant.is_linear:
         raise ValueError(f"sampled mode propagates the plant exactly and needs a linear plant; "

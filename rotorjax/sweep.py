@@ -96,9 +96,62 @@ def grid_points(grid: dict) -> tuple[dict, tuple[int, ...]]:
     return {name: m.reshape(-1) for name, m in zip(grid, mesh)}, shape
 
 
+FOLD_MAX_NUMBERS = 4096
+"""Largest count of array entries of a loop that a sweep whose loops run as rows
+(:func:`rotorjax._rows.enabled`) compiles into its program as constants (:class:`_Constants`)."""
+
+
+class _Constants:
+    """A loop held as compile-time constants of the sweep's program (a static argument of its
+    ``jit``: equal, and hashed, by its structure and its leaves' values).
+
+    The program then evaluates what depends on these numbers alone when it is traced
+    (``jax.ensure_compile_time_eval``), so the row evaluation of the step loop
+    (:mod:`rotorjax._rows`) sees them as numbers: a weight switched off, a zero imbalance or a
+    zero entry of an output matrix costs no operation per run. The grid's parameters stay traced.
+    """
+
+    __slots__ = ("loop", "_key")
+
+    def __init__(self, loop):
+        leaves, tree = jax.tree.flatten(loop)
+        self.loop = loop
+        self._key = (tree, tuple((np.shape(a), np.asarray(a).dtype.str, np.asarray(a).tobytes()) if eqx.is_array(a)
+                                 else a for a in leaves))
+
+    def __hash__(self):
+        return hash(self._key)
+
+    def __eq__(self, other):
+        return isinstance(other, _Constants) and self._key == other._key
+
+
+def _as_constants(loop):
+    """``loop`` as :class:`_Constants` where its loops run as rows and it is small enough
+    (:data:`FOLD_MAX_NUMBERS`); otherwise ``loop`` (its arrays traced arguments)."""
+    if not _rows.enabled():
+        return loop
+    leaves = [a for a in jax.tree.leaves(loop) if eqx.is_array(a)]
+    if sum(int(np.size(a)) for a in leaves) > FOLD_MAX_NUMBERS:
+        return loop
+    try:
+        held = _Constants(loop)
+        hash(held)
+    except TypeError:  # a leaf that cannot be hashed: traced as usual
+        return loop
+    return held
+
+
 def _batch_program(loop, flat, x0, t_end, settings, save_series, batch_size):
+    fold = isinstance(loop, _Constants)
+    if fold:
+        loop = loop.loop
+
     def one(values):
-        return settings.run(set_params(loop, values), x0, t_end, save_series)
+        if not fold:
+            return settings.run(set_params(loop, values), x0, t_end, save_series)
+        with jax.ensure_compile_time_eval():  # what depends on the constants alone is computed now
+            return settings.run(set_params(loop, values), x0, t_end, save_series)
 
     return _over_devices(lambda pts: _map_points(one, pts, batch_size), flat)
 
@@ -190,7 +243,7 @@ def run_points(
     save = bool(save_series)
     _check_result_memory(loop, flat, x0, t_end, settings, save, n)
     arrays = _shard(flat, len(next(iter(flat.values()))))
-    res = _gather(_batch_runner()(loop, arrays, x0, float(t_end), settings, save, bs))
+    res = _gather(_batch_runner()(_as_constants(loop), arrays, x0, float(t_end), settings, save, bs))
     if jax.device_count() > 1 and len(next(iter(arrays.values()))) != n:
         # The padding cut off on the host. On the devices, cutting a sharded array is a program
         # with an all-gather into a copy on every device, and XLA:CPU aborts the process when a

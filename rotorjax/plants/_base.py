@@ -246,11 +246,14 @@ class AbstractPlant(eqx.Module):
     def linearise(self, t=0.0):
         """Linear part at the origin: ``(A, B)`` with shapes ``(n, n)``, ``(n, m)``.
 
-        Obtained with ``jax.jacfwd`` of :meth:`free_dynamics` at ``x = 0, u = 0``;
-        for the linear thesis plants this is exact (Eq. 5.10, 5.11).
+        Obtained by differentiating :meth:`free_dynamics` at ``x = 0, u = 0`` (``A`` in forward,
+        ``B`` in reverse mode); for the linear thesis plants this is exact (Eq. 5.10, 5.11).
+        Reverse mode keeps ``B`` a number known when a sweep is traced wherever the input path
+        does not involve a swept parameter (forward mode stages it with the speed's terms), so
+        the sweep's row evaluation folds its zeros (:mod:`rotorjax._rows`).
         """
         x0 = jnp.zeros(self.n_states)
         u0 = jnp.zeros(self.n_inputs)
         A = jax.jacfwd(lambda x: self.free_dynamics(t, x, u0))(x0)
-        B = jax.jacfwd(lambda u: self.free_dynamics(t, x0, u))(u0)
+        B = jax.jacrev(lambda u: self.free_dynamics(t, x0, u))(u0)
         return A, B
