@@ -30,7 +30,7 @@ rows are folded: ``0 x = 0``, ``1 x = x``, ``x + 0 = x``, ``x - 0 = x``, a selec
 predicate or between one value, logical operations with a known operand, and any operation on
 known numbers is computed once. A weight switched off (``dH = 0``), a zero imbalance, the zero
 entries of an output matrix or of the input matrix ``B`` then cost nothing per run: the
-Jeffcott ADR step (fig6.3) drops from about 1,160 to about 890 row operations before XLA's own
+Jeffcott ADR step (fig6.3) drops from about 1,150 to about 890 row operations before XLA's own
 simplification. ``0 x = 0`` is the one fold that is not IEEE arithmetic: it is ``NaN`` for
 ``x = inf`` or ``NaN``. A run whose state is not finite is still reported as such (the step's
 check reads the state itself, not a product of it with a zero).
