@@ -431,6 +431,135 @@ def _element_ops(jaxpr) -> int:
     return total
 
 
+_PLAIN = False
+"""Set while :func:`scan_fixed` traces a body only to read its jaxpr (:func:`scan` is then
+``lax.scan``: the rows are evaluated once, when the loop itself is traced)."""
+
+
+def _known_eval(jaxpr, consts, args) -> list:
+    """Which values of ``jaxpr`` are known at trace time: each a numpy array or None (not
+    known), from known ``consts`` and ``args`` (numpy arrays or None). Known operands are
+    computed; a product with a known zero is a zero, a select between equal known values is
+    that value; calls and scans are followed (:func:`_fixed_carries`)."""
+    env = {}
+
+    def read(v):
+        if isinstance(v, Literal):
+            return np.asarray(v.val, dtype=v.aval.dtype)
+        return env.get(v)
+
+    env.update(zip(jaxpr.constvars, consts))
+    env.update(zip(jaxpr.invars, args))
+    for eqn in jaxpr.eqns:
+        env.update(zip(eqn.outvars, _known_eqn(eqn, [read(v) for v in eqn.invars])))
+    return [read(v) for v in jaxpr.outvars]
+
+
+def _closed_known(closed):
+    return [None if _tracer(c) else np.asarray(c) for c in closed.consts]
+
+
+def _known_eqn(eqn, ins) -> list:
+    name, p = eqn.primitive.name, eqn.params
+    none = [None] * len(eqn.outvars)
+    inner = p.get(_CALLS.get(name, ""), p.get("call") if name == "custom_vmap_call" else None)
+    if inner is not None:
+        return _known_eval(inner.jaxpr, _closed_known(inner), ins) if hasattr(inner, "jaxpr") else \
+            _known_eval(inner, [], ins)
+    if name == "scan":
+        body, nconst, ncarry = p["jaxpr"], p["num_consts"], p["num_carry"]
+        consts, init = ins[:nconst], ins[nconst:nconst + ncarry]
+        fixed = _fixed_carries(body.jaxpr, _closed_known(body), init, len(ins) - nconst - ncarry, lead=consts)
+        return [init[i] if i in fixed else None for i in range(ncarry)] + [None] * (len(eqn.outvars) - ncarry)
+    if all(x is not None for x in ins):
+        if name in ("while", "cond", "scan") or eqn.effects:
+            return none
+        try:
+            with jax.ensure_compile_time_eval():
+                out = eqn.primitive.bind(*ins, **eqn.primitive.get_bind_params(p))
+        except Exception:  # noqa: BLE001  (a primitive that does not evaluate here: not known)
+            return none
+        return [np.asarray(o) for o in (out if eqn.primitive.multiple_results else [out])]
+    aval = eqn.outvars[0].aval
+    zero = any(x is not None and x.size and not np.any(x) for x in ins)
+    if name in ("mul", "dot_general") and zero:
+        return [np.zeros(aval.shape, aval.dtype)]
+    if name == "and" and zero:
+        return [np.zeros(aval.shape, aval.dtype)]
+    if name == "select_n":
+        cases = ins[1:]
+        if ins[0] is not None and ins[0].ndim == 0:
+            c = cases[int(ins[0])]
+            return [None if c is None else np.broadcast_to(c, aval.shape)]
+        if all(c is not None for c in cases) and all(np.array_equal(c, cases[0]) for c in cases[1:]):
+            return [np.broadcast_to(cases[0], aval.shape)]
+    return none
+
+
+def _fixed_carries(jaxpr, consts, init, n_xs: int, lead=()) -> set:
+    """The carries of a loop body ``jaxpr`` (invars: ``lead``'s values, the carries, then ``n_xs``
+    scanned inputs; a ``scan``'s body takes its constants as leading invars) that
+    keep their known initial values: assume every known one does, evaluate the body once with
+    them (:func:`_known_eval`) and drop those whose new value is not their own, until none
+    is dropped (then each is its own value again given only the others: for the whole loop)."""
+    nc = len(init)
+    fixed = {i for i, a in enumerate(init) if a is not None}
+    while fixed:
+        outs = _known_eval(jaxpr, consts, list(lead) + [init[i] if i in fixed else None for i in range(nc)]
+                           + [None] * n_xs)
+        same = {i for i in fixed if outs[i] is not None and outs[i].dtype == init[i].dtype
+                and outs[i].shape == init[i].shape and np.array_equal(outs[i], init[i])}
+        if same == fixed:
+            return fixed
+        fixed = same
+    return fixed
+
+
+def scan_fixed(body, init, xs, length: int):
+    """``jax.lax.scan(body, init, xs, length=length)`` with the carries that keep known initial
+    values (:func:`_fixed_carries`) closed over as constants instead of carried, where
+    :func:`enabled`: a loop inside ``body`` (:func:`scan`) then sees them as known numbers (an
+    adaptation law switched off keeps its zero gains, whose products the rows fold)."""
+    init_leaves, init_tree = jax.tree.flatten(init)
+    known = [None if _tracer(a) else np.asarray(a) for a in init_leaves]
+    if not enabled() or all(k is None for k in known):
+        return jax.lax.scan(body, init, xs, length=length)
+    xs_leaves, xs_tree = jax.tree.flatten(xs)
+    nc = len(init_leaves)
+
+    def flat_body(*args):
+        c1, y = body(init_tree.unflatten(args[:nc]), xs_tree.unflatten(args[nc:]))
+        return list(init_tree.flatten_up_to(c1)) + jax.tree.leaves(y)
+
+    avals = [jax.ShapeDtypeStruct(jnp.shape(a), jnp.result_type(a)) for a in init_leaves]
+    avals += [jax.ShapeDtypeStruct(jnp.shape(a)[1:], jnp.result_type(a)) for a in xs_leaves]
+    global _PLAIN
+    plain, _PLAIN = _PLAIN, True  # the body's inner loops as plain scans: only their jaxpr is read here
+    try:
+        closed = jax.make_jaxpr(flat_body)(*avals)
+    finally:
+        _PLAIN = plain
+    fixed = _fixed_carries(closed.jaxpr, _closed_known(closed), known, len(xs_leaves))
+    if not fixed:
+        return jax.lax.scan(body, init, xs, length=length)
+    live = [i for i in range(nc) if i not in fixed]
+
+    def merged(carry):
+        full = list(known)
+        for i, a in zip(live, carry):
+            full[i] = a
+        with jax.ensure_compile_time_eval():  # known to the body as it is traced
+            return init_tree.unflatten([jnp.asarray(a) if i in fixed else a for i, a in enumerate(full)])
+
+    def f(carry, x):
+        c1, y = body(merged(carry), x)
+        leaves = init_tree.flatten_up_to(c1)
+        return [leaves[i] for i in live], y
+
+    carry, ys = jax.lax.scan(f, [init_leaves[i] for i in live], xs, length=length)
+    return merged(carry), ys
+
+
 def _tracer(a) -> bool:
     return isinstance(a, jax.core.Tracer)
 
@@ -443,7 +572,7 @@ def scan(body, init, xs, length: int):
     ``init``, ``xs`` pytrees of arrays (``xs`` with a leading axis ``length``). Returns
     ``(carry, ys)`` as ``lax.scan`` does, with the same values up to rounding.
     """
-    if not enabled():
+    if _PLAIN or not enabled():
         return jax.lax.scan(body, init, xs, length=length)
     init_leaves, init_tree = jax.tree.flatten(init)
     xs_leaves, xs_tree = jax.tree.flatten(xs)
@@ -487,6 +616,8 @@ def scan(body, init, xs, length: int):
 
     consts = [all_consts[i] for i in dyn_c]
     init_dyn = [init_leaves[i] for i in dyn_i]
+    fixed_leaves = _fixed_carries(jaxpr, [known_c.get(i) for i in range(len(all_consts))],
+                                  [known_i.get(i) for i in range(nc)], len(xs_leaves))
     if _element_ops(jaxpr) > MAX_ELEMENT_OPS:  # the body as traced above, not traced again
         carry, ys = plain(consts, init_dyn, xs_leaves)
         return init_tree.unflatten(carry), y_tree[0].unflatten(ys)
@@ -530,20 +661,12 @@ def scan(body, init, xs, length: int):
             ys = [list(interp.rows_of(o, av.shape, av.dtype).reshape(-1)) for o, av in zip(outs[nc:], y_avals)]
             return c1, ys
 
-        # Carried numbers that the step leaves as they are (a gain whose law is switched off):
-        # assume every carry known at the start stays so, evaluate the step once with all of
-        # them fixed, and drop those whose new value differs, until none does; those left stay
-        # known for the whole loop (each is its own value again given only the others).
-        fixed = {i for i, r in enumerate(flat_init) if _known(r)}
-        while fixed:
-            probe = [r if i in fixed else jnp.zeros((size,), d) for i, (r, d) in enumerate(zip(flat_init, dtypes))]
-            c1, _ = step(probe, [[r[0] for r in a] if b else a[0] for a, b in zip(xs_in, xb)])
-            same = {i for i in fixed if c1[i] is flat_init[i]
-                    or (_known(c1[i]) and np.asarray(c1[i]).dtype == np.asarray(flat_init[i]).dtype
-                        and bool(np.all(c1[i] == flat_init[i])))}
-            if same == fixed:
-                break
-            fixed = same
+        # carried numbers that the step leaves as they are (:func:`_fixed_carries`) stay known
+        fixed, k = set(), 0
+        for leaf, rows in enumerate(init_rows):
+            if leaf in fixed_leaves:
+                fixed.update(range(k, k + rows.size))
+            k += rows.size
         live = [i for i in range(len(flat_init)) if i not in fixed]
 
         def f(carry, x):

@@ -106,6 +106,12 @@ class AbstractIntegrator(eqx.Module):
     """Whether many runs of one loop structure are best run as one ``jax.vmap`` (fixed-step
     integrators: every member takes the same steps) or one at a time (adaptive ones)."""
 
+    folds_constants: ClassVar[bool] = False
+    """Whether :meth:`run` may be traced with the loop's numbers known (its arrays constants, and
+    what depends on them alone computed as it is traced: ``jax.ensure_compile_time_eval``), as a
+    sweep whose loops run as rows does (:mod:`rotorjax._rows`). Only for runs written for it: the
+    ETDRK4 loop is; diffrax's adaptive solve is not (its checks then fail)."""
+
     @abc.abstractmethod
     def run(self, loop, x0, t_end: float, save_series: bool = False) -> Solution:
         """Integrate ``loop`` from the plant state ``x0`` (n_states,), SI units, over ``[0, t_end]``

@@ -196,6 +196,7 @@ class ETDRK4(AbstractIntegrator):
         return int(round(BIN / self.dt))
 
     batched: ClassVar[bool] = True
+    folds_constants: ClassVar[bool] = True
 
     def run(self, loop, x0, t_end: float, save_series: bool = False, *, outputs=None,
             checkpoint: bool = False) -> Solution:
@@ -577,8 +578,9 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
         return (cr, acc, snap), ((ds if save_series else None), outs)
 
     # A plain scan: a run frozen at the clearance costs the same as a live one.
-    (carry, acc, snap), (ds, outs) = jax.lax.scan(one_bin, (carry0, acc0, (carry0[0], x, c)), None,
-                                                  length=n_steps // spb)
+    # (carries that keep known values, a switched-off law's zero gains, are constants of the bins)
+    (carry, acc, snap), (ds, outs) = _rows.scan_fixed(one_bin, (carry0, acc0, (carry0[0], x, c)), None,
+                                                      length=n_steps // spb)
     k, x, c, _, t_stop, stopped, refused, bad, err_max, touched = carry
     series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0) if save_series else None
     sampled = None

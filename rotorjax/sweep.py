@@ -126,10 +126,11 @@ class _Constants:
         return isinstance(other, _Constants) and self._key == other._key
 
 
-def _as_constants(loop):
-    """``loop`` as :class:`_Constants` where its loops run as rows and it is small enough
-    (:data:`FOLD_MAX_NUMBERS`); otherwise ``loop`` (its arrays traced arguments)."""
-    if not _rows.enabled():
+def _as_constants(loop, settings):
+    """``loop`` as :class:`_Constants` where its loops run as rows, the integrator allows it
+    (``folds_constants``) and the loop is small enough (:data:`FOLD_MAX_NUMBERS`); otherwise
+    ``loop`` (its arrays traced arguments)."""
+    if not (_rows.enabled() and getattr(settings, "folds_constants", False)):
         return loop
     leaves = [a for a in jax.tree.leaves(loop) if eqx.is_array(a)]
     if sum(int(np.size(a)) for a in leaves) > FOLD_MAX_NUMBERS:
@@ -243,7 +244,7 @@ def run_points(
     save = bool(save_series)
     _check_result_memory(loop, flat, x0, t_end, settings, save, n)
     arrays = _shard(flat, len(next(iter(flat.values()))))
-    res = _gather(_batch_runner()(_as_constants(loop), arrays, x0, float(t_end), settings, save, bs))
+    res = _gather(_batch_runner()(_as_constants(loop, settings), arrays, x0, float(t_end), settings, save, bs))
     if jax.device_count() > 1 and len(next(iter(arrays.values()))) != n:
         # The padding cut off on the host. On the devices, cutting a sharded array is a program
         # with an all-gather into a copy on every device, and XLA:CPU aborts the process when a

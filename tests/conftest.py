@@ -10,6 +10,11 @@ import pytest  # noqa: E402
 
 import rotorjax  # noqa: E402
 
+# JAX's backend starts here, before any test: a test that calls the CLI in this process
+# (rotorjax.cli.main, whose sweep calls use_cpu_cores before JAX starts) then cannot change the
+# XLA flags of the worker's later tests. CLI subprocesses still start with the CLI's flags.
+jax.devices()
+
 LONG_CHECKS = (
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.14-thesis_code-grid2]",
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.4-thesis-grid1]",

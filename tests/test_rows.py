@@ -120,6 +120,49 @@ def test_rows_shared_scanned_input_and_derivative(rows_on):
     assert g == pytest.approx(fd, rel=1e-6)
 
 
+def _law_off_run(v0, C, weight, scan):
+    """A loop with an output matrix ``C`` and an adaptive gain ``g`` whose law has the weight
+    ``weight`` (0: switched off, so ``g`` keeps its zero start)."""
+    def body(carry, _):
+        v, g = carry
+        y = C @ v
+        v1 = 0.9 * v + 0.1 * jnp.tanh(jnp.concatenate([g @ y, y]))
+        return (v1, g - weight * jnp.outer(y, y)), y
+    with jax.ensure_compile_time_eval():  # the gain's start and the loop's numbers known when traced
+        return scan(body, (v0, jnp.zeros((2, 2))), None, length=5)
+
+
+def test_known_numbers_fold_and_a_switched_off_law_stays_fixed(rows_on):
+    """Reference: jax.vmap of jax.lax.scan of the same loop. With the output matrix's zeros and
+    ones and a zero weight known when traced, the rows fold them: the gain keeps its zero start
+    (not carried), and the row program has fewer products than with the numbers traced."""
+    rng = np.random.default_rng(3)
+    v0 = jnp.asarray(rng.normal(size=(6, 4)))
+    C = np.array([[1.0, 0.0, 2.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    known = jax.vmap(lambda v: _law_off_run(v, C, 0.0, _rows.scan))
+    got = jax.jit(known)(v0)
+    ref = jax.jit(jax.vmap(lambda v: _law_off_run(v, C, 0.0, jax.lax.scan)))(v0)
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(ref)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=1e-15)
+    assert not np.any(np.asarray(got[0][1]))
+    traced = jax.vmap(lambda v, C, w: _law_off_run(v, C, w, _rows.scan), in_axes=(0, None, None))
+    text_known = str(jax.make_jaxpr(known)(v0))
+    text_traced = str(jax.make_jaxpr(traced)(v0, jnp.asarray(C), jnp.asarray(0.0)))
+    assert text_known.count("mul ") < text_traced.count("mul ")
+    # with the law on, the gain is carried and the rows still equal the reference
+    on = jax.jit(jax.vmap(lambda v: _law_off_run(v, C, 0.3, _rows.scan)))(v0)
+    on_ref = jax.jit(jax.vmap(lambda v: _law_off_run(v, C, 0.3, jax.lax.scan)))(v0)
+    for a, b in zip(jax.tree.leaves(on), jax.tree.leaves(on_ref)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=1e-15)
+    assert np.any(np.asarray(on[0][1]))
+    # the fixed carries as found from the loop's jaxpr: the gain with the law off, not with it on
+    for weight, fixed in ((0.0, {1}), (0.3, set())):
+        body_jaxpr = jax.make_jaxpr(lambda v, g: (0.9 * v + 0.1 * jnp.tanh(jnp.concatenate([g @ (C @ v), C @ v])),
+                                                  g - weight * jnp.outer(C @ v, C @ v)))(np.zeros(4), np.zeros((2, 2)))
+        assert _rows._fixed_carries(body_jaxpr.jaxpr, [np.asarray(c) for c in body_jaxpr.consts],
+                                    [None, np.zeros((2, 2))], 0) == fixed
+
+
 @pytest.mark.parametrize("name,preset,grid", [
     ("fig6.3", "thesis", {"omega": [35.0, 60.0], "dG": [0.0, 5000.0]}),
     ("fig6.4", "thesis", {"omega": [40.0, 55.0], "u": [0.002, 0.005]}),
@@ -143,6 +186,18 @@ def test_sweep_as_rows_equals_vmap_sweep(name, preset, grid, rows_on, monkeypatc
     for field in ("growth_rate", "final_amplitude", "max_displacement"):
         np.testing.assert_allclose(np.asarray(getattr(got.metrics, field)), np.asarray(getattr(ref.metrics, field)),
                                    rtol=1e-9, atol=1e-16, err_msg=field)
+
+
+def test_adaptive_sweep_with_rows_on_equals_it_off(rows_on, monkeypatch):
+    """The adaptive (diffrax) sweep is not traced with the loop's numbers known (its integrator
+    does not allow it: ``folds_constants``); with the rows on it equals the sweep with them off."""
+    loop = scenarios.get("fig6.3").build("thesis")
+    grid = {"omega": [40.0, 60.0]}
+    settings = rotorjax.SolverSettings(allow_short=True)
+    got = rotorjax.sweep(loop, grid, t_end=0.2, settings=settings)
+    monkeypatch.setattr(_rows, "enabled", lambda: False)
+    ref = rotorjax.sweep(loop, grid, t_end=0.2, settings=settings)
+    np.testing.assert_array_equal(np.asarray(got.final_state), np.asarray(ref.final_state))
 
 
 def test_large_step_keeps_the_vmap_loop(rows_on):
