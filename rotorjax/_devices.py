@@ -28,17 +28,19 @@ the default is one vmap over each device's points. Results do not depend on it."
 
 BATCH_SIZE_ROWS = 64
 """Grid points advanced together on a CPU device in a process where the fixed-step loops can run
-as rows over the runs (:func:`rotorjax._rows.enabled`), for every sweep of it, also those whose
-step does not run as rows (the sampled-data loop: probably about 20 % slower than at 256, see
-docs/benchmarks.md). The step's few hundred rows of a batch then stay in cache. Measured
+as rows over the runs (:func:`rotorjax._rows.enabled`), for the sweeps whose integrator's loop
+does (``AbstractIntegrator.rows``: ETDRK4; the sampled-data loop keeps :data:`BATCH_SIZE_CPU`).
+The step's few hundred rows of a batch then stay in cache. Measured
 on a 2-core CPU (10,000 Jeffcott ADR runs, ETDRK4): 6.5, 5.5, 5.6 and 6.6 s at 32, 64, 128 and
 256 points per batch."""
 
 
-def _default_batch_size() -> int | None:
+def _default_batch_size(rows: bool = True) -> int | None:
+    """Points per batch on this process's devices; ``rows``: the integrator's loop can run as rows
+    (``AbstractIntegrator.rows``)."""
     if jax.local_devices()[0].platform != "cpu":
         return None
-    return BATCH_SIZE_ROWS if _rows.enabled() else BATCH_SIZE_CPU
+    return BATCH_SIZE_ROWS if rows and _rows.enabled() else BATCH_SIZE_CPU
 
 
 def _map_points(one, flat: dict, batch_size: int | None):

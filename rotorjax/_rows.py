@@ -28,10 +28,13 @@ loop parameter that :func:`rotorjax.sweep` compiled in as a constant (``sweep._C
 every parameter but the grid's, for loops of up to ``sweep.FOLD_MAX_NUMBERS`` numbers). Such
 rows are folded: ``0 x = 0``, ``1 x = x``, ``x + 0 = x``, ``x - 0 = x``, a select on a known
 predicate or between one value, logical operations with a known operand, and any operation on
-known numbers is computed once. A weight switched off (``dH = 0``), a zero imbalance, the zero
-entries of an output matrix or of the input matrix ``B`` then cost nothing per run: the
-Jeffcott ADR step (fig6.3) drops from about 1,150 to about 890 row operations before XLA's own
-simplification. ``0 x = 0`` is the one fold that is not IEEE arithmetic: it is ``NaN`` for
+known numbers is computed once. A carry that keeps its known start (the zero gains of a law
+switched off) is found from the loop's jaxpr (:func:`_fixed_carries`; the bins' loop of
+:func:`rotorjax.etd.run` likewise, :func:`scan_fixed`) and is a constant of the loop, not
+carried. A weight switched off (``dH = 0``), a zero imbalance, the zero entries of an output
+matrix or of the input matrix ``B`` then cost nothing per run: the Jeffcott ADR step (fig6.3)
+drops from 1,148 to 801 row operations (before XLA's own simplification), and a 2,500-run
+5 s sweep of it from 2.09 s to 1.06 s (2-core CPU, 2026-12-23). ``0 x = 0`` is the one fold that is not IEEE arithmetic: it is ``NaN`` for
 ``x = inf`` or ``NaN``. A run whose state is not finite is still reported as such (the step's
 check reads the state itself, not a product of it with a zero).
 
@@ -97,7 +100,7 @@ _LAX = {"add": jax.lax.add, "sub": jax.lax.sub, "mul": jax.lax.mul, "div": jax.l
 
 def _known(r) -> bool:
     """Whether a row is a number known at trace time (a numpy scalar, the same for every run)."""
-    return not isinstance(r, jax.Array)
+    return not isinstance(r, jax.Array) and np.ndim(r) == 0
 
 
 def _is(r, value) -> bool:
@@ -148,8 +151,8 @@ class _Interpreter:
     # -- single rows
     def full(self, r, dtype):
         """A row as a ``(size,)`` array."""
-        if _known(r):
-            return jnp.full((self.size,), r, dtype)
+        if _known(r):  # numpy's: under ensure_compile_time_eval JAX would compile a program for it
+            return np.full((self.size,), r, dtype)
         return r
 
     def bind(self, prim, rows, params, dtype):
@@ -262,12 +265,13 @@ class _Interpreter:
             if not any(x.batched for x in ins):
                 vals = [x.rows for x in ins]
                 params = eqn.primitive.get_bind_params(eqn.params)
-                if any(isinstance(x, jax.core.Tracer) for x in vals):
+                known = None
+                if not any(isinstance(x, jax.core.Tracer) for x in vals):  # numbers known when traced
+                    known = _numpy_eqn(eqn, [np.asarray(x) for x in vals])
+                if known is not None:
+                    outs = known if eqn.primitive.multiple_results else known[0]
+                else:
                     outs = eqn.primitive.bind(*vals, **params)
-                else:  # numbers known at trace time stay known
-                    with jax.ensure_compile_time_eval():
-                        outs = eqn.primitive.bind(*vals, **params)
-                    outs = jax.tree.map(np.asarray, outs)
                 outs = [_Rows(o, False) for o in (outs if eqn.primitive.multiple_results else [outs])]
             else:
                 outs = self.eqn(eqn, ins)
@@ -431,6 +435,52 @@ def _element_ops(jaxpr) -> int:
     return total
 
 
+def _numpy_eqn(eqn, ins):
+    """The outputs of ``eqn`` on known numpy operands computed by numpy (no XLA compilation of a
+    one-off program, as JAX's eager evaluation would need), or None for a primitive not here."""
+    name, p = eqn.primitive.name, eqn.params
+    aval = eqn.outvars[0].aval
+    dtype = getattr(aval, "dtype", None)
+    with np.errstate(all="ignore"):
+        if name in _NUMPY and not eqn.primitive.multiple_results:
+            return [np.asarray(_NUMPY[name](*ins)).astype(dtype)]
+        if name == "integer_pow":
+            return [np.asarray(ins[0] ** p["y"]).astype(dtype)]
+        if name == "convert_element_type":
+            return [np.asarray(ins[0]).astype(p["new_dtype"])]
+        if name == "broadcast_in_dim":
+            shape, dims = tuple(p["shape"]), tuple(p["broadcast_dimensions"])
+            x = ins[0].reshape([ins[0].shape[dims.index(d)] if d in dims else 1 for d in range(len(shape))])
+            return [np.broadcast_to(x, shape).copy()]
+        if name == "reshape" and p.get("dimensions") is None:
+            return [ins[0].reshape(tuple(p["new_sizes"]))]
+        if name == "squeeze":
+            return [np.squeeze(ins[0], axis=tuple(p["dimensions"]))]
+        if name == "expand_dims":
+            return [np.expand_dims(ins[0], tuple(p["dimensions"]))]
+        if name == "transpose":
+            return [np.transpose(ins[0], tuple(p["permutation"]))]
+        if name == "slice":
+            strides = p["strides"] or (1,) * len(p["start_indices"])
+            return [ins[0][tuple(slice(a, b, c) for a, b, c in zip(p["start_indices"], p["limit_indices"], strides))]]
+        if name == "concatenate":
+            return [np.concatenate(ins, axis=p["dimension"]).astype(dtype)]
+        if name == "select_n":
+            return [np.choose(np.asarray(ins[0], dtype=int), ins[1:]).astype(dtype)]
+        if name in ("reduce_sum", "reduce_max", "reduce_min", "reduce_and", "reduce_or"):
+            f = {"reduce_sum": np.sum, "reduce_max": np.max, "reduce_min": np.min, "reduce_and": np.all,
+                 "reduce_or": np.any}[name]
+            return [np.asarray(f(ins[0], axis=tuple(p["axes"]))).astype(dtype)]
+        if name == "dot_general":
+            (lc, rc), (lb, rb) = p["dimension_numbers"]
+            if lb or rb:
+                return None
+            return [np.asarray(np.tensordot(ins[0], ins[1], axes=(tuple(lc), tuple(rc)))).astype(dtype)]
+        if name == "copy" or name == "copy_p":
+            return [np.array(ins[0])]
+    return None
+
+
 _PLAIN = False
 """Set while :func:`scan_fixed` traces a body only to read its jaxpr (:func:`scan` is then
 ``lax.scan``: the rows are evaluated once, when the loop itself is traced)."""
@@ -472,14 +522,8 @@ def _known_eqn(eqn, ins) -> list:
         fixed = _fixed_carries(body.jaxpr, _closed_known(body), init, len(ins) - nconst - ncarry, lead=consts)
         return [init[i] if i in fixed else None for i in range(ncarry)] + [None] * (len(eqn.outvars) - ncarry)
     if all(x is not None for x in ins):
-        if name in ("while", "cond", "scan") or eqn.effects:
-            return none
-        try:
-            with jax.ensure_compile_time_eval():
-                out = eqn.primitive.bind(*ins, **eqn.primitive.get_bind_params(p))
-        except Exception:  # noqa: BLE001  (a primitive that does not evaluate here: not known)
-            return none
-        return [np.asarray(o) for o in (out if eqn.primitive.multiple_results else [out])]
+        out = _numpy_eqn(eqn, ins)  # anything else on known numbers: taken as not known
+        return none if out is None else out
     aval = eqn.outvars[0].aval
     zero = any(x is not None and x.size and not np.any(x) for x in ins)
     if name in ("mul", "dot_general") and zero:

@@ -106,11 +106,12 @@ class AbstractIntegrator(eqx.Module):
     """Whether many runs of one loop structure are best run as one ``jax.vmap`` (fixed-step
     integrators: every member takes the same steps) or one at a time (adaptive ones)."""
 
-    folds_constants: ClassVar[bool] = False
-    """Whether :meth:`run` may be traced with the loop's numbers known (its arrays constants, and
-    what depends on them alone computed as it is traced: ``jax.ensure_compile_time_eval``), as a
-    sweep whose loops run as rows does (:mod:`rotorjax._rows`). Only for runs written for it: the
-    ETDRK4 loop is; diffrax's adaptive solve is not (its checks then fail)."""
+    rows: ClassVar[bool] = False
+    """Whether :meth:`run`'s step loop goes through :func:`rotorjax._rows.scan`, so that a sweep in
+    a process where batches run as rows (:func:`rotorjax._rows.enabled`) evaluates it so. Such a
+    sweep then takes :data:`rotorjax._devices.BATCH_SIZE_ROWS` points per batch and compiles a
+    small loop's arrays in as constants (``rotorjax.sweep._Constants``), whose known numbers the
+    rows fold."""
 
     @abc.abstractmethod
     def run(self, loop, x0, t_end: float, save_series: bool = False) -> Solution:

@@ -119,7 +119,10 @@ multiply-adds (Jeffcott), so what costs is what XLA:CPU makes of them. Measured
   the runs (:mod:`rotorjax._rows`, through :func:`_bin_scan`): every per-run number its own
   array over the batch, the step fused into loops vectorised across the runs (measured in
   benchmarks/bench_sweep.py; a step with more than :data:`rotorjax._rows.MAX_ELEMENT_OPS`
-  element operations, the shaft's, keeps ``vmap``).
+  element operations, the shaft's, keeps ``vmap``); the sweep then compiles the loop's own
+  numbers in as constants (``ETDRK4.rows``), so the rows fold its known zeros and
+  ones and the bins' loop (:func:`rotorjax._rows.scan_fixed`) stops carrying the gains of a law
+  switched off (``dH = 0``): the Jeffcott step of fig6.3 at about half the time.
 
 How the small matrix-vector products are formed is :func:`rotorjax._linalg.mv`'s choice.
 """
@@ -196,7 +199,7 @@ class ETDRK4(AbstractIntegrator):
         return int(round(BIN / self.dt))
 
     batched: ClassVar[bool] = True
-    folds_constants: ClassVar[bool] = True
+    rows: ClassVar[bool] = True
 
     def run(self, loop, x0, t_end: float, save_series: bool = False, *, outputs=None,
             checkpoint: bool = False) -> Solution:
@@ -251,8 +254,10 @@ def _nonlinear_part(loop, L):
     """
     plant, ctrl = loop.plant, loop.controller
     if plant.is_linear:
-        B = plant.linearise()[1]
-        with jax.ensure_compile_time_eval():  # a known zero K (ADR's) costs no products per stage
+        # computed as traced where the plant's numbers are known (a sweep's constants,
+        # rotorjax.sweep._Constants): B's zeros and a known zero K (ADR's) then cost nothing
+        with jax.ensure_compile_time_eval():
+            B = plant.linearise()[1]
             K = ctrl.feedback_matrix(plant)
         if K is not None and not isinstance(K, jax.core.Tracer) and not np.any(np.asarray(K)):
             K = None
@@ -491,7 +496,8 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     n_steps = int(round(float(t_end) / h))
     loop = loop.prepared()
     plant = loop.plant
-    x, c = loop.initial_state(x0)
+    with jax.ensure_compile_time_eval():  # a known start (zero gains) stays known (rotorjax._rows)
+        x, c = loop.initial_state(x0)
     checked = _checked(loop, settings)
     tol = float(settings.max_step_error)
     spb = settings.steps_per_bin
@@ -551,9 +557,11 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
         return carry1, (plant.displacements(x1), take, out1)
 
     out0 = sample(zero, x, c)
-    false = jnp.asarray(False)
+    with jax.ensure_compile_time_eval():
+        false = jnp.asarray(False)
+        start = (jnp.asarray(0), jnp.asarray(n_steps * h, dtype=x.dtype), jnp.zeros((), dtype=x.dtype))
     touched0 = (plant.touchdown_penetration(x) > 0) if touchdown else false
-    carry0 = (jnp.asarray(0), x, c, out0, jnp.asarray(n_steps * h, dtype=x.dtype), false, false, false, zero, touched0)
+    carry0 = (start[0], x, c, out0, start[1], false, false, false, start[2], touched0)
 
     def steps(cr, base):
         return _bin_scan(lambda cc, turn: advance(cc, turn, base), cr, turns, spb)

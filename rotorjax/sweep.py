@@ -105,10 +105,11 @@ class _Constants:
     """A loop held as compile-time constants of the sweep's program (a static argument of its
     ``jit``: equal, and hashed, by its structure and its leaves' values).
 
-    The program then evaluates what depends on these numbers alone when it is traced
-    (``jax.ensure_compile_time_eval``), so the row evaluation of the step loop
-    (:mod:`rotorjax._rows`) sees them as numbers: a weight switched off, a zero imbalance or a
-    zero entry of an output matrix costs no operation per run. The grid's parameters stay traced.
+    The row evaluation of the step loop (:mod:`rotorjax._rows`) then sees them as numbers, and
+    so what the integrator computes from them alone as the program is traced (``ETDRK4``: the
+    input matrix, the start of the controller state): a weight switched off, a zero imbalance or
+    a zero entry of an output matrix costs no operation per run. The grid's parameters stay
+    traced.
     """
 
     __slots__ = ("loop", "_key")
@@ -127,10 +128,10 @@ class _Constants:
 
 
 def _as_constants(loop, settings):
-    """``loop`` as :class:`_Constants` where its loops run as rows, the integrator allows it
-    (``folds_constants``) and the loop is small enough (:data:`FOLD_MAX_NUMBERS`); otherwise
-    ``loop`` (its arrays traced arguments)."""
-    if not (_rows.enabled() and getattr(settings, "folds_constants", False)):
+    """``loop`` as :class:`_Constants` where its loops run as rows (:func:`rotorjax._rows.enabled`
+    and the integrator's ``rows``) and the loop is small enough (:data:`FOLD_MAX_NUMBERS`);
+    otherwise ``loop`` (its arrays traced arguments)."""
+    if not (_rows.enabled() and getattr(settings, "rows", False)):
         return loop
     leaves = [a for a in jax.tree.leaves(loop) if eqx.is_array(a)]
     if sum(int(np.size(a)) for a in leaves) > FOLD_MAX_NUMBERS:
@@ -144,15 +145,11 @@ def _as_constants(loop, settings):
 
 
 def _batch_program(loop, flat, x0, t_end, settings, save_series, batch_size):
-    fold = isinstance(loop, _Constants)
-    if fold:
+    if isinstance(loop, _Constants):
         loop = loop.loop
 
     def one(values):
-        if not fold:
-            return settings.run(set_params(loop, values), x0, t_end, save_series)
-        with jax.ensure_compile_time_eval():  # what depends on the constants alone is computed now
-            return settings.run(set_params(loop, values), x0, t_end, save_series)
+        return settings.run(set_params(loop, values), x0, t_end, save_series)
 
     return _over_devices(lambda pts: _map_points(one, pts, batch_size), flat)
 
@@ -238,7 +235,7 @@ def run_points(
     n = len(next(iter(flat.values())))
     if batch_size is not None and int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1 or None, got {batch_size}")
-    bs = _default_batch_size() if batch_size is None else int(batch_size)
+    bs = _default_batch_size(getattr(settings, "rows", False)) if batch_size is None else int(batch_size)
     flat, bs = _equal_batches(flat, n, bs)
     x0 = jnp.asarray(x0, float)
     save = bool(save_series)
@@ -300,8 +297,9 @@ def sweep(
         ``save_series``).
     save_series : with ETDRK4, also return the sampled displacements.
     batch_size : at most this many grid points advanced together on each device (``None``: 256
-        on CPUs, see :data:`rotorjax._devices.BATCH_SIZE_CPU`, 64 after :func:`use_cpu_cores`,
-        :data:`rotorjax._devices.BATCH_SIZE_ROWS`; all of a device's points on GPUs),
+        on CPUs, see :data:`rotorjax._devices.BATCH_SIZE_CPU`; 64 after :func:`use_cpu_cores`
+        for integrators that run as rows (ETDRK4), :data:`rotorjax._devices.BATCH_SIZE_ROWS`; all
+        of a device's points on GPUs),
         in batches of equal size; speed only, the results do not depend on it.
 
     Returns

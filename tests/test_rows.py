@@ -190,7 +190,7 @@ def test_sweep_as_rows_equals_vmap_sweep(name, preset, grid, rows_on, monkeypatc
 
 def test_adaptive_sweep_with_rows_on_equals_it_off(rows_on, monkeypatch):
     """The adaptive (diffrax) sweep is not traced with the loop's numbers known (its integrator
-    does not allow it: ``folds_constants``); with the rows on it equals the sweep with them off."""
+    does not run as rows: ``AbstractIntegrator.rows``); with the rows on it equals the sweep with them off."""
     loop = scenarios.get("fig6.3").build("thesis")
     grid = {"omega": [40.0, 60.0]}
     settings = rotorjax.SolverSettings(allow_short=True)
