@@ -16,6 +16,14 @@ import rotorjax  # noqa: E402
 jax.devices()
 
 LONG_CHECKS = (
+    "tests/test_etd.py::test_batched_step_suggestion_equals_the_single_runs",
+    "tests/test_etd.py::test_etd_sweep_point_equals_single_run",
+    "tests/test_sweep.py::test_batched_sweep_of_a_loop_without_controller_states[fixed]",
+    "tests/test_touchdown.py::test_adaptive_run_verdict_reads_touchdown",
+    "tests/test_touchdown.py::test_cli_sweep_reads_touchdown_per_point",
+    "tests/test_coil_pairs.py::test_coil_currents_stay_within_the_limits",
+    "tests/test_flexhub.py::test_verdict[fig6.20-thesis_code]",
+    "tests/test_flexhub.py::test_verdict[fig6.11-thesis_code]",
     "tests/test_rows.py::test_adaptive_sweep_with_rows_on_equals_it_off",
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.14-thesis_code-grid2]",
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.4-thesis-grid1]",

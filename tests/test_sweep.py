@@ -148,7 +148,7 @@ def test_results_too_large_for_memory_are_refused_before_running(monkeypatch, ca
     memory = sweep_mod.os.sysconf("SC_PAGE_SIZE") * sweep_mod.os.sysconf("SC_PHYS_PAGES")
     # a share at which three points of 0.5 s no longer fit
     monkeypatch.setattr(sweep_mod, "RESULT_MEMORY_SHARE", 2.5 * actual / memory)
-    rotorjax.sweep(loop, {"omega": [40.0, 50.0]}, t_end=0.5, settings=settings)  # two fit
+    sweep_mod._check_result_memory(loop, {"omega": np.array([40.0, 50.0])}, x0, 0.5, settings, True, 2)  # two fit
     with pytest.raises(ValueError, match=r"results of 3 points would take .* GiB"):
         rotorjax.sweep(loop, {"omega": [40.0, 50.0, 60.0]}, t_end=0.5, settings=settings)
     monkeypatch.setattr(sweep_mod, "RESULT_MEMORY_SHARE", 1e-12)
