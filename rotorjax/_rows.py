@@ -90,7 +90,11 @@ _NUMPY = {
     "max": np.maximum, "min": np.minimum, "abs": np.abs, "sqrt": np.sqrt, "exp": np.exp, "log": np.log,
     "sin": np.sin, "cos": np.cos, "eq": np.equal, "ne": np.not_equal, "lt": np.less, "le": np.less_equal,
     "gt": np.greater, "ge": np.greater_equal, "and": np.bitwise_and, "or": np.bitwise_or,
-    "not": np.invert, "is_finite": np.isfinite, "sign": np.sign,
+    "not": np.invert, "is_finite": np.isfinite, "sign": np.sign, "add_any": np.add, "tanh": np.tanh,
+    "tan": np.tan, "sinh": np.sinh, "cosh": np.cosh, "asin": np.arcsin, "acos": np.arccos, "atan": np.arctan,
+    "atan2": np.arctan2, "log1p": np.log1p, "expm1": np.expm1, "pow": np.power, "square": np.square,
+    "floor": np.floor, "ceil": np.ceil, "rem": np.fmod, "rsqrt": lambda x: 1.0 / np.sqrt(x),
+    "logistic": lambda x: 1.0 / (1.0 + np.exp(-x)), "xor": np.bitwise_xor,
 }
 """Elementwise primitives whose value on known numbers numpy computes (others: JAX, eagerly)."""
 _LAX = {"add": jax.lax.add, "sub": jax.lax.sub, "mul": jax.lax.mul, "div": jax.lax.div, "max": jax.lax.max,
@@ -478,6 +482,23 @@ def _numpy_eqn(eqn, ins):
             return [np.asarray(np.tensordot(ins[0], ins[1], axes=(tuple(lc), tuple(rc)))).astype(dtype)]
         if name == "copy" or name == "copy_p":
             return [np.array(ins[0])]
+        if name == "rev":
+            return [np.flip(ins[0], axis=tuple(p["dimensions"]))]
+        if name == "iota":
+            shape, dim = tuple(p["shape"]), p["dimension"]
+            r = np.arange(shape[dim]).reshape([-1 if d == dim else 1 for d in range(len(shape))])
+            return [np.broadcast_to(r, shape).astype(p["dtype"])]
+        if name == "stack":
+            return [np.stack(ins, axis=p["axis"]).astype(dtype)]
+        if name == "split":
+            return list(np.split(ins[0], np.cumsum(p["sizes"])[:-1], axis=p["axis"]))
+        if name == "unstack":
+            return [np.take(ins[0], i, axis=p["axis"]) for i in range(ins[0].shape[p["axis"]])]
+        if name == "pad":
+            config = p["padding_config"]
+            if any(lo < 0 or hi < 0 or interior for lo, hi, interior in config):
+                return None
+            return [np.pad(ins[0], [(lo, hi) for lo, hi, _ in config], constant_values=ins[1]).astype(dtype)]
     return None
 
 
@@ -557,6 +578,22 @@ def _fixed_carries(jaxpr, consts, init, n_xs: int, lead=()) -> set:
             return fixed
         fixed = same
     return fixed
+
+
+def known(fn, *args):
+    """``fn(*args)`` with every output leaf that depends only on numbers known at trace time
+    computed by numpy (:func:`_known_eval`), the others as traced: so that a value computed from
+    a sweep's constants (``rotorjax.sweep._Constants``) stays known to :func:`scan`'s rows,
+    without compiling a one-off program per operation (as ``jax.ensure_compile_time_eval``
+    would). ``args``: arrays (known where not traced)."""
+    out = fn(*args)
+    if not enabled():
+        return out
+    leaves, tree = jax.tree.flatten(out)
+    closed = jax.make_jaxpr(fn)(*args)
+    values = _known_eval(closed.jaxpr, _closed_known(closed),
+                         [None if _tracer(a) else np.asarray(a) for a in jax.tree.leaves(args)])
+    return jax.tree.unflatten(tree, [o if v is None else v for o, v in zip(leaves, values)])
 
 
 def scan_fixed(body, init, xs, length: int):

@@ -256,9 +256,7 @@ def _nonlinear_part(loop, L):
     if plant.is_linear:
         # computed as traced where the plant's numbers are known (a sweep's constants,
         # rotorjax.sweep._Constants): B's zeros and a known zero K (ADR's) then cost nothing
-        with jax.ensure_compile_time_eval():
-            B = plant.linearise()[1]
-            K = ctrl.feedback_matrix(plant)
+        B, K = _rows.known(lambda: (plant.linearise()[1], ctrl.feedback_matrix(plant)))
         if K is not None and not isinstance(K, jax.core.Tracer) and not np.any(np.asarray(K)):
             K = None
 
@@ -496,8 +494,7 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     n_steps = int(round(float(t_end) / h))
     loop = loop.prepared()
     plant = loop.plant
-    with jax.ensure_compile_time_eval():  # a known start (zero gains) stays known (rotorjax._rows)
-        x, c = loop.initial_state(x0)
+    x, c = _rows.known(loop.initial_state, x0)  # a known start (zero gains) stays known (rotorjax._rows)
     checked = _checked(loop, settings)
     tol = float(settings.max_step_error)
     spb = settings.steps_per_bin
@@ -557,9 +554,8 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
         return carry1, (plant.displacements(x1), take, out1)
 
     out0 = sample(zero, x, c)
-    with jax.ensure_compile_time_eval():
-        false = jnp.asarray(False)
-        start = (jnp.asarray(0), jnp.asarray(n_steps * h, dtype=x.dtype), jnp.zeros((), dtype=x.dtype))
+    false = np.asarray(False)  # numbers, not traced: known to the rows (rotorjax._rows)
+    start = (np.asarray(0), np.asarray(n_steps * h, dtype=x.dtype), np.zeros((), dtype=x.dtype))
     touched0 = (plant.touchdown_penetration(x) > 0) if touchdown else false
     carry0 = (start[0], x, c, out0, start[1], false, false, false, start[2], touched0)
 

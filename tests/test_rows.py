@@ -163,6 +163,31 @@ def test_known_numbers_fold_and_a_switched_off_law_stays_fixed(rows_on):
                                     [None, np.zeros((2, 2))], 0) == fixed
 
 
+def test_known_values_by_numpy_equal_jax(rows_on):
+    """Reference: JAX's own evaluation. ``_rows.known`` computes what depends on known numbers
+    alone with numpy (iota, stack, split, pad, broadcasts, products, reductions, selects,
+    reverse-mode derivatives); a value that depends on a traced one stays traced."""
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(size=(3, 4)), rng.normal(size=(4,))
+
+    def fn(a, b):
+        e = jnp.eye(4) + jnp.stack([b, -b, b ** 2, jnp.abs(b)])
+        x, y = jnp.split(e, [1], axis=0)
+        z = jnp.pad(a, ((1, 0), (0, 2)), constant_values=0.5)
+        j = jax.jacrev(lambda u: jnp.tanh(a @ u) * 2.0 + jnp.sum(u))(b)
+        return (e @ b, jnp.sum(x) - jnp.max(y, axis=0), z, jnp.where(b > 0, b, 0.0).astype(jnp.float32),
+                j, jnp.concatenate([b, b[::-1]]).reshape(2, 4).T)
+
+    got = _rows.known(fn, a, b)
+    ref = fn(jnp.asarray(a), jnp.asarray(b))
+    for g, r in zip(got, ref):
+        assert isinstance(g, np.ndarray)
+        np.testing.assert_allclose(g, np.asarray(r), rtol=1e-12, atol=1e-15)
+        assert g.dtype == np.asarray(r).dtype
+    traced = jax.jit(lambda b: _rows.known(fn, a, b)[0])(b)  # depends on a traced argument
+    np.testing.assert_allclose(np.asarray(traced), np.asarray(ref[0]), rtol=1e-13)
+
+
 @pytest.mark.parametrize("name,preset,grid", [
     ("fig6.3", "thesis", {"omega": [35.0, 60.0], "dG": [0.0, 5000.0]}),
     ("fig6.4", "thesis", {"omega": [40.0, 55.0], "u": [0.002, 0.005]}),
