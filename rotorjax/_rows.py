@@ -23,10 +23,11 @@ contracted index), so the numbers agree with the ``vmap`` loop's to rounding (te
 
 Numbers known at trace time
 ---------------------------
-A row may also be a number known when the program is traced: a constant of the step, or a
+A row may also be a number known when the program is traced: a constant of the step, a
 loop parameter that :func:`rotorjax.sweep` compiled in as a constant (``sweep._Constants``:
-every parameter but the grid's, for loops of up to ``sweep.FOLD_MAX_NUMBERS`` numbers). Such
-rows are folded: ``0 x = 0``, ``1 x = x``, ``x + 0 = x``, ``x - 0 = x``, a select on a known
+every parameter but the grid's, for loops of up to ``sweep.FOLD_MAX_NUMBERS`` numbers), or a
+value the integrator computes from such numbers alone (:func:`known`, by numpy: the ETDRK4
+loop's input matrix ``B`` and the controller's start). Such rows are folded: ``0 x = 0``, ``1 x = x``, ``x + 0 = x``, ``x - 0 = x``, a select on a known
 predicate or between one value, logical operations with a known operand, and any operation on
 known numbers is computed once. A carry that keeps its known start (the zero gains of a law
 switched off) is found from the loop's jaxpr (:func:`_fixed_carries`; the bins' loop of
@@ -34,9 +35,10 @@ switched off) is found from the loop's jaxpr (:func:`_fixed_carries`; the bins' 
 carried. A weight switched off (``dH = 0``), a zero imbalance, the zero entries of an output
 matrix or of the input matrix ``B`` then cost nothing per run: the Jeffcott ADR step (fig6.3)
 drops from 1,148 to 801 row operations (before XLA's own simplification), and a 2,500-run
-5 s sweep of it from 2.09 s to 1.06 s (2-core CPU, 2026-12-23). ``0 x = 0`` is the one fold that is not IEEE arithmetic: it is ``NaN`` for
-``x = inf`` or ``NaN``. A run whose state is not finite is still reported as such (the step's
-check reads the state itself, not a product of it with a zero).
+5 s sweep of it from 2.09 s to 1.06 s (2-core CPU, 2026-12-23). ``0 x = 0`` is the one fold
+that is not IEEE arithmetic: it is ``NaN`` for ``x = inf`` or ``NaN``. A run whose state is not
+finite is still reported as such (the step's check reads the state itself, not a product of it
+with a zero).
 
 Where it is not used
 --------------------
