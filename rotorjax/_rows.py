@@ -27,9 +27,10 @@ A row may also be a number known when the program is traced: a constant of the s
 loop parameter that :func:`rotorjax.sweep` compiled in as a constant (``sweep._Constants``:
 every parameter but the grid's, for loops of up to ``sweep.FOLD_MAX_NUMBERS`` numbers), or a
 value the integrator computes from such numbers alone (:func:`known`, by numpy: the ETDRK4
-loop's input matrix ``B`` and the controller's start). Such rows are folded: ``0 x = 0``, ``1 x = x``, ``x + 0 = x``, ``x - 0 = x``, a select on a known
-predicate or between one value, logical operations with a known operand, and any operation on
-known numbers is computed once. A carry that keeps its known start (the zero gains of a law
+loop's input matrix ``B`` and the controller's start). Such rows are folded: ``0 x = 0``,
+``1 x = x``, ``x + 0 = x``, ``x - 0 = x``, a select on a known predicate or between one value,
+logical operations with a known boolean operand, and any operation on known numbers is
+computed once. A carry that keeps its known start (the zero gains of a law
 switched off) is found from the loop's jaxpr (:func:`_fixed_carries`; the bins' loop of
 :func:`rotorjax.etd.run` likewise, :func:`scan_fixed`) and is a constant of the loop, not
 carried. A weight switched off (``dH = 0``), a zero imbalance, the zero entries of an output
@@ -102,6 +103,10 @@ _NUMPY = {
 _LAX = {"add": jax.lax.add, "sub": jax.lax.sub, "mul": jax.lax.mul, "div": jax.lax.div, "max": jax.lax.max,
         "min": jax.lax.min, "and": jax.lax.bitwise_and, "or": jax.lax.bitwise_or}
 """The operations the interpreter forms itself (sums, products, reductions, substitution)."""
+_ABSORB_UNIT = {"mul": (0, 1), "add": (None, 0), "and": (False, True), "or": (True, False)}
+"""Binary operations folded with a known operand: ``(absorbing, unit)``, a known absorbing
+operand giving itself (``0 x = 0``, ``False & x = False``), a known unit the other operand
+(``and``/``or`` of booleans only: on integers they are bitwise)."""
 
 
 def _known(r) -> bool:
@@ -157,7 +162,7 @@ class _Interpreter:
     # -- single rows
     def full(self, r, dtype):
         """A row as a ``(size,)`` array."""
-        if _known(r):  # numpy's: under ensure_compile_time_eval JAX would compile a program for it
+        if _known(r):  # a numpy array: a constant of the program, nothing to compile now
             return np.full((self.size,), r, dtype)
         return r
 
@@ -171,19 +176,14 @@ class _Interpreter:
             with jax.ensure_compile_time_eval():
                 args = [jnp.asarray(r) for r in rows]
                 return np.asarray(_LAX[name](*args) if params is None else prim.bind(*args, **params))[()]
-        if name == "mul":
+        if name in _ABSORB_UNIT and (name in ("mul", "add") or np.dtype(dtype) == np.bool_):
             a, b = rows
-            if _is(a, 0) or _is(b, 0):
-                return np.zeros((), dtype)[()]
-            if _is(a, 1):
+            absorbing, unit = _ABSORB_UNIT[name]
+            if absorbing is not None and (_is(a, absorbing) or _is(b, absorbing)):
+                return np.full((), absorbing, dtype)[()]
+            if _is(a, unit):
                 return b
-            if _is(b, 1):
-                return a
-        elif name == "add":
-            a, b = rows
-            if _is(a, 0):
-                return b
-            if _is(b, 0):
+            if _is(b, unit):
                 return a
         elif name == "sub":
             a, b = rows
@@ -200,22 +200,6 @@ class _Interpreter:
                 return cases[int(pred)]
             if all(c is cases[0] for c in cases[1:]):
                 return cases[0]
-        elif name == "and":
-            a, b = rows
-            if _is(a, False) or _is(b, False):
-                return np.zeros((), dtype)[()]
-            if _is(a, True):
-                return b
-            if _is(b, True):
-                return a
-        elif name == "or":
-            a, b = rows
-            if _is(a, True) or _is(b, True):
-                return np.ones((), dtype)[()]
-            if _is(a, False):
-                return b
-            if _is(b, False):
-                return a
         dtypes = [jnp.result_type(r) for r in rows]
         args = [self.full(r, d) for r, d in zip(rows, dtypes)]
         if params is None:  # the interpreter's own sums and products
@@ -403,7 +387,8 @@ class _Interpreter:
         r = r.reshape((n,) + r.shape[len(axes):])
         out = _object(r.shape[1:])
         for idx in np.ndindex(*out.shape):
-            out[idx] = functools.reduce(lambda u, v: self.bind(op, [u, v], None, dtype), [r[(k,) + idx] for k in range(n)])
+            out[idx] = functools.reduce(lambda u, v: self.bind(op, [u, v], None, dtype),
+                                        [r[(k,) + idx] for k in range(n)])
         return _Rows(out, True)
 
     def split_rows(self, a) -> np.ndarray:
@@ -681,15 +666,15 @@ def scan(body, init, xs, length: int):
     known_c = {i: np.asarray(c) for i, c in enumerate(all_consts) if not _tracer(c)}
     known_i = {i: np.asarray(a) for i, a in enumerate(init_leaves) if not _tracer(a)}
 
-    def merged(known, dyn_index, values, n):
+    def merged(known, values, n):
         out, it = [None] * n, iter(values)
         for i in range(n):
             out[i] = known[i] if i in known else next(it)
         return out
 
     def plain(consts, init_dyn, xs_leaves):
-        consts_full = merged(known_c, dyn_c, consts, len(all_consts))
-        init_full = merged(known_i, dyn_i, init_dyn, nc)
+        consts_full = merged(known_c, consts, len(all_consts))
+        init_full = merged(known_i, init_dyn, nc)
 
         def f(c, x):
             out = jax.core.eval_jaxpr(jaxpr, consts_full, *c, *x)
@@ -708,10 +693,10 @@ def scan(body, init, xs, length: int):
     def as_rows(size, batched, consts, init_dyn, xs_leaves):
         interp = _Interpreter(size)
         cb, ib, xb = batched
-        consts_b = merged({i: False for i in known_c}, dyn_c, cb, len(all_consts))
-        init_b = merged({i: False for i in known_i}, dyn_i, ib, nc)
-        consts_full = merged(known_c, dyn_c, consts, len(all_consts))
-        init_full = merged(known_i, dyn_i, init_dyn, nc)
+        consts_b = merged({i: False for i in known_c}, cb, len(all_consts))
+        init_b = merged({i: False for i in known_i}, ib, nc)
+        consts_full = merged(known_c, consts, len(all_consts))
+        init_full = merged(known_i, init_dyn, nc)
         consts_r = [_Rows(interp.split_rows(c), True) if b else _Rows(c, False) for c, b in zip(consts_full, consts_b)]
         # every carried value as a flat list of rows (a carry that starts shared need not stay
         # so); each batched scanned input as rows (length, size)

@@ -254,9 +254,11 @@ def _nonlinear_part(loop, L):
     """
     plant, ctrl = loop.plant, loop.controller
     if plant.is_linear:
-        # computed as traced where the plant's numbers are known (a sweep's constants,
-        # rotorjax.sweep._Constants): B's zeros and a known zero K (ADR's) then cost nothing
-        B, K = _rows.known(lambda: (plant.linearise()[1], ctrl.feedback_matrix(plant)))
+        # B computed as traced where the plant's numbers are known (a sweep's constants,
+        # rotorjax.sweep._Constants): its zeros then cost nothing in the rows
+        B = _rows.known(lambda: plant.linearise()[1])
+        with jax.ensure_compile_time_eval():  # a known zero K (ADR's) costs no products per stage
+            K = ctrl.feedback_matrix(plant)
         if K is not None and not isinstance(K, jax.core.Tracer) and not np.any(np.asarray(K)):
             K = None
 
