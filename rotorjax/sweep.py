@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _devices, _rows
+from . import _devices, _programs, _rows
 from ._devices import _default_batch_size, _gather, _map_points, _over_devices, _shard
 from .loop import ClosedLoop
 from .params import set_params, validated
@@ -158,13 +158,17 @@ _run_batch = eqx.filter_jit(_batch_program)
 _run_batch_hoisted = eqx.filter_jit(_batch_program, compiler_options=_HOISTED_OPTIONS)
 
 
+def _hoisted() -> bool:
+    """XLA:CPU runs with :data:`HOISTING_OPTION` (the batch program then compiles with
+    :data:`_HOISTED_OPTIONS`)."""
+    hoisting = HOISTING_OPTION in os.environ.get("XLA_FLAGS", "")
+    return hoisting and _known_jaxlib() and jax.default_backend() == "cpu"
+
+
 def _batch_runner():
     """The compiled batch program: with :data:`_HOISTED_OPTIONS` where XLA:CPU runs with
     :data:`HOISTING_OPTION`."""
-    hoisting = HOISTING_OPTION in os.environ.get("XLA_FLAGS", "")
-    if hoisting and _known_jaxlib() and jax.default_backend() == "cpu":
-        return _run_batch_hoisted
-    return _run_batch
+    return _run_batch_hoisted if _hoisted() else _run_batch
 
 
 RESULT_MEMORY_SHARE = 0.9
@@ -197,16 +201,20 @@ def _point_bytes(loop, flat: dict, x0, t_end: float, settings, save_series: bool
     return nbytes
 
 
-def _check_result_memory(loop, flat: dict, x0, t_end: float, settings, save_series: bool, points: int) -> None:
+def _check_result_memory(loop, flat: dict, x0, t_end: float, settings, save_series: bool, points: int,
+                         point_bytes: int | None = None) -> None:
     """ValueError, before anything runs, when ``points`` results would take more than
-    :data:`RESULT_MEMORY_SHARE` of the physical memory (CPU backend; elsewhere no check)."""
+    :data:`RESULT_MEMORY_SHARE` of the physical memory (CPU backend; elsewhere no check).
+    ``point_bytes``: one point's results where known (else :func:`_point_bytes`)."""
     if jax.default_backend() != "cpu":
         return
     try:
         memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # no such sysconf names on this platform
         return
-    need = _point_bytes(loop, flat, x0, t_end, settings, save_series) * points
+    if point_bytes is None:
+        point_bytes = _point_bytes(loop, flat, x0, t_end, settings, save_series)
+    need = point_bytes * points
     if need > RESULT_MEMORY_SHARE * memory:
         raise ValueError(
             f"sweep: the results of {points} points would take {need / 2**30:.1f} GiB, more than "
@@ -239,9 +247,16 @@ def run_points(
     flat, bs = _equal_batches(flat, n, bs)
     x0 = jnp.asarray(x0, float)
     save = bool(save_series)
-    _check_result_memory(loop, flat, x0, t_end, settings, save, n)
     arrays = _shard(flat, len(next(iter(flat.values()))))
-    res = _gather(_batch_runner()(_as_constants(loop, settings), arrays, x0, float(t_end), settings, save, bs))
+    padded = len(next(iter(arrays.values())))
+    args = (_as_constants(loop, settings), arrays, x0, float(t_end), settings, save, bs)
+    program = _programs.stored(
+        "sweep.batch", _batch_program, args, _HOISTED_OPTIONS if _hoisted() else None,
+        check=lambda nbytes: _check_result_memory(loop, flat, x0, t_end, settings, save, n, nbytes // padded))
+    if program is None:
+        _check_result_memory(loop, flat, x0, t_end, settings, save, n)
+        program = _batch_runner()
+    res = _gather(program(*args))
     if jax.device_count() > 1 and len(next(iter(arrays.values()))) != n:
         # The padding cut off on the host. On the devices, cutting a sharded array is a program
         # with an all-gather into a copy on every device, and XLA:CPU aborts the process when a

@@ -1,0 +1,119 @@
+"""Stored programs (rotorjax._programs): a sweep run from a program stored on disk gives the numbers
+of the traced sweep, without tracing; the key changes with everything the trace depends on."""
+
+import hashlib
+import importlib
+import os
+import pickle
+
+import equinox as eqx
+import jax
+import numpy as np
+import pytest
+
+import rotorjax
+from rotorjax import _programs, scenarios
+
+sweep_mod = importlib.import_module("rotorjax.sweep")
+
+
+@pytest.fixture
+def store(monkeypatch, tmp_path):
+    """Programs stored in ``tmp_path/programs``; returns (folder, list of traces of the batch)."""
+    folder = tmp_path / "programs"
+    monkeypatch.setattr(_programs, "_folder", lambda: str(folder))
+    monkeypatch.setattr(_programs, "_LOADED", {})
+    traces = []
+    original = sweep_mod._batch_program
+
+    def counted(*args):
+        traces.append(1)
+        return original(*args)
+
+    monkeypatch.setattr(sweep_mod, "_batch_program", counted)
+    return folder, traces
+
+
+def _sweep(loop):
+    return rotorjax.sweep(loop, {"omega": [40.0, 60.0], "u": [0.0, 1e-4]}, t_end=0.2,
+                          settings=rotorjax.ETDRK4(dt=5e-4))
+
+
+def test_stored_sweep_equals_the_traced_sweep_without_tracing(store, monkeypatch):
+    """Reference: the same sweep traced by ``eqx.filter_jit`` with no store. Bitwise equal results
+    from the first call (traced and stored) and the second (read from disk, not traced); a damaged
+    file is not read."""
+    folder, traces = store
+    loop = rotorjax.ClosedLoop(scenarios.get("fig6.3").build("thesis").plant)  # PD only: quick to compile
+    first = _sweep(loop)
+    files = os.listdir(folder)
+    assert len(traces) == 1 and len(files) == 1 and files[0].endswith(".rjp")
+    monkeypatch.setattr(_programs, "_LOADED", {})
+    second = _sweep(loop)
+    assert len(traces) == 1  # from disk
+    monkeypatch.setattr(_programs, "_folder", lambda: None)
+    reference = _sweep(loop)
+    assert jax.tree.structure(reference) == jax.tree.structure(second)
+    for result in (first, second):
+        for a, b in zip(jax.tree.leaves(reference), jax.tree.leaves(result)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert np.all(np.isfinite(np.asarray(second.metrics.max_displacement)))
+    path = folder / files[0]
+    assert _programs._read(str(path)) is not None
+    path.write_bytes(path.read_bytes()[:100])
+    assert _programs._read(str(path)) is None
+
+
+def test_result_memory_is_checked_before_a_stored_program_compiles(store, monkeypatch):
+    folder, _ = store
+    monkeypatch.setattr(sweep_mod, "RESULT_MEMORY_SHARE", 1e-15)
+    with pytest.raises(ValueError, match=r"results of 4 points would take"):
+        _sweep(scenarios.get("fig6.3").build("thesis"))
+    assert not folder.exists()
+
+
+def _key(loop, x0=np.zeros(4), t_end=0.2):
+    arrays = {"omega": jax.numpy.asarray([40.0, 50.0])}
+    return _programs.key("test", (sweep_mod._Constants(loop), arrays, jax.numpy.asarray(x0), t_end,
+                                  rotorjax.ETDRK4(dt=5e-4), False, 64))
+
+
+class _UsersPlant(eqx.Module):
+    m: float = 1.0
+
+
+def test_key_follows_what_the_trace_depends_on(monkeypatch):
+    loop = scenarios.get("fig6.3").build("thesis")
+    same = scenarios.get("fig6.3").build("thesis")
+    base = _key(loop)
+    assert base is not None and _key(same) == base
+    assert _key(rotorjax.set_params(loop, {"u": 1e-4})) != base  # a static parameter's value
+    assert _key(loop, x0=np.zeros(5)) != base  # an argument's shape
+    assert _key(loop, t_end=0.4) != base
+    monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", "") + " --xla_cpu_enable_fast_math=false")
+    assert _key(loop) != base
+    monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", "").replace(" --xla_cpu_enable_fast_math=false", ""))
+    assert _key(loop) == base
+    monkeypatch.setattr(_programs, "_SOURCE", ["an edited rotorjax"])
+    assert _key(loop) != base
+
+
+def test_arguments_the_key_cannot_describe_are_not_stored():
+    h = hashlib.sha256()
+    for value in (lambda x: x, _UsersPlant(), object(), {1: 2.0}):
+        with pytest.raises(_programs._Incomplete):
+            _programs._describe(h, (1.0, value), False)
+    scale = 2.0
+
+    def closure(x):
+        return scale * x
+
+    with pytest.raises(_programs._Incomplete):
+        _programs._describe(h, closure, False)
+    assert _programs.key("test", (np.ones(2), _UsersPlant())) is None
+
+
+def test_a_stored_file_with_a_foreign_class_is_not_loaded(tmp_path):
+    path = tmp_path / "x.rjp"
+    path.write_bytes(pickle.dumps({"format": _programs.FORMAT, "exported": b"", "skeleton": os.getcwd}))
+    assert _programs._read(str(path)) is None
