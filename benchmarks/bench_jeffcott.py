@@ -38,9 +38,13 @@ t_batch = median_time(lambda: rotorjax.sweep(base, {"omega": omegas}, t_end=T_EN
 C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
 
 
+n_scipy = 5
+A_SCIPY = {w: np.asarray(rotorjax.JeffcottPlant(omega=w).linearise()[0]) for w in omegas[:n_scipy]}
+"""The plant matrices of the timed scipy runs, formed before the timing (scipy's solve alone is timed)."""
+
+
 def scipy_run(w):
-    p = rotorjax.JeffcottPlant(omega=w)
-    A = np.asarray(p.linearise()[0])
+    A = A_SCIPY[w]
     dG = 5000.0
 
     def rhs(t, s):
@@ -53,8 +57,7 @@ def scipy_run(w):
     return solve_ivp(rhs, (0, T_END), np.r_[0.5e-3, -1.2e-3, 0, 0, np.zeros(10)], rtol=1e-8, atol=1e-12)
 
 
-n_scipy = 5
-t_scipy = median_time(lambda: [scipy_run(w) for w in omegas[:n_scipy]], repeats=1) / n_scipy
+t_scipy = median_time(lambda: [scipy_run(w) for w in omegas[:n_scipy]], repeats=3, warmup=True) / n_scipy
 
 # stability map: rotorjax batched eigvals vs numpy batched and a per-speed numpy loop
 loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant())

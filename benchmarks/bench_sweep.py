@@ -16,7 +16,8 @@ child process as it ran then (without :data:`rotorjax.sweep.LOOP_FLAGS`), and th
 rows over the runs, :mod:`rotorjax._rows`), timed in a child process whose XLA:CPU runs with the
 loop hoisting but without the multi-output fusion option, and the ratios.
 ``--cli``: also the wall time of the ``rotorjax sweep`` command for the Jeffcott grid, with an
-empty compilation cache and again with the one that run left.
+empty cache folder (compilation cache and stored programs, ``ROTORJAX_CACHE_DIR``) and the median
+of three more runs with what the earlier runs left there.
 
 Uses every CPU core as a JAX device with the loop options (:func:`rotorjax.sweep.use_cpu_cores`,
 as ``rotorjax sweep`` does). Prints medians and ratios measured in the same run, the machine,
@@ -155,8 +156,13 @@ t_dfx = median_time(lambda: rotorjax.sweep(jeff, small, t_end=T).metrics, 1) * N
 C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
 
 
+A_SCIPY = {w: np.asarray(rotorjax.JeffcottPlant(omega=w).linearise()[0]) for w in ws[:5]}
+"""The plant matrices of the timed scipy runs, formed before the timing (the baseline's time is
+scipy's solve alone, not JAX's linearisation: 38 ms of a 270 ms run, 2026-12-23)."""
+
+
 def scipy_run(w, dG):
-    A = np.asarray(rotorjax.JeffcottPlant(omega=w).linearise()[0])
+    A = A_SCIPY[w]
 
     def rhs(t, s):
         q, Gp = s[:4], s[4:8].reshape(2, 2)
@@ -168,7 +174,9 @@ def scipy_run(w, dG):
     return solve_ivp(rhs, (0, T), np.r_[0.5e-3, -1.2e-3, 0, 0, np.zeros(4)], rtol=1e-8, atol=1e-12)
 
 
-t_scipy = median_time(lambda: [scipy_run(w, 5000.0) for w in ws[:5]], 1) / 5
+# median of 3 x 5 runs after one untimed run: a single timing that starts cold took 0.89 s/run
+# against 0.27 s/run after it (JAX's compilation of the linearisation, 2026-12-23)
+t_scipy = median_time(lambda: [scipy_run(w, 5000.0) for w in ws[:5]], 3, warmup=True) / 5
 T_LIST = 0.5
 t_listing = median_time(lambda: [listing_run(w, T_LIST) for w in ws[:2]], 1) / 2 * (T / T_LIST)
 shaft = cases()["shaft"]
@@ -182,7 +190,7 @@ if "--cli" in sys.argv:
         env = {**{k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "ROTORJAX_NO_CACHE")},
                "ROTORJAX_CACHE_DIR": cache}
         cli = []
-        for _ in range(2):
+        for _ in range(4):  # an empty cache, then three runs with what the earlier ones left
             t = time.perf_counter()
             done = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=1800)
             cli.append(time.perf_counter() - t)
@@ -215,12 +223,14 @@ print(f"Jeffcott fig6.3 ADR, {T} s runs, omega x dG = {N_SIDE} x {N_SIDE} = {N}:
 line("jeffcott", "jeffcott", N)
 t_etd = new["jeffcott"][1]
 print(f"  diffrax Tsit5 sweep          {t_dfx:8.2f} s  (extrapolated from {len(small['omega'])} runs)")
-print(f"  scipy solve_ivp loop         {t_scipy * N:8.1f} s  ({t_scipy * 1e3:.0f} ms/run, 5 runs)")
+print(f"  scipy solve_ivp loop         {t_scipy * N:8.1f} s  ({t_scipy * 1e3:.0f} ms/run, median of 3 x 5 warm runs)")
 print(f"  ratio scipy / ETDRK4         {t_scipy * N / t_etd:8.1f} x")
 print(f"  listings' scheme (scipy)     {t_listing * N:8.1f} s  ({t_listing:.2f} s/run, from 2 runs of {T_LIST} s)")
 print(f"  ratio listing / ETDRK4       {t_listing * N / t_etd:8.1f} x")
 if cli is not None:
-    print(f"  rotorjax sweep command       {cli[0]:8.2f} s  (empty compilation cache), {cli[1]:.2f} s (warm)")
+    warm = ", ".join(f"{t:.2f}" for t in cli[1:])
+    print(f"  rotorjax sweep command       {cli[0]:8.2f} s  (empty cache), {np.median(cli[1:]):.2f} s "
+          f"(median warm: {warm} s)")
 print(f"Flexible hub fig6.14 (thesis_code, observer-based ADR, 8 states), N = {NH}:")
 line("hub", "hub", NH)
 print(f"Flexible shaft fig6.24 (fe, nd = 3, 20 states), N = {N3}:")
