@@ -258,7 +258,8 @@ def stored(name: str, fn, args: tuple, compiler_options: dict | None = None, che
 
     Parameters
     ----------
-    name : the program's name (part of the key).
+    name : the program's name, which must identify ``fn`` (the key holds the name, not the
+        function; the function's code is in the source digest).
     fn : the function; its outputs a pytree of arrays.
     args : its arguments (see :func:`key` for what may be among them).
     compiler_options : XLA compile options of the call (as ``jax.jit``'s).

@@ -117,3 +117,26 @@ def test_a_stored_file_with_a_foreign_class_is_not_loaded(tmp_path):
     path = tmp_path / "x.rjp"
     path.write_bytes(pickle.dumps({"format": _programs.FORMAT, "exported": b"", "skeleton": os.getcwd}))
     assert _programs._read(str(path)) is None
+
+
+def test_a_program_with_array_arguments_is_read_back(store, monkeypatch, tmp_path):
+    """Reference: the function called directly. Array arguments are traced (keyed by shape), the
+    plant's floats static."""
+    folder, _ = store
+    plant = rotorjax.JeffcottPlant(omega=40.0)
+    x = jax.numpy.asarray([1e-4, -2e-4, 3e-3, 1e-3])
+
+    def fn(plant, x):
+        return {"d": plant.displacements(x) * plant.m, "v": x[2:] ** 2}
+
+    first = _programs.stored("test.displacements", fn, (plant, x))(plant, x)
+    monkeypatch.setattr(_programs, "_LOADED", {})
+    program = _programs.stored("test.displacements", fn, (plant, 2 * x))
+    assert len(os.listdir(folder)) == 1  # the same key: x's shape, not its values
+    second = program(plant, 2 * x)
+    direct = fn(plant, 2 * x)
+    np.testing.assert_array_equal(np.asarray(first["d"]), np.asarray(fn(plant, x)["d"]))
+    for k in direct:
+        np.testing.assert_array_equal(np.asarray(second[k]), np.asarray(direct[k]))
+    assert _programs.key("test.displacements", (rotorjax.JeffcottPlant(omega=41.0), x)) != \
+        _programs.key("test.displacements", (plant, x))

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _programs
 from ..loop import ClosedLoop
 from ..metrics import STATUS_NAMES, Metrics
 from ..simulate import SolverSettings, simulate
@@ -66,9 +67,19 @@ def _structure_key(job: _Job):
     return (treedef, tuple((np.shape(a), np.asarray(a).dtype.str) for a in leaves), job.t_end)
 
 
-@eqx.filter_jit
-def _batch(loops, x0s, t_end, settings):
+def _batch_program(loops, x0s, t_end, settings):
     return jax.vmap(lambda lp, x: settings.run(lp, x, t_end, True))(loops, x0s)
+
+
+_batch_traced = eqx.filter_jit(_batch_program)
+
+
+def _batch(loops, x0s, t_end, settings):
+    """The group's runs: the program stored by an earlier study where the cache is on
+    (:func:`rotorjax._programs.stored`), else traced."""
+    args = (loops, x0s, t_end, settings)
+    program = _programs.stored("reproduce.batch", _batch_program, args)
+    return (_batch_traced if program is None else program)(*args)
 
 
 def _run_group_batched(jobs, settings) -> list[_Outcome]:
