@@ -39,25 +39,38 @@ def _sweep(loop):
                           settings=rotorjax.ETDRK4(dt=5e-4))
 
 
+class _Stored(Exception):
+    pass
+
+
 def test_stored_sweep_equals_the_traced_sweep_without_tracing(store, monkeypatch):
-    """Reference: the same sweep traced by ``eqx.filter_jit`` with no store. Bitwise equal results
-    from the first call (traced and stored) and the second (read from disk, not traced); a damaged
+    """Reference: the same sweep traced by ``eqx.filter_jit`` with no store. A first sweep traces
+    and stores its program (stopped before it compiles, to keep the test short); the second reads
+    it from disk without tracing, and its results are bitwise those of the reference. A damaged
     file is not read."""
     folder, traces = store
     loop = rotorjax.ClosedLoop(scenarios.get("fig6.3").build("thesis").plant)  # PD only: quick to compile
-    first = _sweep(loop)
+    real = _programs.stored
+
+    def store_only(*args, **kwargs):
+        real(*args, **kwargs)
+        raise _Stored
+
+    monkeypatch.setattr(_programs, "stored", store_only)
+    with pytest.raises(_Stored):
+        _sweep(loop)
+    monkeypatch.setattr(_programs, "stored", real)
     files = os.listdir(folder)
     assert len(traces) == 1 and len(files) == 1 and files[0].endswith(".rjp")
     monkeypatch.setattr(_programs, "_LOADED", {})
-    second = _sweep(loop)
+    stored = _sweep(loop)
     assert len(traces) == 1  # from disk
     monkeypatch.setattr(_programs, "_folder", lambda: None)
     reference = _sweep(loop)
-    assert jax.tree.structure(reference) == jax.tree.structure(second)
-    for result in (first, second):
-        for a, b in zip(jax.tree.leaves(reference), jax.tree.leaves(result)):
-            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    assert np.all(np.isfinite(np.asarray(second.metrics.max_displacement)))
+    assert jax.tree.structure(reference) == jax.tree.structure(stored)
+    for a, b in zip(jax.tree.leaves(reference), jax.tree.leaves(stored)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert np.all(np.isfinite(np.asarray(stored.metrics.max_displacement)))
     path = folder / files[0]
     assert _programs._read(str(path)) is not None
     path.write_bytes(path.read_bytes()[:100])
