@@ -57,7 +57,7 @@ def scipy_run(w):
     return solve_ivp(rhs, (0, T_END), np.r_[0.5e-3, -1.2e-3, 0, 0, np.zeros(10)], rtol=1e-8, atol=1e-12)
 
 
-t_scipy = median_time(lambda: [scipy_run(w) for w in omegas[:n_scipy]], repeats=3, warmup=True) / n_scipy
+t_scipy = _timing.median_time(lambda: [scipy_run(w) for w in omegas[:n_scipy]], 3, warmup=True) / n_scipy
 
 # stability map: rotorjax batched eigvals vs numpy batched and a per-speed numpy loop
 loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant())
