@@ -3,7 +3,8 @@ tracing.
 
 JAX's persistent compilation cache (:func:`rotorjax._config.use_compilation_cache`) reuses the
 compiled program of an earlier process, but every process still traces the program first, to
-find the cache's key: about 2 s of a 10,000-run Jeffcott sweep of 4-5 s (2-core CPU). Here a
+find the cache's key: about 3 s of the 9.5-10.6 s that ``rotorjax sweep`` took for 10,000 Jeffcott
+runs with a warm cache (2-core CPU, 2026-12-23; docs/benchmarks.md). Here a
 traced program is stored as JAX's serialized :class:`jax.export.Exported` (StableHLO, with its
 input and output shapes and shardings) in ``<cache_dir>/programs/<key>.rjp``, and a later process
 with the same key calls it without tracing; its compilation is then found in the compilation
@@ -27,6 +28,9 @@ user's own plant class, a closure or a lambda in the arguments makes :func:`stor
 ``None``, and the caller traces as usual. Programs are stored only where rotorjax's compilation
 cache is on (:func:`rotorjax._config.use_compilation_cache`: the command line; a library call
 writes nothing unless its caller turned it on), and not in a multi-process job.
+
+A program that JAX cannot export (one with host callbacks, as diffrax's checks of its save times
+are) is run from its trace in this process and not stored.
 
 A stored file holds the serialized program and its output structure (a pickle of the output
 pytree with integer leaves, read back by an unpickler that accepts rotorjax's classes only). A
@@ -283,7 +287,10 @@ def stored(name: str, fn, args: tuple, compiler_options: dict | None = None, che
         if check is not None:
             check(program.out_bytes)
         return program
-    from jax import export
+    try:
+        from jax import export
+    except ImportError:  # a JAX without jax.export: traced as usual
+        return None
 
     options = None if not compiler_options else dict(compiler_options)
     path = os.path.join(folder, f"{digest}.rjp")
@@ -300,6 +307,8 @@ def stored(name: str, fn, args: tuple, compiler_options: dict | None = None, che
             return values
 
         jitted = jax.jit(flat, compiler_options=options)
+        if not hasattr(jitted, "trace"):  # a JAX without ahead-of-time tracing
+            return None
         traced = jitted.trace(*leaves)
         out_bytes = _nbytes(jax.tree.leaves(traced.out_info))
         if check is not None:
