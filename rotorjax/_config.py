@@ -8,7 +8,8 @@ Importing :mod:`rotorjax` switches on ``jax_enable_x64``; set the environment va
 :func:`use_compilation_cache` (called by the command line) turns on JAX's persistent
 compilation cache in ``$ROTORJAX_CACHE_DIR`` (default ``~/.cache/rotorjax/jax``), so a
 repeated command reuses the compiled programs of the last one; ``ROTORJAX_NO_CACHE=1``
-turns it off.
+turns it off. :func:`checks_without_callbacks` (also called by the command line) makes those
+programs cacheable where equinox's checks would have put a host callback in them.
 
 This module does not import JAX (``rotorjax --help`` and ``rotorjax params`` run without it):
 where JAX is not imported yet, an option is set through the environment variable JAX reads
@@ -58,6 +59,21 @@ def use_compilation_cache() -> str | None:
     _set_jax_option("jax_compilation_cache_dir", path)
     _set_jax_option("jax_persistent_cache_min_compile_time_secs", 0.5)
     return path
+
+
+def checks_without_callbacks() -> None:
+    """Equinox's runtime checks (``eqx.error_if``) return NaN where they fail instead of raising
+    through a host callback (``EQX_ON_ERROR=nan``), unless ``EQX_ON_ERROR`` is set already; only
+    before equinox is imported (the command line calls it first).
+
+    Why: diffrax checks its save times with such a callback, and JAX neither caches a program
+    holding a host callback on disk nor exports it, so every adaptive ``simulate`` was compiled
+    anew in each process (about 5 s for the Jeffcott loop). rotorjax forms the save times itself
+    (``linspace(0, t_end)``), so those checks cannot fail; a check that did fail elsewhere gives
+    NaN, which a run reports as ``nonfinite`` (undetermined), never as a verdict.
+    """
+    if "equinox" not in sys.modules:
+        os.environ.setdefault("EQX_ON_ERROR", "nan")
 
 
 enable_x64()

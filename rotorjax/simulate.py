@@ -41,6 +41,7 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
+from . import _programs
 from ._solution import AbstractIntegrator, Solution, no_value
 from ._validate import check_finite, check_positive
 from .loop import ClosedLoop
@@ -147,6 +148,28 @@ def simulate(
     if x0 is None:
         x0 = default_initial_state(loop.plant)
     return settings.run(loop, x0, t_end, True)
+
+
+_SIMULATE = jax.jit(simulate, static_argnums=(2, 3))
+
+
+def _traced_numbers(tree):
+    """``tree`` with its Python numbers as JAX scalars (as ``jax.jit`` traces them)."""
+    return jax.tree.map(lambda v: jnp.asarray(v) if isinstance(v, (bool, int, float)) else v, tree)
+
+
+def simulate_compiled(loop: ClosedLoop, x0, t_end: float, settings: AbstractIntegrator) -> Solution:
+    """:func:`simulate` as one compiled program (``jax.jit``; ``t_end`` and ``settings`` static,
+    the loop's numbers and ``x0`` (n_states,) traced), from the program stored by an earlier
+    process where the compilation cache is on (:func:`rotorjax._programs.stored`: the command
+    line), so that a repeated run is neither traced nor compiled again. The numbers are those of
+    ``jax.jit(simulate)``."""
+    x0 = jnp.asarray(x0, float)
+    args = (_traced_numbers(loop), x0, float(t_end), settings)
+    program = _programs.stored("simulate", simulate, args)
+    if program is None:
+        return _SIMULATE(loop, x0, float(t_end), settings)
+    return program(*args)
 
 
 def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float) -> Solution:

@@ -12,3 +12,16 @@ def test_cache_dir_from_environment(monkeypatch, tmp_path):
     assert _config.cache_dir() == str(tmp_path / "rotorjax" / "jax")
     monkeypatch.setenv("ROTORJAX_NO_CACHE", "1")
     assert _config.cache_dir() is None and _config.use_compilation_cache() is None
+
+
+def test_checks_without_callbacks_leaves_a_mode_given_and_an_imported_equinox(monkeypatch):
+    """``EQX_ON_ERROR=nan`` only where neither the user nor an earlier import decided it (the
+    subprocess test in tests/test_programs.py checks the effect on a program)."""
+    import os
+
+    monkeypatch.setenv("EQX_ON_ERROR", "raise")
+    _config.checks_without_callbacks()
+    assert os.environ["EQX_ON_ERROR"] == "raise"
+    monkeypatch.delenv("EQX_ON_ERROR")
+    _config.checks_without_callbacks()  # equinox is imported in this process: too late to change
+    assert "EQX_ON_ERROR" not in os.environ

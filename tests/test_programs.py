@@ -153,3 +153,58 @@ def test_a_program_with_array_arguments_is_read_back(store, monkeypatch, tmp_pat
         np.testing.assert_array_equal(np.asarray(second[k]), np.asarray(direct[k]))
     assert _programs.key("test.displacements", (rotorjax.JeffcottPlant(omega=41.0), x)) != \
         _programs.key("test.displacements", (plant, x))
+
+
+def test_stored_simulate_equals_jax_jit_of_simulate(store, monkeypatch):
+    """Reference: ``jax.jit(simulate)`` (the loop's numbers traced, as the stored program traces
+    them); a second call reads the stored program from disk."""
+    from rotorjax.simulate import _SIMULATE, simulate_compiled
+
+    folder, _ = store
+    loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant(omega=40.0))
+    x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
+    settings = rotorjax.ETDRK4(dt=5e-4, allow_short=True)
+    real = _programs.stored
+
+    def store_only(*args, **kwargs):
+        real(*args, **kwargs)
+        raise _Stored
+
+    monkeypatch.setattr(_programs, "stored", store_only)
+    with pytest.raises(_Stored):
+        simulate_compiled(loop, x0, 0.2, settings)
+    monkeypatch.setattr(_programs, "stored", real)
+    monkeypatch.setattr(_programs, "_LOADED", {})
+    stored = simulate_compiled(rotorjax.set_params(loop, {"omega": 45.0}), x0, 0.2, settings)
+    assert len(os.listdir(folder)) == 1  # omega traced: one program for both speeds
+    reference = _SIMULATE(rotorjax.set_params(loop, {"omega": 45.0}), jax.numpy.asarray(x0), 0.2, settings)
+    for a, b in zip(jax.tree.leaves(reference), jax.tree.leaves(stored)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_diffrax_programs_hold_host_callbacks_unless_checks_give_nan(tmp_path):
+    """Reference: jax.export, which refuses host callbacks. In this process (equinox's default
+    ``EQX_ON_ERROR=raise``) the adaptive run's program holds diffrax's callbacks; in a process
+    that the command line's :func:`rotorjax._config.checks_without_callbacks` set up, it exports."""
+    import subprocess
+    import sys
+
+    from jax import export
+
+    from rotorjax.simulate import _SIMULATE
+
+    loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant(omega=40.0))
+    x0 = jax.numpy.asarray([5e-4, -1.2e-3, 0.0, 0.0])
+    settings = rotorjax.SolverSettings(allow_short=True)
+    with pytest.raises(Exception, match="host_callbacks"):
+        export.export(_SIMULATE)(loop, x0, 0.2, settings)
+    code = ("from rotorjax import _config; _config.checks_without_callbacks()\n"
+            "import jax, rotorjax; from jax import export; from rotorjax.simulate import _SIMULATE\n"
+            "loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant(omega=40.0))\n"
+            "x0 = jax.numpy.asarray([5e-4, -1.2e-3, 0.0, 0.0])\n"
+            "done = export.export(_SIMULATE)(loop, x0, 0.2, rotorjax.SolverSettings(allow_short=True))\n"
+            "import os; print(os.environ['EQX_ON_ERROR'], len(done.out_avals) > 0)")
+    env = {k: v for k, v in os.environ.items() if k != "EQX_ON_ERROR"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split() == ["nan", "True"]

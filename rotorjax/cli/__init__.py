@@ -19,7 +19,7 @@ import time
 from . import (_campbell, _modes, _params, _reproduce, _scenarios, _sensitivity, _simulate, _spr, _stability,
                _sweep, _tune)
 from .. import __version__
-from .._config import use_compilation_cache
+from .._config import checks_without_callbacks, use_compilation_cache
 from ._output import check_output_file, error, notice
 from ._parsing import _Parser, parse_range, parse_sets
 
@@ -69,6 +69,7 @@ def main(argv=None) -> int:
         if getattr(args, "save_system", None) is not None:
             check_output_file(args.save_system, "--save-system", ".toml")
         use_compilation_cache()
+        checks_without_callbacks()
         started = time.time()
         code = args.func(args)
         plot = getattr(args, "plot", None)

@@ -37,9 +37,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     """Simulate the loop, print its metrics (and the thesis' verdict for a scenario); ``--plot`` a PNG."""
-    import jax
-
-    from ..simulate import SolverSettings, simulate
+    from ..simulate import SolverSettings, simulate_compiled
     from ..tuning import set_tunable
 
     spec, scenario, loop, ctrl_info, system = build_loop(args)
@@ -52,7 +50,7 @@ def run(args) -> int:
     settings = sampled_settings(args, not args.no_stop, args.allow_short)
     if settings is None:
         settings = SolverSettings(stop_at_clearance=not args.no_stop, allow_short=args.allow_short)
-    result = jax.jit(simulate, static_argnums=(2, 3))(loop, x0, float(t_end), settings)
+    result = simulate_compiled(loop, x0, float(t_end), settings)
     metrics = result.metrics.as_dict()
     if not bool(result.success) and metrics["status"] not in ("max_steps", "nonfinite"):
         raise ValueError("the adaptive solver did not finish; try a shorter --t-end")

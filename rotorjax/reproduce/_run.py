@@ -14,7 +14,7 @@ import numpy as np
 from .. import _programs
 from ..loop import ClosedLoop
 from ..metrics import STATUS_NAMES, Metrics
-from ..simulate import SolverSettings, simulate
+from ..simulate import SolverSettings, simulate_compiled
 from ._select import _all_names
 
 
@@ -98,14 +98,13 @@ def _run_group_batched(jobs, settings) -> list[_Outcome]:
     return out
 
 
-_SIM = jax.jit(simulate, static_argnums=(2, 3))
 
 
 def _run_group_each(jobs, settings, solver: str | None = None) -> list[_Outcome]:
     """The jobs one jitted run at a time (adaptive integrators); ``solver``: the rows' note."""
     out = []
     for j in jobs:
-        r = _SIM(j.loop, jnp.asarray(j.x0, dtype=float), float(j.t_end), settings)
+        r = simulate_compiled(j.loop, jnp.asarray(j.x0, dtype=float), float(j.t_end), settings)
         metrics = jax.tree.map(np.asarray, r.metrics)
         out.append(_Outcome(metrics, _metrics_dict(metrics), np.asarray(r.ts), np.asarray(r.displacements),
                             np.asarray(r.valid), j.loop.plant.displacement_labels, bool(r.stopped), solver))
