@@ -14,6 +14,10 @@ import rotorjax  # noqa: E402
 # (rotorjax.cli.main, whose sweep calls use_cpu_cores before JAX starts) then cannot change the
 # XLA flags of the worker's later tests. CLI subprocesses still start with the CLI's flags.
 jax.devices()
+# equinox is imported before any test, too: a test that calls the CLI in this process
+# (rotorjax.cli.main sets EQX_ON_ERROR=nan where equinox is not imported yet) then cannot change
+# the mode of equinox's checks for the worker's later tests.
+import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
     "tests/test_etd.py::test_batched_step_suggestion_equals_the_single_runs",

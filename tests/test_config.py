@@ -23,5 +23,7 @@ def test_checks_without_callbacks_leaves_a_mode_given_and_an_imported_equinox(mo
     _config.checks_without_callbacks()
     assert os.environ["EQX_ON_ERROR"] == "raise"
     monkeypatch.delenv("EQX_ON_ERROR")
-    _config.checks_without_callbacks()  # equinox is imported in this process: too late to change
+    import equinox  # noqa: F401 - imported (tests/conftest.py imports it first anyway)
+
+    _config.checks_without_callbacks()  # too late to change equinox's mode: nothing set
     assert "EQX_ON_ERROR" not in os.environ
