@@ -83,6 +83,7 @@ LONG_CHECKS = (
     "tests/test_flexshaft.py::test_cli_simulate_fig630_plot",
     "tests/test_flexhub.py::test_verdict[fig6.19-thesis]",
     "tests/test_flexshaft.py::test_verdict[fig6.24-fe]",
+    "tests/test_flexshaft.py::test_verdict[fig6.24-listing]",
     "tests/test_tuning.py::test_touchdown_term_time_and_gradient",
     "tests/test_adr.py::test_grad_final_amplitude_wrt_dG_vs_central_difference",
     "tests/test_cli.py::test_simulate_options",
