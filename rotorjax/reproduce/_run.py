@@ -98,8 +98,6 @@ def _run_group_batched(jobs, settings) -> list[_Outcome]:
     return out
 
 
-
-
 def _run_group_each(jobs, settings, solver: str | None = None) -> list[_Outcome]:
     """The jobs one jitted run at a time (adaptive integrators); ``solver``: the rows' note."""
     out = []
