@@ -43,13 +43,9 @@ class _Stored(Exception):
     pass
 
 
-def test_stored_sweep_equals_the_traced_sweep_without_tracing(store, monkeypatch):
-    """Reference: the same sweep traced by ``eqx.filter_jit`` with no store. A first sweep traces
-    and stores its program (stopped before it compiles, to keep the test short); the second reads
-    it from disk without tracing, and its results are bitwise those of the reference. A damaged
-    file is not read."""
-    folder, traces = store
-    loop = rotorjax.ClosedLoop(scenarios.get("fig6.3").build("thesis").plant)  # PD only: quick to compile
+def _store_without_running(monkeypatch, call):
+    """``call()`` up to the point where its program is traced and stored: stopped there, before it
+    compiles (a compilation less per test)."""
     real = _programs.stored
 
     def store_only(*args, **kwargs):
@@ -58,8 +54,18 @@ def test_stored_sweep_equals_the_traced_sweep_without_tracing(store, monkeypatch
 
     monkeypatch.setattr(_programs, "stored", store_only)
     with pytest.raises(_Stored):
-        _sweep(loop)
+        call()
     monkeypatch.setattr(_programs, "stored", real)
+
+
+def test_stored_sweep_equals_the_traced_sweep_without_tracing(store, monkeypatch):
+    """Reference: the same sweep traced by ``eqx.filter_jit`` with no store. A first sweep traces
+    and stores its program (stopped before it compiles, to keep the test short); the second reads
+    it from disk without tracing, and its results are bitwise those of the reference. A damaged
+    file is not read."""
+    folder, traces = store
+    loop = rotorjax.ClosedLoop(scenarios.get("fig6.3").build("thesis").plant)  # PD only: quick to compile
+    _store_without_running(monkeypatch, lambda: _sweep(loop))
     files = os.listdir(folder)
     assert len(traces) == 1 and len(files) == 1 and files[0].endswith(".rjp")
     monkeypatch.setattr(_programs, "_LOADED", {})
@@ -164,16 +170,7 @@ def test_stored_simulate_equals_jax_jit_of_simulate(store, monkeypatch):
     loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant(omega=40.0))
     x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
     settings = rotorjax.ETDRK4(dt=5e-4, allow_short=True)
-    real = _programs.stored
-
-    def store_only(*args, **kwargs):
-        real(*args, **kwargs)
-        raise _Stored
-
-    monkeypatch.setattr(_programs, "stored", store_only)
-    with pytest.raises(_Stored):
-        simulate_compiled(loop, x0, 0.2, settings)
-    monkeypatch.setattr(_programs, "stored", real)
+    _store_without_running(monkeypatch, lambda: simulate_compiled(loop, x0, 0.2, settings))
     monkeypatch.setattr(_programs, "_LOADED", {})
     stored = simulate_compiled(rotorjax.set_params(loop, {"omega": 45.0}), x0, 0.2, settings)
     assert len(os.listdir(folder)) == 1  # omega traced: one program for both speeds
