@@ -430,6 +430,8 @@ def _numpy_eqn(eqn, ins):
     """The outputs of ``eqn`` on known numpy operands computed by numpy (no XLA compilation of a
     one-off program, as JAX's eager evaluation would need), or None for a primitive not here."""
     name, p = eqn.primitive.name, eqn.params
+    if not eqn.outvars:  # an effect (a host callback): nothing to compute
+        return None
     aval = eqn.outvars[0].aval
     dtype = getattr(aval, "dtype", None)
     with np.errstate(all="ignore"):
@@ -632,15 +634,44 @@ def _tracer(a) -> bool:
     return isinstance(a, jax.core.Tracer)
 
 
-def scan(body, init, xs, length: int):
+def _skipped(f, carry, xs, length: int):
+    """``(carry, ys)`` of a scan of ``f`` whose carry is a fixed point: ``carry`` itself, and the
+    ``y`` of one evaluation of ``f`` (at the first ``x``) for each of the ``length`` steps."""
+    x0 = jax.tree.map(lambda a: a[0], xs)
+    _, y = f(carry, x0)
+    return carry, jax.tree.map(lambda a: jnp.broadcast_to(a, (length,) + jnp.shape(a)), y)
+
+
+def _vmapped(fn, size, batched, args, all_idle):
+    """``jax.vmap(fn)`` over the batched ``args`` (``batched`` their flags), every output
+    batched; with ``all_idle`` (a bool), a branch that skips the scan (:func:`_skipped`, through
+    ``fn``'s own body: ``fn`` is ``(consts, init, xs) -> lax.scan(...)``)."""
+    axes = tuple(jax.tree.map(lambda b: 0 if b else None, batched))
+
+    def run(args, skip=False):
+        return jax.vmap(lambda *z: fn(*z, skip=skip), in_axes=axes, axis_size=size)(*args)
+
+    if all_idle is None:
+        return run(args)
+    return jax.lax.cond(all_idle, lambda a: run(a, skip=True), run, args)
+
+
+def scan(body, init, xs, length: int, idle=None):
     """``jax.lax.scan(body, init, xs, length=length)`` of one run; as rows under ``jax.vmap``
     where :func:`enabled` (module docstring).
 
     ``body(carry, x) -> (carry, y)`` as for ``lax.scan`` (it may close over per-run values);
     ``init``, ``xs`` pytrees of arrays (``xs`` with a leading axis ``length``). Returns
     ``(carry, ys)`` as ``lax.scan`` does, with the same values up to rounding.
+
+    ``idle(carry) -> bool[]`` (optional) marks a run the loop has finished with: for such a
+    carry, ``body(carry, x)`` must return ``carry`` itself and a ``y`` that does not depend on
+    ``x`` (a run frozen at the clearance). Where every run of a batch (every run, outside
+    ``vmap``) is idle at the start, the scan is skipped: the carry is returned as it is and ``y``
+    of one evaluation of ``body`` stands for every step. Nothing changes in the numbers (the
+    ``y`` is the body's own); a batch whose runs all stopped early costs one step per scan.
     """
-    if _PLAIN or not enabled():
+    if _PLAIN or (idle is None and not enabled()):
         return jax.lax.scan(body, init, xs, length=length)
     init_leaves, init_tree = jax.tree.flatten(init)
     xs_leaves, xs_tree = jax.tree.flatten(xs)
@@ -672,23 +703,44 @@ def scan(body, init, xs, length: int):
             out[i] = known[i] if i in known else next(it)
         return out
 
-    def plain(consts, init_dyn, xs_leaves):
+    def plain_f(consts):
         consts_full = merged(known_c, consts, len(all_consts))
-        init_full = merged(known_i, init_dyn, nc)
 
         def f(c, x):
             out = jax.core.eval_jaxpr(jaxpr, consts_full, *c, *x)
             return list(out[:nc]), list(out[nc:])
 
-        return jax.lax.scan(f, list(init_full), list(xs_leaves), length=length)
+        return f
+
+    def plain_all(consts, init_dyn, xs_leaves, skip=False):
+        f, init_full = plain_f(consts), merged(known_i, init_dyn, nc)
+        if skip:
+            return _skipped(f, init_full, list(xs_leaves), length)
+        return jax.lax.scan(f, init_full, list(xs_leaves), length=length)
+
+    def plain(consts, init_dyn, xs_leaves):  # one run: a real branch on its own idle flag
+        if idle is None:
+            return plain_all(consts, init_dyn, xs_leaves)
+        init_full = merged(known_i, init_dyn, nc)
+        return jax.lax.cond(idle_flag(init_full), lambda a: plain_all(*a, skip=True), lambda a: plain_all(*a),
+                            (consts, init_dyn, xs_leaves))
+
+    def idle_flag(init_full, batched=None, size=None):
+        """Whether the run (``batched`` None) or every run of the batch is idle."""
+        def one(*leaves):
+            return jnp.asarray(idle(init_tree.unflatten(leaves)), dtype=bool)
+
+        if batched is None:
+            return one(*init_full)
+        axes = tuple(0 if b else None for b in batched)
+        return jnp.all(jax.vmap(one, in_axes=axes, axis_size=size)(*init_full))
 
     consts = [all_consts[i] for i in dyn_c]
     init_dyn = [init_leaves[i] for i in dyn_i]
     fixed_leaves = _fixed_carries(jaxpr, [known_c.get(i) for i in range(len(all_consts))],
                                   [known_i.get(i) for i in range(nc)], len(xs_leaves))
-    if _element_ops(jaxpr) > MAX_ELEMENT_OPS:  # the body as traced above, not traced again
-        carry, ys = plain(consts, init_dyn, xs_leaves)
-        return init_tree.unflatten(carry), y_tree[0].unflatten(ys)
+    # rows where enabled, unless the step is too large (the body as traced above, not traced again)
+    as_vmap = not enabled() or _element_ops(jaxpr) > MAX_ELEMENT_OPS
 
     def as_rows(size, batched, consts, init_dyn, xs_leaves):
         interp = _Interpreter(size)
@@ -745,7 +797,12 @@ def scan(body, init, xs, length: int):
             return ([interp.full(c1[i], dtypes[i]) for i in live],
                     [[interp.full(r, av.dtype) for r in rows] for rows, av in zip(ys, y_avals)])
 
-        c_live, ys_rows = jax.lax.scan(f, [interp.full(flat_init[i], dtypes[i]) for i in live], xs_in, length=length)
+        c0 = [interp.full(flat_init[i], dtypes[i]) for i in live]
+        if idle is None:
+            c_live, ys_rows = jax.lax.scan(f, c0, xs_in, length=length)
+        else:
+            c_live, ys_rows = jax.lax.cond(idle_flag(init_full, init_b, size), lambda c: _skipped(f, c, xs_in, length),
+                                           lambda c: jax.lax.scan(f, c, xs_in, length=length), c0)
         c_rows = list(flat_init)
         for i, r in zip(live, c_live):
             c_rows[i] = r
@@ -770,10 +827,14 @@ def scan(body, init, xs, length: int):
     @minor.def_vmap
     def _rule(size, batched, consts, init_dyn, xs_leaves):
         try:
+            if as_vmap:
+                raise _NoRule("too many element operations")
             out = as_rows(size, batched, consts, init_dyn, xs_leaves)
         except _NoRule:  # e.g. a linear solve in the step: the whole batch under vmap
-            axes = jax.tree.map(lambda b: 0 if b else None, batched)
-            out = jax.vmap(plain, in_axes=tuple(axes), axis_size=size)(consts, init_dyn, xs_leaves)
+            out = _vmapped(plain_all, size, batched, (consts, init_dyn, xs_leaves),
+                           None if idle is None else idle_flag(merged(known_i, init_dyn, nc),
+                                                               merged({i: False for i in known_i}, batched[1], nc),
+                                                               size))
         return out, jax.tree.map(lambda _: True, out)
 
     @jax.custom_jvp

@@ -444,10 +444,12 @@ def _nice_step(limit):
     return jnp.max(jnp.where(cand <= limit, cand, cand[0]))
 
 
-def _bin_scan(body, init, xs, length: int):
+def _bin_scan(body, init, xs, length: int, idle=None):
     """The scan over one metrics bin's steps: :func:`rotorjax._rows.scan` (``jax.lax.scan``, with
-    a batch of runs evaluated as rows over the runs where XLA:CPU's multi-output fusion is on)."""
-    return _rows.scan(body, init, xs, length=length)
+    a batch of runs evaluated as rows over the runs where XLA:CPU's multi-output fusion is on,
+    and skipped for a batch whose runs are all ``idle``: stopped at the clearance, refused by
+    the step guard or no longer finite)."""
+    return _rows.scan(body, init, xs, length=length, idle=idle)
 
 
 def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool = False, *,
@@ -561,8 +563,12 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     touched0 = (plant.touchdown_penetration(x) > 0) if touchdown else false
     carry0 = (start[0], x, c, out0, start[1], false, false, false, start[2], touched0)
 
+    def frozen(cr):  # a run that advance() holds as it is (active False): the bin changes nothing
+        stopped, refused, bad = cr[5:8]
+        return stopped | refused | bad
+
     def steps(cr, base):
-        return _bin_scan(lambda cc, turn: advance(cc, turn, base), cr, turns, spb)
+        return _bin_scan(lambda cc, turn: advance(cc, turn, base), cr, turns, spb, idle=frozen)
 
     if checkpoint:
         steps = jax.checkpoint(steps)

@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -250,3 +251,98 @@ def test_use_cpu_cores_sets_the_fusion_option_with_its_pass_off():
     user = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     flags = user.stdout.strip().splitlines()[-1]
     assert _rows.MULTI_OUTPUT_OPTION not in flags and "xla_cpu_small_while_loop_byte_threshold" in flags
+
+
+def _stopping_body(counter=None):
+    """A run that doubles ``v`` until ``|v|`` passes 1, then holds: a fixed point from then on
+    (the contract of ``idle``); ``counter``: a host callback counting the body's evaluations."""
+
+    def body(carry, x):
+        v, k, done = carry
+        if counter is not None:
+            jax.debug.callback(counter, ordered=False)
+        grow = ~done
+        v1 = jnp.where(grow, 2.0 * v + 1e-9 * x, v)
+        done1 = done | (jnp.abs(v1) > 1.0)
+        return (v1, jnp.where(grow, k + 1, k), done1), (jnp.where(grow, v1, v), done1)
+
+    return body
+
+
+def _bins(scan, v0, xs, bins, counter=None, idle=True):
+    """``bins`` scans of the stopping body in a row, as a metrics-bin loop does."""
+    carry = (v0, jnp.zeros((), jnp.int32), jnp.asarray(False))
+    out = []
+    for _ in range(bins):
+        carry, ys = scan(_stopping_body(counter), carry, xs, xs.shape[0], (lambda c: c[2]) if idle else None)
+        out.append(ys)
+    return carry, out
+
+
+@pytest.mark.parametrize("rows", [True, False])
+def test_idle_batches_skip_their_scan_and_keep_the_numbers(rows, monkeypatch):
+    """Reference: jax.vmap of jax.lax.scan of the same bins. A batch whose runs have all stopped
+    evaluates its body once per scan (counted); a batch with a live run runs every step."""
+    jax.clear_caches()
+    monkeypatch.setattr(_rows, "enabled", lambda: rows)
+    calls = []
+    counter = (lambda: calls.append(1))
+    steps, bins = 6, 4
+    xs = jnp.linspace(0.0, 1.0, steps)
+    lax_scan = (lambda body, init, xs, length, idle: jax.lax.scan(body, init, xs, length=length))
+    for v0 in ([0.3, 0.6, 0.9], [0.3, 0.6, 1e-9]):  # all stop in the first bin; one never stops
+        v0 = jnp.asarray(v0)
+        ref = jax.vmap(lambda v: _bins(lax_scan, v, xs, bins))(v0)
+        got = jax.vmap(lambda v: _bins(_rows.scan, v, xs, bins))(v0)
+        for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        calls.clear()
+        jax.block_until_ready(jax.vmap(lambda v: _bins(_rows.scan, v, xs, bins, counter))(v0))
+        jax.effects_barrier()
+        # (a debug callback under vmap is called once per evaluation of the batch)
+        if float(v0[-1]) > 1e-3:  # every run stopped in the first bin: 1 evaluation per later bin
+            assert len(calls) == steps + (bins - 1)
+        else:
+            assert len(calls) == steps * bins
+
+
+def test_idle_single_run_skips_its_scan():
+    """Outside vmap the run's own flag decides: a stopped run evaluates its body once per scan;
+    the numbers equal jax.lax.scan's."""
+    calls = []
+    steps, bins = 5, 3
+    xs = jnp.linspace(0.0, 1.0, steps)
+    lax_scan = (lambda body, init, xs, length, idle: jax.lax.scan(body, init, xs, length=length))
+    ref = _bins(lax_scan, jnp.asarray(0.7), xs, bins)
+    got = _bins(_rows.scan, jnp.asarray(0.7), xs, bins, lambda: calls.append(1))
+    jax.effects_barrier()
+    for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert len(calls) == steps + (bins - 1)
+
+
+@pytest.mark.slow
+def test_etd_batch_stopped_at_the_gap_equals_the_plain_loop(monkeypatch):
+    """An ETDRK4 batch of unstable Jeffcott runs (no ADR, above the onset: every run reaches the
+    clearance in about a second) with the skip of stopped batches against the same batch with
+    ``idle`` dropped (jax.lax.scan for every bin); series, metrics and stop times bitwise equal."""
+    loop = scenarios.get("fig6.3").build("thesis")
+    spec = get_model("jeffcott")
+    loop = eqx.tree_at(lambda lp: lp.controller, loop, spec.make_adr("thesis", loop.plant, dG=0.0, dH=0.0))
+    omegas = jnp.linspace(64.0, 70.0, 4)
+
+    def batch():
+        def one(w):
+            lp = eqx.tree_at(lambda q: q.plant.omega, loop, w)
+            return etd.run(lp, rotorjax.default_initial_state(loop.plant), 2.0, etd.ETDRK4(), save_series=True)
+
+        return jax.jit(jax.vmap(one))(omegas)
+
+    with_skip = batch()
+    original = etd._bin_scan
+    monkeypatch.setattr(etd, "_bin_scan", lambda body, init, xs, length, idle=None: original(body, init, xs, length))
+    without = batch()
+    assert bool(np.all(np.asarray(with_skip.stopped)))
+    assert float(np.max(np.asarray(with_skip.t_stop))) < 1.5
+    for a, b in zip(jax.tree.leaves(with_skip), jax.tree.leaves(without)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
