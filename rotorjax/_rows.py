@@ -656,7 +656,7 @@ def _vmapped(fn, size, batched, args, all_idle):
     return jax.lax.cond(all_idle, lambda a: run(a, skip=True), run, args)
 
 
-def scan(body, init, xs, length: int, idle=None):
+def scan(body, init, xs, length: int, idle=None, rows: bool = True):
     """``jax.lax.scan(body, init, xs, length=length)`` of one run; as rows under ``jax.vmap``
     where :func:`enabled` (module docstring).
 
@@ -670,8 +670,10 @@ def scan(body, init, xs, length: int, idle=None):
     ``vmap``) is idle at the start, the scan is skipped: the carry is returned as it is and ``y``
     of one evaluation of ``body`` stands for every step. Nothing changes in the numbers (the
     ``y`` is the body's own); a batch whose runs all stopped early costs one step per scan.
+    ``rows=False``: never as rows (a batch under ``vmap``; only the skip of idle batches).
     """
-    if _PLAIN or (idle is None and not enabled()):
+    rows = rows and enabled()
+    if _PLAIN or (idle is None and not rows):
         return jax.lax.scan(body, init, xs, length=length)
     init_leaves, init_tree = jax.tree.flatten(init)
     xs_leaves, xs_tree = jax.tree.flatten(xs)
@@ -740,7 +742,7 @@ def scan(body, init, xs, length: int, idle=None):
     fixed_leaves = _fixed_carries(jaxpr, [known_c.get(i) for i in range(len(all_consts))],
                                   [known_i.get(i) for i in range(nc)], len(xs_leaves))
     # rows where enabled, unless the step is too large (the body as traced above, not traced again)
-    as_vmap = not enabled() or _element_ops(jaxpr) > MAX_ELEMENT_OPS
+    as_vmap = not rows or _element_ops(jaxpr) > MAX_ELEMENT_OPS
 
     def as_rows(size, batched, consts, init_dyn, xs_leaves):
         interp = _Interpreter(size)

@@ -72,6 +72,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from . import _rows
 from ._linalg import expm_fixed, mv
 from ._solution import AbstractIntegrator, Solution, compiled_when_eager, onto_gap
 from ._validate import check_finite, check_positive
@@ -356,8 +357,11 @@ def _run(loop, x0, t_end: float, settings: Sampled, save_series: bool, outputs, 
     carry0 = (jnp.asarray(0), x, c, acc0, x[pos], ubuf0, out0, jnp.asarray(n_samples * h, dtype=x.dtype), false,
               false)
 
-    def steps(cr):
-        return jax.lax.scan(lambda cc, _: advance(cc), cr, None, length=spb)
+    def frozen(cr):  # a run that advance() holds as it is (stopped at the gap or not finite)
+        return cr[8] | cr[9]
+
+    def steps(cr):  # a batch whose runs are all frozen skips the bin (rotorjax._rows.scan)
+        return _rows.scan(lambda cc, _: advance(cc), cr, None, length=spb, idle=frozen, rows=False)
 
     if checkpoint:
         steps = jax.checkpoint(steps)

@@ -322,10 +322,12 @@ def test_idle_single_run_skips_its_scan():
 
 
 @pytest.mark.slow
-def test_etd_batch_stopped_at_the_gap_equals_the_plain_loop(monkeypatch):
-    """An ETDRK4 batch of unstable Jeffcott runs (no ADR, above the onset: every run reaches the
-    clearance in about a second) with the skip of stopped batches against the same batch with
-    ``idle`` dropped (jax.lax.scan for every bin); series, metrics and stop times bitwise equal."""
+@pytest.mark.parametrize("integrator", ["etd", "sampled"])
+def test_batch_stopped_at_the_gap_equals_the_plain_loop(integrator, monkeypatch):
+    """An ETDRK4 (or sampled-data) batch of unstable Jeffcott runs (no ADR, above the onset: every
+    run reaches the clearance in about a second) with the skip of stopped batches against the same
+    batch with ``idle`` dropped (jax.lax.scan for every bin); series, metrics, stop times bitwise
+    equal."""
     loop = scenarios.get("fig6.3").build("thesis")
     spec = get_model("jeffcott")
     loop = eqx.tree_at(lambda lp: lp.controller, loop, spec.make_adr("thesis", loop.plant, dG=0.0, dH=0.0))
@@ -334,13 +336,15 @@ def test_etd_batch_stopped_at_the_gap_equals_the_plain_loop(monkeypatch):
     def batch():
         def one(w):
             lp = eqx.tree_at(lambda q: q.plant.omega, loop, w)
-            return etd.run(lp, rotorjax.default_initial_state(loop.plant), 2.0, etd.ETDRK4(), save_series=True)
+            settings = etd.ETDRK4() if integrator == "etd" else rotorjax.Sampled()
+            return settings.run(lp, rotorjax.default_initial_state(loop.plant), 2.0, save_series=True)
 
         return jax.jit(jax.vmap(one))(omegas)
 
     with_skip = batch()
-    original = etd._bin_scan
-    monkeypatch.setattr(etd, "_bin_scan", lambda body, init, xs, length, idle=None: original(body, init, xs, length))
+    original = _rows.scan
+    monkeypatch.setattr(_rows, "scan", lambda body, init, xs, length, idle=None, rows=True:
+                        original(body, init, xs, length, rows=rows))
     without = batch()
     assert bool(np.all(np.asarray(with_skip.stopped)))
     assert float(np.max(np.asarray(with_skip.t_stop))) < 1.5
