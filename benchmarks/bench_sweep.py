@@ -15,6 +15,9 @@ child process as it ran then (without :data:`rotorjax.sweep.LOOP_FLAGS`), and th
 ``--vmap``: also the library's step loop with every batch under ``jax.vmap`` (not evaluated as
 rows over the runs, :mod:`rotorjax._rows`), timed in a child process whose XLA:CPU runs with the
 loop hoisting but without the multi-output fusion option, and the ratios.
+``--noskip``: also the library's loop with the skip of batches whose runs have all stopped
+switched off (every bin's steps run), timed in a child process with the same XLA flags, and
+the ratios.
 ``--cli``: also the wall time of the ``rotorjax sweep`` command for the Jeffcott grid, with an
 empty cache folder (compilation cache and stored programs, ``ROTORJAX_CACHE_DIR``) and the median
 of three more runs with what the earlier runs left there.
@@ -22,7 +25,7 @@ of three more runs with what the earlier runs left there.
 Uses every CPU core as a JAX device with the loop options (:func:`rotorjax.sweep.use_cpu_cores`,
 as ``rotorjax sweep`` does). Prints medians and ratios measured in the same run, the machine,
 and the peak memory of the process (ru_maxrss).
-Usage: python benchmarks/bench_sweep.py [N_JEFFCOTT] [N_SHAFT] [--previous] [--vmap] [--cli]
+Usage: python benchmarks/bench_sweep.py [N_JEFFCOTT] [N_SHAFT] [--previous] [--vmap] [--noskip] [--cli]
 """
 
 import json
@@ -39,6 +42,7 @@ from rotorjax.sweep import use_cpu_cores
 ARGS = [a for a in sys.argv[1:] if not a.startswith("--")]
 PREVIOUS_CHILD = "--previous-child" in sys.argv
 VMAP_CHILD = "--vmap-child" in sys.argv
+NOSKIP_CHILD = "--noskip-child" in sys.argv
 if PREVIOUS_CHILD:
     from rotorjax._devices import use_cpu_cores as use_cores_only
 
@@ -102,6 +106,14 @@ if VMAP_CHILD:
     print(json.dumps(time_sweeps(ETDRK4(), REPEATS)))
     sys.exit(0)
 
+if NOSKIP_CHILD:  # every bin's scan runs, also in a batch whose runs have all stopped
+    from rotorjax import _rows
+
+    _scan = _rows.scan
+    _rows.scan = lambda body, init, xs, length, idle=None, rows=True: _scan(body, init, xs, length, rows=rows)
+    print(json.dumps(time_sweeps(ETDRK4(), REPEATS)))
+    sys.exit(0)
+
 if PREVIOUS_CHILD:
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from _etd_previous import PreviousETDRK4, use_previous_products
@@ -144,6 +156,19 @@ def run_vmap():
 
 
 vmapped = run_vmap() if "--vmap" in sys.argv else None
+
+
+def run_noskip():
+    """The timings with the skip of stopped batches off (:func:`rotorjax._rows.scan` without its
+    ``idle``), from a child process with the same XLA flags as this one."""
+    argv = [sys.executable, os.path.abspath(__file__), str(N), str(NS), "--noskip-child"]
+    child = subprocess.run(argv, capture_output=True, text=True, timeout=3600)
+    if child.returncode != 0:
+        sys.exit("the no-skip child process failed:\n" + child.stderr[-3000:])
+    return json.loads(child.stdout.strip().splitlines()[-1])
+
+
+noskip = run_noskip() if "--noskip" in sys.argv else None
 
 new = time_sweeps(ETDRK4(), REPEATS)
 
@@ -212,6 +237,11 @@ def line(label, name, n, unit_runs=True):
         same = "same verdicts" if v_unstable == unstable else f"unstable counts differ: {v_unstable}"
         print(f"  batches under vmap           {v_run:8.2f} s  (compile+first {v_first:.1f} s; {same})")
         print(f"  ratio vmap / ETDRK4          {v_run / run:8.2f} x")
+    if noskip is not None:
+        n_first, n_run, n_unstable = noskip[name]
+        same = "same verdicts" if n_unstable == unstable else f"unstable counts differ: {n_unstable}"
+        print(f"  without the skip of stopped  {n_run:8.2f} s  (compile+first {n_first:.1f} s; {same})")
+        print(f"  ratio no-skip / ETDRK4       {n_run / run:8.2f} x")
     if previous is not None:
         p_first, p_run, p_unstable = previous[name]
         same = "same verdicts" if p_unstable == unstable else f"unstable counts differ: {p_unstable}"
