@@ -666,10 +666,11 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
 
     ``idle(carry) -> bool[]`` (optional) marks a run the loop has finished with: for such a
     carry, ``body(carry, x)`` must return ``carry`` itself and a ``y`` that does not depend on
-    ``x`` (a run frozen at the clearance). Where every run of a batch (every run, outside
-    ``vmap``) is idle at the start, the scan is skipped: the carry is returned as it is and ``y``
-    of one evaluation of ``body`` stands for every step. Nothing changes in the numbers (the
-    ``y`` is the body's own); a batch whose runs all stopped early costs one step per scan.
+    ``x`` (a run frozen at the clearance). Where every run of a batch under ``vmap`` (or the one
+    run, outside ``vmap``) is idle at the start, the scan is skipped: the carry is returned as it
+    is and ``y`` of one evaluation of ``body`` stands for every step. Nothing changes in the
+    numbers (the ``y`` is the body's own); a batch whose runs all stopped early costs one step per
+    scan. A batch evaluated as rows runs every scan (the branch cost more than it saved there).
     ``rows=False``: never as rows (a batch under ``vmap``; only the skip of idle batches).
     """
     rows = rows and enabled()
@@ -799,12 +800,10 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
             return ([interp.full(c1[i], dtypes[i]) for i in live],
                     [[interp.full(r, av.dtype) for r in rows] for rows, av in zip(ys, y_avals)])
 
+        # (no skip of idle batches here: a branch around the rows' scan cost the 10,000-run
+        # Jeffcott sweep 1.14x its time, more than the skip saved; under vmap it is free)
         c0 = [interp.full(flat_init[i], dtypes[i]) for i in live]
-        if idle is None:
-            c_live, ys_rows = jax.lax.scan(f, c0, xs_in, length=length)
-        else:
-            c_live, ys_rows = jax.lax.cond(idle_flag(init_full, init_b, size), lambda c: _skipped(f, c, xs_in, length),
-                                           lambda c: jax.lax.scan(f, c, xs_in, length=length), c0)
+        c_live, ys_rows = jax.lax.scan(f, c0, xs_in, length=length)
         c_rows = list(flat_init)
         for i, r in zip(live, c_live):
             c_rows[i] = r

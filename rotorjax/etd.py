@@ -107,10 +107,12 @@ multiply-adds (Jeffcott), so what costs is what XLA:CPU makes of them. Measured
   nd = 71); the metrics' fit basis ``(sin, cos)(w t)`` likewise;
 - the metrics are accumulated per bin (:meth:`MetricsAccumulator.update_bin`), not per
   step; a feedback matrix known to be zero (ADR's) is left out of ``N``;
-- a batch whose runs have all stopped (at the clearance, refused by the step guard, or no
-  longer finite) skips the steps of its later bins: each such bin evaluates the step once
-  (:func:`rotorjax._rows.scan`'s ``idle``; the numbers are unchanged, bitwise), so a batch
-  costs the bins of its longest-running run, not ``t_end``;
+- under ``vmap`` (and for one run), a batch whose runs have all stopped (at the clearance,
+  refused by the step guard, or no longer finite) skips the steps of its later bins: each
+  such bin evaluates the step once (:func:`rotorjax._rows.scan`'s ``idle``; the numbers are
+  unchanged, bitwise), so a batch costs the bins of its longest-running run, not ``t_end``
+  (a grid of Jeffcott runs that all reach the gap: 0.6 s against 2.4-2.8 s). A batch
+  evaluated as rows runs every bin: there the branch cost the 10,000-run sweep 1.14x;
 - the step suggestion's spectral radius (16 products of the Jacobian, 166 x 166 for the
   shaft at nd = 71: a third of that sweep's time when every run computed it) is computed
   only in batches that hold a refused run (:func:`_refused_radius`);
@@ -450,9 +452,9 @@ def _nice_step(limit):
 
 def _bin_scan(body, init, xs, length: int, idle=None):
     """The scan over one metrics bin's steps: :func:`rotorjax._rows.scan` (``jax.lax.scan``, with
-    a batch of runs evaluated as rows over the runs where XLA:CPU's multi-output fusion is on,
-    and skipped for a batch whose runs are all ``idle``: stopped at the clearance, refused by
-    the step guard or no longer finite)."""
+    a batch of runs evaluated as rows over the runs where XLA:CPU's multi-output fusion is on;
+    otherwise skipped for a batch whose runs are all ``idle``: stopped at the clearance, refused
+    by the step guard or no longer finite)."""
     return _rows.scan(body, init, xs, length=length, idle=idle)
 
 
@@ -594,7 +596,7 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
         return (cr, acc, snap), ((ds if save_series else None), outs)
 
     # A scan over the bins: a frozen run costs what a live one does, until every run of its
-    # batch is frozen (then a bin costs one step: _bin_scan's idle).
+    # batch is frozen (then, except for rows, a bin costs one step: _bin_scan's idle).
     # (carries that keep known values, a switched-off law's zero gains, are constants of the bins)
     (carry, acc, snap), (ds, outs) = _rows.scan_fixed(one_bin, (carry0, acc0, (carry0[0], x, c)), None,
                                                       length=n_steps // spb)

@@ -281,8 +281,9 @@ def _bins(scan, v0, xs, bins, counter=None, idle=True):
 
 @pytest.mark.parametrize("rows", [True, False])
 def test_idle_batches_skip_their_scan_and_keep_the_numbers(rows, monkeypatch):
-    """Reference: jax.vmap of jax.lax.scan of the same bins. A batch whose runs have all stopped
-    evaluates its body once per scan (counted); a batch with a live run runs every step."""
+    """Reference: jax.vmap of jax.lax.scan of the same bins. Under vmap a batch whose runs have all
+    stopped evaluates its body once per scan (counted); a batch with a live run, and a batch
+    evaluated as rows, runs every step."""
     jax.clear_caches()
     monkeypatch.setattr(_rows, "enabled", lambda: rows)
     calls = []
@@ -300,7 +301,7 @@ def test_idle_batches_skip_their_scan_and_keep_the_numbers(rows, monkeypatch):
         jax.block_until_ready(jax.vmap(lambda v: _bins(_rows.scan, v, xs, bins, counter))(v0))
         jax.effects_barrier()
         # (a debug callback under vmap is called once per evaluation of the batch)
-        if float(v0[-1]) > 1e-3:  # every run stopped in the first bin: 1 evaluation per later bin
+        if float(v0[-1]) > 1e-3 and not rows:  # all stopped in the first bin: 1 evaluation per later bin
             assert len(calls) == steps + (bins - 1)
         else:
             assert len(calls) == steps * bins
