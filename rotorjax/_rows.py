@@ -666,11 +666,11 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
 
     ``idle(carry) -> bool[]`` (optional) marks a run the loop has finished with: for such a
     carry, ``body(carry, x)`` must return ``carry`` itself and a ``y`` that does not depend on
-    ``x`` (a run frozen at the clearance). Where every run of a batch under ``vmap`` (or the one
-    run, outside ``vmap``) is idle at the start, the scan is skipped: the carry is returned as it
-    is and ``y`` of one evaluation of ``body`` stands for every step. Nothing changes in the
-    numbers (the ``y`` is the body's own); a batch whose runs all stopped early costs one step per
-    scan. A batch evaluated as rows runs every scan (the branch cost more than it saved there).
+    ``x`` (a run frozen at the clearance). Where every run of a batch under ``vmap`` is idle at
+    the start, the scan is skipped: the carry is returned as it is and ``y`` of one evaluation of
+    ``body`` stands for every step. Nothing changes in the numbers (the ``y`` is the body's own);
+    a batch whose runs all stopped early costs one step per scan. One run outside ``vmap``, and
+    a batch evaluated as rows, run every scan (for rows the branch cost more than it saved).
     ``rows=False``: never as rows (a batch under ``vmap``; only the skip of idle batches).
     """
     rows = rows and enabled()
@@ -721,20 +721,14 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
             return _skipped(f, init_full, list(xs_leaves), length)
         return jax.lax.scan(f, init_full, list(xs_leaves), length=length)
 
-    def plain(consts, init_dyn, xs_leaves):  # one run: a real branch on its own idle flag
-        if idle is None:
-            return plain_all(consts, init_dyn, xs_leaves)
-        init_full = merged(known_i, init_dyn, nc)
-        return jax.lax.cond(idle_flag(init_full), lambda a: plain_all(*a, skip=True), lambda a: plain_all(*a),
-                            (consts, init_dyn, xs_leaves))
+    def plain(consts, init_dyn, xs_leaves):  # one run: every step (a stopped run costs little alone)
+        return plain_all(consts, init_dyn, xs_leaves)
 
-    def idle_flag(init_full, batched=None, size=None):
-        """Whether the run (``batched`` None) or every run of the batch is idle."""
+    def idle_flag(init_full, batched, size):
+        """Whether every run of the batch is idle."""
         def one(*leaves):
             return jnp.asarray(idle(init_tree.unflatten(leaves)), dtype=bool)
 
-        if batched is None:
-            return one(*init_full)
         axes = tuple(0 if b else None for b in batched)
         return jnp.all(jax.vmap(one, in_axes=axes, axis_size=size)(*init_full))
 

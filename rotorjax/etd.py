@@ -107,7 +107,7 @@ multiply-adds (Jeffcott), so what costs is what XLA:CPU makes of them. Measured
   nd = 71); the metrics' fit basis ``(sin, cos)(w t)`` likewise;
 - the metrics are accumulated per bin (:meth:`MetricsAccumulator.update_bin`), not per
   step; a feedback matrix known to be zero (ADR's) is left out of ``N``;
-- under ``vmap`` (and for one run), a batch whose runs have all stopped (at the clearance,
+- under ``vmap``, a batch whose runs have all stopped (at the clearance,
   refused by the step guard, or no longer finite) skips the steps of its later bins: each
   such bin evaluates the step once (:func:`rotorjax._rows.scan`'s ``idle``; the numbers are
   unchanged, bitwise), so a batch costs the bins of its longest-running run, not ``t_end``

@@ -307,21 +307,6 @@ def test_idle_batches_skip_their_scan_and_keep_the_numbers(rows, monkeypatch):
             assert len(calls) == steps * bins
 
 
-def test_idle_single_run_skips_its_scan():
-    """Outside vmap the run's own flag decides: a stopped run evaluates its body once per scan;
-    the numbers equal jax.lax.scan's."""
-    calls = []
-    steps, bins = 5, 3
-    xs = jnp.linspace(0.0, 1.0, steps)
-    lax_scan = (lambda body, init, xs, length, idle: jax.lax.scan(body, init, xs, length=length))
-    ref = _bins(lax_scan, jnp.asarray(0.7), xs, bins)
-    got = _bins(_rows.scan, jnp.asarray(0.7), xs, bins, lambda: calls.append(1))
-    jax.effects_barrier()
-    for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    assert len(calls) == steps + (bins - 1)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["etd", "sampled"])
 def test_batch_stopped_at_the_gap_equals_the_plain_loop(integrator, monkeypatch):
