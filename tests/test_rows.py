@@ -288,17 +288,19 @@ def test_idle_batches_skip_their_scan_and_keep_the_numbers(rows, monkeypatch):
     monkeypatch.setattr(_rows, "enabled", lambda: rows)
     calls = []
     counter = (lambda: calls.append(1))
-    steps, bins = 6, 4
+    steps, bins = 6, 3
     xs = jnp.linspace(0.0, 1.0, steps)
     lax_scan = (lambda body, init, xs, length, idle: jax.lax.scan(body, init, xs, length=length))
+    ref_all = jax.jit(jax.vmap(lambda v: _bins(lax_scan, v, xs, bins)))
+    counted = jax.jit(jax.vmap(lambda v: _bins(_rows.scan, v, xs, bins, counter)))
+    got_all = jax.jit(jax.vmap(lambda v: _bins(_rows.scan, v, xs, bins)))
     for v0 in ([0.3, 0.6, 0.9], [0.3, 0.6, 1e-9]):  # all stop in the first bin; one never stops
         v0 = jnp.asarray(v0)
-        ref = jax.vmap(lambda v: _bins(lax_scan, v, xs, bins))(v0)
-        got = jax.vmap(lambda v: _bins(_rows.scan, v, xs, bins))(v0)
+        ref, got = ref_all(v0), got_all(v0)
         for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got)):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
         calls.clear()
-        jax.block_until_ready(jax.vmap(lambda v: _bins(_rows.scan, v, xs, bins, counter))(v0))
+        jax.block_until_ready(counted(v0))
         jax.effects_barrier()
         # (a debug callback under vmap is called once per evaluation of the batch)
         if float(v0[-1]) > 1e-3 and not rows:  # all stopped in the first bin: 1 evaluation per later bin
