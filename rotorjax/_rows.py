@@ -645,7 +645,7 @@ def _skipped(f, carry, xs, length: int):
 def _vmapped(fn, size, batched, args, all_idle):
     """``jax.vmap(fn)`` over the batched ``args`` (``batched`` their flags), every output
     batched; with ``all_idle`` (a bool), a branch that skips the scan (:func:`_skipped`, through
-    ``fn``'s own body: ``fn`` is ``(consts, init, xs) -> lax.scan(...)``)."""
+    ``fn``'s own body: ``fn(consts, init, xs, skip=False)`` is the scan, ``skip=True`` its skip)."""
     axes = tuple(jax.tree.map(lambda b: 0 if b else None, batched))
 
     def run(args, skip=False):
@@ -716,12 +716,14 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
         return f
 
     def plain_all(consts, init_dyn, xs_leaves, skip=False):
+        """One run's scan, every step (a stopped run alone costs little); ``skip``: the scan of a
+        fixed point (:func:`_skipped`), for a batch whose runs are all idle."""
         f, init_full = plain_f(consts), merged(known_i, init_dyn, nc)
         if skip:
             return _skipped(f, init_full, list(xs_leaves), length)
         return jax.lax.scan(f, init_full, list(xs_leaves), length=length)
 
-    def plain(consts, init_dyn, xs_leaves):  # one run: every step (a stopped run costs little alone)
+    def plain(consts, init_dyn, xs_leaves):  # the three arrays only (custom_vmap and jvp trace all)
         return plain_all(consts, init_dyn, xs_leaves)
 
     def idle_flag(init_full, batched, size):
@@ -795,7 +797,8 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
                     [[interp.full(r, av.dtype) for r in rows] for rows, av in zip(ys, y_avals)])
 
         # (no skip of idle batches here: a branch around the rows' scan cost the 10,000-run
-        # Jeffcott sweep 1.14x its time, more than the skip saved; under vmap it is free)
+        # Jeffcott sweep 1.14x its time, more than the skip saved; under vmap it costs
+        # compilation time only, docs/sweeps.md)
         c0 = [interp.full(flat_init[i], dtypes[i]) for i in live]
         c_live, ys_rows = jax.lax.scan(f, c0, xs_in, length=length)
         c_rows = list(flat_init)
@@ -821,15 +824,18 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
 
     @minor.def_vmap
     def _rule(size, batched, consts, init_dyn, xs_leaves):
-        try:
-            if as_vmap:
-                raise _NoRule("too many element operations")
-            out = as_rows(size, batched, consts, init_dyn, xs_leaves)
-        except _NoRule:  # e.g. a linear solve in the step: the whole batch under vmap
-            out = _vmapped(plain_all, size, batched, (consts, init_dyn, xs_leaves),
-                           None if idle is None else idle_flag(merged(known_i, init_dyn, nc),
-                                                               merged({i: False for i in known_i}, batched[1], nc),
-                                                               size))
+        def under_vmap():
+            all_idle = None if idle is None else idle_flag(
+                merged(known_i, init_dyn, nc), merged({i: False for i in known_i}, batched[1], nc), size)
+            return _vmapped(plain_all, size, batched, (consts, init_dyn, xs_leaves), all_idle)
+
+        if as_vmap:
+            out = under_vmap()
+        else:
+            try:
+                out = as_rows(size, batched, consts, init_dyn, xs_leaves)
+            except _NoRule:  # e.g. a linear solve in the step: the whole batch under vmap
+                out = under_vmap()
         return out, jax.tree.map(lambda _: True, out)
 
     @jax.custom_jvp
