@@ -9,6 +9,9 @@
   anisotropic hub) has no eigenvalues to speak of: :func:`growth_rate`, :func:`onset_speeds`
   and :func:`onset_map` use its largest Floquet exponent ``ln max|mu| / T``
   (:mod:`rotorjax.floquet`) instead, the eigenvalue functions refuse it.
+- :func:`exact_growth_rate` / :func:`exact_onset_speeds`: the same for a plant whose time-domain
+  form approximates another model (:meth:`~rotorjax.AbstractPlant.exact_eigenvalues`, e.g.
+  hysteretic damping's complex stiffness); None for the others.
 - :func:`spr_check`: the sufficient ASPR conditions of Section 4 (Eq. 4.29,
   4.30 and [74]): ``C B`` positive definite and no zeros of ``(A, B, C)`` in
   the closed right half plane (Eq. 5.20, jeff1_ver.m).
@@ -272,6 +275,51 @@ def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 
 
     def f(om):
         return float(f_one(loop, jnp.asarray(om, dtype=float)))
+
+    speeds, dirs, evals = [], [], []
+    for i in range(len(w) - 1):
+        if g[i] == 0.0:
+            speeds.append(float(w[i]))
+            dirs.append(int(np.sign(g[i + 1])) or 1)
+            evals.append(0)
+        elif g[i] * g[i + 1] < 0:
+            root, k = _brent(f, w[i], w[i + 1], g[i], g[i + 1], rtol, max_evals)
+            speeds.append(float(root))
+            dirs.append(1 if g[i + 1] > 0 else -1)
+            evals.append(k)
+    return OnsetResult(tuple(speeds), tuple(dirs), tuple(evals))
+
+
+def _exact_at(loop: ClosedLoop, omega: float):
+    return _at_speed(loop, jnp.asarray(omega, dtype=float)).plant.exact_eigenvalues()
+
+
+def exact_growth_rate(loop: ClosedLoop, omegas):
+    """Largest real part per speed (1/s, ``(len(omegas),)``) of the plant's exact spectrum
+    (:meth:`rotorjax.AbstractPlant.exact_eigenvalues`: the model its time-domain form approximates,
+    e.g. hysteretic damping's complex stiffness), or None where the plant has none (its linear
+    part is exact) or the loop's controller feeds back (the exact spectrum is the plant's alone)."""
+    w = _check_speeds(omegas)
+    if _periodic(loop) or _exact_at(loop, float(w[0])) is None:
+        return None
+    K = loop.controller.feedback_matrix(loop.plant)
+    if K is None or np.any(np.asarray(K) != 0.0):
+        return None
+    return np.array([np.max(_exact_at(loop, float(om)).real) for om in w])
+
+
+def exact_onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-10, max_evals: int = 200):
+    """Speeds (rad/s) where :func:`exact_growth_rate` changes sign, bracketed on the ascending grid
+    ``omegas`` and refined by Brent's method to ``rtol`` (a jump of the growth rate, as where a
+    frequency-dependent element's branch changes, is located like a zero crossing); an
+    :class:`OnsetResult`, or None where :func:`exact_growth_rate` is None."""
+    w = _check_speeds(omegas)
+    g = exact_growth_rate(loop, w)
+    if g is None:
+        return None
+
+    def f(om):
+        return float(np.max(_exact_at(loop, om).real))
 
     speeds, dirs, evals = [], [], []
     for i in range(len(w) - 1):

@@ -1,10 +1,12 @@
 """Hysteretic internal damping of the Jeffcott rotor (internal_damping="hysteretic", loss factor eta).
 
-References: the Maxwell arms' complex stiffness evaluated in numpy (loss factor over the band);
-the characteristic equation in complex coordinates with the rotating-frame arm transfer function
-(numpy); the complex-stiffness model's whirl eigenvalues (numpy quadratics) and brentq onsets;
-the viscous model (eta = 0) and scipy's expm; scipy's solve_ivp of the arms written in the
-rotating frame.
+References: the element's complex stiffness evaluated in numpy (loss over the band, storage by a
+Kramers-Kronig integral of the loss, scipy quad); the characteristic equation in complex
+coordinates with the rotating-frame arm transfer function (numpy); a numpy eigen-analysis of the
+arm model written from the equations against the complex-stiffness model's whirl roots (numpy
+quadratics) within the first-order effect of the fit residual; brute-force onsets (brentq on the
+quadratics' roots) against the closed form; the viscous model (eta = 0) and scipy's expm; scipy's
+solve_ivp of the arms written in the rotating frame.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
-from scipy.integrate import solve_ivp
+from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
 
 import rotorjax
@@ -25,7 +27,7 @@ from rotorjax.cli import main
 M, KX, KI, KP, KD = 10.0, 5508.1229836124485, 11.016245967224897, -1000.0, -5.0
 CE, K = -KI * KD, -(KX + KI * KP)  # PD damping (N s/m) and net stiffness (N/m) of the thesis values
 KR, WN = K, math.sqrt(K / M)  # the default kr; the critical speed omega_n, rad/s
-FIT_ERROR = {0.01: 0.0051, 0.05: 0.0054, 0.25: 0.0081}  # the module's stated max |tan(delta)/eta - 1|
+LOSS_ERROR = 0.0050  # the module's stated max |Im K_add / (eta kr) - 1| over [0.1, 10] omega_n
 
 
 def _hyst(**kw):
@@ -33,75 +35,74 @@ def _hyst(**kw):
 
 
 def _arms(p):
-    return (np.asarray(a) for a in p.maxwell_arms())
+    k, tau = (np.asarray(a) for a in p.maxwell_arms())
+    return float(np.asarray(p.relaxed_stiffness)), k, tau
 
 
-def _H(s, k, tau):
-    """Arms' force per rotating-frame deflection at Laplace variable s (numpy)."""
+def _H(s, k0, k, tau):
+    """The element's force per rotating-frame deflection at Laplace variable s (numpy):
+    k0 + sum_j k_j tau_j s / (1 + tau_j s)."""
     s = np.asarray(s, dtype=complex)[..., None]
-    return np.sum(k * tau * s / (1.0 + tau * s), axis=-1)
+    return k0 + np.sum(k * tau * s / (1.0 + tau * s), axis=-1)
 
 
-@pytest.mark.parametrize("eta", sorted(FIT_ERROR))
-def test_maxwell_fit_loss_factor_over_the_band(eta):
-    """Reference: K(i w) = kr + sum k_j i w tau_j / (1 + i w tau_j) in numpy: tan(delta) = Im K / Re K
-    equals eta within the stated fit error over [0.1, 10] omega_n; K(0) = kr; the loss rolls off
-    below the band (a causal model cannot hold it down to w = 0)."""
-    k, tau = _arms(_hyst(eta=eta))
-    assert np.all(k > 0) and k.shape == (6,)
+@pytest.mark.parametrize("eta", [0.01, 0.05, 0.25])
+def test_element_loss_and_storage_over_the_band(eta):
+    """Reference: K_add(i w) = k0 + sum k_j i w tau_j / (1 + i w tau_j) in numpy. The loss Im K_add
+    equals eta kr within the stated fit error over [0.1, 10] omega_n; the storage is zero at
+    omega_n (no storage added where the rotor whirls at rest) and elsewhere what Kramers-Kronig
+    demands of that loss: Re K(w) - K(0) = (2 w^2/pi) PV int_0^inf Im K(v) / (v (w^2 - v^2)) dv
+    (scipy quad of the loss alone); below the band the loss falls to zero, K_add(0) = k0 < 0."""
+    k0, k, tau = _arms(_hyst(eta=eta))
+    h = eta * KR
+    assert np.all(k > 0) and k.shape == (6,) and k0 < 0
     w = np.geomspace(0.1 * WN, 10.0 * WN, 3000)
-    Kc = KR + _H(1j * w, k, tau)
-    assert np.max(np.abs(Kc.imag / Kc.real / eta - 1.0)) < FIT_ERROR[eta]
-    low = KR + _H(1j * 0.01 * WN, k, tau)
-    assert low.imag / low.real < 0.5 * eta
+    Kc = _H(1j * w, k0, k, tau)
+    assert np.max(np.abs(Kc.imag / h - 1.0)) < LOSS_ERROR
+    assert abs(_H(1j * WN, k0, k, tau).real) < 1e-12 * h
+    for wi in (0.1 * WN, 0.5 * WN, 3.0 * WN, 10.0 * WN):
+        def loss(v):
+            return _H(1j * v, k0, k, tau).imag
+
+        near = quad(lambda v: loss(v) / (v * (v + wi)) if v > 0 else np.sum(k * tau) / wi, 0, 10 * wi,
+                    weight="cauchy", wvar=wi, limit=400)[0]  # principal value at v = w
+        tail = quad(lambda v: loss(v) / (v * (v * v - wi * wi)), 10 * wi, np.inf, limit=400)[0]
+        assert _H(1j * wi, k0, k, tau).real - k0 == pytest.approx(-2 * wi**2 / np.pi * (near + tail), rel=1e-6)
+        # a constant loss h over the band: storage ~ (2/pi) h ln(w / omega_n) inside it
+        assert abs(_H(1j * wi, k0, k, tau).real - 2 / np.pi * h * math.log(wi / WN)) < 0.12 * h
+    assert abs(_H(1j * 0.001 * WN, k0, k, tau).imag) < 0.05 * h
+    assert _H(0.0, k0, k, tau) == pytest.approx(k0, rel=1e-15)
 
 
 def test_time_domain_eigenvalues_solve_the_rotating_frame_characteristic_equation():
-    """Reference: in z = x + i y, m l^2 + (ce + ci) l + k - i Omega ci + sum_j k_j tau_j s/(1 + tau_j s) = 0
-    with s = l - i Omega (the arms' transfer function in the rotating frame); the real system's
-    eigenvalues are its roots and their conjugates."""
+    """Reference: in z = x + i y, m l^2 + (ce + ci) l + k - i Omega ci + K_add(l - i Omega) = 0
+    (the element's transfer function in the rotating frame, K_add(s) = k0 + sum_j k_j tau_j s/(1 + tau_j s));
+    the real system's eigenvalues are its roots and their conjugates."""
     for W in (10.0, 40.0, 80.0):
         p = _hyst(eta=0.1, ci=20.0, omega=W)
-        k, tau = _arms(p)
+        k0, k, tau = _arms(p)
         lam = np.linalg.eigvals(np.asarray(p.linearise()[0]))
         assert lam.shape == (16,)
 
         def r(l):
-            return (M * l**2 + (CE + 20.0) * l + K - 1j * W * 20.0 + _H(l - 1j * W, k, tau)) / (
-                M * abs(l) ** 2 + (CE + 20.0) * abs(l) + K + W * 20.0 + k.sum())
+            return (M * l**2 + (CE + 20.0) * l + K - 1j * W * 20.0 + _H(l - 1j * W, k0, k, tau)) / (
+                M * abs(l) ** 2 + (CE + 20.0) * abs(l) + K + W * 20.0 + k.sum() + abs(k0))
 
         res = np.array([min(abs(r(l)), abs(r(np.conj(l)))) for l in lam])
         assert res.max() < 1e-10
         assert sum(abs(r(l)) < 1e-10 for l in lam) == 8  # 2 + 6 roots of z, their conjugates of z-bar
 
 
-def test_complex_stiffness_model_vs_time_domain_whirl_eigenvalues():
-    """Reference: the constant-loss-factor complex-stiffness model at the whirl frequency,
-    m l^2 + ce l + k + (kr + S)(1 + i eta sign(w_rel)) - kr = 0 (S the arms' storage at w_rel, the
-    causal model's Kramers-Kronig rise), solved by fixed point on numpy quadratics. The time-domain
-    whirl eigenvalues agree within the first-order effect of the fit error and of evaluating the
-    arms at l - i Omega instead of i w_rel; without the storage rise the model is off by more."""
-    eta = 0.05
-    for W in (15.0, 40.0, 60.0):
-        p = _hyst(eta=eta, ci=0.0, omega=W)
-        k, tau = _arms(p)
-        td = np.linalg.eigvals(np.asarray(p.linearise()[0]))
-        cs = p.complex_stiffness_eigenvalues()
-        plain = cs[:cs.size // 2]  # the roots of the z equation (the rest: their conjugates)
-        for lam0 in plain:
-            lam = lam0
-            for _ in range(100):
-                wr = lam.imag - W
-                S = _H(1j * abs(wr), k, tau).real
-                roots = np.roots([M, CE, K + (KR + S) * (1 + 1j * eta * np.sign(wr)) - KR])
-                lam = roots[np.argmin(np.abs(roots - lam))]
-            wr, S = lam.imag - W, _H(1j * abs(lam.imag - W), k, tau).real
-            d = 1e-4 * abs(wr)
-            dH = abs(_H(1j * (wr + d), k, tau) - _H(1j * (wr - d), k, tau)) / (2 * d)
-            tol = 1.5 * (FIT_ERROR[eta] * eta * (KR + S) + abs(lam.real) * dH) / abs(2 * M * lam + CE)
-            err = np.min(np.abs(td - lam))
-            assert err < tol, (W, lam, err, tol)
-            assert abs(lam - lam0) > 5 * tol
+def _arm_matrix(W, ci, k0, k, tau):
+    """The arm model written from the equations, complex coordinates: state (z, z', F_j),
+    m z'' = -(ce + ci) z' - (k + k0) z + i W ci z - sum F_j, F_j' = k_j (z' - i W z) - F_j / tau_j + i W F_j."""
+    n = k.size
+    A = np.zeros((2 + n, 2 + n), dtype=complex)
+    A[0, 1] = 1.0
+    A[1, 0], A[1, 1], A[1, 2:] = (-(K + k0) + 1j * W * ci) / M, -(CE + ci) / M, -1.0 / M
+    A[2:, 0], A[2:, 1] = -1j * W * k, k
+    A[2:, 2:] = np.diag(-1.0 / tau + 1j * W)
+    return A
 
 
 def _cs_reference(W, eta, ci):
@@ -113,23 +114,82 @@ def _cs_reference(W, eta, ci):
     return np.array(out)
 
 
-def test_complex_stiffness_onset_closed_form_vs_brentq():
-    """Reference: brentq on the largest real part of the complex-stiffness model's eigenvalues
-    (numpy quadratics): with ci the onset moves to omega_n (1 + (ce - eta kr / omega_n) / ci); with
-    ci = 0 the rotor is unstable from the critical speed once eta kr > ce omega_n, never otherwise."""
-    for eta, ci in ((0.1, 30.0), (0.2, 60.0)):
-        p = _hyst(eta=eta, ci=ci)
-        ref = brentq(lambda w: _cs_reference(w, eta, ci).real.max(), WN * 1.001, 5 * WN, xtol=1e-12)
-        assert float(p.onset_speed_closed_form()) == pytest.approx(ref, rel=1e-9)
-        got = np.sort_complex(_hyst(eta=eta, ci=ci, omega=ref * 1.1).complex_stiffness_eigenvalues())
-        want = _cs_reference(ref * 1.1, eta, ci)
-        np.testing.assert_allclose(got, np.sort_complex(np.concatenate([want, want.conj()])), rtol=1e-12)
-    assert float(_hyst(eta=0.3, ci=0.0).onset_speed_closed_form()) == pytest.approx(WN, rel=1e-12)
-    assert _cs_reference(0.99 * WN, 0.3, 0.0).real.max() < 0 < _cs_reference(1.01 * WN, 0.3, 0.0).real.max()
+@pytest.mark.parametrize("eta, ci", [(0.05, 0.0), (0.05, 60.0), (0.255652, 0.0)])
+def test_time_domain_growth_vs_complex_stiffness_growth(eta, ci):
+    """One material: each whirl root of the complex-stiffness model (numpy quadratics) has a
+    time-domain root (numpy eigenvalues of the arm model written from the equations, which equal
+    the plant's own) within the first-order effect of the element's residual at that root,
+    |K_add(i w_rel) - i eta kr sign(w_rel)| / |2 m l + ce + ci|, plus that of evaluating the arms at
+    l - i Omega instead of i w_rel; at rest and at speeds whose whirls lie inside the band, where
+    the residual is the fit's. The growth rates (real parts) agree within the same bound."""
+    h = eta * KR
+    for W in (0.0, 10.0, 40.0, 60.0):
+        p = _hyst(eta=eta, ci=ci, omega=W)
+        k0, k, tau = _arms(p)
+        td = np.linalg.eigvals(_arm_matrix(W, ci, k0, k, tau))
+        mine = np.linalg.eigvals(np.asarray(p.linearise()[0]))
+        for l in td:
+            assert np.min(np.abs(mine - l)) < 1e-8 * abs(l)
+        cs = _cs_reference(W, eta, ci)
+        assert cs.size == 2
+        for lam in cs:
+            wr = lam.imag - W
+            assert 0.1 * WN < abs(wr) < 10 * WN
+            resid = abs(_H(1j * wr, k0, k, tau) - 1j * h * np.sign(wr))
+            d = 1e-4 * abs(wr)
+            dH = abs(_H(1j * (wr + d), k0, k, tau) - _H(1j * (wr - d), k0, k, tau)) / (2 * d)
+            tol = 1.5 * (resid + abs(lam.real) * dH) / abs(2 * M * lam + CE + ci)
+            near = td[np.argmin(np.abs(td - lam))]
+            assert abs(near - lam) < tol, (W, lam, near, tol)
+            assert abs(near.real - lam.real) < tol
+        if W == 0.0 and eta <= 0.05:  # storage exact at omega_n: a slowly decaying rest whirl differs by little
+            lam = cs[np.argmax(cs.imag)]
+            near = td[np.argmin(np.abs(td - lam))]
+            assert abs(near.real - lam.real) < 0.02 * abs(lam.real)
+
+
+@pytest.mark.parametrize("eta, ci", [(0.1, 30.0), (0.2, 60.0), (0.05, 60.0), (0.255652, 0.0), (0.3, 0.0),
+                                     (0.3, 20.0), (0.35, 60.0)])
+def test_complex_stiffness_onset_closed_form_vs_brute_force(eta, ci):
+    """Reference: the largest real part of the complex-stiffness model's roots (numpy quadratics)
+    on a grid, refined by brentq (a jump where the forward root changes branch is bracketed like
+    a zero): the closed form, its roots at the onset, and the plant's eigenvalues above it."""
+    h = eta * KR
+
+    def g(w):
+        return _cs_reference(w, eta, ci).real.max()
+
+    grid = np.linspace(1.0, 200.0, 2000)
+    vals = np.array([g(w) for w in grid])
+    i = int(np.argmax(vals > 0))
+    assert vals[i] > 0 and np.all(vals[:i] < 0)
+    ref = brentq(g, grid[i - 1], grid[i], xtol=1e-13, rtol=1e-14)
+    p = _hyst(eta=eta, ci=ci)
+    assert float(p.onset_speed_closed_form()) == pytest.approx(ref, rel=1e-9)
+    if CE * WN - h > 0:  # the s = -1 branch has the root l = i omega_n at the onset
+        assert np.min(np.abs(np.roots([M, CE + ci, K - 1j * ref * ci - 1j * h]) - 1j * WN)) < 1e-6 * WN
+    else:  # the growing s = -1 forward root becomes valid: Im l = Omega, Re l > 0
+        lam = np.roots([M, CE + ci, K - 1j * ref * ci - 1j * h])
+        lam = lam[np.argmax(lam.imag)]
+        assert lam.imag == pytest.approx(ref, rel=1e-8) and lam.real > 0
+        if ci == 0.0:
+            assert float(p.onset_speed_closed_form()) == pytest.approx(lam.imag, rel=1e-12)
+    got = np.sort_complex(_hyst(eta=eta, ci=ci, omega=ref * 1.1).exact_eigenvalues())
+    want = _cs_reference(ref * 1.1, eta, ci)
+    np.testing.assert_allclose(got, np.sort_complex(np.concatenate([want, want.conj()])), rtol=1e-12)
+
+
+def test_closed_form_limits():
+    """ci = 0 with margin ce omega_n > eta kr: never unstable (inf), and the model's roots agree up
+    to 5 omega_n; the viscous law alone: Omega_th = omega_n (1 + ce/ci), unchanged; the reviewer's
+    case eta kr = 60 omega_n, ci = 0: the damped frequency of m l^2 + ce l + k - i eta kr = 0."""
     assert math.isinf(float(_hyst(eta=0.1, ci=0.0).onset_speed_closed_form()))
-    assert _cs_reference(5 * WN, 0.1, 0.0).real.max() < 0
-    # the viscous law alone: Omega_th = omega_n (1 + ce/ci), unchanged
+    assert max(_cs_reference(w, 0.1, 0.0).real.max() for w in np.linspace(1, 5 * WN, 200)) < 0
     assert float(JeffcottPlant().onset_speed_closed_form()) == WN * (1.0 + CE / 60.0)
+    eta = 60.0 * WN / KR
+    lam = np.roots([M, CE, K - 1j * eta * KR])
+    assert float(_hyst(eta=eta, ci=0.0).onset_speed_closed_form()) == pytest.approx(lam.imag.max(), rel=1e-12)
+    assert JeffcottPlant().exact_eigenvalues() is None
 
 
 def test_viscous_limit():
@@ -146,7 +206,7 @@ def test_viscous_limit():
     for t in (0.05, 0.3):
         np.testing.assert_allclose((scipy.linalg.expm(Ah * t) @ x0h)[:4], scipy.linalg.expm(Av * t) @ x0,
                                    rtol=1e-12, atol=1e-18)
-    _, tau = _arms(_hyst(eta=0.05))
+    _, _, tau = _arms(_hyst(eta=0.05))
     relax = np.concatenate([-1 / tau + 50.0j, -1 / tau - 50.0j])
     lam = np.linalg.eigvals(Ah)
     for z in np.concatenate([np.linalg.eigvals(Av), relax]):
@@ -170,19 +230,53 @@ def test_linear_claim_and_options():
     with pytest.raises(ValueError, match="eta"):
         _hyst(eta=0.7)
     with pytest.raises(ValueError, match="not passive"):
-        _hyst(eta=0.5, band=(0.01, 100.0))
+        _hyst(eta=0.1, maxwell_elements=8, band=(0.3, 5.0))
+    with pytest.raises(ValueError, match="no static stiffness"):  # k + eta kr g0 <= 0, g0 = -2.69
+        _hyst(eta=0.38)
 
 
-def test_cli_stability_of_the_time_domain_model(capsys):
-    """Reference: the API (onset_speeds of the same plant); bad input is one line, exit 2."""
-    argv = ["stability", "jeffcott", "--set", "internal_damping=hysteretic", "--set", "eta=0.3", "--set", "ci=0",
-            "--omega", "20:40:5", "--json"]
+@pytest.mark.parametrize("eta, ci", [(0.255652, 0.0), (0.05, 60.0)])
+def test_cli_stability_reports_the_exact_and_the_time_domain_onsets(capsys, eta, ci):
+    """Reference: the closed form (checked against brute force above) for the exact onset; the API
+    (onset_speeds of the same plant) for the time-domain one. At eta = 0.05, ci = 60 the onset's
+    whirl lies inside the band and the two agree within the first-order shift of the element's
+    residual there (numpy, from the arms); at eta kr = 60 omega_n, ci = 0 the exact onset is
+    where the relative whirl frequency passes 0, below the band, and the time-domain onset is set
+    by the relaxed stiffness k + k0 there (the whirl frequency at w_rel = 0)."""
+    argv = ["stability", "jeffcott", "--set", "internal_damping=hysteretic", "--set", f"eta={eta}",
+            "--set", f"ci={ci}", "--omega", "1:200:200", "--json"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
-    ref = rotorjax.onset_speeds(ClosedLoop(_hyst(eta=0.3, ci=0.0)), np.linspace(20, 40, 5)).speeds
-    assert out["onset_speeds"] == pytest.approx(list(ref), rel=1e-12) and len(ref) == 1
-    assert WN < ref[0] < 1.3 * WN  # the causal model's onset: just above the critical speed
-    for bad in (["--set", "eta=0.3"], ["--set", "internal_damping=coulomb"]):
+    p = _hyst(eta=eta, ci=ci)
+    assert out["spectrum"] == "exact"
+    assert out["onset_speeds"] == pytest.approx([float(p.onset_speed_closed_form())], rel=1e-9)
+    grid = np.linspace(1, 200, 200)
+    ref = rotorjax.onset_speeds(ClosedLoop(p), grid).speeds
+    td = out["time_domain"]["onset_speeds"]
+    assert td == pytest.approx(list(ref), rel=1e-12)
+    assert out["max_real"] == pytest.approx([_cs_reference(w, eta, ci).real.max() for w in grid], rel=1e-9, abs=1e-12)
+    k0, k, tau = _arms(p)
+    exact = out["onset_speeds"][0]
+    if ci > 0:
+        lam = _cs_reference(exact, eta, ci)
+        lam = lam[np.argmax(lam.real)]  # Re = 0 at the onset
+        wr = lam.imag - exact
+        dK = _H(1j * wr, k0, k, tau) - 1j * eta * KR * np.sign(wr)
+        dsigma = -(dK / (2 * M * lam + CE + ci)).real  # first-order growth error of the arms
+        dg = (_cs_reference(exact + 1e-3, eta, ci).real.max() - _cs_reference(exact - 1e-3, eta, ci).real.max()) / 2e-3
+        predicted = -dsigma / dg
+        assert len(td) == 1 and abs(td[0] - exact - predicted) < 0.3 * abs(predicted)
+        assert abs(td[0] / exact - 1) < 0.01
+    else:
+        assert exact == pytest.approx(23.499, abs=1e-3)
+        assert len(td) == 2 and out["time_domain"]["onset_directions"] == [1, -1]
+        assert td[0] == pytest.approx(math.sqrt((K + k0) / M), rel=0.15)
+
+
+def test_cli_bad_input(capsys):
+    """Bad input is one line on stderr, exit 2."""
+    for bad in (["--set", "eta=0.3"], ["--set", "internal_damping=coulomb"],
+                ["--set", "internal_damping=hysteretic", "--set", "eta=0.45"]):
         assert main(["stability", "jeffcott", *bad, "--omega", "20:40:5"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("rotorjax: error:")
@@ -190,11 +284,11 @@ def test_cli_stability_of_the_time_domain_model(capsys):
 
 def test_simulate_vs_rotating_frame_reference():
     """Reference: scipy solve_ivp (rtol 1e-11) of the rotor with the arms written in the rotating
-    frame, f_j' = k_j xi' - f_j / tau_j, xi = R(Omega t) (x, y), force on the rotor R^T sum f_j,
+    frame, f_j' = k_j xi' - f_j / tau_j, xi = R(Omega t) (x, y), force on the rotor R^T (k0 xi + sum f_j),
     with imbalance; against rotorjax.simulate (adaptive diffrax) of the fixed-frame form."""
     W, eta, ci, u = 40.0, 0.1, 5.0, 1e-5
     p = _hyst(eta=eta, ci=ci, omega=W, u=u)
-    k, tau = _arms(p)
+    k0, k, tau = _arms(p)
 
     def rhs(t, y):
         x, vx, f = y[:2], y[2:4], y[4:].reshape(6, 2)
@@ -203,7 +297,7 @@ def test_simulate_vs_rotating_frame_reference():
         dR = W * np.array([[-s, c], [-c, -s]])
         xi_dot = dR @ x + R @ vx
         df = k[:, None] * xi_dot[None, :] - f / tau[:, None]
-        F = R.T @ f.sum(axis=0)
+        F = R.T @ (k0 * (R @ x) + f.sum(axis=0))
         amb = -K * x - CE * vx
         internal = -ci * (vx + W * np.array([x[1], -x[0]]))
         imb = W**2 * u * np.array([math.cos(W * t), math.sin(W * t)])

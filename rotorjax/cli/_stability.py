@@ -1,5 +1,11 @@
 """``rotorjax stability MODEL``: eigenvalues of the non-adaptive loop over speed (and a second parameter).
 
+A plant whose time-domain form approximates another model (``AbstractPlant.exact_eigenvalues()``
+not None, e.g. ``jeffcott --set internal_damping=hysteretic``: the complex stiffness, fitted by
+Maxwell arms) reports that model's spectrum and onsets (continuous loop, one speed axis), and
+beside them the time-domain model's (``time_domain`` in the JSON); ``--sensitivity`` refers to
+the time-domain onsets. ``--vary`` and ``--mode sampled`` analyse the time-domain model.
+
 A time-periodic plant (``AbstractPlant.period()`` not None, e.g. ``flexhub --set form=anisotropic``)
 is analysed by Floquet theory instead, with no flag: the Floquet multipliers ``mu`` (eigenvalues of
 the monodromy matrix over one period T) and the growth rate ``ln max|mu| / T``, 1/s; onsets where
@@ -42,7 +48,8 @@ def _sampled(args):
 
 def run(args) -> int:
     """Print the largest real part per speed and the onset speeds (``--vary``: per parameter value)."""
-    from ..analysis import growth_rate, onset_sensitivity, onset_speeds, spectral_radius
+    from ..analysis import exact_growth_rate, exact_onset_speeds, growth_rate, onset_sensitivity, onset_speeds, \
+        spectral_radius
     from ..loop import ClosedLoop
 
     if args.out is not None:
@@ -74,6 +81,15 @@ def run(args) -> int:
     onset = onset_speeds(loop, omegas, settings=sampled) if len(omegas) > 1 else None
     speeds = list(onset.speeds) if onset else []
     sens = {name: [onset_sensitivity(loop, name, s) for s in speeds] for name in args.sensitivity or []}
+    # a plant whose time-domain form approximates another model: that model's spectrum is the answer
+    exact = exact_growth_rate(loop, omegas) if sampled is None else None
+    time_domain = None
+    if exact is not None:
+        time_domain = {"max_real": [float(v) for v in mr], "onset_speeds": speeds,
+                       "onset_directions": list(onset.directions) if onset else [], "onset_sensitivity": sens}
+        exact_onset = exact_onset_speeds(loop, omegas) if len(omegas) > 1 else None
+        mr, onset, sens = exact, exact_onset, {}
+        speeds = list(onset.speeds) if onset else []
     payload = {
         "model": spec.name,
         "preset": preset,
@@ -84,7 +100,15 @@ def run(args) -> int:
         "onset_directions": list(onset.directions) if onset else [],
         "onset_sensitivity": sens,
     }
-    if sampled is None:
+    if time_domain is not None:
+        payload["spectrum"] = "exact"
+        payload["time_domain"] = time_domain
+    if time_domain is not None:
+        lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop, exact spectrum "
+                 "(and of the time-domain model that simulations integrate)"]
+        for w, v, t in zip(omegas, mr, time_domain["max_real"]):
+            lines.append(f"  Omega = {w:10.4f} rad/s   max Re = {v: .6g} 1/s   time domain {t: .6g} 1/s")
+    elif sampled is None:
         lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop"]
         for w, v in zip(omegas, mr):
             lines.append(f"  Omega = {w:10.4f} rad/s   max Re = {v: .6g} 1/s")
@@ -99,6 +123,12 @@ def run(args) -> int:
     lines.append("onset speeds (rad/s): " + (", ".join(f"{s:.10g}" for s in speeds) if speeds else "none in range"))
     for name, vals in sens.items():
         lines.append(f"d(onset)/d({name}): " + ", ".join(f"{v:.6g}" for v in vals))
+    if time_domain is not None:
+        td = time_domain["onset_speeds"]
+        lines.append("time-domain onset speeds (rad/s): " + (", ".join(f"{s:.10g}" for s in td) if td else
+                                                              "none in range"))
+        for name, vals in time_domain["onset_sensitivity"].items():
+            lines.append(f"d(time-domain onset)/d({name}): " + ", ".join(f"{v:.6g}" for v in vals))
     emit(args, payload, "\n".join(lines))
     if args.out:
         np.savez(args.out, omega=omegas, max_real=mr, onset_speeds=np.asarray(speeds))

@@ -210,6 +210,14 @@ class AbstractPlant(eqx.Module):
         (:mod:`rotorjax.floquet`): the eigenvalues of ``A(0)`` say nothing about it."""
         return None
 
+    def exact_eigenvalues(self):
+        """Eigenvalues (1/s, numpy, concrete values) at this speed of the model that the plant's
+        time-domain form approximates, where the two differ (an element defined in the frequency
+        domain and fitted by extra states, e.g. hysteretic damping), or None (the default: the
+        linear part is the model itself). :func:`rotorjax.analysis.exact_growth_rate` and
+        ``rotorjax stability`` report it beside the time-domain eigenvalues."""
+        return None
+
     def rotor_angle(self, t):
         """Angle (rad) of the imbalance forcing and of phi_d at time ``t`` (s):
         ``synchronous_frequency * t`` at constant speed (the default). A plant whose speed

@@ -1,22 +1,30 @@
-"""A causal constant-loss element: Maxwell arms in parallel fitted to ``tan(delta) = eta`` over a band.
+"""A causal constant-loss element: Maxwell arms and a relaxed spring fitted to the loss ``eta kr`` over a band.
 
-Hysteretic (structural) damping is the complex stiffness ``k (1 + i eta sign(w))``: a loss
-independent of the frequency ``w``. It is not causal, so it has no time-domain form; what has
-one is a sum of Maxwell arms (a spring ``k_j`` in series with a dashpot ``k_j tau_j``) in
-parallel with the element's relaxed stiffness ``k``::
+Hysteretic (structural) damping adds to an elastic stiffness ``kr`` the loss ``i eta kr sign(w)``:
+a loss independent of the frequency ``w``, and no storage. It is not causal, so it has no
+time-domain form; what has one is a relaxed spring ``k0`` in parallel with Maxwell arms (a
+spring ``k_j`` in series with a dashpot ``k_j tau_j``)::
 
-    K(s) = k (1 + sum_j g_j tau_j s / (1 + tau_j s)),   tan(delta)(w) = Im K(i w) / Re K(i w).
+    K_add(s) = eta kr (g0 + sum_j g_j tau_j s / (1 + tau_j s)),
+
+``s`` the Laplace variable, frequencies and times in units of a reference frequency ``w_ref``.
 
 Relaxation times ``tau_j``: log-spaced, ``1/tau`` from half the band's lower end to twice its
-upper end (band and times in units of a reference frequency). Weights ``g_j``: least squares
-of ``Im K - eta Re K = 0`` (i.e. ``tan(delta) = eta``) at 200 log-spaced frequencies of the
-band, a 6 x 6 solve that is linear algebra in ``eta`` (traceable, differentiable).
-Kramers-Kronig makes the storage ``Re K`` rise over the band (by about ``(2/pi) eta ln(w2/w1)``
-of ``k``); the relaxed stiffness ``K(0) = k`` is exact.
+upper end. Weights ``g_j``: least squares of ``Im K_add(i w) = eta kr`` at 200 log-spaced
+frequencies of the band (a linear solve independent of ``eta``: the element scales with
+``eta kr``). Relaxed spring ``g0``: ``Re K_add(i w_ref) = 0``, so the element adds no storage at
+the reference frequency (for the Jeffcott rotor ``omega_n``, the whirl at rest), and ``g0 < 0``.
 
-Measured fit error (2026-12-15, 2-core CPU), 6 arms over ``[0.1, 10]``: ``max |tan(delta)/eta -
-1|`` over the band 0.50 % at eta = 0.01, 0.53 % at 0.05, 0.58 % at 0.1, 0.80 % at 0.25, 2.0 %
-at 0.5 (:func:`fit_error`). Beyond eta = 0.5 some ``g_j`` turn negative (a non-passive fit).
+Kramers-Kronig: a causal loss that is constant over the band has a storage that rises with
+frequency, ``Re K_add(i w) ~ (2/pi) eta kr ln(w / w_ref)`` inside the band; this is the part of
+the complex modulus ``i eta kr sign(w)`` no causal element can have. Below the band the loss
+falls to zero (``K_add(0) = eta kr g0``, real): at zero relative frequency a causal element
+has no loss.
+
+Measured fit error (2026-12-24, 2-core CPU, :func:`fit_error`), 6 arms over ``[0.1, 10]``:
+loss within 0.49 % of ``eta kr`` over the band; storage ``|Re K_add| <= 0.067 eta kr`` over
+``[0.9, 1.1]``, ``0.44 eta kr`` over ``[0.5, 2]``, ``1.5 eta kr`` over the whole band (the
+Kramers-Kronig rise); ``g0 = -2.69``; all ``g_j > 0`` (passive).
 """
 
 from __future__ import annotations
@@ -44,37 +52,34 @@ def arm_response(tau, w):
 
 
 @functools.lru_cache(maxsize=32)
-def _normal_equations(n: int, band: tuple[float, float]):
-    """Static pieces of the fit: ``(tau, P0, P1, P2, r0, r1)`` with the normal equations
-    ``(P0 - eta P1 + eta^2 P2) g = eta (r0 - eta r1)`` of ``min |(Im - eta Re) g - eta|^2``."""
+def fit_weights(n: int, band: tuple[float, float]):
+    """``(tau, g0, g)`` of the element per unit ``eta kr`` (numpy): relaxation times ``tau`` (n,) in
+    units of 1/(reference frequency), the relaxed spring ``g0`` (float) and the arms' weights ``g``
+    (n,), with ``Im K_add = 1`` over ``band`` (least squares) and ``Re K_add = 0`` at the reference
+    frequency 1."""
+    n, band = int(n), (float(band[0]), float(band[1]))
     tau = relaxation_times(n, band)
-    R, I = arm_response(tau, np.geomspace(band[0], band[1], SAMPLES))
-    return tau, I.T @ I, I.T @ R + R.T @ I, R.T @ R, I.sum(axis=0), R.sum(axis=0)
+    _, I = arm_response(tau, np.geomspace(band[0], band[1], SAMPLES))
+    g = np.linalg.lstsq(I, np.ones(SAMPLES), rcond=None)[0]
+    R1, _ = arm_response(tau, [1.0])
+    g.setflags(write=False)
+    tau.setflags(write=False)
+    return tau, float(-(R1 @ g)[0]), g
 
 
-def fit_weights(eta, n: int, band: tuple[float, float]):
-    """``(tau, g)``: relaxation times (n,) in units of 1/(reference frequency) (numpy) and the
-    weights ``g`` (n,) of ``K/k`` for ``tan(delta) = eta`` over ``band`` (a jax array; ``eta``
-    may be traced). ``eta = 0`` gives ``g = 0``."""
-    import jax.numpy as jnp
-
-    tau, P0, P1, P2, r0, r1 = _normal_equations(int(n), (float(band[0]), float(band[1])))
-    eta = jnp.asarray(eta, dtype=float)
-    M = jnp.asarray(P0) - eta * jnp.asarray(P1) + eta**2 * jnp.asarray(P2)
-    return tau, jnp.linalg.solve(M, eta * (jnp.asarray(r0) - eta * jnp.asarray(r1)))
+def added_stiffness(g0, g, tau, w) -> np.ndarray:
+    """``K_add(i w) / (eta kr) = g0 + sum_j g_j i w tau_j / (1 + i w tau_j)`` (numpy, complex (len(w),));
+    ``w`` may be negative (``K_add(-i w)`` is the conjugate)."""
+    w = np.asarray(w, dtype=float)
+    R, I = arm_response(tau, np.abs(w))
+    return g0 + R @ np.asarray(g, dtype=float) + 1j * np.sign(w) * (I @ np.asarray(g, dtype=float))
 
 
-def loss_factor(g, tau, w) -> np.ndarray:
-    """``tan(delta)`` of ``K/k = 1 + sum_j g_j tau_j s/(1 + tau_j s)`` at ``s = i w`` (numpy, (len(w),))."""
-    R, I = arm_response(tau, w)
-    g = np.asarray(g, dtype=float)
-    return (I @ g) / (1.0 + R @ g)
-
-
-def fit_error(eta: float, n: int, band: tuple[float, float], points: int = 2000) -> float:
-    """``max |tan(delta)/eta - 1|`` of the fit over ``band`` (``points`` log-spaced frequencies), 1."""
-    if not eta > 0:
-        raise ValueError(f"fit_error: eta must be > 0, got {eta}")
-    tau, g = fit_weights(eta, n, band)
-    w = np.geomspace(band[0], band[1], points)
-    return float(np.max(np.abs(loss_factor(np.asarray(g), tau, w) / eta - 1.0)))
+def fit_error(n: int, band: tuple[float, float], within=None, points: int = 2000) -> tuple[float, float]:
+    """``(storage, loss)``: ``max |Re K_add| / (eta kr)`` and ``max |Im K_add / (eta kr) - 1|`` of the
+    fit, over ``within`` (default: the band; ``points`` log-spaced frequencies in units of the
+    reference frequency), 1."""
+    lo, hi = band if within is None else within
+    tau, g0, g = fit_weights(n, band)
+    K = added_stiffness(g0, g, tau, np.geomspace(lo, hi, points))
+    return float(np.max(np.abs(K.real))), float(np.max(np.abs(K.imag - 1.0)))

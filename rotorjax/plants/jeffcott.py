@@ -26,26 +26,41 @@ damping ``ce = -Ki Kd`` and net stiffness ``k = -(Kx + Ki Kp)``, whirl at
 
 Hysteretic internal damping (``internal_damping="hysteretic"``, loss factor ``eta``; default
 ``"viscous"``, the thesis' model exactly). Beside the viscous ``ci`` (set ``ci = 0`` for a
-purely hysteretic rotor), the rotating structure has the complex stiffness
-``kr (1 + i eta sign(w_rel))`` in the rotating frame, ``w_rel = w - Omega`` the whirl
-frequency relative to the rotation; its elastic part ``kr`` is the stiffness already in the
-model (Eq. 5.3/5.4 put the internal damping on the whole rotor deflection, restored by the
-bearings), so the element adds the loss ``i eta kr sign(w_rel)``. For stability that is the
-complex-stiffness model (:meth:`JeffcottPlant.complex_stiffness_eigenvalues`,
-:meth:`JeffcottPlant.onset_speed_closed_form`): the forward whirl at ``omega_n`` turns
-unstable above ``Omega_th = omega_n (1 + (ce - eta kr / omega_n) / ci)``, i.e. at the critical
-speed itself once ``eta kr >= ce omega_n``, and never (ci = 0) otherwise. In the time domain
-(what ``free_dynamics``, the linear part and so every integrator and eigen-analysis use) it is
-the causal approximation of :mod:`rotorjax.plants._maxwell`: ``maxwell_elements`` Maxwell arms
-fitted to ``tan(delta) = eta`` over ``band`` x ``omega_n`` of relative frequency (default 6 arms
-over [0.1, 10]: loss factor within 0.53 % at eta = 0.05, 0.80 % at 0.25). In complex
-coordinates ``z = x + i y`` the rotating-frame arm force ``f_j`` obeys
-``f_j' = k_j xi' - f_j / tau_j``, ``xi = z e^{-i Omega t}``; its fixed-frame force
-``F_j = f_j e^{i Omega t}`` obeys the time-invariant
+purely hysteretic rotor), the rotating structure's elastic element has the complex stiffness
+``kr (1 + i eta sign(w_rel))`` in the rotating frame, ``w_rel = w - Omega`` the whirl frequency
+relative to the rotation. Its elastic part is the model's restoring stiffness: Eq. 5.3/5.4 put
+``ci`` on the whole disk deflection, as if the rotor's elasticity were the whole restoring
+stiffness, and an isotropic spring ``k z`` has the same form in the rotating and the fixed
+frame; so ``kr`` (default 5508.1 N/m, ``m omega_n^2`` at the thesis values, a property of the
+rotor that the controller's gains do not change) only sets the size of the loss, and the element
+adds the loss ``i eta kr sign(w_rel)`` and no storage.
+
+Stability is the complex-stiffness model's (:meth:`JeffcottPlant.exact_eigenvalues`,
+:meth:`JeffcottPlant.complex_stiffness_eigenvalues`, :meth:`JeffcottPlant.onset_speed_closed_form`;
+what ``rotorjax stability`` reports). In ``z = x + i y`` a free whirl ``z = e^{lambda t}`` solves
+``m lambda^2 + (ce + ci) lambda + k - i Omega ci + i h s = 0``, ``h = eta kr``,
+``s = sign(Im lambda - Omega)``. With the margin ``ce omega_n - h > 0`` the forward whirl turns
+unstable at ``Omega_th = omega_n (1 + (ce - h / omega_n) / ci)`` (a root ``lambda = i omega_n`` of
+the ``s = -1`` branch; inf for ``ci = 0``). With margin ``<= 0`` the ``s = -1`` forward root already
+grows, and the onset is the speed where it becomes a whirl slower than the rotation,
+``Omega = Im lambda(Omega)``: with ``lambda = sigma + i Omega``, ``sigma = (h - ce Omega) / (2 m Omega)``
+and ``-4 m^2 Omega^4 + (4 m k - ce^2 - 2 ce ci) Omega^2 + 2 ci h Omega + h^2 = 0`` (one positive
+root; for ``ci = 0`` the damped frequency of ``m lambda^2 + ce lambda + k - i h = 0``).
+
+In the time domain (what ``free_dynamics``, the linear part and so every integrator use) the
+element is the causal approximation of :mod:`rotorjax.plants._maxwell`: a relaxed spring
+``k0 = eta kr g0 < 0`` and ``maxwell_elements`` Maxwell arms ``k_j = eta kr g_j``, fitted to the loss
+``eta kr`` over ``band`` x ``omega_n`` of relative frequency, with no storage at ``omega_n`` (the
+whirl at rest). Default 6 arms over [0.1, 10]: loss within 0.49 %; storage within
+0.067 eta kr over [0.9, 1.1] omega_n, and by Kramers-Kronig ``~ (2/pi) eta kr ln(|w_rel|/omega_n)``
+across the band; below it the loss falls to 0 (a causal element has none at ``w_rel = 0``,
+where the complex-stiffness onset with margin ``<= 0`` lies). In complex coordinates the
+rotating-frame arm force ``f_j`` obeys ``f_j' = k_j xi' - f_j / tau_j``, ``xi = z e^{-i Omega t}``;
+its fixed-frame force ``F_j = f_j e^{i Omega t}`` obeys the time-invariant
 
     F_j' = k_j (z' - i Omega z) - F_j / tau_j + i Omega F_j,
 
-and the rotor feels ``-sum_j F_j``. The states ``(F_jx, F_jy)``, N, follow ``(x, y, x', y')``.
+and the rotor feels ``-k0 z - sum_j F_j``. The states ``(F_jx, F_jy)``, N, follow ``(x, y, x', y')``.
 
 Nonlinear bearing (``bearing="nonlinear"``; default ``"linear"``, the thesis' Eq. 5.6/5.7). Each
 axis is a differential pair of electromagnets with the bias current ``IB`` (:data:`BIAS_CURRENT`)
@@ -89,8 +104,8 @@ BIAS_CURRENT = 1.0
 MAXWELL_ELEMENTS = 6
 """Maxwell arms of the hysteretic time-domain approximation (default)."""
 MAXWELL_BAND = (0.1, 10.0)
-"""Band of relative (rotating-frame) frequency, in units of ``omega_n``, where the arms hold
-``tan(delta) = eta`` (default)."""
+"""Band of relative (rotating-frame) frequency, in units of ``omega_n``, where the arms hold the
+loss ``eta kr`` (default)."""
 _DAMPING = _OPTIONS["internal_damping"]
 _BEARINGS = _OPTIONS["bearing"]
 
@@ -114,12 +129,15 @@ class JeffcottPlant(AbstractPlant):
     freq_factor : forcing and phi_d frequency / Omega, 1 (physical) or 2 pi (listings).
     clearance : air gap used by the verdict, m (2e-3).
     eta : hysteretic loss factor of the rotating structure, 1 (0; needs ``internal_damping="hysteretic"``).
-    kr : stiffness ``eta`` refers to, N/m (5508.1 = ``-(Kx + Ki Kp)`` at the thesis values).
+    kr : elastic stiffness of the rotating element ``eta`` belongs to, N/m (5508.1 = ``m omega_n^2`` at
+        the thesis values: the model's restoring stiffness read as the rotor's elasticity, module
+        docstring; it does not follow Kx, Kp).
     i_max : largest coil current, A (inf; only with ``bearing="nonlinear"``).
     bearing : ``"linear"`` (Eq. 5.6/5.7, the thesis) or ``"nonlinear"`` (the coil pairs' force law
         with bias currents and current limits, module docstring). Static.
     internal_damping : ``"viscous"`` (``ci`` alone, Eq. 5.3/5.4; 4 states) or ``"hysteretic"``
-        (``ci`` and the Maxwell arms of ``eta``; ``4 + 2 maxwell_elements`` states). Static.
+        (``ci`` and the loss ``eta kr``: a relaxed spring and Maxwell arms in the time domain,
+        ``4 + 2 maxwell_elements`` states; the complex stiffness for stability). Static.
     maxwell_elements : number of Maxwell arms (6). Static.
     band : ``(lo, hi)`` relative frequency band of the fit, units of ``omega_n`` ((0.1, 10)). Static.
     """
@@ -168,11 +186,18 @@ class JeffcottPlant(AbstractPlant):
         eta = float(np.asarray(self.eta))
         if self.internal_damping == "viscous" and eta != 0.0:
             raise ValueError("jeffcott parameter eta != 0 needs internal_damping='hysteretic'")
-        if self.internal_damping == "hysteretic" and eta > 0.0:
-            g = np.asarray(_maxwell.fit_weights(eta, self.maxwell_elements, self.band)[1])
+        if self.internal_damping == "hysteretic":
+            _, g0, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
             if np.any(g < 0.0):
-                raise ValueError(f"jeffcott: the Maxwell fit of eta = {eta:g} over {self.band} x omega_n has "
-                                 "negative arms (not passive); lower eta or narrow the band")
+                raise ValueError(f"jeffcott: the Maxwell fit over {self.band} x omega_n with {self.maxwell_elements} "
+                                 "arms has negative arms (not passive); use fewer arms or widen the band")
+            vals = [self.kr, self.Kx, self.Ki, self.Kp]
+            if eta > 0.0 and not any(isinstance(v, Tracer) for v in vals):
+                kr, Kx, Ki, Kp = (float(np.asarray(v)) for v in vals)
+                if -(Kx + Ki * Kp) + eta * kr * g0 <= 0.0:
+                    raise ValueError(f"jeffcott: with eta = {eta:g} the hysteretic element's relaxed spring "
+                                     f"({eta * kr * g0:.6g} N/m) leaves the rotor no static stiffness; lower eta or "
+                                     "narrow the band")
 
     @property
     def n_states(self) -> int:
@@ -180,11 +205,18 @@ class JeffcottPlant(AbstractPlant):
         return 4 + (2 * self.maxwell_elements if self.internal_damping == "hysteretic" else 0)
 
     def maxwell_arms(self):
-        """``(k_j, tau_j)`` of the hysteretic approximation, N/m and s, shapes (maxwell_elements,):
-        ``kr g_j`` and ``tau_hat_j / omega_n`` of :func:`rotorjax.plants._maxwell.fit_weights`
-        (``tan(delta) = eta`` over ``band`` x ``omega_n``). Traceable in eta, kr, m, Kx, Ki, Kp."""
-        tau_hat, g = _maxwell.fit_weights(self.eta, self.maxwell_elements, self.band)
-        return self.kr * g, jnp.asarray(tau_hat) / self.natural_frequency
+        """``(k_j, tau_j)`` of the hysteretic element's Maxwell arms, N/m and s, shapes
+        (maxwell_elements,): ``eta kr g_j`` and ``tau_hat_j / omega_n`` of
+        :func:`rotorjax.plants._maxwell.fit_weights` (loss ``eta kr`` over ``band`` x ``omega_n``).
+        Traceable in eta, kr, m, Kx, Ki, Kp."""
+        tau_hat, _, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
+        return self.eta * self.kr * jnp.asarray(g), jnp.asarray(tau_hat) / self.natural_frequency
+
+    @property
+    def relaxed_stiffness(self):
+        """``k0 = eta kr g0``, N/m (negative): the hysteretic element's relaxed spring, which makes
+        its storage zero at the relative frequency ``omega_n`` (:mod:`rotorjax.plants._maxwell`)."""
+        return self.eta * self.kr * _maxwell.fit_weights(self.maxwell_elements, self.band)[1]
 
     @property
     def is_linear(self) -> bool:
@@ -213,7 +245,7 @@ class JeffcottPlant(AbstractPlant):
 
     def free_dynamics(self, t, x, u):
         """Eq. 5.8 with Eq. 5.10/5.11: ``dq/dt = A q + B u`` (written out, not via A); with
-        hysteretic damping also the Maxwell arms' forces, with ``bearing="nonlinear"`` the coil
+        hysteretic damping also the relaxed spring's and the Maxwell arms' forces, with ``bearing="nonlinear"`` the coil
         pairs' force instead of ``Kx x + Ki i`` (module docstring)."""
         px, py, vx, vy = x[0], x[1], x[2], x[3]
         if self.bearing == "linear":
@@ -232,12 +264,13 @@ class JeffcottPlant(AbstractPlant):
         if self.internal_damping == "viscous":
             return jnp.stack([vx, vy, ax, ay])
         k, tau = self.maxwell_arms()
+        k0 = self.relaxed_stiffness
         F = x[4:].reshape(self.maxwell_elements, 2)
         w = self.omega
         dFx = k * (vx + w * py) - F[:, 0] / tau - w * F[:, 1]
         dFy = k * (vy - w * px) - F[:, 1] / tau + w * F[:, 0]
-        ax = ax - jnp.sum(F[:, 0]) / self.m
-        ay = ay - jnp.sum(F[:, 1]) / self.m
+        ax = ax - (k0 * px + jnp.sum(F[:, 0])) / self.m
+        ay = ay - (k0 * py + jnp.sum(F[:, 1])) / self.m
         return jnp.concatenate([jnp.stack([vx, vy, ax, ay]), jnp.stack([dFx, dFy], axis=1).reshape(-1)])
 
     def forcing(self, t):
@@ -315,13 +348,23 @@ class JeffcottPlant(AbstractPlant):
         return jnp.sqrt(-(self.Kx + self.Ki * self.Kp) / self.m)
 
     def onset_speed_closed_form(self):
-        """``Omega_th = omega_n (1 + (ce - eta kr / omega_n) / ci)``, rad/s: with ``eta = 0`` the
-        viscous ``omega_n (1 + ce/ci)`` (inf when ci = 0); with a loss factor, the
-        complex-stiffness model's onset, ``omega_n`` itself once ``eta kr >= ce omega_n``
-        (the time-domain Maxwell approximation's onset: :func:`rotorjax.onset_speeds`)."""
+        """Onset speed of the whirl instability, rad/s (module docstring). Viscous: ``omega_n (1 + ce/ci)``
+        (inf when ci = 0; traceable). Hysteretic: the complex-stiffness model's onset (numpy, concrete
+        values), ``omega_n (1 + (ce - eta kr / omega_n) / ci)`` while ``ce omega_n > eta kr`` (inf when
+        ci = 0), else the positive root of ``-4 m^2 W^4 + (4 m k - ce^2 - 2 ce ci) W^2 + 2 ci h W + h^2``,
+        ``h = eta kr``, where the growing ``s = -1`` forward root becomes valid (``W = Im lambda``).
+        The time-domain onset of the Maxwell approximation: :func:`rotorjax.onset_speeds`."""
         wn = self.natural_frequency
-        margin = self.external_damping - self.eta * self.kr / wn  # N s/m, forward whirl at omega_n
-        return jnp.where(margin <= 0.0, wn, wn * (1.0 + margin / self.ci))
+        if self.internal_damping == "viscous":
+            return wn * (1.0 + self.external_damping / self.ci)
+        m, ce, ci, k, h, wn = (float(np.asarray(v)) for v in (self.m, self.external_damping, self.ci,
+                                                               -(self.Kx + self.Ki * self.Kp), self.eta * self.kr, wn))
+        margin = ce * wn - h  # N/m: damping of the forward whirl at omega_n, s = -1 branch
+        if margin > 0.0:
+            return np.float64(np.inf) if ci == 0.0 else np.float64(wn * (1.0 + margin / (wn * ci)))
+        roots = np.roots([-4.0 * m**2, 0.0, 4.0 * m * k - ce**2 - 2.0 * ce * ci, 2.0 * ci * h, h**2])
+        real = roots[(np.abs(roots.imag) <= 1e-9 * np.abs(roots)) & (roots.real > 0.0)].real
+        return np.float64(real.max())
 
     def complex_stiffness_eigenvalues(self) -> np.ndarray:
         """Eigenvalues (1/s) of the complex-stiffness model: the rotor with ``ci`` and the loss
@@ -332,7 +375,8 @@ class JeffcottPlant(AbstractPlant):
         ``s = sign(Im lambda - Omega)``; each branch ``s = +-1`` is a quadratic, and its roots
         whose whirl has that sign relative to the rotation are kept (with their conjugates,
         the modes of ``z-bar``). A root with ``Im lambda = Omega`` (no relative motion) is kept
-        in either branch. Shape ``(4,)`` for every speed except at such a boundary."""
+        in either branch. Shape ``(4,)`` for every speed except near the forward root's change of
+        branch, where it may be ``(2,)`` (no consistent forward root) or ``(6,)``."""
         m, ce, ci, k = (float(np.asarray(v)) for v in (self.m, self.external_damping, self.ci,
                                                           -(self.Kx + self.Ki * self.Kp)))
         W, h = float(np.asarray(self.omega)), float(np.asarray(self.eta * self.kr))
@@ -346,3 +390,10 @@ class JeffcottPlant(AbstractPlant):
                 break
         roots = np.asarray(roots, dtype=complex)
         return np.concatenate([roots, roots.conj()])
+
+    def exact_eigenvalues(self):
+        """With hysteretic damping: :meth:`complex_stiffness_eigenvalues`, the model the time-domain
+        form (the Maxwell arms) approximates; None with viscous damping (the linear part is exact)."""
+        if self.internal_damping == "viscous":
+            return None
+        return self.complex_stiffness_eigenvalues()
