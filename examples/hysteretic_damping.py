@@ -7,13 +7,14 @@ equivalent damping at the critical speed, c_eq (N s/m):
 - viscous: ci = c_eq (Eq. 5.3/5.4); onset omega_n (1 + ce / ci), closed form and
   rotorjax.onset_speeds;
 - hysteretic, complex-stiffness model: loss factor eta = c_eq omega_n / kr (ci = 0); unstable from
-  the critical speed itself when c_eq > ce, never otherwise (JeffcottPlant.onset_speed_closed_form);
-- hysteretic, time domain: the same eta as 6 Maxwell arms fitted to tan(delta) = eta over
-  [0.1, 10] omega_n of relative frequency (internal_damping="hysteretic"), onsets from its
-  eigenvalues (rotorjax.onset_map over eta).
+  where the forward whirl falls behind the rotation when c_eq > ce, never otherwise
+  (JeffcottPlant.onset_speed_closed_form);
+- hysteretic, time domain: the same loss eta kr as a relaxed spring and 6 Maxwell arms fitted over
+  [0.1, 10] omega_n of relative frequency, no storage at omega_n (internal_damping="hysteretic"),
+  onsets from its eigenvalues (rotorjax.onset_map over eta).
 
 Figure: onset speed against c_eq (left), growth rate against speed at c_eq = 60 N s/m (middle),
-the fit's loss factor and storage rise against relative frequency (right). Numbers are printed and
+the element's loss and storage against relative frequency (right). Numbers are printed and
 written as JSON beside the figure.
 
 Usage: python examples/hysteretic_damping.py [OUT_DIR]   (default out/hysteretic_damping)
@@ -39,7 +40,7 @@ os.makedirs(OUT, exist_ok=True)
 base = JeffcottPlant()
 WN, CE, KR = float(base.natural_frequency), float(base.external_damping), float(base.kr)
 OMEGAS = np.linspace(1.0, 12.0 * WN, 564)
-C_EQ = np.linspace(10.0, 115.0, 22)  # N s/m; eta = c_eq omega_n / kr up to 0.49
+C_EQ = np.linspace(10.0, 85.0, 16)  # N s/m; eta = c_eq omega_n / kr up to 0.36 (static stiffness: < 0.371)
 ETA = C_EQ * WN / KR
 
 
@@ -59,12 +60,12 @@ for j, (c, eta) in enumerate(zip(C_EQ, ETA)):
     rows.append({"c_eq": float(c), "eta": float(eta), "viscous_onset": v,
                  "viscous_closed_form": WN * (1 + CE / c), "complex_stiffness_onset": cs,
                  "maxwell_onset": h, "maxwell_onsets_all": list(hyst.onsets[j]),
-                 "fit_error": fit_error(float(eta), 6, (0.1, 10.0))})
+                 "loss_fit_error": fit_error(6, (0.1, 10.0))[1]})
 for r in rows[::3]:
     print(f"c_eq = {r['c_eq']:6.1f} N s/m (eta = {r['eta']:.3f}): viscous onset {r['viscous_onset']:8.3f} rad/s "
           f"(closed form {r['viscous_closed_form']:.3f}); hysteretic complex stiffness {r['complex_stiffness_onset']:.3f}, "
           f"Maxwell fit {r['maxwell_onset']:.3f} (onsets {', '.join(f'{s:.2f}' for s in r['maxwell_onsets_all'])}); "
-          f"fit error {100 * r['fit_error']:.2f} %")
+          f"loss fit error {100 * r['loss_fit_error']:.2f} %")
 
 fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(15, 4.4))
 c = np.array([r["c_eq"] for r in rows])
@@ -98,15 +99,16 @@ ax2.grid(alpha=0.3)
 
 w = np.geomspace(0.01, 100.0, 800)  # relative frequency / omega_n
 for eta in (0.05, 0.25):
-    k, tau = (np.asarray(a) for a in JeffcottPlant(internal_damping="hysteretic", eta=eta).maxwell_arms())
+    p = JeffcottPlant(internal_damping="hysteretic", eta=eta)
+    k, tau = (np.asarray(a) for a in p.maxwell_arms())
     s = 1j * w[:, None] * WN
-    K = KR + np.sum(k * tau * s / (1 + tau * s), axis=1)
-    ax3.semilogx(w, K.imag / K.real / eta, lw=1.2, label=f"tan(delta)/eta, eta = {eta}")
-    ax3.semilogx(w, K.real / KR - 1, ls="--", lw=1, label=f"storage rise Re K/kr - 1, eta = {eta}")
+    K = float(p.relaxed_stiffness) + np.sum(k * tau * s / (1 + tau * s), axis=1)  # added to the rotor
+    ax3.semilogx(w, K.imag / (eta * KR), lw=1.2, label=f"loss Im K_add / (eta kr), eta = {eta}")
+    ax3.semilogx(w, K.real / (eta * KR), ls="--", lw=1, label=f"storage Re K_add / (eta kr), eta = {eta}")
 ax3.axvspan(0.1, 10.0, color="0.9", label="fitted band")
 ax3.axhline(1.0, color="k", lw=0.6)
 ax3.set_xlabel("relative (rotating-frame) frequency / omega_n")
-ax3.set_title("the causal approximation (6 Maxwell arms)", fontsize=10)
+ax3.set_title("the causal element (relaxed spring + 6 Maxwell arms)", fontsize=10)
 ax3.legend(fontsize=7)
 ax3.grid(alpha=0.3)
 fig.tight_layout()

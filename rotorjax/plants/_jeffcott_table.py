@@ -11,9 +11,11 @@ KX, KI = thesis_coil_stiffness()
 linearised at the bias IB = 1 A (:func:`rotorjax.linearise`, the listings' convention)."""
 
 KR = -(KX + KI * -1000.0)
-"""5508.1 N/m: the net levitation stiffness ``-(Kx + Ki Kp)`` of the thesis values, the one
-stiffness of the Jeffcott model (Eq. 5.3-5.7); the default stiffness the hysteretic loss factor
-``eta`` refers to."""
+"""5508.1 N/m: the default elastic stiffness of the rotating element the hysteretic loss factor
+``eta`` belongs to. Eq. 5.3/5.4 put the internal damping on the whole disk deflection, as if the
+rotor's elasticity were the whole restoring stiffness; the model's one stiffness, ``m omega_n^2 =
+-(Kx + Ki Kp)`` at the thesis values, is read as that elasticity (a fixed property of the rotor,
+not following the controller's gains)."""
 
 DISPLACEMENT_LABELS = ("x", "y")
 """The disk's displacements, m."""
@@ -30,10 +32,10 @@ PARAMETERS = (
     ParamSpec("phase", "rad", 0.0, "imbalance phase angle"),
     ParamSpec("freq_factor", "-", 1.0, "imbalance/phi_d frequency over Omega (2 pi in the listings)", "positive"),
     ParamSpec("clearance", "m", 2.0e-3, "bearing clearance (air gap) for the verdict", "positive"),
-    ParamSpec("eta", "-", 0.0, "hysteretic internal loss factor, rotating frame (internal_damping=hysteretic)",
-              "nonnegative", 0.5),
-    ParamSpec("kr", "N/m", KR, "stiffness the loss factor eta refers to (default: -(Kx + Ki Kp) of the thesis)",
-              "positive"),
+    ParamSpec("eta", "-", 0.0, "hysteretic internal loss factor, rotating frame (internal_damping=hysteretic; "
+              "loss eta kr)", "nonnegative", 0.5),
+    ParamSpec("kr", "N/m", KR, "elastic stiffness of the rotating element eta belongs to (default: m omega_n^2 "
+              "of the thesis)", "positive"),
     ParamSpec("i_max", "A", float("inf"), "largest coil current of the amplifiers (bearing=nonlinear; inf: none)",
               "positive_or_inf"),
 )
