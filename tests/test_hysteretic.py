@@ -192,6 +192,24 @@ def test_closed_form_limits():
     assert JeffcottPlant().exact_eigenvalues() is None
 
 
+def test_exact_growth_rate_is_the_plants_alone():
+    """rotorjax.analysis.exact_growth_rate: the complex-stiffness model's largest real part (numpy
+    quadratics) for the hysteretic plant; None for the viscous plant (its linear part is exact)
+    and for a loop whose controller feeds back (the exact spectrum is the plant's alone)."""
+    from rotorjax.analysis import exact_growth_rate
+    from rotorjax.controllers.fixed_gain import StateFeedback
+
+    grid = [5.0, 23.0, 24.0, 60.0]
+    p = _hyst(eta=0.255652, ci=0.0)
+    g = exact_growth_rate(ClosedLoop(p), grid)
+    np.testing.assert_allclose(g, [_cs_reference(w, 0.255652, 0.0).real.max() for w in grid], rtol=1e-12)
+    assert g[1] < 0 < g[2]  # the onset 23.499 lies between
+    assert exact_growth_rate(ClosedLoop(JeffcottPlant()), grid) is None
+    K = np.zeros((2, 16))
+    K[0, 0] = 1.0
+    assert exact_growth_rate(ClosedLoop(p, StateFeedback(K=K)), grid) is None
+
+
 def test_viscous_limit():
     """Reference: the viscous model (scipy expm of its matrix). With eta = 0 the arms carry no force:
     the hysteretic plant's matrix holds the viscous one, its first four states follow it exactly,

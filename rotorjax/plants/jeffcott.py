@@ -245,8 +245,8 @@ class JeffcottPlant(AbstractPlant):
 
     def free_dynamics(self, t, x, u):
         """Eq. 5.8 with Eq. 5.10/5.11: ``dq/dt = A q + B u`` (written out, not via A); with
-        hysteretic damping also the relaxed spring's and the Maxwell arms' forces, with ``bearing="nonlinear"`` the coil
-        pairs' force instead of ``Kx x + Ki i`` (module docstring)."""
+        hysteretic damping also the relaxed spring's and the Maxwell arms' forces, with
+        ``bearing="nonlinear"`` the coil pairs' force instead of ``Kx x + Ki i`` (module docstring)."""
         px, py, vx, vy = x[0], x[1], x[2], x[3]
         if self.bearing == "linear":
             icx = self.Kp * px + self.Kd * vx
@@ -359,6 +359,8 @@ class JeffcottPlant(AbstractPlant):
             return wn * (1.0 + self.external_damping / self.ci)
         m, ce, ci, k, h, wn = (float(np.asarray(v)) for v in (self.m, self.external_damping, self.ci,
                                                                -(self.Kx + self.Ki * self.Kp), self.eta * self.kr, wn))
+        if not np.isfinite(wn):  # the PD loop does not levitate
+            return np.float64(np.nan)
         margin = ce * wn - h  # N/m: damping of the forward whirl at omega_n, s = -1 branch
         if margin > 0.0:
             return np.float64(np.inf) if ci == 0.0 else np.float64(wn * (1.0 + margin / (wn * ci)))
