@@ -291,6 +291,17 @@ def test_cli_stability_reports_the_exact_and_the_time_domain_onsets(capsys, eta,
         assert td[0] == pytest.approx(math.sqrt((K + k0) / M), rel=0.15)
 
 
+def test_cli_map_says_it_is_the_time_domain_model(capsys):
+    """--vary analyses the time-domain model and says so; its onsets are the API's (onset_map)."""
+    argv = ["stability", "jeffcott", "--set", "internal_damping=hysteretic", "--set", "eta=0.05", "--set", "ci=60",
+            "--omega", "20:60:9", "--vary", "eta=0.04:0.06:2", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["spectrum"] == "time_domain"
+    ref = rotorjax.analysis.onset_map(ClosedLoop(_hyst(eta=0.05, ci=60.0)), "eta", [0.04, 0.06], np.linspace(20, 60, 9))
+    assert out["onset_speeds"] == [pytest.approx(list(o), rel=1e-12) for o in ref.onsets]
+
+
 def test_cli_bad_input(capsys):
     """Bad input is one line on stderr, exit 2."""
     for bad in (["--set", "eta=0.3"], ["--set", "internal_damping=coulomb"],

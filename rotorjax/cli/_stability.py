@@ -103,6 +103,8 @@ def run(args) -> int:
     if time_domain is not None:
         payload["spectrum"] = "exact"
         payload["time_domain"] = time_domain
+    elif sampled is not None and not periodic and plant.exact_eigenvalues() is not None:
+        payload["spectrum"] = "time_domain"  # the sampled loop of the time-domain model
     if time_domain is not None:
         lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop, exact spectrum "
                  "(and of the time-domain model that simulations integrate)"]
@@ -214,9 +216,13 @@ def _run_map(args, spec, preset, loop, omegas, sampled=None) -> int:
         payload["analysis"] = "floquet"
     if sampled is not None:
         payload["fs"], payload["solver"] = float(sampled.fs), sampled.describe()
+    approximated = not periodic and loop.plant.exact_eigenvalues() is not None
+    if approximated:  # the map is the time-domain model's; the exact spectrum has no map here
+        payload["spectrum"] = "time_domain"
     lines = [f"{spec.name} ({preset}): onset speeds over {name}"
              + ("" if sampled is None else f" ({sampled.describe()})")
-             + (" (Floquet: max |mu| = 1)" if periodic else "")]
+             + (" (Floquet: max |mu| = 1)" if periodic else "")
+             + (" (time-domain model; its exact spectrum: without --vary)" if approximated else "")]
     for k, (v, o) in enumerate(zip(values, onsets)):
         lines.append(f"  {name} = {v:12.6g}   onset (rad/s): " + (", ".join(f"{s:.10g}" for s in o) or "none in range")
                      + "".join(f"   d/d{p}: " + ", ".join(f"{x:.6g}" for x in sens[p][k]) for p in sens))
