@@ -37,6 +37,8 @@ _EXPORTS = {
     "tuning": ("sensitivity", "tune"),
     "plants._retainer": ("Retainer",),
     "plants._harmonic": ("HarmonicForce",),
+    "plants._capabilities": ("CAPABILITIES", "HasCoils", "HasImbalance", "HasLevitationCommand", "HasRetainerStations",
+                             "HasSpeedProfile", "HasStateGuess", "HasTouchdownBearing", "capabilities"),
     "touchdown": ("TouchdownReport", "touchdown_from_solution", "touchdown_report"),
 }
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS, submodules=("scenarios", "reproduce", "tuning"))

@@ -9,6 +9,8 @@ from .._lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
     "_base": ("AbstractPlant",),
+    "_capabilities": ("CAPABILITIES", "HasCoils", "HasImbalance", "HasLevitationCommand", "HasRetainerStations",
+                      "HasSpeedProfile", "HasStateGuess", "HasTouchdownBearing", "capabilities"),
     "_harmonic": ("HarmonicForce",),
     "_params": ("ParamSpec",),
     "_retainer": ("Retainer",),

@@ -1,0 +1,136 @@
+"""What a plant can do beyond the core interface: small abstract bases, asked with ``isinstance``.
+
+:class:`~rotorjax.AbstractPlant` holds the few methods every plant has (vector field, forcing,
+displacement signals, control current). A plant that also has an imbalance model, retainer
+stations, coils with amplifiers, a levitation command or a state guess for observers says so
+by deriving from the matching base below::
+
+    class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils): ...
+
+and generic code asks ``isinstance(plant, HasImbalance)`` before it calls
+``plant.imbalance_forcing``, never ``hasattr``. Each base is an abstract ``eqx.Module`` whose
+methods are abstract (``abc.abstractmethod``, ``eqx.AbstractVar``): a plant that claims a
+capability and leaves one of its methods out cannot be built (``TypeError``).
+
+Wrappers (:class:`rotorjax.Retainer`, :class:`rotorjax.RunUp`, :class:`rotorjax.HarmonicForce`)
+have a capability exactly when the plant they wrap has it, so that ``isinstance`` stays the one
+question. Since ``isinstance`` is a property of the class, the class of a wrapper is made per
+capability set: ``Retainer(plant, ...)`` builds an instance of a subclass of ``Retainer`` that
+also derives from the capabilities of ``plant`` (made once per set and cached,
+:mod:`rotorjax.plants._wrapper`). That subclass forwards each capability's methods to the
+wrapped plant through one explicit forwarding class per capability; a wrapper that changes a
+capability (the harmonic force adds to the imbalance) gives its own class for it. The
+subclass has the wrapper's name, so ``repr``, ``isinstance(w, Retainer)`` and the pytree
+structure read as before. A wrapper adds the capabilities it brings itself by its class
+statement (a :class:`~rotorjax.Retainer` is :class:`HasTouchdownBearing`, a
+:class:`~rotorjax.RunUp` is :class:`HasSpeedProfile`), and refuses a plant that lacks one it
+needs (``ValueError``).
+
+:func:`capabilities` lists the capabilities a plant has, in the order of :data:`CAPABILITIES`.
+"""
+
+# No ``from __future__ import annotations`` here: equinox reads ``eqx.AbstractVar`` from the
+# evaluated annotation (as a string it would become a dataclass field of every plant).
+import abc
+
+import equinox as eqx
+from jaxtyping import Array, Float
+
+
+class HasImbalance(eqx.Module):
+    """An imbalance model for any rotor angle, speed and angular acceleration (a speed run-up,
+    :class:`rotorjax.RunUp`)."""
+
+    @abc.abstractmethod
+    def imbalance_forcing(self, angle, speed, acceleration) -> Float[Array, " n_states"]:
+        """The imbalance's contribution to dx/dt (n_states,) at the rotor angle ``angle`` (rad),
+        speed ``speed`` (rad/s) and angular acceleration ``acceleration`` (rad/s^2): an eccentric
+        mass ``m`` at ``e`` pushes with ``m e (speed^2 cos(angle + phase) + acceleration
+        sin(angle + phase), speed^2 sin(angle + phase) - acceleration cos(angle + phase))``.
+        At constant speed ``forcing(t) == imbalance_forcing(synchronous_frequency t, omega, 0)``."""
+
+
+class HasRetainerStations(eqx.Module):
+    """Stations where a retainer (back-up) bearing or an external force acts
+    (:class:`rotorjax.Retainer`, :class:`rotorjax.HarmonicForce`)."""
+
+    @abc.abstractmethod
+    def retainer_pairs(self) -> tuple[tuple[int, int], ...]:
+        """``((i_x, i_y), ...)``: indices into ``displacements(x)`` of the ``(x, y)`` pairs at the
+        stations where a retainer bearing sits. Static; at least one pair."""
+
+    @abc.abstractmethod
+    def station_force_matrix(self) -> Float[Array, "n_states k"]:
+        """``G`` (n_states, k): a force ``f`` (N) acting at the ``k`` displacement signals (in the
+        order of ``displacement_labels``) adds ``G f`` to dx/dt."""
+
+    @abc.abstractmethod
+    def spin_sense(self) -> float:
+        """+1.0 where the rotor spins about +z (from +x towards +y) in the plant's own equations
+        of motion, -1.0 where about -z; the retainer's friction and the whirl direction refer to
+        it. Static."""
+
+
+class HasCoils(eqx.Module):
+    """A model of the bearing coils and their amplifiers (:func:`rotorjax.amb.coil_current_report`)."""
+
+    @abc.abstractmethod
+    def coil_currents(self, x, u):
+        """Coil currents (A, plant-defined shape) and per amplifier whether it saturates (bool)
+        at state ``x`` (n_states,) under the command ``u`` (n_inputs,)."""
+
+
+class HasLevitationCommand(eqx.Module):
+    """The plant's own levitation current in the controller's input units, for an observer fed
+    the total coil current (:class:`rotorjax.ObservedADR` with ``feed="total"``)."""
+
+    @abc.abstractmethod
+    def levitation_command(self, x) -> Float[Array, " n_inputs"]:
+        """The levitation current at state ``x`` (n_states,) in input units (n_inputs,)."""
+
+
+class HasStateGuess(eqx.Module):
+    """A plant state guessed from the measured outputs (an observer starting from a guess,
+    :class:`rotorjax.ObservedADR` with ``z0="shaft"``)."""
+
+    @abc.abstractmethod
+    def state_guess(self, y) -> Float[Array, " n_states"]:
+        """A state (n_states,) whose measured outputs are ``y``."""
+
+
+class HasSpeedProfile(eqx.Module):
+    """A rotor speed that follows a profile ``Omega(t)`` instead of the constant ``omega``
+    (:class:`rotorjax.RunUp`); the plant's ``rotor_angle(t)`` is the profile's angle."""
+
+    profile: eqx.AbstractVar[eqx.Module]
+    """The speed profile (:class:`rotorjax.AbstractSpeedProfile`: ``speed``, ``acceleration``,
+    ``angle`` of t, rad/s, rad/s^2, rad)."""
+
+
+class HasTouchdownBearing(eqx.Module):
+    """A touchdown (retainer) bearing with its contact force (:class:`rotorjax.Retainer`): the
+    metrics' ``touched`` flag, the verdict ``touchdown`` and :func:`rotorjax.touchdown_report`
+    read it."""
+
+    retainer_clearance: eqx.AbstractVar[Float[Array, ""]]
+    """Radial clearance of the retainer ring, m."""
+
+    @abc.abstractmethod
+    def contact(self, x):
+        """``(f, delta, F_n, whirl)`` at state ``x``: the force on the rotor at the displacement
+        signals (k,), N; per retainer station the penetration (m, negative when clear), the normal
+        force (N) and the whirl rate (rad/s)."""
+
+    @abc.abstractmethod
+    def touchdown_penetration(self, x) -> Float[Array, ""]:
+        """The largest penetration into the retainer at state ``x``, m (negative while clear)."""
+
+
+CAPABILITIES = (HasImbalance, HasRetainerStations, HasCoils, HasLevitationCommand, HasStateGuess,
+                HasSpeedProfile, HasTouchdownBearing)
+"""Every capability, in the order :func:`capabilities` lists them."""
+
+
+def capabilities(plant) -> tuple[type, ...]:
+    """The capabilities (:data:`CAPABILITIES`) ``plant`` has, in that order."""
+    return tuple(c for c in CAPABILITIES if isinstance(plant, c))
