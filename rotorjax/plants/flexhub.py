@@ -59,6 +59,7 @@ from jaxtyping import Array, Float
 from .._amb_law import pair_force, pair_from_stiffness
 from ..amb import limit_current
 from ._base import AbstractPlant
+from ._capabilities import HasCoils, HasImbalance, HasLevitationCommand, HasRetainerStations, HasStateGuess
 from ._flexhub_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._flexhub_table import OPTIONS as _OPTIONS
 from ._flexhub_table import KI as _KI
@@ -73,7 +74,8 @@ _FORMS = _OPTIONS["form"]
 _BEARINGS = _OPTIONS["bearing"]
 
 
-class FlexHubPlant(AbstractPlant):
+class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, HasLevitationCommand,
+                   HasStateGuess):
     """Shaft + rim on a flexible hub, two PD-levitated linear AMBs (Eq. 5.21-5.49).
 
     All numeric fields are floats or 0-d arrays (vmappable), SI units.

@@ -86,6 +86,7 @@ from .._validate import check_finite, check_positive
 from .._amb_law import MU0, pair_force
 from ..amb import limit_current
 from ._base import AbstractPlant
+from ._capabilities import HasCoils, HasImbalance, HasRetainerStations
 from ._flexshaft_table import BEARINGS as _BEARINGS
 from ._flexshaft_table import OPTIONS as _OPTIONS
 from ._flexshaft_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
@@ -130,7 +131,7 @@ def _sign_patterns(listing: bool):
     return S1, S2
 
 
-class FlexShaftPlant(AbstractPlant):
+class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils):
     """Flexible shaft with internal damping on two linearised AMBs with amplifiers (Section 5.3).
 
     Build it with :meth:`from_rotor` (any :class:`rotorjax.fem.Rotor`) or

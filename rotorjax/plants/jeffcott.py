@@ -76,6 +76,7 @@ from .._amb_law import pair_force, pair_from_stiffness
 from ..amb import limit_current
 from . import _maxwell
 from ._base import AbstractPlant
+from ._capabilities import HasCoils, HasImbalance, HasRetainerStations
 from ._jeffcott_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._jeffcott_table import KI as _KI
 from ._jeffcott_table import KR as _KR
@@ -95,7 +96,7 @@ _DAMPING = _OPTIONS["internal_damping"]
 _BEARINGS = _OPTIONS["bearing"]
 
 
-class JeffcottPlant(AbstractPlant):
+class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils):
     """Jeffcott rotor with internal damping on a PD-levitated linear AMB (Eq. 5.3-5.11).
 
     All fields are floats (or 0-d arrays, so a grid can be vmapped over any of them).
