@@ -13,6 +13,11 @@ exactly and add the forcing on its own.
   in the units the plant's docstring states (the Jeffcott plant of Eq. 5.11
   takes an acceleration, m/s^2).
 - ``forcing(t)``: the imbalance term, shape ``(n_states,)``.
+
+What only some plants have (an imbalance model for any speed, retainer stations, coils,
+an observer's levitation command or state guess) is a capability, a small abstract base the
+plant also derives from and generic code asks with ``isinstance``
+(:mod:`rotorjax.plants._capabilities`).
 """
 
 import abc
@@ -29,8 +34,10 @@ class AbstractPlant(eqx.Module):
     """Abstract rotor/AMB plant: a pure function of (t, state, input) and its own fields.
 
     Subclasses set the class variables ``n_states``, ``n_inputs`` and
-    ``displacement_labels`` and implement :meth:`free_dynamics`,
-    :meth:`forcing` and :meth:`displacements`. Everything else is derived.
+    ``displacement_labels`` and implement :meth:`free_dynamics`, :meth:`forcing`,
+    :meth:`displacements`, :meth:`control_current`, :attr:`synchronous_frequency` and
+    :attr:`bias_current`. Everything else is derived or has a default. What only some plants
+    have is a capability (module docstring).
     """
 
     omega: eqx.AbstractVar[Float[Array, ""]]
@@ -118,17 +125,6 @@ class AbstractPlant(eqx.Module):
         Default: none (a plant without position/velocity coordinates)."""
         return (), ()
 
-    def levitation_command(self, x) -> Float[Array, " n_inputs"]:
-        """The plant's own levitation current in the controller's input units (n_inputs,),
-        for observers fed the total coil current. Plants without one raise ``ValueError``."""
-        raise ValueError(f"{type(self).__name__} has no levitation command in input units "
-                         "(an observer fed the total coil current needs one)")
-
-    def state_guess(self, y) -> Float[Array, " n_states"]:
-        """A plant state guessed from the measured outputs ``y`` (observers starting from a
-        guess). Plants without one raise ``ValueError``."""
-        raise ValueError(f"{type(self).__name__} gives no state guess from measured outputs")
-
     def check_parameters(self, specs=None) -> None:
         """Check every concrete field named in ``specs`` (default ``PARAMETERS``; rows of
         :class:`rotorjax.ParamSpec`) against its constraint (``positive``, ``nonnegative``,
@@ -138,7 +134,7 @@ class AbstractPlant(eqx.Module):
 
         model = getattr(self, "PARAMETER_LABEL", type(self).__name__)
         for spec in getattr(self, "PARAMETERS", ()) if specs is None else specs:
-            value = getattr(self, spec.name)
+            value = self.parameter_where(spec.name)(self)
             what = f"{model} parameter {spec.name}"
             if spec.constraint == "positive":
                 check_positive(what, value)
@@ -162,37 +158,6 @@ class AbstractPlant(eqx.Module):
         x0[:2] = (0.5e-3, -1.2e-3)
         return jnp.asarray(x0)
 
-    def coil_currents(self, x, u):
-        """Coil currents (A, plant-defined shape) and per amplifier whether it saturates (bool)
-        at state ``x`` under the command ``u``, for plants with an amplifier model
-        (:func:`rotorjax.amb.coil_current_report`). Default: ``ValueError`` (no coil model)."""
-        raise ValueError(f"{type(self).__name__} has no coil current model")
-
-    # ---- retainer (back-up) bearing stations (rotorjax.Retainer) ----------------
-    def retainer_pairs(self) -> tuple[tuple[int, int], ...]:
-        """``((i_x, i_y), ...)``: indices into :meth:`displacements` of the ``(x, y)`` pairs at
-        the stations where a retainer bearing sits (:class:`rotorjax.Retainer`). Static.
-        Default: ``ValueError`` (no retainer stations)."""
-        raise ValueError(f"{type(self).__name__} has no retainer stations")
-
-    def station_force_matrix(self) -> Float[Array, "n_states k"]:
-        """``G`` (n_states, k): a force ``f`` (N) acting at the ``k`` displacement signals (in the
-        order of ``displacement_labels``) adds ``G f`` to dx/dt. Default: ``ValueError``."""
-        raise ValueError(f"{type(self).__name__} has no retainer stations")
-
-    def touchdown_penetration(self, x):
-        """The largest penetration into a touchdown (retainer) bearing at state ``x``, m (a
-        scalar, negative while the rotor is clear of it), or ``None`` for a plant without one
-        (the default; :class:`rotorjax.Retainer` has one). The metrics' ``touched`` flag and the
-        verdict ``touchdown`` read it."""
-        return None
-
-    def spin_sense(self) -> float:
-        """+1.0 where the rotor spins about +z (from +x towards +y) in the plant's own equations
-        of motion, -1.0 where about -z; the retainer's friction and the whirl direction refer to
-        it. Static. Default: ``ValueError``."""
-        raise ValueError(f"{type(self).__name__} has no retainer stations")
-
     @property
     def is_linear(self) -> bool:
         """``free_dynamics(t, x, u) == A x + B u`` at every t (A, B of :meth:`linearise`).
@@ -213,24 +178,9 @@ class AbstractPlant(eqx.Module):
     def rotor_angle(self, t):
         """Angle (rad) of the imbalance forcing and of phi_d at time ``t`` (s):
         ``synchronous_frequency * t`` at constant speed (the default). A plant whose speed
-        changes with time (:class:`rotorjax.RunUp`) returns the integral of its speed."""
+        follows a profile (:class:`rotorjax.HasSpeedProfile`, :class:`rotorjax.RunUp`) returns
+        the integral of its speed."""
         return self.synchronous_frequency * t
-
-    def imbalance_forcing(self, angle, speed, acceleration) -> Float[Array, " n_states"]:
-        """The imbalance's contribution to dx/dt (n_states,) at the rotor angle ``angle`` (rad),
-        speed ``speed`` (rad/s) and angular acceleration ``acceleration`` (rad/s^2): an eccentric
-        mass ``m`` at ``e`` pushes with ``m e (speed^2 cos(angle + phase) + acceleration
-        sin(angle + phase), speed^2 sin(angle + phase) - acceleration cos(angle + phase))``.
-        At constant speed ``forcing(t) == imbalance_forcing(synchronous_frequency t, omega, 0)``.
-        Used by :class:`rotorjax.RunUp`; plants without it raise ``ValueError``."""
-        raise ValueError(f"{type(self).__name__} has no imbalance model for a speed profile "
-                         "(imbalance_forcing); a run-up of it is not available")
-
-    @property
-    def constant_speed(self) -> bool:
-        """True when the rotor speed is the constant ``omega`` (the default); False for a plant
-        whose speed follows a profile (:class:`rotorjax.RunUp`). Static."""
-        return True
 
     def parameter_where(self, name: str):
         """``where(plant)`` locating parameter ``name`` in this plant's pytree (for

@@ -12,7 +12,7 @@ station, i.e. at a bearing):
 with ``theta`` the rotor angle (:meth:`rotorjax.AbstractPlant.rotor_angle`: ``Omega t`` at
 constant speed), ``n`` the order (static; 2 for a twice-per-revolution force, 0.5 for a
 half-speed one), ``F`` (N) the amplitude ``disturbance_force``, ``phi`` (rad) the phase
-``disturbance_phase`` and ``G`` the plant's :meth:`~rotorjax.AbstractPlant.station_force_matrix`.
+``disturbance_phase`` and ``G`` the plant's :meth:`~rotorjax.HasRetainerStations.station_force_matrix`.
 
 ADR rejects what its disturbance basis phi_d holds: the default phi_d (Eq. 5.19, ``nd = 3``)
 holds the synchronous terms only, so a 2x force passes through it; ``ADR(nd=5,
@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._base import AbstractPlant
+from ._capabilities import HasImbalance, HasRetainerStations
 from ._params import ParamSpec
 from ._wrapper import AbstractPlantWrapper
 
@@ -41,19 +42,31 @@ PARAMETERS = (
 """The own parameters of :class:`HarmonicForce` (settable and sweepable by name)."""
 
 
+class _HarmonicImbalance(HasImbalance):
+    """A harmonic force's imbalance model, where its wrapped plant has one (:class:`HarmonicForce`)."""
+
+    def imbalance_forcing(self, angle, speed, acceleration):
+        """The plant's imbalance at ``angle`` (rad) plus the rotating force at ``order x angle``, so
+        that the force follows the true angle in a run-up (:class:`rotorjax.RunUp`)."""
+        return self.plant.imbalance_forcing(angle, speed, acceleration) + self._force(angle)
+
+
 class HarmonicForce(AbstractPlantWrapper):
     """``plant`` with a rotating force of ``order`` x the rotor angle at one station (module docstring).
 
     Parameters
     ----------
-    plant : the plant to add the force to (any :class:`rotorjax.AbstractPlant` with
-        :meth:`~rotorjax.AbstractPlant.station_force_matrix`).
+    plant : the plant to add the force to (any plant with stations,
+        :class:`rotorjax.HasRetainerStations`).
     disturbance_force : amplitude F, N (>= 0).
     disturbance_phase : phase phi, rad.
     order : n, the force's frequency over the rotor speed (> 0; static). Default 2.
     station : ``(i_x, i_y)`` indices into the plant's displacement signals where the force acts
         (static); default None, the plant's first retainer station
-        (:meth:`~rotorjax.AbstractPlant.retainer_pairs`).
+        (:meth:`~rotorjax.HasRetainerStations.retainer_pairs`).
+
+    Where the wrapped plant has an imbalance model (:class:`rotorjax.HasImbalance`), so does the
+    wrapper: the plant's plus the rotating force at ``order x angle``.
     """
 
     plant: AbstractPlant
@@ -63,8 +76,12 @@ class HarmonicForce(AbstractPlantWrapper):
     station: tuple[int, int] | None = eqx.field(static=True, default=None)
 
     OWN_PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = PARAMETERS
+    CAPABILITY_CLASSES: ClassVar[dict] = {HasImbalance: _HarmonicImbalance}
 
     def __check_init__(self):
+        if not isinstance(self.plant, HasRetainerStations):
+            raise ValueError(f"{type(self.plant).__name__} has no retainer stations (HasRetainerStations) for "
+                             "the HarmonicForce to act at")
         if isinstance(self.order, bool) or not isinstance(self.order, (int, float)) \
                 or not np.isfinite(self.order) or self.order <= 0:
             raise ValueError(f"HarmonicForce order must be a finite number > 0, got {self.order!r}")
@@ -89,8 +106,3 @@ class HarmonicForce(AbstractPlantWrapper):
     def forcing(self, t):
         """The plant's forcing plus ``G f(t)`` (module docstring), shape (n_states,)."""
         return self.plant.forcing(t) + self._force(self.plant.rotor_angle(t))
-
-    def imbalance_forcing(self, angle, speed, acceleration):
-        """The plant's imbalance at ``angle`` (rad) plus the rotating force at ``order x angle``, so
-        that the force follows the true angle in a run-up (:class:`rotorjax.RunUp`)."""
-        return self.plant.imbalance_forcing(angle, speed, acceleration) + self._force(angle)

@@ -6,8 +6,8 @@ pushes it back and rubs it. :class:`Retainer` wraps a plant and adds that force,
 continues through contact instead of stopping at the air gap (the stop at the air gap stays, for a
 rotor that goes through the ring's clearance anyway). Without the wrapper nothing changes.
 
-Contact law (per station, :meth:`rotorjax.AbstractPlant.retainer_pairs`)
-------------------------------------------------------------------------
+Contact law (per station, :meth:`rotorjax.HasRetainerStations.retainer_pairs`)
+------------------------------------------------------------------------------
 With the station's displacement ``p = (x, y)`` (m) and velocity ``p'`` (m/s)::
 
     r = |p|,   n = p / r,   delta = r - c_r  (penetration, m),   delta' = n . p'  (m/s)
@@ -16,7 +16,7 @@ With the station's displacement ``p = (x, y)`` (m) and velocity ``p'`` (m/s)::
 
 while ``delta > 0`` (``F_n = 0`` otherwise), N; the ``max`` leaves out adhesion: a ring that
 would pull the rotor outwards pushes nothing. With ``s`` the spin sense of the plant's equations
-(:meth:`rotorjax.AbstractPlant.spin_sense`: +1 for a spin about +z) and the tangent
+(:meth:`rotorjax.HasRetainerStations.spin_sense`: +1 for a spin about +z) and the tangent
 ``t = s (-n_y, n_x)`` (pointing along the spin), the contact point of the journal (radius ``R``)
 slides over the ring at
 
@@ -27,7 +27,7 @@ and Coulomb friction, regularised over the slip velocity ``v_eps`` (m/s), oppose
     F_t = -mu F_n tanh(v_rel / v_eps)   (N, along t).
 
 The force on the rotor, ``f = -F_n n + F_t t`` (N), acts at the station's displacement signals;
-it enters the state derivative through :meth:`rotorjax.AbstractPlant.station_force_matrix`,
+it enters the state derivative through :meth:`rotorjax.HasRetainerStations.station_force_matrix`,
 ``dx/dt += G f``. The station velocity is the displacement signals' rate along the plant's
 kinematic pairs (:meth:`rotorjax.AbstractPlant.kinematic_pairs`; the displacement signals depend on
 the position coordinates only, as in every built-in plant).
@@ -65,11 +65,12 @@ from jax.core import Tracer
 from jaxtyping import Array, Float
 
 from ._base import AbstractPlant
+from ._capabilities import HasRetainerStations, HasTouchdownBearing
 from ._params import ParamSpec
 from ._retainer_table import LAWS, RETAINER_PARAMETERS
 from ._wrapper import AbstractPlantWrapper
 
-class Retainer(AbstractPlantWrapper):
+class Retainer(AbstractPlantWrapper, HasTouchdownBearing):
     """``plant`` with a retainer (back-up) bearing at its retainer stations (module docstring).
 
     The state, inputs and displacement signals are the wrapped plant's: controllers and
@@ -77,7 +78,7 @@ class Retainer(AbstractPlantWrapper):
 
     Parameters
     ----------
-    plant : the rotor plant (:meth:`~rotorjax.AbstractPlant.retainer_pairs` must name its stations).
+    plant : the rotor plant, with retainer stations (:class:`rotorjax.HasRetainerStations`).
     retainer_clearance : radial clearance ``c_r``, m (> 0 and smaller than ``plant.clearance``,
         the air gap).
     contact_stiffness : ``k``, N/m (``law="linear"``) or N/m^1.5 (``law="hertz"``), >= 0 (1e6).
@@ -104,9 +105,8 @@ class Retainer(AbstractPlantWrapper):
             raise ValueError(f"Retainer law must be one of {', '.join(LAWS)}, got {self.law!r}")
         if not isinstance(self.plant, AbstractPlant):
             return  # the wrapper's own check names it
-        self.plant.retainer_pairs()  # ValueError: no retainer stations
-        self.plant.station_force_matrix()
-        self.plant.spin_sense()
+        if not isinstance(self.plant, HasRetainerStations):
+            raise ValueError(f"{type(self.plant).__name__} has no retainer stations")
         if not self.plant.kinematic_pairs()[0]:
             raise ValueError(f"{type(self.plant).__name__} has no kinematic pairs: the retainer needs the "
                              "station velocities")

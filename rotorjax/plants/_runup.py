@@ -10,7 +10,7 @@ its speed a function of time. With the rotor angle ``theta(t) = int_0^t Omega(s)
   ``m`` at radius ``e`` and phase ``phase`` pushes the rotor with
   ``m e (theta'^2 cos(theta + phase) + theta'' sin(theta + phase),
   theta'^2 sin(theta + phase) - theta'' cos(theta + phase))``
-  (:meth:`rotorjax.AbstractPlant.imbalance_forcing`); at constant speed it is the plant's
+  (:meth:`rotorjax.HasImbalance.imbalance_forcing`); at constant speed it is the plant's
   ``forcing(t)``;
 - phi_d of the ADR laws is evaluated at ``theta(t)`` (:meth:`RunUp.rotor_angle`).
 
@@ -36,6 +36,7 @@ from jaxtyping import Array, Float
 
 from .._validate import check_at_most, check_finite, check_positive
 from ._base import AbstractPlant
+from ._capabilities import HasImbalance, HasSpeedProfile
 from ._params import MAX_SPEED, ParamSpec
 from ._wrapper import AbstractPlantWrapper
 
@@ -196,14 +197,14 @@ class SpeedTable(AbstractSpeedProfile):
         return self.speeds[-1]
 
 
-class RunUp(AbstractPlantWrapper):
+class RunUp(AbstractPlantWrapper, HasSpeedProfile):
     """``plant`` with its speed following ``profile`` (module docstring).
 
     Parameters
     ----------
     plant : the rotor model (:class:`rotorjax.JeffcottPlant`, :class:`rotorjax.FlexHubPlant`
-        (isotropic), :class:`rotorjax.FlexShaftPlant`, or any plant with
-        :meth:`~rotorjax.AbstractPlant.imbalance_forcing`). Its imbalance must turn with the rotor
+        (isotropic), :class:`rotorjax.FlexShaftPlant`, or any plant with an imbalance model,
+        :class:`rotorjax.HasImbalance`). Its imbalance must turn with the rotor
         (``synchronous_frequency == omega``: ``freq_factor = 1``, the ``thesis`` presets; the
         listings' ``freq_factor = 2 pi`` has no physical rotor angle) and its coefficients must not
         be time-periodic (``period()`` None). Its ``omega`` is replaced by the profile.
@@ -238,7 +239,9 @@ class RunUp(AbstractPlantWrapper):
         if self.plant.period() is not None:
             raise ValueError(f"RunUp: this {type(self.plant).__name__} has time-periodic coefficients (period() not "
                              "None) that turn with Omega t; a run-up of it is not modelled")
-        jax.eval_shape(lambda: self.plant.imbalance_forcing(0.0, 1.0, 0.0))  # ValueError: no imbalance model
+        if not isinstance(self.plant, HasImbalance):
+            raise ValueError(f"{type(self.plant).__name__} has no imbalance model for a speed profile "
+                             "(imbalance_forcing); a run-up of it is not available")
 
     @property
     def OWN_PARAMETERS(self) -> tuple[ParamSpec, ...]:  # noqa: N802 (the wrapper's table name)
@@ -250,16 +253,6 @@ class RunUp(AbstractPlantWrapper):
         if any(p.name == name for p in self.profile.PARAMETERS):
             return lambda p: getattr(p.profile, name)
         return super().parameter_where(name)
-
-    def __getattr__(self, name):
-        """The profile's parameters (``ramp_time``, ...) read as attributes; anything else is the
-        wrapped plant's."""
-        if name.startswith("__") or name in ("plant", "profile"):
-            raise AttributeError(name)
-        profile = self.__dict__.get("profile")
-        if profile is not None and any(p.name == name for p in profile.PARAMETERS):
-            return getattr(profile, name)
-        return super().__getattr__(name)
 
     # ---- the speed -----------------------------------------------------------------
     def at_speed(self, t):
@@ -291,14 +284,6 @@ class RunUp(AbstractPlantWrapper):
 
     def forcing(self, t):
         """The imbalance at the angle ``theta(t)``, speed ``Omega(t)`` and acceleration ``Omega'(t)``
-        (:meth:`~rotorjax.AbstractPlant.imbalance_forcing`), shape (n_states,)."""
+        (:meth:`~rotorjax.HasImbalance.imbalance_forcing`), shape (n_states,)."""
         p = self.profile
         return self.plant.imbalance_forcing(p.angle(t), p.speed(t), p.acceleration(t))
-
-    def imbalance_forcing(self, angle, speed, acceleration):
-        return self.plant.imbalance_forcing(angle, speed, acceleration)
-
-    @property
-    def constant_speed(self) -> bool:
-        """False: the speed follows the profile."""
-        return False

@@ -10,19 +10,118 @@ It keeps the wrapped plant's state (``n_states``, the displacement signals, the 
 pairs): controllers, observers and their output matrices built for the wrapped plant apply
 unchanged. Its parameters are the wrapped plant's (set and swept by the same names, through
 :meth:`~rotorjax.AbstractPlant.parameter_where`) and the wrapper's own ``OWN_PARAMETERS``.
+
+A wrapper has a capability (:mod:`rotorjax.plants._capabilities`) exactly when the plant it
+wraps has it: building one makes an instance of a subclass of the wrapper's class that also
+derives from the wrapped plant's capabilities, each through the forwarding class of
+:data:`FORWARDS` (or the wrapper's own, ``CAPABILITY_CLASSES``). The subclass is made once per
+(wrapper, capability set) and keeps the wrapper's name. Nothing else is forwarded: a model's
+own methods (the shaft's ``sensor_matrix``) are the wrapped plant's, ``wrapper.plant``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import ClassVar
 
 import equinox as eqx
 
 from ._base import AbstractPlant
+from ._capabilities import (CAPABILITIES, HasCoils, HasImbalance, HasLevitationCommand, HasRetainerStations,
+                            HasSpeedProfile, HasStateGuess, HasTouchdownBearing)
 from ._params import ParamSpec
 
 
-class AbstractPlantWrapper(AbstractPlant):
+# ---- forwarding, one class per capability ---------------------------------------------------
+class _ForwardImbalance(HasImbalance):
+    def imbalance_forcing(self, angle, speed, acceleration):
+        return self.plant.imbalance_forcing(angle, speed, acceleration)
+
+
+class _ForwardRetainerStations(HasRetainerStations):
+    def retainer_pairs(self):
+        return self.plant.retainer_pairs()
+
+    def station_force_matrix(self):
+        return self.plant.station_force_matrix()
+
+    def spin_sense(self):
+        return self.plant.spin_sense()
+
+
+class _ForwardCoils(HasCoils):
+    def coil_currents(self, x, u):
+        return self.plant.coil_currents(x, u)
+
+
+class _ForwardLevitationCommand(HasLevitationCommand):
+    def levitation_command(self, x):
+        return self.plant.levitation_command(x)
+
+
+class _ForwardStateGuess(HasStateGuess):
+    def state_guess(self, y):
+        return self.plant.state_guess(y)
+
+
+class _ForwardSpeedProfile(HasSpeedProfile):
+    @property
+    def profile(self):
+        return self.plant.profile
+
+
+class _ForwardTouchdownBearing(HasTouchdownBearing):
+    @property
+    def retainer_clearance(self):
+        return self.plant.retainer_clearance
+
+    def contact(self, x):
+        return self.plant.contact(x)
+
+    def touchdown_penetration(self, x):
+        return self.plant.touchdown_penetration(x)
+
+
+FORWARDS = {HasImbalance: _ForwardImbalance, HasRetainerStations: _ForwardRetainerStations,
+            HasCoils: _ForwardCoils, HasLevitationCommand: _ForwardLevitationCommand,
+            HasStateGuess: _ForwardStateGuess, HasSpeedProfile: _ForwardSpeedProfile,
+            HasTouchdownBearing: _ForwardTouchdownBearing}
+"""Per capability, the class that passes its methods through to the wrapped ``plant``."""
+
+_SUBCLASSES: dict = {}
+
+
+class _WrapperMeta(type(eqx.Module)):
+    """Builds a wrapper as an instance of its class made for the wrapped plant's capabilities."""
+
+    def __call__(cls, *args, **kwargs):
+        plant = kwargs["plant"] if "plant" in kwargs else (args[0] if args else None)
+        made = _with_capabilities(cls.__dict__.get("_WRAPPER_CLASS", cls), plant)
+        return super(_WrapperMeta, made).__call__(*args, **kwargs)
+
+
+def _with_capabilities(cls, plant):
+    """``cls`` (a wrapper class) derived also from the capabilities of ``plant`` that ``cls`` does
+    not have by itself, through their forwarding classes; ``cls`` itself where there are none."""
+    own = {**FORWARDS, **cls.CAPABILITY_CLASSES}
+    missing = tuple(c for c in CAPABILITIES if isinstance(plant, c) and not issubclass(cls, c))
+    if not missing:
+        return cls
+    key = (cls, missing)
+    made = _SUBCLASSES.get(key)
+    if made is None:
+        namespace = {"_WRAPPER_CLASS": cls, "__module__": cls.__module__, "__qualname__": cls.__qualname__,
+                     "__doc__": cls.__doc__}
+        made = _WrapperMeta(cls.__name__, (cls, *(own[c] for c in missing)), namespace)
+        _SUBCLASSES[key] = made
+    return made
+
+
+def _rebuild(cls, fields):
+    return cls(**fields)
+
+
+class AbstractPlantWrapper(AbstractPlant, metaclass=_WrapperMeta):
     """A plant that wraps ``plant`` and passes its interface through (module docstring).
 
     Subclasses declare the field ``plant``, their own parameter fields with their table
@@ -34,11 +133,19 @@ class AbstractPlantWrapper(AbstractPlant):
     plant: eqx.AbstractVar[AbstractPlant]
     OWN_PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = ()
     HIDDEN_PARAMETERS: ClassVar[tuple[str, ...]] = ()
+    CAPABILITY_CLASSES: ClassVar[dict] = {}
+    """``{capability: class}``: the wrapper's own class for a capability it changes (used instead
+    of the plain forwarding of :data:`FORWARDS` where the wrapped plant has it)."""
 
     def __check_init__(self):
         if not isinstance(self.plant, AbstractPlant):
             raise TypeError(f"{type(self).__name__}.plant must be a plant, got {type(self.plant).__name__}")
         self.check_parameters(self.OWN_PARAMETERS)
+
+    def __reduce__(self):
+        """Pickled as the call that builds it again (its class is made per capability set)."""
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return _rebuild, (type(self).__dict__.get("_WRAPPER_CLASS", type(self)), fields)
 
     # ---- parameters ------------------------------------------------------------
     @property
@@ -127,46 +234,11 @@ class AbstractPlantWrapper(AbstractPlant):
     def kinematic_pairs(self):
         return self.plant.kinematic_pairs()
 
-    def levitation_command(self, x):
-        return self.plant.levitation_command(x)
-
-    def state_guess(self, y):
-        return self.plant.state_guess(y)
-
     def default_state(self):
         return self.plant.default_state()
-
-    def coil_currents(self, x, u):
-        return self.plant.coil_currents(x, u)
-
-    def retainer_pairs(self):
-        return self.plant.retainer_pairs()
-
-    def station_force_matrix(self):
-        return self.plant.station_force_matrix()
-
-    def spin_sense(self):
-        return self.plant.spin_sense()
-
-    def touchdown_penetration(self, x):
-        return self.plant.touchdown_penetration(x)
 
     def period(self):
         return self.plant.period()
 
     def rotor_angle(self, t):
         return self.plant.rotor_angle(t)
-
-    def imbalance_forcing(self, angle, speed, acceleration):
-        return self.plant.imbalance_forcing(angle, speed, acceleration)
-
-    @property
-    def constant_speed(self) -> bool:
-        return self.plant.constant_speed
-
-    def __getattr__(self, name):
-        """Any other attribute (a model's own methods, e.g. the shaft's ``sensor_matrix``) is the
-        wrapped plant's."""
-        if name.startswith("__") or name == "plant":
-            raise AttributeError(name)
-        return getattr(self.plant, name)
