@@ -149,6 +149,7 @@ from ._phases import Phases
 from ._solution import AbstractIntegrator, Solution, compiled_when_eager, onto_gap
 from ._validate import check_finite, check_positive
 from .metrics import BIN, MetricsAccumulator
+from .plants._capabilities import HasTouchdownBearing
 
 STEP_ERROR_TOL = 0.1
 """Default ``ETDRK4.max_step_error``: the largest embedded error estimate of one step's
@@ -534,7 +535,7 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     def held(take, new, old):
         return jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
 
-    touchdown = plant.touchdown_penetration(x) is not None  # static: a plant with a retainer
+    touchdown = isinstance(plant, HasTouchdownBearing)  # static: a plant with a retainer
 
     def advance(carry, turn, base):
         k, x, c, out, t_stop, stopped, refused, bad, err_max, touched = carry

@@ -36,7 +36,7 @@ and ``W = 0.5 s``.
   **stable** only when the run's ``status`` is ``ok`` and every metric it
   defines is finite. Otherwise **undetermined**. A determined run whose rotor
   touched a touchdown (retainer) bearing (``touched``: some sample with
-  :meth:`~rotorjax.AbstractPlant.touchdown_penetration` > 0; only plants with one,
+  :meth:`~rotorjax.HasTouchdownBearing.touchdown_penetration` > 0; only plants with one,
   :class:`rotorjax.Retainer`) reads **touchdown** instead of stable or unstable. GROWTH_TOL = 0.1 1/s (10 % per
   second; slower growth cannot be told from sampling error and slow transients
   in a 5 s run); AMPLITUDE_FLOOR = 1e-9 m (motion below a nanometre is rest).

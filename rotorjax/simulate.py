@@ -46,6 +46,7 @@ from ._solution import AbstractIntegrator, Solution, no_value
 from ._validate import check_finite, check_positive
 from .loop import ClosedLoop
 from .metrics import compute_metrics
+from .plants._capabilities import HasTouchdownBearing
 
 
 class SolverSettings(AbstractIntegrator):
@@ -235,7 +236,7 @@ def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float)
     valid_m = jnp.concatenate([valid, jnp.array([True])])
     finite = _finite_tree(loop.vector_field(0.0, y0)) & _finite_tree((xs, cs, x_end, c_end)) & jnp.isfinite(t_stop)
     touched = False
-    if plant.touchdown_penetration(x_end) is not None:  # a plant with a touchdown bearing: any sample in contact
+    if isinstance(plant, HasTouchdownBearing):  # a plant with a touchdown bearing: any sample in contact
         pen = jnp.concatenate([jax.vmap(plant.touchdown_penetration)(xs), plant.touchdown_penetration(x_end)[None]])
         touched = jnp.any(valid_m & (pen > 0))
     metrics = compute_metrics(ts_m, disp_m, valid_m, plant.synchronous_frequency, plant.clearance,
