@@ -93,9 +93,10 @@ class TouchdownReport(eqx.Module):
 
 
 def _retainer_of(loop):
+    from .plants._capabilities import HasTouchdownBearing
+
     plant = loop.plant
-    contact = getattr(plant, "contact", None)
-    if contact is None or not hasattr(plant, "retainer_clearance"):
+    if not isinstance(plant, HasTouchdownBearing):
         raise ValueError(f"the loop's plant ({type(plant).__name__}) has no retainer: wrap it in rotorjax.Retainer")
     return plant
 
