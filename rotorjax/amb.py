@@ -153,8 +153,7 @@ def coil_current_report(loop, x0, t_end: float, settings) -> CoilCurrentReport:
     Parameters
     ----------
     loop : :class:`rotorjax.ClosedLoop` whose plant has a coil model
-        (:meth:`rotorjax.AbstractPlant.coil_currents`, e.g. the flexible shaft with
-        ``bearing="nonlinear"``).
+        (:class:`rotorjax.HasCoils`, e.g. the flexible shaft with ``bearing="nonlinear"``).
     x0 : (n_states,) initial plant state. t_end : s.
     settings : :class:`rotorjax.ETDRK4` or :class:`rotorjax.Sampled` (integrators that sample
         ``outputs`` once per step).
@@ -165,8 +164,11 @@ def coil_current_report(loop, x0, t_end: float, settings) -> CoilCurrentReport:
     """
     import jax.numpy as jnp
 
+    from .plants._capabilities import HasCoils
+
     plant = loop.plant
-    plant.coil_currents(plant.default_state(), jnp.zeros(plant.n_inputs))  # ValueError without a coil model
+    if not isinstance(plant, HasCoils):
+        raise ValueError(f"{type(plant).__name__} has no coil current model")
 
     def sample(t, x, c):
         u = loop.controller.output(t, c, x, plant)
