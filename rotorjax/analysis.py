@@ -25,6 +25,7 @@ import numpy as np
 
 from .loop import ClosedLoop
 from .params import set_params
+from .plants._capabilities import HasSpeedProfile
 from .plants._params import MAX_SPEED
 
 
@@ -44,7 +45,7 @@ def _check_speeds(omegas):
 
 
 def _at_speed(loop: ClosedLoop, omega):
-    if not loop.plant.constant_speed:
+    if isinstance(loop.plant, HasSpeedProfile):
         raise ValueError(f"{type(loop.plant).__name__}: the speed follows a profile (a run-up); the analyses over "
                          "a grid of constant speeds apply to the plant it wraps")
     return eqx.tree_at(lambda l: l.plant.omega, loop, omega)

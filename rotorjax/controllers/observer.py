@@ -33,6 +33,7 @@ from jax.core import Tracer
 from jaxtyping import Array, Float
 
 from .._validate import check_finite
+from ..plants._capabilities import HasLevitationCommand, HasSpeedProfile, HasStateGuess
 from ._base import AbstractController
 from .adr import ADR, ADRState
 
@@ -173,7 +174,7 @@ class ObservedADR(AbstractController):
         """The observer's model ``(A, B)``: the plant's linear part, augmented if ``harmonic``."""
         A, B = plant.linearise()
         if self.harmonic:
-            if not plant.constant_speed:
+            if isinstance(plant, HasSpeedProfile):
                 raise ValueError("ObservedADR(harmonic=True): the observer's oscillator runs at one fixed speed and "
                                  "cannot follow a speed profile (RunUp); use harmonic=False")
             n, m = B.shape
@@ -244,6 +245,9 @@ class ObservedADR(AbstractController):
     def _fed_input(self, u, x, plant):
         if self.feed == "adr":
             return u
+        if not isinstance(plant, HasLevitationCommand):
+            raise ValueError(f"{type(plant).__name__} has no levitation command in input units "
+                             "(an observer fed the total coil current needs one)")
         return u + plant.levitation_command(x)
 
     def output(self, t, state, x, plant):
@@ -284,4 +288,6 @@ def shaft_guess(plant, y):
     """State guess (n,) from the measured outputs ``y``: ``plant.state_guess(y)``
     (for the hub: the rim at the shaft's position and velocity; plants without a
     guess raise ``ValueError``)."""
+    if not isinstance(plant, HasStateGuess):
+        raise ValueError(f"{type(plant).__name__} gives no state guess from measured outputs")
     return plant.state_guess(y)
