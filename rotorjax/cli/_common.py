@@ -201,7 +201,9 @@ def with_runup(args, loop, given_omega: bool):
 
 def speed_text(plant) -> str:
     """``Omega = 50 rad/s``, or a run-up's ramp ``Omega = 10 -> 40 rad/s over 2 s from t = 0 s``."""
-    if plant.constant_speed:
+    from ..plants._capabilities import HasSpeedProfile
+
+    if not isinstance(plant, HasSpeedProfile):
         return f"Omega = {float(plant.omega):g} rad/s"
     p = plant.profile
     return (f"Omega = {float(p.omega_start):g} -> {float(p.omega_end):g} rad/s over {float(p.ramp_time):g} s "

@@ -54,7 +54,7 @@ def run(args) -> int:
     metrics = result.metrics.as_dict()
     if not bool(result.success) and metrics["status"] not in ("max_steps", "nonfinite"):
         raise ValueError("the adaptive solver did not finish; try a shorter --t-end")
-    plant_values = {p.name: float(getattr(loop.plant, p.name)) for p in loop.plant.PARAMETERS}
+    plant_values = {p.name: float(loop.plant.parameter_where(p.name)(loop.plant)) for p in loop.plant.PARAMETERS}
     payload = {
         "model": spec.name,
         "preset": args.preset or spec.default_preset,
@@ -127,7 +127,7 @@ def touchdown_lines(loop, result, payload) -> list[str]:
 def plot_title(spec, scenario, loop, ctrl_info, preset) -> str:
     """The figure title of a run: model, speed, imbalance and ADR weights with their units."""
     units = {p.name: p.unit for p in loop.plant.PARAMETERS}
-    u = float(getattr(loop.plant, "u", 0.0))
+    u = float(loop.plant.parameter_where("u")(loop.plant)) if "u" in units else 0.0
     weights = ", ".join(f"{n} = {ctrl_info[n]:g}" + ("" if spec.adr_scale(n) == 1 else f" x {spec.adr_scale(n):g}")
                         for n in ("dG", "dH"))
     return ((f"{scenario.name}: " if scenario else "")

@@ -254,8 +254,8 @@ def run(args) -> int:
         "preset": args.preset or spec.default_preset,
         "scenario": scenario.name if scenario else None,
         "system": args.system,
-        "parameters": {p.name: float(getattr(loop.plant, p.name)) for p in loop.plant.PARAMETERS
-                       if np.ndim(getattr(loop.plant, p.name)) == 0},
+        "parameters": {p.name: float(v) for p in loop.plant.PARAMETERS
+                       if np.ndim(v := loop.plant.parameter_where(p.name)(loop.plant)) == 0},
         "controller": ctrl_info,
         "grid_units": {"omega": "rad/s", "ramp_time": "s", "dG": "thesis units (as simulate --dG)", "dH": "thesis units", "u": "model units"},
         "rotorjax_version": __version__,
