@@ -37,7 +37,7 @@ def _forced_amplitude(loop: ClosedLoop) -> float:
 def _plant_parameters(model: str, plant) -> dict:
     """The plant parameters a row reports: the model's ``title_parameters`` (speed ``omega`` rad/s,
     imbalance ``u`` and, for the thesis models, their damping), SI units."""
-    return {k: float(getattr(plant, k)) for k in get_model(model).title_parameters}
+    return {k: float(plant.parameter_where(k)(plant)) for k in get_model(model).title_parameters}
 
 
 def _verdict(values: dict) -> str:
