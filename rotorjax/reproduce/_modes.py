@@ -7,7 +7,7 @@ import html
 import json
 import os
 
-from ._report import Report
+from ._report import OnsetRow, Report
 
 __all__ = ["compare_modes", "render_modes_markdown", "render_modes_html", "write_modes"]
 
@@ -18,7 +18,7 @@ def _key(r):
 
 def _numbers(r) -> dict:
     """The numbers that explain a verdict: mm, 1/s, s (None where the run does not define them)."""
-    if not hasattr(r, "max_displacement_mm"):  # an onset row: the same in both modes' linear analysis
+    if isinstance(r, OnsetRow):  # the same in both modes' linear analysis
         return {"onset_speeds_rad_s": list(r.onset_speeds)}
     return {"max_displacement_mm": r.max_displacement_mm, "growth_rate_per_s": r.growth_rate,
             "gap_time_s": r.gap_time, "sync_amplitude_mm": r.sync_amplitude_mm, "status": r.status}
