@@ -539,7 +539,7 @@ def run_sweep_to_disk(
     total = int(np.prod(shape))
     n_chunks = -(-total // chunk)
     ranges = [(i * chunk, min(total, (i + 1) * chunk)) for i in range(n_chunks)]
-    solver = {"method": "ETDRK4" if isinstance(settings, etd.ETDRK4) else type(settings).__name__}
+    solver = {"method": type(settings).__name__}
     if dataclasses.is_dataclass(settings):
         solver.update({f.name: getattr(settings, f.name) for f in dataclasses.fields(settings)})
     job = {
