@@ -240,10 +240,12 @@ def linear_gap_time(loop, x0=None, t_max: float = 0.25, dt: float = 1e-5) -> tup
 
 
 def _find_observed(controller):
-    """The controller (or a member of a :class:`Parallel`) that carries an ``observer``."""
-    if hasattr(controller, "observer") and hasattr(controller, "model"):
+    """The :class:`~rotorjax.ObservedADR` controller (or member of a :class:`~rotorjax.Parallel`)."""
+    from ..controllers import ObservedADR, Parallel
+
+    if isinstance(controller, ObservedADR):
         return controller
-    for c in getattr(controller, "members", ()):
+    for c in controller.members if isinstance(controller, Parallel) else ():
         found = _find_observed(c)
         if found is not None:
             return found
@@ -486,10 +488,14 @@ class AdaptationTooSlow(Check):
 
 
 def _find_adr(controller):
-    """The controller (or a member / the wrapped law) with ``CG`` and ``dG`` (an ADR law)."""
-    if hasattr(controller, "CG") and hasattr(controller, "dG"):
+    """The :class:`~rotorjax.ADR` law: the controller, a member of a :class:`~rotorjax.Parallel`, or
+    the law of an :class:`~rotorjax.ObservedADR`."""
+    from ..controllers import ADR, ObservedADR, Parallel
+
+    if isinstance(controller, ADR):
         return controller
-    for c in tuple(getattr(controller, "members", ())) + ((controller.adr,) if hasattr(controller, "adr") else ()):
+    inner = controller.members if isinstance(controller, Parallel) else ()
+    for c in tuple(inner) + ((controller.adr,) if isinstance(controller, ObservedADR) else ()):
         found = _find_adr(c)
         if found is not None:
             return found
@@ -539,6 +545,8 @@ class ImbalanceBiasedObserver(Check):
         import jax
         import jax.numpy as jnp
 
+        from ..plants._capabilities import HasLevitationCommand
+
         p = loop.plant
         obs, A_m, B_m, C, Fo, L, T, M = _observer_matrices(loop)
         n = p.n_states
@@ -548,7 +556,10 @@ class ImbalanceBiasedObserver(Check):
         Xm = np.concatenate([X, np.zeros(A_m.shape[0] - n)])
         y = C @ Xm
         rhs = L @ y
-        if getattr(obs, "feed", "adr") == "total":
+        if obs.feed == "total":
+            if not isinstance(p, HasLevitationCommand):
+                raise ValueError(f"{type(p).__name__} has no levitation command in input units "
+                                 "(an observer fed the total coil current needs one)")
             K_lev = np.asarray(jax.jacfwd(p.levitation_command)(jnp.zeros(n)), dtype=float)
             rhs = rhs + T @ (B_m @ (K_lev @ X))
         Z = np.linalg.solve(1j * w * np.eye(Fo.shape[0]) - Fo, rhs)
