@@ -72,7 +72,11 @@ class HasRetainerStations(eqx.Module):
 
 
 class HasCoils(eqx.Module):
-    """A model of the bearing coils and their amplifiers (:func:`rotorjax.amb.coil_current_report`)."""
+    """A model of the bearing coils and their amplifiers (:func:`rotorjax.amb.coil_current_report`).
+
+    The class has the model; where a static option of the plant leaves the coils out (the
+    linear bearing of :class:`rotorjax.JeffcottPlant` and :class:`rotorjax.FlexHubPlant`, whose
+    force is ``Kx x + Ki i``), :meth:`coil_currents` raises ``ValueError`` naming the option."""
 
     @abc.abstractmethod
     def coil_currents(self, x, u):
