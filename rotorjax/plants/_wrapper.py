@@ -124,7 +124,8 @@ def _rebuild(cls, fields):
 class AbstractPlantWrapper(AbstractPlant, metaclass=_WrapperMeta):
     """A plant that wraps ``plant`` and passes its interface through (module docstring).
 
-    Subclasses declare the field ``plant``, their own parameter fields with their table
+    Subclasses declare the field ``plant`` (first: the class made for its capabilities is
+    chosen from the first argument or ``plant=``), their own parameter fields with their table
     ``OWN_PARAMETERS`` (:class:`~rotorjax.ParamSpec` rows; checked like a plant's) and override
     what they change. ``HIDDEN_PARAMETERS`` names wrapped-plant parameters the wrapper replaces
     (a run-up's profile replaces ``omega``): they are neither listed nor settable.
