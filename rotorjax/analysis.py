@@ -6,9 +6,12 @@
   bracketed on a grid and refined by Brent's method to ``1e-8`` relative.
   For the Jeffcott rotor they equal ``omega_n (1 + ce/ci)`` (Section 5.1).
 - A time-periodic plant (:meth:`~rotorjax.AbstractPlant.period` not None, e.g. the
-  anisotropic hub) has no eigenvalues to speak of: :func:`growth_rate`, :func:`onset_speeds`
-  and :func:`onset_map` use its largest Floquet exponent ``ln max|mu| / T``
-  (:mod:`rotorjax.floquet`) instead, the eigenvalue functions refuse it.
+  anisotropic hub) is analysed where it is time-invariant (:func:`stability_method`): in the
+  moving frame of :meth:`~rotorjax.AbstractPlant.invariant_frame` where it has one and the loop
+  is verified invariant there (the hub whose anisotropy turns with the rotor: the eigenvalues of
+  ``A(0) - B K + S``, whose real parts are the Floquet exponents); otherwise
+  :func:`growth_rate`, :func:`onset_speeds` and :func:`onset_map` use its largest Floquet
+  exponent ``ln max|mu| / T`` (:mod:`rotorjax.floquet`) and the eigenvalue functions refuse it.
 - :func:`spr_check`: the sufficient ASPR conditions of Section 4 (Eq. 4.29,
   4.30 and [74]): ``C B`` positive definite and no zeros of ``(A, B, C)`` in
   the closed right half plane (Eq. 5.20, jeff1_ver.m).
@@ -50,13 +53,72 @@ def _at_speed(loop: ClosedLoop, omega):
     return eqx.tree_at(lambda l: l.plant.omega, loop, omega)
 
 
-def _periodic(loop: ClosedLoop) -> bool:
-    return loop.plant.period() is not None
+FRAME_RTOL = 1e-10
+"""Relative tolerance of the check that a loop is time-invariant in its plant's
+:meth:`~rotorjax.AbstractPlant.invariant_frame` (:func:`stability_method`)."""
+_FRAME_TIMES = (0.1371, 0.3711, 0.6180, 0.8127)
+"""Fractions of the period at which the frame's matrix is compared with its value at t = 0."""
 
 
-def _time_invariant(loop: ClosedLoop, what: str) -> None:
-    """ValueError for a time-periodic plant, whose A(0) says nothing about its stability."""
-    if _periodic(loop):
+def _frame_matrix(loop: ClosedLoop):
+    """``A(0) - B K``, plus the generator ``S`` of the plant's invariant frame where it has one
+    (the loop matrix in that frame), (n, n), 1/s; traceable."""
+    M = loop.linear_matrix()
+    S = loop.plant.invariant_frame()
+    return M if S is None else M + S
+
+
+@eqx.filter_jit
+def _frame_defect(loop, w):
+    """Per speed: ``max_t |expm(S t) M(t) expm(-S t) + S - (M(0) + S)| / max|M(0) + S|`` over
+    :data:`_FRAME_TIMES` of the period (0 where the loop is invariant in the frame)."""
+    def one(om):
+        lp = _at_speed(loop, om)
+        S = lp.plant.invariant_frame()
+        T = jnp.where(om > 0, lp.plant.period(), 1.0)
+        M0 = lp.linear_matrix() + S
+
+        def at(f):
+            t = f * T
+            return jax.scipy.linalg.expm(S * t) @ lp.linear_matrix(t) @ jax.scipy.linalg.expm(-S * t) + S
+
+        defect = jnp.max(jnp.stack([jnp.max(jnp.abs(at(f) - M0)) for f in _FRAME_TIMES]))
+        return defect / jnp.maximum(jnp.max(jnp.abs(M0)), jnp.finfo(float).tiny)
+
+    return jax.vmap(one)(w)
+
+
+def stability_method(loop: ClosedLoop, omegas) -> str:
+    """How the non-adaptive loop's stability is decided on the speeds ``omegas`` (rad/s):
+
+    - ``"eigenvalues"``: the plant is time-invariant (``period()`` None): eigenvalues of ``A - B K``;
+    - ``"frame_eigenvalues"``: periodic in the fixed frame but time-invariant in the plant's
+      :meth:`~rotorjax.AbstractPlant.invariant_frame` ``z = expm(S t) x``, checked at every speed
+      (to :data:`FRAME_RTOL` at four times of the period): eigenvalues of ``A(0) - B K + S``,
+      whose real parts are the Floquet exponents (the frame change is bounded);
+    - ``"floquet"``: periodic with no such frame (or a feedback ``K`` that breaks it): the
+      Floquet multipliers (:mod:`rotorjax.floquet`).
+    """
+    if loop.plant.period() is None:
+        return "eigenvalues"
+    w = _check_speeds(omegas)
+    if loop.plant.invariant_frame() is None or loop.controller.feedback_matrix(loop.plant) is None:
+        return "floquet"
+    from .floquet import as_arrays
+
+    defect = np.asarray(_frame_defect(as_arrays(loop), jnp.asarray(w)))
+    return "frame_eigenvalues" if np.all(defect <= FRAME_RTOL) else "floquet"
+
+
+def _periodic(loop: ClosedLoop, omegas) -> bool:
+    """True where the loop's stability is a Floquet problem (:func:`stability_method`)."""
+    return stability_method(loop, omegas) == "floquet"
+
+
+def _time_invariant(loop: ClosedLoop, what: str, omegas) -> None:
+    """ValueError for a loop that is time-periodic in every frame known, whose A(0) says nothing
+    about its stability."""
+    if _periodic(loop, omegas):
         raise ValueError(f"{what}: {type(loop.plant).__name__} is time-periodic (period() is not None): its "
                          "stability is a Floquet problem (rotorjax.floquet_multipliers; growth_rate, onset_speeds "
                          "and onset_map use it)")
@@ -64,15 +126,16 @@ def _time_invariant(loop: ClosedLoop, what: str) -> None:
 
 def _matrix_fn(loop):
     def f(omega):
-        return _at_speed(loop, omega).linear_matrix()
+        return _frame_matrix(_at_speed(loop, omega))
 
     return f
 
 
 def closed_loop_matrices(loop: ClosedLoop, omegas):
-    """``A(Omega) - B K`` for each speed: array ``(len(omegas), n, n)`` (time-invariant plants)."""
-    _time_invariant(loop, "closed_loop_matrices")
+    """``A(Omega) - B K`` for each speed: array ``(len(omegas), n, n)`` (time-invariant plants; in
+    the plant's invariant frame ``A(0) - B K + S`` where :func:`stability_method` says so)."""
     w = _check_speeds(omegas)
+    _time_invariant(loop, "closed_loop_matrices", w)
     return jax.vmap(_matrix_fn(loop))(jnp.asarray(w))
 
 
@@ -89,9 +152,11 @@ def eigenvalues(loop: ClosedLoop, omegas):
     Not sharded over devices: with two forced host devices, the 20-state shaft's
     batched ``eig`` on both devices at once hung XLA:CPU in 1 of 2 runs (jax 0.10.2,
     measured; the 4-state Jeffcott did not), while time-domain sweeps did not.
-    Time-invariant plants only (a periodic one: :func:`rotorjax.floquet_multipliers`)."""
-    _time_invariant(loop, "eigenvalues")
+    Time-invariant plants, and periodic ones in their invariant frame (:func:`stability_method`;
+    there the imaginary parts are the frame's frequencies); another periodic one:
+    :func:`rotorjax.floquet_multipliers`."""
     w = _check_speeds(omegas)
+    _time_invariant(loop, "eigenvalues", w)
     return np.asarray(_eig_batch(loop, jnp.asarray(w)))
 
 
@@ -161,7 +226,9 @@ def _radius_batch(loop, w, settings):
 def spectral_radius(loop: ClosedLoop, omegas, settings):
     """Largest eigenvalue modulus ``max |z|`` of the sampled non-adaptive loop per speed
     (:func:`sampled_loop_matrix`), ``(len(omegas),)``, dimensionless: stable below 1."""
-    _time_invariant(loop, "spectral_radius (sampled loop)")
+    if loop.plant.period() is not None:
+        raise ValueError(f"spectral_radius (sampled loop): {type(loop.plant).__name__} is time-periodic (period() "
+                         "is not None): its sampled loop is not time-invariant")
     w = _check_speeds(omegas)
     return np.asarray(_radius_batch(loop, jnp.asarray(w), settings))
 
@@ -170,9 +237,10 @@ def growth_rate(loop: ClosedLoop, omegas, settings=None):
     """The loop's exponential growth rate per speed, ``(len(omegas),)``, 1/s: the largest real
     part of the eigenvalues (continuous loop, ``settings`` None) or ``fs ln max|z|`` (sampled
     loop, ``settings`` a :class:`rotorjax.Sampled`; positive exactly where ``max|z| > 1``).
-    For a time-periodic plant: the largest Floquet exponent ``ln max|mu| / T``
-    (:func:`rotorjax.floquet_growth_rate`, default steps; speeds > 0; continuous loop only)."""
-    if settings is None and _periodic(loop):
+    For a time-periodic plant: the largest real part in its invariant frame, or the largest
+    Floquet exponent ``ln max|mu| / T`` (:func:`stability_method`;
+    :func:`rotorjax.floquet_growth_rate`, default steps; continuous loop only)."""
+    if settings is None and _periodic(loop, omegas):
         from .floquet import floquet_growth_rate
 
         return floquet_growth_rate(loop, omegas)
@@ -249,22 +317,28 @@ def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 
         :class:`rotorjax.Sampled` (the sampled loop: ``max |z|`` crosses 1,
         :func:`growth_rate`).
 
-    For a time-periodic plant the largest Floquet exponent crosses 0 (``max |mu| = 1``,
-    :mod:`rotorjax.floquet`; the Magnus steps of :func:`rotorjax.floquet.default_steps` on
-    ``omegas``). A crossing between two grid points is found; two crossings between the same
-    pair of grid points are not (use a finer grid).
+    A time-periodic plant is analysed as :func:`stability_method` says: the largest real part
+    in its invariant frame, or the largest Floquet exponent, which crosses 0 where
+    ``max |mu| = 1`` (:mod:`rotorjax.floquet`; the Magnus steps of
+    :func:`rotorjax.floquet.default_steps` on ``omegas``, or more below the grid's lowest speed
+    above 0). A crossing between two grid points is found; two crossings between the same pair
+    of grid points are not (use a finer grid). An unstable band ``(a, b)`` is the pair of
+    speeds ``a`` (direction +1) and ``b`` (-1).
     """
     w = _check_speeds(omegas)
     g = growth_rate(loop, w, settings)
-    if settings is None and _periodic(loop):
+    if settings is None and _periodic(loop, w):
         from .floquet import default_steps, floquet_growth_rate
 
         steps = default_steps(loop, w)
+        lowest = w[w > 0].min() if np.any(w > 0) else np.inf
 
         def f_one(l, om):  # the batched program of the grid (floquet.CHUNK speeds), compiled once
-            return floquet_growth_rate(l, [float(om)], steps)[0]
+            om = float(om)
+            n = steps if om >= lowest or om == 0.0 else max(steps, default_steps(l, [om]))
+            return floquet_growth_rate(l, [om], n)[0]
     elif settings is None:
-        f_one = eqx.filter_jit(lambda l, om: jnp.max(jnp.real(jnp.linalg.eigvals(_at_speed(l, om).linear_matrix()))))
+        f_one = eqx.filter_jit(lambda l, om: jnp.max(jnp.real(jnp.linalg.eigvals(_frame_matrix(_at_speed(l, om))))))
     else:
         fs = float(settings.fs)
         f_one = eqx.filter_jit(lambda l, om: fs * jnp.log(jnp.max(jnp.abs(jnp.linalg.eigvals(
@@ -294,7 +368,8 @@ class OnsetMap:
     ``omegas`` (n,) rad/s; ``values`` (M,) of the varied parameter; ``max_real`` (n, M) 1/s,
     the growth rate (the largest real part, ``fs ln max|z|`` for a sampled loop, the largest
     Floquet exponent ``ln max|mu| / T`` for a time-periodic plant);
-    ``onsets``: per value, the ascending speeds (rad/s) where it changes sign, refined to ``rtol``; ``directions``: +1 (becomes unstable with rising speed) or -1.
+    ``onsets``: per value, the ascending speeds (rad/s) where it changes sign, refined to ``rtol``; ``directions``: +1 (becomes unstable with rising speed) or -1;
+    ``method``: :func:`stability_method` of the loop.
     """
 
     name: str
@@ -303,6 +378,7 @@ class OnsetMap:
     max_real: np.ndarray
     onsets: tuple
     directions: tuple
+    method: str = "eigenvalues"
 
 
 def _map_fn(loop, name, settings=None, steps=None):
@@ -313,7 +389,7 @@ def _map_fn(loop, name, settings=None, steps=None):
 
             return floquet_growth(lp, steps)
         if settings is None:
-            return jnp.max(jnp.real(jnp.linalg.eigvals(lp.linear_matrix())))
+            return jnp.max(jnp.real(jnp.linalg.eigvals(_frame_matrix(lp))))
         return float(settings.fs) * jnp.log(jnp.max(jnp.abs(jnp.linalg.eigvals(sampled_loop_matrix(lp, settings)))))
 
     return g
@@ -355,9 +431,11 @@ def onset_map(loop: ClosedLoop, name: str, values, omegas, rtol: float = 1e-8, c
     settings : None (the continuous loop: the largest real part, 1/s) or a
         :class:`rotorjax.Sampled` (the sampled loop: ``fs ln max|z|``, 1/s, :func:`growth_rate`).
 
-    A time-periodic plant's map is its largest Floquet exponent (1/s; onsets where
-    ``max |mu| = 1``), with the Magnus steps of :func:`rotorjax.floquet.default_steps` taken
-    as the most any value of ``name`` needs. The grid is evaluated in compiled batches; every sign change of every row is then
+    A time-periodic plant's map is the largest real part in its invariant frame or its largest
+    Floquet exponent (1/s; onsets where ``max |mu| = 1``; :func:`stability_method`, checked at
+    every value of ``name``), with the Magnus steps of :func:`rotorjax.floquet.default_steps`
+    taken as the most any value of ``name`` needs (a crossing between 0 and the next grid speed
+    is refined by :func:`onset_speeds`). The grid is evaluated in compiled batches; every sign change of every row is then
     bracketed by its two grid speeds and all brackets are refined at once by bisection in
     one compiled program (``ceil(log2(width / tol))`` steps, each one batched eigenvalue
     evaluation of all brackets). A crossing between two grid points is found; two
@@ -370,12 +448,17 @@ def onset_map(loop: ClosedLoop, name: str, values, omegas, rtol: float = 1e-8, c
     if name == "omega":
         raise ValueError("onset_map: vary a parameter other than omega (the speed axis)")
     steps = None
-    if _periodic(loop):
+    method = "eigenvalues"
+    if loop.plant.period() is not None:
         if settings is not None:
-            _time_invariant(loop, "onset_map of the sampled loop")
+            raise ValueError(f"onset_map of the sampled loop: {type(loop.plant).__name__} is time-periodic "
+                             "(period() is not None): its sampled loop is not time-invariant")
         from .floquet import as_arrays, default_steps
 
-        steps = max(default_steps(set_params(loop, {name: v}), w) for v in vals)
+        methods = {stability_method(set_params(loop, {name: v}), w) for v in vals}
+        method = "floquet" if "floquet" in methods else "frame_eigenvalues"
+        if method == "floquet":
+            steps = max(default_steps(set_params(loop, {name: v}), w) for v in vals)
         loop = as_arrays(loop)  # one compiled program per loop structure
     per = max(1, int(chunk) // max(1, w.size))
     rows = [np.asarray(_grid_growth(loop, name, jnp.asarray(w), jnp.asarray(vals[i:i + per]), settings, steps))
@@ -390,6 +473,13 @@ def onset_map(loop: ClosedLoop, name: str, values, omegas, rtol: float = 1e-8, c
     for i, j in zip(exact_i, exact_j):
         onsets[j].append(float(w[i]))
         dirs[j].append(int(np.sign(g[i + 1, j])) or 1)
+    if i_idx.size and steps is not None and w[0] == 0.0:  # Floquet: more steps below the grid's lowest speed > 0
+        for i, j in zip(i_idx[i_idx == 0], j_idx[i_idx == 0]):
+            first = onset_speeds(set_params(loop, {name: vals[j]}), w[:2], rtol=rtol)
+            onsets[j].extend(first.speeds)
+            dirs[j].extend(first.directions)
+        keep = i_idx > 0
+        i_idx, j_idx = i_idx[keep], j_idx[keep]
     if i_idx.size:
         lo, hi = w[i_idx], w[i_idx + 1]
         tol = np.where(lo > 0, rtol * lo, rtol * hi)  # relative to the smallest speed the root can be
@@ -402,7 +492,7 @@ def onset_map(loop: ClosedLoop, name: str, values, omegas, rtol: float = 1e-8, c
     order = [np.argsort(o) for o in onsets]
     onsets = tuple(tuple(np.asarray(o)[k].tolist()) for o, k in zip(onsets, order))
     dirs = tuple(tuple(np.asarray(d, dtype=int)[k].tolist()) for d, k in zip(dirs, order))
-    return OnsetMap(name, w, vals, g, onsets, dirs)
+    return OnsetMap(name, w, vals, g, onsets, dirs, method)
 
 
 @dataclass(frozen=True)
@@ -494,12 +584,12 @@ def eigenvalue_derivative(loop: ClosedLoop, name: str, omega: float) -> complex:
     """
     from .params import get_param, set_params
 
-    _time_invariant(loop, "eigenvalue_derivative")
+    _time_invariant(loop, "eigenvalue_derivative", [float(omega)])
     base = _at_speed(loop, jnp.asarray(float(omega)))
     p0 = jnp.asarray(get_param(base, name), dtype=float)
-    A = np.asarray(base.linear_matrix())
+    A = np.asarray(_frame_matrix(base))
     lam, v, w = _critical_eig(A)
-    dA = np.asarray(jax.jacfwd(lambda p: set_params(base, {name: p}).linear_matrix())(p0))
+    dA = np.asarray(jax.jacfwd(lambda p: _frame_matrix(set_params(base, {name: p})))(p0))
     return complex(w.conj() @ dA @ v / (w.conj() @ v))
 
 

@@ -24,6 +24,14 @@ over the speeds asked for (at least 32). Measured (2026-12-15, 2-core CPU), anis
 default steps it is 2e-11 relative (Frobenius) at 40 rad/s (128 steps) and below 1e-10
 from 10 to 150 rad/s. Speed batches are padded to a multiple of 16 and default step counts
 rounded up to a multiple of 32, so that repeated analyses reuse one compiled program.
+
+At Omega = 0 a rotor's periodic plant has no period (``T = pi / Omega`` is infinite) and constant
+coefficients: there the exponents are the real parts of the eigenvalues of ``A(0) - B K`` (checked
+constant in t) and the multipliers and the monodromy matrix are undefined (NaN), so speed grids
+may start at 0 rad/s. A plant periodic in the fixed frame but time-invariant in a moving frame
+(:meth:`~rotorjax.AbstractPlant.invariant_frame`, the hub whose anisotropy turns with it) is
+analysed by the eigenvalues of that frame's matrix in :mod:`rotorjax.analysis`; the functions here
+still give its Floquet multipliers (the tests compare the two).
 """
 
 from __future__ import annotations
@@ -103,23 +111,49 @@ def monodromy_matrix(loop: ClosedLoop, steps: int):
 
 
 def floquet_growth(loop: ClosedLoop, steps: int):
-    """Largest Floquet exponent ``ln max|mu| / T`` of the loop at its plant's speed, 1/s (traceable)."""
-    Phi = monodromy_matrix(loop, steps)
-    return jnp.log(jnp.max(jnp.abs(jnp.linalg.eigvals(Phi)))) / loop.plant.period()
+    """Largest Floquet exponent ``ln max|mu| / T`` of the loop at its plant's speed, 1/s (traceable).
+
+    At Omega = 0 (no period; the coefficients constant, which the grid functions check) the
+    largest real part of the eigenvalues of ``A(0) - B K``."""
+    _require_periodic(loop, "floquet_growth")
+    om = jnp.asarray(loop.plant.omega, dtype=float)
+    moving = om > 0
+    safe = _at_speed(loop, jnp.where(moving, om, 1.0))
+    Phi = monodromy_matrix(safe, steps)
+    g = jnp.log(jnp.max(jnp.abs(jnp.linalg.eigvals(Phi)))) / safe.plant.period()
+    g0 = jnp.max(jnp.real(jnp.linalg.eigvals(loop.linear_matrix())))
+    return jnp.where(moving, g, g0)
 
 
 def _at_speed(loop, omega):
     return eqx.tree_at(lambda l: l.plant.omega, loop, omega)
 
 
-def _check_grid(loop, omegas, what):
+REST_RTOL = 1e-12
+"""Relative tolerance of the check that a periodic plant's coefficients are constant at Omega = 0."""
+
+
+def check_constant_at_rest(loop: ClosedLoop) -> None:
+    """ValueError unless the loop matrix ``A(t) - B K`` at Omega = 0 is the same at t = 0, 0.37 and
+    1 s (to :data:`REST_RTOL`): where it has no period the analyses use its eigenvalues."""
+    at0 = _at_speed(as_arrays(loop), jnp.asarray(0.0))
+    M = [np.asarray(at0.linear_matrix(t)) for t in (0.0, 0.37, 1.0)]
+    scale = max(np.abs(M[0]).max(), np.finfo(float).tiny)
+    if not all(np.abs(m - M[0]).max() <= REST_RTOL * scale for m in M[1:]):
+        raise ValueError(f"{type(loop.plant).__name__}: at 0 rad/s its coefficients still vary with time but it "
+                         "has no period there; start the speed grid above 0 rad/s")
+
+
+def _check_grid(loop, omegas, what, positive=False):
     from .analysis import _check_speeds
 
     _require_periodic(loop, what)
     w = _check_speeds(omegas)
-    if np.any(w <= 0):
-        raise ValueError(f"Floquet analysis needs speeds > 0 rad/s (the period of "
-                         f"{type(loop.plant).__name__} depends on Omega), got {w.min():g}")
+    if positive and np.any(w <= 0):
+        raise ValueError(f"{what} needs speeds > 0 rad/s (the period of {type(loop.plant).__name__} "
+                         f"is pi / Omega; at 0 rad/s there is none), got {w.min():g}")
+    if np.any(w == 0):
+        check_constant_at_rest(loop)
     return w
 
 
@@ -135,12 +169,15 @@ def _spectral_scale(loop, w):
 
 def default_steps(loop: ClosedLoop, omegas) -> int:
     """Magnus steps per period used when none are given: the fewest with ``h max|lambda(A(0))|
-    <= STEP_SCALE`` at every speed of ``omegas`` (rad/s, > 0), rounded up to a multiple of
-    :data:`STEP_QUANTUM`, at least :data:`MIN_STEPS`.
+    <= STEP_SCALE`` at every speed > 0 of ``omegas`` (rad/s, >= 0; 0 needs none), rounded up to a
+    multiple of :data:`STEP_QUANTUM`, at least :data:`MIN_STEPS`.
 
     ValueError if that exceeds :data:`MAX_STEPS` (speeds so low that one period holds that many
     of the loop's fastest time constants)."""
     w = _check_grid(loop, omegas, "default_steps")
+    w = w[w > 0]
+    if w.size == 0:
+        return MIN_STEPS
     T, rho = (np.asarray(a)[:w.size] for a in _spectral_scale(as_arrays(loop), _padded(w)))
     need = T * rho / STEP_SCALE
     if not np.all(np.isfinite(need)):
@@ -186,26 +223,43 @@ def monodromy_matrices(loop: ClosedLoop, omegas, steps: int | None = None) -> np
     loop : a loop whose plant is time-periodic (:meth:`~rotorjax.AbstractPlant.period` not
         None) and whose controller has a static linear feedback; ``plant.omega`` is replaced
         by each speed.
-    omegas : ascending speeds, rad/s, all > 0.
+    omegas : ascending speeds, rad/s, >= 0; at 0 (no period) the matrix is NaN.
     steps : Magnus steps per period (None: :func:`default_steps`).
 
     One compiled, vmapped program over the speeds.
     """
     w = _check_grid(loop, omegas, "monodromy_matrices")
-    return np.asarray(_monodromy_batch(as_arrays(loop), _padded(w), _steps(loop, w, steps)))[:w.size]
+    out = np.full((w.size, loop.plant.n_states, loop.plant.n_states), np.nan)
+    pos = w > 0
+    if np.any(pos):
+        wp = w[pos]
+        out[pos] = np.asarray(_monodromy_batch(as_arrays(loop), _padded(wp), _steps(loop, wp, steps)))[:wp.size]
+    return out
+
+
+@eqx.filter_jit
+def _rest_eigenvalues(loop):
+    return jnp.linalg.eigvals(_at_speed(loop, jnp.asarray(0.0)).linear_matrix())
 
 
 def periods(loop: ClosedLoop, omegas) -> np.ndarray:
-    """The plant's period ``T`` (s) at each speed of ``omegas`` (rad/s, > 0), ``(len(omegas),)``."""
+    """The plant's period ``T`` (s) at each speed of ``omegas`` (rad/s, >= 0), ``(len(omegas),)``;
+    ``inf`` at 0 rad/s (no period)."""
     w = _check_grid(loop, omegas, "periods")
-    return np.asarray(jax.vmap(lambda om: _at_speed(loop, om).plant.period())(jnp.asarray(w, dtype=float)))
+    T = np.asarray(jax.vmap(lambda om: _at_speed(loop, om).plant.period())(jnp.asarray(w, dtype=float)))
+    return np.where(w > 0, T, np.inf)
 
 
 def floquet_multipliers(loop: ClosedLoop, omegas, steps: int | None = None) -> np.ndarray:
     """Floquet multipliers (eigenvalues of the monodromy matrix) per speed, complex
     ``(len(omegas), n)``, dimensionless, each row by decreasing modulus. Stable where all
-    ``|mu| < 1``. Arguments as :func:`monodromy_matrices`."""
-    mu = np.linalg.eigvals(monodromy_matrices(loop, omegas, steps))
+    ``|mu| < 1``; NaN at 0 rad/s (no period: :func:`floquet_exponents` are defined there).
+    Arguments as :func:`monodromy_matrices`."""
+    Phi = monodromy_matrices(loop, omegas, steps)
+    mu = np.full(Phi.shape[:2], np.nan + 0j)
+    ok = np.all(np.isfinite(Phi), axis=(1, 2))
+    if np.any(ok):
+        mu[ok] = np.linalg.eigvals(Phi[ok])
     order = np.argsort(-np.abs(mu), axis=1, kind="stable")
     return np.take_along_axis(mu, order, axis=1)
 
@@ -213,12 +267,17 @@ def floquet_multipliers(loop: ClosedLoop, omegas, steps: int | None = None) -> n
 def floquet_exponents(loop: ClosedLoop, omegas, steps: int | None = None) -> np.ndarray:
     """Floquet exponents ``ln|mu| / T`` per speed, ``(len(omegas), n)``, 1/s, each row decreasing
     (``-inf`` for a multiplier that underflows to 0). The first column is the loop's growth
-    rate, comparable with the largest real part of a time-invariant loop's eigenvalues.
-    Arguments as :func:`monodromy_matrices`."""
+    rate, comparable with the largest real part of a time-invariant loop's eigenvalues. At
+    0 rad/s (constant coefficients, no period) the real parts of the eigenvalues of
+    ``A(0) - B K``. Arguments as :func:`monodromy_matrices`."""
     mu = floquet_multipliers(loop, omegas, steps)
     T = periods(loop, omegas)
-    with np.errstate(divide="ignore"):
-        return np.log(np.abs(mu)) / T[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ex = np.log(np.abs(mu)) / T[:, None]
+    rest = np.asarray(omegas, dtype=float).reshape(-1) == 0
+    if np.any(rest):
+        ex[rest] = -np.sort(-np.asarray(_rest_eigenvalues(as_arrays(loop))).real)
+    return ex
 
 
 def floquet_growth_rate(loop: ClosedLoop, omegas, steps: int | None = None) -> np.ndarray:

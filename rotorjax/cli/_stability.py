@@ -1,9 +1,13 @@
 """``rotorjax stability MODEL``: eigenvalues of the non-adaptive loop over speed (and a second parameter).
 
 A time-periodic plant (``AbstractPlant.period()`` not None, e.g. ``flexhub --set form=anisotropic``)
-is analysed by Floquet theory instead, with no flag: the Floquet multipliers ``mu`` (eigenvalues of
-the monodromy matrix over one period T) and the growth rate ``ln max|mu| / T``, 1/s; onsets where
-``max |mu| = 1`` (:mod:`rotorjax.floquet`)."""
+is analysed where it is time-invariant, with no flag (:func:`rotorjax.analysis.stability_method`,
+the JSON's ``analysis``): in the plant's invariant frame by the eigenvalues there
+(``frame_eigenvalues``: ``--set aniso_frame=rotating``), otherwise by Floquet theory
+(``floquet``: ``aniso_frame=thesis``): the Floquet multipliers ``mu`` (eigenvalues of the
+monodromy matrix over one period T) and the growth rate ``ln max|mu| / T``, 1/s; onsets where
+``max |mu| = 1`` (:mod:`rotorjax.floquet`). Onsets come with their directions: +1 where the loop
+becomes unstable with rising speed, -1 where it recovers (the end of an unstable band)."""
 
 from __future__ import annotations
 
@@ -42,7 +46,7 @@ def _sampled(args):
 
 def run(args) -> int:
     """Print the largest real part per speed and the onset speeds (``--vary``: per parameter value)."""
-    from ..analysis import growth_rate, onset_sensitivity, onset_speeds, spectral_radius
+    from ..analysis import growth_rate, onset_sensitivity, onset_speeds, spectral_radius, stability_method
     from ..loop import ClosedLoop
 
     if args.out is not None:
@@ -63,12 +67,13 @@ def run(args) -> int:
     if periodic and sampled is not None:
         raise ValueError("--mode sampled: this plant is time-periodic; its stability is analysed by Floquet "
                          "theory for the continuous loop only (give --mode continuous)")
-    if periodic and args.sensitivity:
+    method = "eigenvalues" if sampled is not None else stability_method(loop, omegas)
+    if method == "floquet" and args.sensitivity:
         raise ValueError("--sensitivity differentiates eigenvalues; this plant is time-periodic (Floquet "
                          "analysis), give no --sensitivity")
     if args.vary:
         return _run_map(args, spec, preset, loop, omegas, sampled)
-    if periodic:
+    if method == "floquet":
         return _run_floquet(args, spec, preset, loop, omegas)
     mr = growth_rate(loop, omegas, sampled)
     onset = onset_speeds(loop, omegas, settings=sampled) if len(omegas) > 1 else None
@@ -78,6 +83,7 @@ def run(args) -> int:
         "model": spec.name,
         "preset": preset,
         "mode": args.mode,
+        "analysis": method,
         "omega": [float(w) for w in omegas],
         "max_real" if sampled is None else "growth_rate": [float(v) for v in mr],
         "onset_speeds": speeds,
@@ -85,7 +91,8 @@ def run(args) -> int:
         "onset_sensitivity": sens,
     }
     if sampled is None:
-        lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop"]
+        frame = " (in the plant's invariant frame)" if method == "frame_eigenvalues" else ""
+        lines = [f"{spec.name} ({preset}): max real part of the non-adaptive loop{frame}"]
         for w, v in zip(omegas, mr):
             lines.append(f"  Omega = {w:10.4f} rad/s   max Re = {v: .6g} 1/s")
     else:
@@ -96,7 +103,7 @@ def run(args) -> int:
         lines = [f"{spec.name} ({preset}): spectral radius of the non-adaptive loop, {sampled.describe()}"]
         for w, r, v in zip(omegas, rho, mr):
             lines.append(f"  Omega = {w:10.4f} rad/s   max |z| = {r:.9f}   fs ln|z| = {v: .6g} 1/s")
-    lines.append("onset speeds (rad/s): " + (", ".join(f"{s:.10g}" for s in speeds) if speeds else "none in range"))
+    lines.append("onset speeds (rad/s): " + _onsets_text(onset))
     for name, vals in sens.items():
         lines.append(f"d(onset)/d({name}): " + ", ".join(f"{v:.6g}" for v in vals))
     emit(args, payload, "\n".join(lines))
@@ -110,17 +117,30 @@ def run(args) -> int:
     return 0
 
 
+def _onsets_text(onset) -> str:
+    """``"53.9 (unstable above), 56.6 (stable above)"``, or ``"none in range"``."""
+    if not onset or not onset.speeds:
+        return "none in range"
+    return ", ".join(f"{s:.10g} ({'unstable' if d > 0 else 'stable'} above)"
+                     for s, d in zip(onset.speeds, onset.directions))
+
+
+def _none_if_nan(v):
+    return float(v) if np.isfinite(v) else None
+
+
 def _run_floquet(args, spec, preset, loop, omegas) -> int:
     """A time-periodic plant: Floquet multipliers and exponents per speed, onsets at ``max |mu| = 1``."""
     from ..analysis import onset_speeds
     from ..floquet import default_steps, floquet_multipliers, periods
 
     steps = default_steps(loop, omegas)
+    from ..floquet import floquet_exponents
+
     mu = floquet_multipliers(loop, omegas, steps)
     T = periods(loop, omegas)
     mod = np.abs(mu)
-    with np.errstate(divide="ignore"):
-        exponents = np.log(mod) / T[:, None]
+    exponents = floquet_exponents(loop, omegas, steps)  # at 0 rad/s (no period): Re of the eigenvalues
     growth = exponents[:, 0]
     onset = onset_speeds(loop, omegas) if len(omegas) > 1 else None
     speeds = list(onset.speeds) if onset else []
@@ -131,10 +151,11 @@ def _run_floquet(args, spec, preset, loop, omegas) -> int:
         "analysis": "floquet",
         "magnus_steps_per_period": steps,
         "omega": [float(w) for w in omegas],
-        "period": [float(t) for t in T],
-        "max_multiplier": [float(m) for m in mod[:, 0]],
+        "period": [_none_if_nan(t) for t in T],
+        "max_multiplier": [_none_if_nan(m) for m in mod[:, 0]],
         "floquet_exponent": [float(g) for g in growth],
-        "multipliers": [[[float(z.real), float(z.imag)] for z in row] for row in mu],
+        "multipliers": [None if not np.all(np.isfinite(row)) else [[float(z.real), float(z.imag)] for z in row]
+                        for row in mu],
         "exponents": [[float(e) if np.isfinite(e) else None for e in row] for row in exponents],
         "onset_speeds": speeds,
         "onset_directions": list(onset.directions) if onset else [],
@@ -142,9 +163,11 @@ def _run_floquet(args, spec, preset, loop, omegas) -> int:
     lines = [f"{spec.name} ({preset}): Floquet multipliers mu of the time-periodic non-adaptive loop "
              f"({steps} Magnus steps per period T)"]
     for w, t, m, g in zip(omegas, T, mod[:, 0], growth):
-        lines.append(f"  Omega = {w:10.4f} rad/s   T = {t:.6g} s   max |mu| = {m:.9f}   ln max|mu| / T = {g: .6g} 1/s")
-    lines.append("onset speeds (rad/s, max |mu| = 1): "
-                 + (", ".join(f"{s:.10g}" for s in speeds) if speeds else "none in range"))
+        if w == 0:
+            lines.append(f"  Omega = {w:10.4f} rad/s   (no period: constant coefficients)   max Re = {g: .6g} 1/s")
+        else:
+            lines.append(f"  Omega = {w:10.4f} rad/s   T = {t:.6g} s   max |mu| = {m:.9f}   ln max|mu| / T = {g: .6g} 1/s")
+    lines.append("onset speeds (rad/s, max |mu| = 1): " + _onsets_text(onset))
     emit(args, payload, "\n".join(lines))
     if args.out:
         np.savez(args.out, omega=omegas, period=T, max_multiplier=mod[:, 0], floquet_exponent=growth,
@@ -172,16 +195,15 @@ def _run_map(args, spec, preset, loop, omegas, sampled=None) -> int:
         spec.make_plant(args.preset, {**parse_sets(args.set), name: v})  # validates
     m = onset_map(loop, name, values, omegas, settings=sampled)  # every row's onsets refined at once
     mr = m.max_real
-    periodic = loop.plant.period() is not None  # mr: the largest Floquet exponent, 1/s
+    periodic = m.method == "floquet"  # mr: the largest Floquet exponent, 1/s
     onsets = [list(o) for o in m.onsets] if len(omegas) > 1 else [[] for _ in values]
     sens = {p: [[onset_sensitivity(set_params(loop, {name: v}), p, s) for s in o] for v, o in zip(values, onsets)]
             for p in args.sensitivity or []}
     payload = {"model": spec.name, "preset": preset, "mode": args.mode, "omega": omegas.tolist(),
                "vary": {"name": name, "values": values.tolist()},
                ("floquet_exponent" if periodic else "max_real") if sampled is None else "growth_rate": mr.tolist(),
-               "onset_speeds": onsets, "onset_sensitivity": sens}
-    if periodic:
-        payload["analysis"] = "floquet"
+               "onset_speeds": onsets, "onset_directions": [list(d) for d in m.directions] if len(omegas) > 1
+               else [[] for _ in values], "onset_sensitivity": sens, "analysis": m.method}
     if sampled is not None:
         payload["fs"], payload["solver"] = float(sampled.fs), sampled.describe()
     lines = [f"{spec.name} ({preset}): onset speeds over {name}"

@@ -210,6 +210,13 @@ class AbstractPlant(eqx.Module):
         (:mod:`rotorjax.floquet`): the eigenvalues of ``A(0)`` say nothing about it."""
         return None
 
+    def invariant_frame(self):
+        """Generator ``S`` (n_states, n_states), 1/s, of a moving frame ``z = expm(S t) x`` in which a
+        periodic plant's linear part is time-invariant, ``expm(S t) A(t) expm(-S t) + S = A(0) + S``
+        (e.g. the frame of a rotor whose anisotropy turns with it), or None (the default: none
+        known). The analyses verify the invariance of the loop before they use it."""
+        return None
+
     def rotor_angle(self, t):
         """Angle (rad) of the imbalance forcing and of phi_d at time ``t`` (s):
         ``synchronous_frequency * t`` at constant speed (the default). A plant whose speed

@@ -39,6 +39,10 @@ PARAMETERS = (
 """The plant's scalar parameters: the fields of :class:`rotorjax.FlexHubPlant` with their units,
 defaults (Table 5.2 in the sign convention of Eq. 5.6/5.7) and constraints."""
 
-OPTIONS = {"form": ("isotropic", "anisotropic"), "bearing": ("linear", "nonlinear")}
+OPTIONS = {"form": ("isotropic", "anisotropic"), "bearing": ("linear", "nonlinear"),
+           "aniso_frame": ("thesis", "rotating", "fixed")}
 """The plant's options (:attr:`rotorjax.AbstractPlant.OPTIONS`): ``{field: allowed strings}``, the
-first the default."""
+first the default. ``aniso_frame`` (form=anisotropic only) is the frame of the hub's anisotropy:
+``thesis`` (Eq. 5.22/5.23 as printed: stiffness anisotropy in the fixed frame, damping anisotropy in
+the rotating one), ``rotating`` (both turn with the rotor, a hub made anisotropic by manufacturing)
+or ``fixed`` (both fixed in space, a support's anisotropy)."""

@@ -154,6 +154,9 @@ class AbstractPlantWrapper(AbstractPlant):
     def period(self):
         return self.plant.period()
 
+    def invariant_frame(self):
+        return self.plant.invariant_frame()
+
     def rotor_angle(self, t):
         return self.plant.rotor_angle(t)
 

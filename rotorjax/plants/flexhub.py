@@ -18,6 +18,28 @@ cross-coupled ``Omega cH`` terms destabilise the rotor at supercritical speed
 (Figure 5.5). Anisotropy is given as half-differences:
 ``kHX = kH + dkH``, ``kHY = kH - dkH``, ``cHX = cH + dcH``, ``cHY = cH - dcH``.
 
+Frame of the anisotropy (``aniso_frame``, form="anisotropic"). With ``K = diag(kHX, kHY)``,
+``C = diag(cHX, cHY)`` the force on the rim is
+
+    thesis   (Eq. 5.22, 5.23 as printed):  f_R = -K d - R^T C R (d' + Omega J d)
+    rotating (a hub anisotropic in itself): f_R = -R^T K R d - R^T C R (d' + Omega J d)
+    fixed    (anisotropy fixed in space):   f_R = -K d - C (d' + Omega J d)
+
+``d' + Omega J d = R^T d/dt (R d)`` is the hub's deformation rate in the rotating frame written in
+fixed axes, so the damping stays internal (rotating) damping in every frame and each reduces to
+Eq. 5.37-5.40 when the hub is isotropic. ``fixed`` has constant coefficients. ``rotating`` has
+coefficients periodic at 2 Omega in the fixed frame, but in the frame of the rotor, ``rho = R r``
+for shaft and rim (positions and velocities alike, ``z = P(t) x``, ``P = diag(R, R, R, R)
+= expm(S t)``, ``S = Omega diag(J, J, J, J)``), it is time-invariant:
+
+    mR (rho_R'' - 2 Omega J rho_R' - Omega^2 rho_R) = -K delta - C delta',   delta = rho_R - rho_S,
+    mS (rho_S'' - 2 Omega J rho_S' - Omega^2 rho_S) = 2 (Kx rho_S + Ki (Kp rho_S + Kd (rho_S'
+        - Omega J rho_S) - R u)) + K delta + C delta',
+
+(the isotropic bearings' damping becomes circulatory there); its matrix in ``z`` is ``A(0) + S``
+(:meth:`invariant_frame`). ``thesis`` mixes the frames and is periodic in both (Floquet theory,
+:mod:`rotorjax.floquet`).
+
 Bearings. Two identical AMBs (rigid shaft, imbalance at midspan), each with
 the linear force law of Eq. 3.1/5.44 in the sign convention of Eq. 5.6/5.7 and
 5.45: force on the shaft ``Kx xS + Ki i`` per bearing (``Kx > 0`` is the
@@ -71,6 +93,7 @@ BIAS_CURRENT = 1.0
 
 _FORMS = _OPTIONS["form"]
 _BEARINGS = _OPTIONS["bearing"]
+_FRAMES = _OPTIONS["aniso_frame"]
 
 
 class FlexHubPlant(AbstractPlant):
@@ -100,6 +123,9 @@ class FlexHubPlant(AbstractPlant):
         currents and current limits, module docstring). Static.
     form : ``"isotropic"`` (Eq. 5.37-5.40; requires dkH = dcH = 0) or
         ``"anisotropic"`` (Eq. 5.32-5.36, time-periodic). Static.
+    aniso_frame : frame of the hub's anisotropy with ``form="anisotropic"`` (module docstring):
+        ``"thesis"`` (Eq. 5.22/5.23 as printed, the default), ``"rotating"`` (stiffness and
+        damping anisotropy in the hub) or ``"fixed"`` (both in the fixed frame). Static.
     """
 
     mS: Float[Array, ""] = 0.238
@@ -123,6 +149,7 @@ class FlexHubPlant(AbstractPlant):
     i_max: Float[Array, ""] = float("inf")
     form: str = eqx.field(static=True, default="isotropic")
     bearing: str = eqx.field(static=True, default="linear")
+    aniso_frame: str = eqx.field(static=True, default="thesis")
 
     PARAMETER_LABEL: ClassVar[str] = "flexhub"
     n_states: ClassVar[int] = 8
@@ -140,6 +167,11 @@ class FlexHubPlant(AbstractPlant):
             raise ValueError("flexhub parameter i_max needs bearing='nonlinear' (the linear bearing has no coils)")
         if self.form not in _FORMS:
             raise ValueError(f"flexhub form must be one of {', '.join(_FORMS)}, got {self.form!r}")
+        if self.aniso_frame not in _FRAMES:
+            raise ValueError(f"flexhub aniso_frame must be one of {', '.join(_FRAMES)}, got {self.aniso_frame!r}")
+        if self.form == "isotropic" and self.aniso_frame != _FRAMES[0]:
+            raise ValueError(f"flexhub aniso_frame={self.aniso_frame!r} needs form='anisotropic' (the isotropic hub "
+                             "has no frame of anisotropy)")
         self.check_parameters()
         if self.form == "isotropic":
             for name in ("dkH", "dcH"):
@@ -174,7 +206,9 @@ class FlexHubPlant(AbstractPlant):
     def hub_force_on_rim(self, t, x):
         """Hub spring + damper force on the rim (fixed frame), shape (2,), N.
 
-        Isotropic: Eq. 5.39/5.40. Anisotropic: Eq. 5.30/5.31 with Q3, Q4 of Eq. 5.35/5.36.
+        Isotropic: Eq. 5.39/5.40. Anisotropic, ``aniso_frame="thesis"``: Eq. 5.30/5.31 with Q3, Q4
+        of Eq. 5.35/5.36; ``"rotating"``: stiffness ``R^T K R`` as well; ``"fixed"``: damping ``C``
+        without the rotation as well (module docstring).
         """
         d = x[2:4] - x[0:2]
         dv = x[6:8] - x[4:6]
@@ -182,29 +216,50 @@ class FlexHubPlant(AbstractPlant):
         jd = jnp.stack([d[1], -d[0]])  # J d
         if self.form == "isotropic":
             return -self.kH * d - self.cH * (dv + w * jd)
-        c, s = jnp.cos(w * t), jnp.sin(w * t)
         cX, cY = self.cH + self.dcH, self.cH - self.dcH
         kX, kY = self.kH + self.dkH, self.kH - self.dkH
-        D = jnp.array([[cX * c**2 + cY * s**2, (cX - cY) * s * c], [(cX - cY) * s * c, cX * s**2 + cY * c**2]])
-        return -jnp.stack([kX * d[0], kY * d[1]]) - D @ (dv + w * jd)
+        rate = dv + w * jd
+        if self.aniso_frame == "fixed":
+            return -jnp.stack([kX * d[0], kY * d[1]]) - jnp.stack([cX * rate[0], cY * rate[1]])
+        c, s = jnp.cos(w * t), jnp.sin(w * t)
+
+        def turned(aX, aY):  # R^T diag(aX, aY) R
+            return jnp.array([[aX * c**2 + aY * s**2, (aX - aY) * s * c], [(aX - aY) * s * c, aX * s**2 + aY * c**2]])
+
+        stiff = turned(kX, kY) @ d if self.aniso_frame == "rotating" else jnp.stack([kX * d[0], kY * d[1]])
+        return -stiff - turned(cX, cY) @ rate
 
     # ---- AbstractPlant ----------------------------------------------------------
     def default_state(self):
         """flexhub10.m: shaft at (1.5e-3, -1.0e-3) m, rim at the origin, at rest, shape (8,)."""
         return jnp.zeros(8).at[0].set(1.5e-3).at[1].set(-1.0e-3)
 
+    def _time_invariant(self) -> bool:
+        return self.form == "isotropic" or self.aniso_frame == "fixed"
+
     @property
     def is_linear(self) -> bool:
-        """Linear time-invariant in the isotropic form; the anisotropic hub's damping
-        rotates with the shaft (Eq. 5.35/5.36), so its A depends on t."""
-        return self.form == "isotropic" and self.bearing == "linear"
+        """Linear time-invariant in the isotropic form and with ``aniso_frame="fixed"`` (linear
+        bearings); otherwise the anisotropy rotates with the shaft (Eq. 5.35/5.36) and A depends on t."""
+        return self._time_invariant() and self.bearing == "linear"
 
     def period(self):
-        """``pi / Omega`` (s) in the anisotropic form: the rotating damping's coefficients
-        (Eq. 5.35/5.36) vary as ``cos 2 Omega t``, ``sin 2 Omega t``; None (time-invariant) in the
-        isotropic form. The hub's stiffness anisotropy (Eq. 5.22, 5.28-5.31: kHX, kHY in the
-        fixed frame) alone keeps the coefficients constant."""
-        return None if self.form == "isotropic" else jnp.pi / self.omega
+        """``pi / Omega`` (s) with ``aniso_frame`` ``"thesis"`` or ``"rotating"``: the rotating
+        anisotropy's coefficients (Eq. 5.35/5.36) vary as ``cos 2 Omega t``, ``sin 2 Omega t``
+        (infinite at Omega = 0, where they are constant); None (time-invariant) in the isotropic
+        form and with ``"fixed"``. In ``"thesis"`` the stiffness anisotropy (Eq. 5.22, 5.28-5.31:
+        kHX, kHY in the fixed frame) alone keeps the coefficients constant."""
+        return None if self._time_invariant() else jnp.pi / self.omega
+
+    def invariant_frame(self):
+        """With ``aniso_frame="rotating"``: ``S = Omega diag(J, J, J, J)`` (8, 8), 1/s, the
+        generator of the rotor's frame ``z = expm(S t) x`` (``R(t)`` on each of the shaft's and
+        rim's position and velocity pairs), where the loop matrix is the constant ``A(0) + S``
+        (module docstring). None in the other forms (``"thesis"`` has no such frame)."""
+        if self.form == "isotropic" or self.aniso_frame != "rotating":
+            return None
+        J = jnp.array([[0.0, 1.0], [-1.0, 0.0]])
+        return jnp.kron(jnp.eye(4), J) * self.omega
 
     def free_dynamics(self, t, x, u):
         """Eq. 5.37-5.40 (or 5.28-5.36) with Eq. 5.44/5.45 and the input of Eq. 5.49."""
