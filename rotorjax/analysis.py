@@ -57,7 +57,7 @@ FRAME_RTOL = 1e-10
 """Relative tolerance of the check that a loop is time-invariant in its plant's
 :meth:`~rotorjax.AbstractPlant.invariant_frame` (:func:`stability_method`)."""
 _FRAME_TIMES = (0.1371, 0.3711, 0.6180, 0.8127)
-"""Fractions of the period at which the frame's matrix is compared with its value at t = 0."""
+"""Fractions of the period at which :func:`stability_method` checks the frame's invariance."""
 
 
 def _frame_matrix(loop: ClosedLoop):
@@ -70,20 +70,24 @@ def _frame_matrix(loop: ClosedLoop):
 
 @eqx.filter_jit
 def _frame_defect(loop, w):
-    """Per speed: ``max_t |expm(S t) M(t) expm(-S t) + S - (M(0) + S)| / max|M(0) + S|`` over
-    :data:`_FRAME_TIMES` of the period (0 where the loop is invariant in the frame)."""
+    """Per speed: ``max_t |M'(t) + S M(t) - M(t) S| / (max|M| max|S|)`` over :data:`_FRAME_TIMES`
+    of the period, ``M(t) = A(t) - B K``. The frame's matrix ``expm(S t) M(t) expm(-S t) + S`` is
+    constant exactly where ``M' = M S - S M`` (its derivative is ``expm(S t) (M' + S M - M S)
+    expm(-S t)``): 0 where the loop is invariant in the frame."""
     def one(om):
         lp = _at_speed(loop, om)
         S = lp.plant.invariant_frame()
         T = jnp.where(om > 0, lp.plant.period(), 1.0)
-        M0 = lp.linear_matrix() + S
 
         def at(f):
             t = f * T
-            return jax.scipy.linalg.expm(S * t) @ lp.linear_matrix(t) @ jax.scipy.linalg.expm(-S * t) + S
+            M = lp.linear_matrix(t)
+            dM = jax.jacfwd(lp.linear_matrix)(t)
+            return jnp.max(jnp.abs(dM + S @ M - M @ S)), jnp.max(jnp.abs(M))
 
-        defect = jnp.max(jnp.stack([jnp.max(jnp.abs(at(f) - M0)) for f in _FRAME_TIMES]))
-        return defect / jnp.maximum(jnp.max(jnp.abs(M0)), jnp.finfo(float).tiny)
+        d, m = jax.vmap(at)(jnp.asarray(_FRAME_TIMES))
+        scale = jnp.max(m) * jnp.max(jnp.abs(S))
+        return jnp.max(d) / jnp.maximum(scale, jnp.finfo(float).tiny)
 
     return jax.vmap(one)(w)
 
@@ -94,7 +98,8 @@ def stability_method(loop: ClosedLoop, omegas) -> str:
     - ``"eigenvalues"``: the plant is time-invariant (``period()`` None): eigenvalues of ``A - B K``;
     - ``"frame_eigenvalues"``: periodic in the fixed frame but time-invariant in the plant's
       :meth:`~rotorjax.AbstractPlant.invariant_frame` ``z = expm(S t) x``, checked at every speed
-      (to :data:`FRAME_RTOL` at four times of the period): eigenvalues of ``A(0) - B K + S``,
+      (``M' = M S - S M`` for ``M(t) = A(t) - B K``, to :data:`FRAME_RTOL` at four times of the
+      period): eigenvalues of ``A(0) - B K + S``,
       whose real parts are the Floquet exponents (the frame change is bounded);
     - ``"floquet"``: periodic with no such frame (or a feedback ``K`` that breaks it): the
       Floquet multipliers (:mod:`rotorjax.floquet`).
@@ -319,24 +324,19 @@ def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 
 
     A time-periodic plant is analysed as :func:`stability_method` says: the largest real part
     in its invariant frame, or the largest Floquet exponent, which crosses 0 where
-    ``max |mu| = 1`` (:mod:`rotorjax.floquet`; the Magnus steps of
-    :func:`rotorjax.floquet.default_steps` on ``omegas``, or more below the grid's lowest speed
-    above 0). A crossing between two grid points is found; two crossings between the same pair
+    ``max |mu| = 1`` (:mod:`rotorjax.floquet`; the Magnus steps of :func:`rotorjax.floquet.step_counts` at each
+    speed evaluated). A crossing between two grid points is found; two crossings between the same pair
     of grid points are not (use a finer grid). An unstable band ``(a, b)`` is the pair of
     speeds ``a`` (direction +1) and ``b`` (-1).
     """
     w = _check_speeds(omegas)
     g = growth_rate(loop, w, settings)
     if settings is None and _periodic(loop, w):
-        from .floquet import default_steps, floquet_growth_rate
+        from .floquet import floquet_growth_rate, step_counts
 
-        steps = default_steps(loop, w)
-        lowest = w[w > 0].min() if np.any(w > 0) else np.inf
-
-        def f_one(l, om):  # the batched program of the grid (floquet.CHUNK speeds), compiled once
+        def f_one(l, om):  # the batched programs of the grid (floquet.CHUNK speeds, per step count)
             om = float(om)
-            n = steps if om >= lowest or om == 0.0 else max(steps, default_steps(l, [om]))
-            return floquet_growth_rate(l, [om], n)[0]
+            return floquet_growth_rate(l, [om], int(step_counts(l, [om])[0]))[0]
     elif settings is None:
         f_one = eqx.filter_jit(lambda l, om: jnp.max(jnp.real(jnp.linalg.eigvals(_frame_matrix(_at_speed(l, om))))))
     else:
@@ -433,8 +433,8 @@ def onset_map(loop: ClosedLoop, name: str, values, omegas, rtol: float = 1e-8, c
 
     A time-periodic plant's map is the largest real part in its invariant frame or its largest
     Floquet exponent (1/s; onsets where ``max |mu| = 1``; :func:`stability_method`, checked at
-    every value of ``name``), with the Magnus steps of :func:`rotorjax.floquet.default_steps`
-    taken as the most any value of ``name`` needs (a crossing between 0 and the next grid speed
+    every value of ``name`` at the grid's first, middle and last speed), with the Magnus steps of
+    :func:`rotorjax.floquet.step_counts` per speed taken as the most any value of ``name`` needs (a crossing between 0 and the next grid speed
     is refined by :func:`onset_speeds`). The grid is evaluated in compiled batches; every sign change of every row is then
     bracketed by its two grid speeds and all brackets are refined at once by bisection in
     one compiled program (``ceil(log2(width / tol))`` steps, each one batched eigenvalue
@@ -453,17 +453,24 @@ def onset_map(loop: ClosedLoop, name: str, values, omegas, rtol: float = 1e-8, c
         if settings is not None:
             raise ValueError(f"onset_map of the sampled loop: {type(loop.plant).__name__} is time-periodic "
                              "(period() is not None): its sampled loop is not time-invariant")
-        from .floquet import as_arrays, default_steps
+        from .floquet import as_arrays
 
-        methods = {stability_method(set_params(loop, {name: v}), w) for v in vals}
+        probe = np.unique([w.min(), w[w.size // 2], w.max()])  # the frame's check: three speeds per value
+        methods = {stability_method(set_params(loop, {name: v}), probe) for v in vals}
         method = "floquet" if "floquet" in methods else "frame_eigenvalues"
-        if method == "floquet":
-            steps = max(default_steps(set_params(loop, {name: v}), w) for v in vals)
+        if method == "floquet":  # steps per speed: the most any value needs
+            from .floquet import step_counts
+
+            steps = np.max([step_counts(set_params(loop, {name: v}), w) for v in vals], axis=0)
         loop = as_arrays(loop)  # one compiled program per loop structure
     per = max(1, int(chunk) // max(1, w.size))
-    rows = [np.asarray(_grid_growth(loop, name, jnp.asarray(w), jnp.asarray(vals[i:i + per]), settings, steps))
-            for i in range(0, vals.size, per)]
-    g = np.concatenate(rows, axis=0).T  # (n, M)
+    groups = [(np.arange(w.size), None)] if steps is None else \
+        [(np.nonzero(steps == n)[0], int(n)) for n in np.unique(steps)]  # speeds by Magnus step count
+    g = np.empty((w.size, vals.size))
+    for cols, n in groups:
+        rows = [np.asarray(_grid_growth(loop, name, jnp.asarray(w[cols]), jnp.asarray(vals[i:i + per]), settings, n))
+                for i in range(0, vals.size, per)]
+        g[cols] = np.concatenate(rows, axis=0).T  # (n, M)
     s = np.sign(g)
     cross = (s[:-1] * s[1:] < 0)  # (n - 1, M)
     i_idx, j_idx = np.nonzero(cross)
@@ -484,8 +491,13 @@ def onset_map(loop: ClosedLoop, name: str, values, omegas, rtol: float = 1e-8, c
         lo, hi = w[i_idx], w[i_idx + 1]
         tol = np.where(lo > 0, rtol * lo, rtol * hi)  # relative to the smallest speed the root can be
         iterations = int(np.ceil(np.log2(np.max((hi - lo) / tol)))) + 1
-        roots = np.asarray(_bisect(loop, name, jnp.asarray(lo), jnp.asarray(hi), jnp.asarray(g[i_idx, j_idx]),
-                                   jnp.asarray(vals[j_idx]), iterations, settings, steps))
+        per_bracket = np.zeros(i_idx.size, dtype=int) if steps is None else np.maximum(steps[i_idx], steps[i_idx + 1])
+        roots = np.empty(i_idx.size)
+        for n in np.unique(per_bracket):
+            k = per_bracket == n
+            roots[k] = np.asarray(_bisect(loop, name, jnp.asarray(lo[k]), jnp.asarray(hi[k]),
+                                          jnp.asarray(g[i_idx[k], j_idx[k]]), jnp.asarray(vals[j_idx[k]]), iterations,
+                                          settings, None if steps is None else int(n)))
         for r, i, j in zip(roots, i_idx, j_idx):
             onsets[j].append(float(r))
             dirs[j].append(1 if g[i + 1, j] > 0 else -1)

@@ -18,12 +18,12 @@ Gauss-Legendre nodes per step (the review of Blanes, Casas, Oteo & Ros, Phys. Re
 
 with nodes ``c = t + h (1/2 - sqrt(15)/10, 1/2, 1/2 + sqrt(15)/10)``; it is exact for a constant
 ``A``. Steps per period: given, or by default the fewest with ``h max|lambda(A(0))| <= 0.2``
-over the speeds asked for (at least 32). Measured (2026-12-15, 2-core CPU), anisotropic hub
+at each speed (at least 32, rounded up to 32 times a power of 2: :func:`step_counts`). Measured (2026-12-15, 2-core CPU), anisotropic hub
 (dkH = 300 N/m, dcH = 2 N s/m) against scipy's DOP853 integration of the fundamental matrix
 (rtol 1e-13): the error of ``Phi(T)`` falls by 64x per halving of ``h`` (order 6); with the
 default steps it is 2e-11 relative (Frobenius) at 40 rad/s (128 steps) and below 1e-10
-from 10 to 150 rad/s. Speed batches are padded to a multiple of 16 and default step counts
-rounded up to a multiple of 32, so that repeated analyses reuse one compiled program.
+from 10 to 150 rad/s. Speed batches are padded to a multiple of 16 and grouped by step count, so that repeated
+analyses reuse a few compiled programs.
 
 At Omega = 0 a rotor's periodic plant has no period (``T = pi / Omega`` is infinite) and constant
 coefficients: there the exponents are the real parts of the eigenvalues of ``A(0) - B K`` (checked
@@ -144,14 +144,11 @@ def check_constant_at_rest(loop: ClosedLoop) -> None:
                          "has no period there; start the speed grid above 0 rad/s")
 
 
-def _check_grid(loop, omegas, what, positive=False):
+def _check_grid(loop, omegas, what):
     from .analysis import _check_speeds
 
     _require_periodic(loop, what)
     w = _check_speeds(omegas)
-    if positive and np.any(w <= 0):
-        raise ValueError(f"{what} needs speeds > 0 rad/s (the period of {type(loop.plant).__name__} "
-                         f"is pi / Omega; at 0 rad/s there is none), got {w.min():g}")
     if np.any(w == 0):
         check_constant_at_rest(loop)
     return w
@@ -189,6 +186,34 @@ def default_steps(loop: ClosedLoop, omegas) -> int:
     return steps
 
 
+def step_counts(loop: ClosedLoop, omegas) -> np.ndarray:
+    """Magnus steps per period at each speed of ``omegas`` (rad/s, >= 0), ``(len(omegas),)`` ints:
+    the fewest with ``h max|lambda(A(0))| <= STEP_SCALE`` at that speed, rounded up to
+    :data:`MIN_STEPS` times a power of 2 (a few distinct compiled programs over a wide grid; a
+    multiple of :data:`STEP_QUANTUM` near :data:`MAX_STEPS`); :data:`MIN_STEPS` at 0 rad/s (no
+    period). The grid functions use them when no ``steps`` are given, so that the low speeds of
+    a grid (long periods) do not set the step count of the high ones. ValueError past
+    :data:`MAX_STEPS`, as :func:`default_steps`."""
+    w = _check_grid(loop, omegas, "step_counts")
+    out = np.full(w.size, MIN_STEPS, dtype=int)
+    pos = w > 0
+    if not np.any(pos):
+        return out
+    wp = w[pos]
+    T, rho = (np.asarray(a)[:wp.size] for a in _spectral_scale(as_arrays(loop), _padded(wp)))
+    need = T * rho / STEP_SCALE
+    if not np.all(np.isfinite(need)):
+        raise ValueError("step_counts: the loop's matrix is not finite at some speed")
+    pow2 = MIN_STEPS * 2 ** np.ceil(np.log2(np.maximum(need / MIN_STEPS, 1.0)))
+    quantum = STEP_QUANTUM * np.ceil(need / STEP_QUANTUM)
+    n = np.where(pow2 <= MAX_STEPS, pow2, quantum).astype(int)
+    if n.max() > MAX_STEPS:
+        raise ValueError(f"Floquet analysis at {wp[np.argmax(need)]:g} rad/s needs {n.max()} steps per period "
+                         f"(more than {MAX_STEPS}); start the speed grid higher")
+    out[pos] = np.maximum(n, MIN_STEPS)
+    return out
+
+
 def as_arrays(loop: ClosedLoop) -> ClosedLoop:
     """The loop with its Python-float leaves as 0-d arrays: compiled programs then depend on
     the loop's structure only, not on its values (``eqx.filter_jit`` treats floats as static)."""
@@ -224,16 +249,20 @@ def monodromy_matrices(loop: ClosedLoop, omegas, steps: int | None = None) -> np
         None) and whose controller has a static linear feedback; ``plant.omega`` is replaced
         by each speed.
     omegas : ascending speeds, rad/s, >= 0; at 0 (no period) the matrix is NaN.
-    steps : Magnus steps per period (None: :func:`default_steps`).
+    steps : Magnus steps per period (None: :func:`step_counts` per speed).
 
-    One compiled, vmapped program over the speeds.
+    One compiled, vmapped program over the speeds (per distinct step count).
     """
     w = _check_grid(loop, omegas, "monodromy_matrices")
     out = np.full((w.size, loop.plant.n_states, loop.plant.n_states), np.nan)
     pos = w > 0
-    if np.any(pos):
-        wp = w[pos]
-        out[pos] = np.asarray(_monodromy_batch(as_arrays(loop), _padded(wp), _steps(loop, wp, steps)))[:wp.size]
+    if not np.any(pos):
+        return out
+    counts = np.full(w.size, _steps(loop, w[pos], steps)) if steps is not None else step_counts(loop, w)
+    arrays = as_arrays(loop)
+    for n in np.unique(counts[pos]):
+        idx = np.nonzero(pos & (counts == n))[0]
+        out[idx] = np.asarray(_monodromy_batch(arrays, _padded(w[idx]), int(n)))[:idx.size]
     return out
 
 

@@ -137,8 +137,10 @@ def test_periodic_plants_refuse_eigenvalues_and_bad_grids():
         rotorjax.eigenvalues(loop, [80.0])
     with pytest.raises(ValueError, match="time-invariant"):
         rotorjax.floquet_multipliers(ClosedLoop(FlexHubPlant()), [80.0])
-    with pytest.raises(ValueError, match="> 0"):
-        rotorjax.floquet_multipliers(loop, [0.0, 80.0])
+    mu = rotorjax.floquet_multipliers(loop, [0.0, 80.0])  # no period at rest: undefined, not refused
+    assert np.isnan(mu[0]).all() and np.isfinite(mu[1]).all()
+    with pytest.raises(ValueError, match=">= 0"):
+        rotorjax.floquet_multipliers(loop, [-1.0, 80.0])
     with pytest.raises(ValueError, match="steps"):
         monodromy_matrices(loop, [80.0], steps=0)
     np.testing.assert_allclose(periods(loop, [80.0]), [math.pi / 80.0])
@@ -154,8 +156,13 @@ def test_cli_stability_uses_floquet(capsys):
     mu = rotorjax.floquet_multipliers(_loop(dcH=2.0), [85.0, 90.0, 95.0])
     np.testing.assert_allclose(out["max_multiplier"], np.abs(mu[:, 0]), rtol=1e-12)
     assert len(out["onset_speeds"]) == 1 and 90.0 < out["onset_speeds"][0] < 95.0
+    assert main(argv[:-2] + ["0:95:3", "--json"]) == 0  # from rest: eigenvalues at 0 rad/s (no period)
+    out = json.loads(capsys.readouterr().out)
+    assert out["max_multiplier"][0] is None and out["period"][0] is None
+    lam0 = np.linalg.eigvals(_hub_matrix(0.0, 0.0, 0.0, 2.0)).real.max()
+    assert out["floquet_exponent"][0] == pytest.approx(lam0, rel=1e-9)
     aniso = ["stability", "flexhub", "--set", "form=anisotropic", "--set", "dcH=2"]
-    for bad, says in ((aniso + ["--omega", "0:95:3"], "> 0"),
+    for bad, says in ((aniso + ["--omega=-10:95:3"], ">= 0"),
                       (aniso + ["--omega", "85:95:3", "--sensitivity", "kH"], "time-periodic"),
                       (aniso + ["--omega", "85:95:3", "--mode", "sampled"], "time-periodic"),
                       (["stability", "flexhub", "--set", "form=elliptic", "--omega", "85:95:3"], "isotropic, anisotropic"),

@@ -125,6 +125,14 @@ def _onsets_text(onset) -> str:
                      for s, d in zip(onset.speeds, onset.directions))
 
 
+def _steps_text(counts) -> str:
+    """``"64"`` or ``"64-4096"``: the Magnus step counts of a grid."""
+    if counts.size == 0:
+        return "no"
+    lo, hi = int(counts.min()), int(counts.max())
+    return f"{lo}" if lo == hi else f"{lo}-{hi}"
+
+
 def _none_if_nan(v):
     return float(v) if np.isfinite(v) else None
 
@@ -132,11 +140,10 @@ def _none_if_nan(v):
 def _run_floquet(args, spec, preset, loop, omegas) -> int:
     """A time-periodic plant: Floquet multipliers and exponents per speed, onsets at ``max |mu| = 1``."""
     from ..analysis import onset_speeds
-    from ..floquet import default_steps, floquet_multipliers, periods
+    from ..floquet import floquet_exponents, floquet_multipliers, periods, step_counts
 
-    steps = default_steps(loop, omegas)
-    from ..floquet import floquet_exponents
-
+    counts = step_counts(loop, omegas)
+    steps = None  # step_counts per speed
     mu = floquet_multipliers(loop, omegas, steps)
     T = periods(loop, omegas)
     mod = np.abs(mu)
@@ -149,7 +156,7 @@ def _run_floquet(args, spec, preset, loop, omegas) -> int:
         "preset": preset,
         "mode": args.mode,
         "analysis": "floquet",
-        "magnus_steps_per_period": steps,
+        "magnus_steps_per_period": [int(n) if w > 0 else None for w, n in zip(omegas, counts)],
         "omega": [float(w) for w in omegas],
         "period": [_none_if_nan(t) for t in T],
         "max_multiplier": [_none_if_nan(m) for m in mod[:, 0]],
@@ -161,7 +168,7 @@ def _run_floquet(args, spec, preset, loop, omegas) -> int:
         "onset_directions": list(onset.directions) if onset else [],
     }
     lines = [f"{spec.name} ({preset}): Floquet multipliers mu of the time-periodic non-adaptive loop "
-             f"({steps} Magnus steps per period T)"]
+             f"({_steps_text(counts[omegas > 0])} Magnus steps per period T)"]
     for w, t, m, g in zip(omegas, T, mod[:, 0], growth):
         if w == 0:
             lines.append(f"  Omega = {w:10.4f} rad/s   (no period: constant coefficients)   max Re = {g: .6g} 1/s")
