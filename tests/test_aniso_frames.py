@@ -26,7 +26,7 @@ from scipy.optimize import brentq
 
 import rotorjax
 from rotorjax import ClosedLoop, FlexHubPlant
-from rotorjax.analysis import growth_rate, onset_map, onset_speeds, stability_method
+from rotorjax.analysis import growth_rate, onset_map, onset_sensitivity, onset_speeds, stability_method
 from rotorjax.cli import main
 from rotorjax.controllers.fixed_gain import StateFeedback
 from rotorjax.floquet import periods
@@ -268,3 +268,14 @@ def test_cli_frames(capsys):
         assert main(bad) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("rotorjax: error:") and says in err[0], err
+
+
+def test_onset_sensitivity_in_the_rotating_frame_vs_finite_difference():
+    """Reference: central finite difference (dkH +- 0.1 N/m) of the band's edges from onset_speeds;
+    the implicit-function derivative differentiates the frame's matrix A(0) - B K + S."""
+    ws = np.linspace(50.0, 60.0, 3)
+    o = onset_speeds(_loop("rotating", dkH=200.0), ws)
+    up, dn = (onset_speeds(_loop("rotating", dkH=200.0 + h), ws, rtol=1e-13).speeds for h in (0.1, -0.1))
+    for k, s in enumerate(o.speeds):
+        fd = (up[k] - dn[k]) / 0.2
+        assert onset_sensitivity(_loop("rotating", dkH=200.0), "dkH", s) == pytest.approx(fd, rel=1e-5)
