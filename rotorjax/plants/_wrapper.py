@@ -241,5 +241,11 @@ class AbstractPlantWrapper(AbstractPlant, metaclass=_WrapperMeta):
     def period(self):
         return self.plant.period()
 
+    def invariant_frame(self):
+        return self.plant.invariant_frame()
+
+    def exact_eigenvalues(self):
+        return self.plant.exact_eigenvalues()
+
     def rotor_angle(self, t):
         return self.plant.rotor_angle(t)
