@@ -375,7 +375,7 @@ def exact_growth_rate(loop: ClosedLoop, omegas):
     e.g. hysteretic damping's complex stiffness), or None where the plant has none (its linear
     part is exact) or the loop's controller feeds back (the exact spectrum is the plant's alone)."""
     w = _check_speeds(omegas)
-    if _periodic(loop) or _exact_at(loop, float(w[0])) is None:
+    if loop.plant.period() is not None or _exact_at(loop, float(w[0])) is None:
         return None
     K = loop.controller.feedback_matrix(loop.plant)
     if K is None or np.any(np.asarray(K) != 0.0):

@@ -82,7 +82,11 @@ def _plants():
         yield spec.make_plant(None, {"u": 1e-5})
         for option, values in spec.plant_cls.OPTIONS.items():
             for value in values[1:]:
-                yield spec.make_plant(None, {"u": 1e-5, option: value})
+                try:
+                    yield spec.make_plant(None, {"u": 1e-5, option: value})
+                except ValueError:  # an option that needs another (the hub's aniso_frame needs form=anisotropic)
+                    yield spec.make_plant(None, {"u": 1e-5, option: value,
+                                                 **{o: v[-1] for o, v in spec.plant_cls.OPTIONS.items() if o != option}})
 
 
 def _wrapped(p):
