@@ -59,6 +59,7 @@ from __future__ import annotations
 import functools
 import operator
 import os
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -630,6 +631,23 @@ def scan_fixed(body, init, xs, length: int):
     return merged(carry), ys
 
 
+_fallback_warned = False
+"""Whether :func:`_warn_fallback` has warned in this process."""
+
+
+def _warn_fallback(exc: Exception) -> None:
+    """One ``RuntimeWarning`` per process that the row evaluation failed (``exc``: a JAX whose
+    jaxprs differ from those the interpreter reads, or a bug) and the batch runs as the ``vmap``
+    loop: the same numbers, without the rows' speed."""
+    global _fallback_warned
+    if not _fallback_warned:
+        _fallback_warned = True
+        import warnings
+
+        warnings.warn(f"rotorjax: the row evaluation of a batch failed ({type(exc).__name__}: {exc}); "
+                      "the batch runs as the vmap loop (same results, slower)", RuntimeWarning, stacklevel=2)
+
+
 def _tracer(a) -> bool:
     return isinstance(a, jax.core.Tracer)
 
@@ -736,12 +754,10 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
 
     consts = [all_consts[i] for i in dyn_c]
     init_dyn = [init_leaves[i] for i in dyn_i]
-    fixed_leaves = _fixed_carries(jaxpr, [known_c.get(i) for i in range(len(all_consts))],
-                                  [known_i.get(i) for i in range(nc)], len(xs_leaves))
-    # rows where enabled, unless the step is too large (the body as traced above, not traced again)
-    as_vmap = not rows or _element_ops(jaxpr) > MAX_ELEMENT_OPS
 
     def as_rows(size, batched, consts, init_dyn, xs_leaves):
+        fixed_leaves = _fixed_carries(jaxpr, [known_c.get(i) for i in range(len(all_consts))],
+                                      [known_i.get(i) for i in range(nc)], len(xs_leaves))
         interp = _Interpreter(size)
         cb, ib, xb = batched
         consts_b = merged({i: False for i in known_c}, cb, len(all_consts))
@@ -829,13 +845,17 @@ def scan(body, init, xs, length: int, idle=None, rows: bool = True):
                 merged(known_i, init_dyn, nc), merged({i: False for i in known_i}, batched[1], nc), size)
             return _vmapped(plain_all, size, batched, (consts, init_dyn, xs_leaves), all_idle)
 
-        if as_vmap:
-            out = under_vmap()
-        else:
+        out = None
+        if rows:  # unless the step is too large (the body as traced above, not traced again)
             try:
-                out = as_rows(size, batched, consts, init_dyn, xs_leaves)
+                if _element_ops(jaxpr) <= MAX_ELEMENT_OPS:
+                    out = as_rows(size, batched, consts, init_dyn, xs_leaves)
             except _NoRule:  # e.g. a linear solve in the step: the whole batch under vmap
-                out = under_vmap()
+                pass
+            except Exception as exc:  # noqa: BLE001 - any other failure of the rows: the vmap loop
+                _warn_fallback(exc)
+        if out is None:
+            out = under_vmap()
         return out, jax.tree.map(lambda _: True, out)
 
     @jax.custom_jvp

@@ -29,6 +29,7 @@ LONG_CHECKS = (
     "tests/test_flexhub.py::test_verdict[fig6.20-thesis_code]",
     "tests/test_flexhub.py::test_verdict[fig6.11-thesis_code]",
     "tests/test_rows.py::test_adaptive_sweep_with_rows_on_equals_it_off",
+    "tests/test_rows.py::test_sweep_with_failing_rows_equals_the_vmap_sweep",
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.14-thesis_code-grid2]",
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.4-thesis-grid1]",
     "tests/test_etd.py::test_spectral_radius_vs_numpy_eigenvalues",

@@ -8,6 +8,7 @@ changes the program, not its meaning: the reference is XLA's own batching of the
 import os
 import subprocess
 import sys
+import warnings
 
 import equinox as eqx
 import jax
@@ -224,6 +225,56 @@ def test_adaptive_sweep_with_rows_on_equals_it_off(rows_on, monkeypatch):
     monkeypatch.setattr(_rows, "enabled", lambda: False)
     ref = rotorjax.sweep(loop, grid, t_end=0.2, settings=settings)
     np.testing.assert_array_equal(np.asarray(got.final_state), np.asarray(ref.final_state))
+
+
+def _broken_rows(monkeypatch):
+    """The row evaluation's interpreter raising (as it would on jaxprs of another JAX); the
+    process not yet warned."""
+    def broken(self, jaxpr, consts, args):
+        raise TypeError("an equation the interpreter cannot read")
+
+    monkeypatch.setattr(_rows._Interpreter, "run", broken)
+    monkeypatch.setattr(_rows, "_fallback_warned", False)
+
+
+def _fallback_warnings(caught):
+    return [w for w in caught if issubclass(w.category, RuntimeWarning) and "row evaluation" in str(w.message)]
+
+
+def test_failing_row_evaluation_falls_back_to_the_vmap_loop_with_one_warning(rows_on, monkeypatch):
+    """Reference: jax.vmap of jax.lax.scan of the same body. Any failure of the row evaluation
+    leaves the batch to vmap (the same numbers, bit for bit), with one RuntimeWarning for the
+    process however many batches fail."""
+    _broken_rows(monkeypatch)
+    rng = np.random.default_rng(0)
+    w = jnp.ones(4)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for runs in (3, 5):
+            M, v0, xs = (jnp.asarray(rng.normal(size=s)) for s in ((runs, 4, 4), (runs, 4), (runs, 6, 2)))
+            got = jax.vmap(lambda M, v, x: _run(M, v, w, x, _rows.scan))(M, v0, xs)
+            ref = jax.vmap(lambda M, v, x: _run(M, v, w, x, jax.lax.scan))(M, v0, xs)
+            for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(ref)):
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    fallback = _fallback_warnings(caught)
+    assert len(fallback) == 1 and "TypeError" in str(fallback[0].message)
+
+
+def test_sweep_with_failing_rows_equals_the_vmap_sweep(rows_on, monkeypatch):
+    """Reference: the same ETDRK4 sweep with the rows off (the vmap loop); the sweep whose row
+    evaluation fails warns once and gives the same numbers."""
+    _broken_rows(monkeypatch)
+    loop = scenarios.get("fig6.3").build("thesis")
+    grid = {"omega": [35.0, 60.0]}
+    settings = etd.ETDRK4(allow_short=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        got = rotorjax.sweep(loop, grid, t_end=0.1, settings=settings)
+    assert len(_fallback_warnings(caught)) == 1
+    monkeypatch.setattr(_rows, "enabled", lambda: False)
+    ref = rotorjax.sweep(loop, grid, t_end=0.1, settings=settings)
+    np.testing.assert_array_equal(np.asarray(got.final_state), np.asarray(ref.final_state))
+    np.testing.assert_array_equal(np.asarray(got.metrics.status), np.asarray(ref.metrics.status))
 
 
 def test_large_step_keeps_the_vmap_loop(rows_on):
