@@ -40,19 +40,18 @@ program: a stored program is the same StableHLO as the one traced (tests/test_pr
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import io
 import os
 import pickle
 import sys
-import types
 
 import equinox as eqx
 import jax
 import numpy as np
 
 from . import _config
+from ._io import Undescribable, atomic_write, feed
 
 FORMAT = 1
 """Version of the stored file's layout (part of the key)."""
@@ -70,8 +69,8 @@ _SOURCE: list = []
 _LOADED: dict = {}
 
 
-class _Incomplete(Exception):
-    """A static argument whose value the key cannot describe."""
+_Incomplete = Undescribable
+"""A static argument whose value the key cannot describe."""
 
 
 def source_digest() -> str:
@@ -100,56 +99,12 @@ def _own(obj) -> bool:
     return (module == _OWN or module in _LIBRARIES) and "<locals>" not in qualname
 
 
-def _describe(h, obj, values: bool, depth: int = 0) -> None:
+def _describe(h, obj, values: bool) -> None:
     """Feed ``h`` a complete description of the argument ``obj``; arrays by value where ``values``
     (compile-time constants), by shape, dtype and sharding otherwise. :class:`_Incomplete` where
-    the description could miss a difference."""
-    if depth > 64:
-        raise _Incomplete("nested too deeply")
-    if isinstance(obj, (jax.Array, np.ndarray, np.generic)):
-        if values or isinstance(obj, np.generic):
-            a = np.ascontiguousarray(np.asarray(obj))
-            h.update(f"A{a.dtype.str}{a.shape}:".encode())
-            h.update(a.tobytes())
-        else:
-            sharding = getattr(obj, "sharding", None)
-            spec = getattr(sharding, "spec", None)
-            h.update(f"T{np.dtype(obj.dtype).str}{tuple(obj.shape)}{type(sharding).__name__}{spec};".encode())
-    elif obj is None or isinstance(obj, (bool, int, float, complex, str, bytes)):
-        h.update(f"S{type(obj).__name__}:{obj!r};".encode())
-    elif isinstance(obj, type) or isinstance(obj, types.FunctionType):
-        if not _own(obj) or getattr(obj, "__closure__", None):
-            raise _Incomplete(f"{obj!r} is not rotorjax's own")
-        h.update(f"O{obj.__module__}.{obj.__qualname__};".encode())
-    elif dataclasses.is_dataclass(obj):
-        cls = type(obj)
-        if not _own(cls):
-            raise _Incomplete(f"{cls!r} is not rotorjax's own")
-        h.update(f"D{cls.__module__}.{cls.__qualname__}(".encode())
-        for f in dataclasses.fields(obj):
-            h.update(f"{f.name}=".encode())
-            _describe(h, getattr(obj, f.name, None), values, depth + 1)
-        h.update(b")")
-    elif type(obj) in (list, tuple):
-        h.update(f"L{type(obj).__name__}{len(obj)}[".encode())
-        for v in obj:
-            _describe(h, v, values, depth + 1)
-        h.update(b"]")
-    elif type(obj) is dict:
-        h.update(f"M{len(obj)}{{".encode())
-        for k in sorted(obj, key=repr):
-            if not isinstance(k, str):
-                raise _Incomplete("a dict key that is not a string")
-            h.update(f"{k!r}:".encode())
-            _describe(h, obj[k], values, depth + 1)
-        h.update(b"}")
-    elif hasattr(obj, "loop") and _own(type(obj)) and hasattr(type(obj), "__slots__"):
-        # a loop held as compile-time constants (rotorjax.sweep._Constants): its arrays by value
-        h.update(f"C{type(obj).__module__}.{type(obj).__qualname__}(".encode())
-        _describe(h, obj.loop, True, depth + 1)
-        h.update(b")")
-    else:
-        raise _Incomplete(f"cannot describe {type(obj).__qualname__}")
+    the description could miss a difference (:func:`rotorjax._io.feed`, admitting the classes
+    and functions of :func:`_own`)."""
+    feed(h, obj, values, admit=_own)
 
 
 def _environment(h) -> None:
@@ -240,10 +195,7 @@ def _write(folder: str, path: str, exported, out_tree) -> None:
         os.makedirs(folder, exist_ok=True)
         record = {"format": FORMAT, "exported": bytes(exported.serialize()),
                   "skeleton": jax.tree.unflatten(out_tree, list(range(out_tree.num_leaves)))}
-        tmp = f"{path}.{os.getpid()}.tmp"
-        with open(tmp, "wb") as f:
-            pickle.dump(record, f, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
+        atomic_write(path, lambda f: pickle.dump(record, f, protocol=pickle.HIGHEST_PROTOCOL))
         files = sorted((os.path.join(folder, n) for n in os.listdir(folder) if n.endswith(".rjp")),
                        key=os.path.getmtime)
         for old in files[:-MAX_FILES]:

@@ -61,7 +61,6 @@ import hashlib
 import json
 import os
 import socket
-import tempfile
 import time
 import uuid
 import warnings
@@ -71,6 +70,8 @@ import jax
 import numpy as np
 
 from . import etd
+from ._io import atomic_write, feed
+from ._io import current_umask  # noqa: F401 - a name of this module before rotorjax._io
 from .metrics import Metrics
 from .sweep import _check_grid, grid_points, run_points
 
@@ -96,63 +97,19 @@ class ChunkWarning(UserWarning):
 # --------------------------------------------------------------------------- files
 
 
-def current_umask() -> int:
-    """The process' umask (an int such as ``0o022``), read without changing it where possible."""
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    old = os.umask(0o022)
-    os.umask(old)
-    return old
-
-
-def _temp_in(path: str) -> tuple[int, str]:
-    """An open temporary file beside ``path`` with mode ``0o666 & ~umask``: ``(fd, name)``."""
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o666 & ~current_umask())
-    except BaseException:
-        os.close(fd)
-        os.remove(tmp)
-        raise
-    return fd, tmp
-
-
 def atomic_savez(path: str, **arrays) -> None:
-    """Write ``arrays`` to the ``.npz`` file ``path`` atomically (temporary file + rename).
+    """Write ``arrays`` to the ``.npz`` file ``path`` atomically (temporary file + rename,
+    :func:`rotorjax._io.atomic_write`).
 
     The file gets mode ``0o666 & ~umask``; a reader sees the old file or the new one,
     never a partial one; on an exception nothing is left behind.
     """
-    fd, tmp = _temp_in(path)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
 
 def atomic_json(path: str, payload: dict) -> None:
     """Write ``payload`` as indented JSON to ``path`` atomically (as :func:`atomic_savez`)."""
-    fd, tmp = _temp_in(path)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(payload, fh, indent=2)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    atomic_write(path, lambda fh: json.dump(payload, fh, indent=2), binary=False)
 
 
 def chunk_arrays(res) -> dict:
@@ -203,43 +160,10 @@ def arrays_sha256(arrays: dict) -> str:
     return h.hexdigest()
 
 
-def _feed(h, obj, depth: int = 0) -> None:
-    """Update ``h`` with a deterministic description of the pytree/dataclass ``obj``."""
-    if depth > 64:
-        h.update(b"<deep>")
-        return
-    if isinstance(obj, (jax.Array, np.ndarray, np.generic)):
-        a = np.ascontiguousarray(np.asarray(obj))
-        h.update(f"A{a.dtype.str}{a.shape}:".encode())
-        h.update(a.tobytes())
-    elif obj is None or isinstance(obj, (bool, int, float, complex, str)):
-        h.update(f"S{type(obj).__name__}:{obj!r};".encode())
-    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        h.update(f"D{type(obj).__module__}.{type(obj).__qualname__}(".encode())
-        for f in dataclasses.fields(obj):
-            h.update(f"{f.name}=".encode())
-            _feed(h, getattr(obj, f.name, None), depth + 1)
-        h.update(b")")
-    elif isinstance(obj, (list, tuple)):
-        h.update(f"L{type(obj).__name__}{len(obj)}[".encode())
-        for v in obj:
-            _feed(h, v, depth + 1)
-        h.update(b"]")
-    elif isinstance(obj, dict):
-        h.update(f"M{len(obj)}{{".encode())
-        for k in sorted(obj, key=repr):
-            h.update(f"{k!r}:".encode())
-            _feed(h, obj[k], depth + 1)
-        h.update(b"}")
-    else:  # functions, classes, other objects: by their name (reprs may hold addresses)
-        name = getattr(obj, "__qualname__", None) or type(obj).__qualname__
-        h.update(f"O{getattr(obj, '__module__', '')}.{name};".encode())
-
-
 def loop_fingerprint(loop) -> str:
     """Hex sha256 of a loop: classes, parameter values (bytes) and static settings."""
     h = hashlib.sha256()
-    _feed(h, loop)
+    feed(h, loop)
     return h.hexdigest()
 
 

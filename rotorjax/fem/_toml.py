@@ -42,12 +42,13 @@ Unknown keys, wrong types, non-finite or out-of-range values raise
 
 from __future__ import annotations
 
-import json
-import math
 import os
-import tomllib
 from typing import Any, Mapping
 
+from .._io import check_file, read_toml, toml_lines
+from .._io import toml_integer as _int
+from .._io import toml_number as _num
+from .._io import toml_string as _str
 from ._rotor import Bearing, Disk, Material, Rotor, ShaftSection, _concrete
 
 __all__ = ["load_rotor", "rotor_from_dict", "rotor_to_dict", "rotor_to_toml", "save_rotor"]
@@ -75,27 +76,6 @@ def _keys(where: str, table: Any, required, optional=()):
     for k in required:
         if k not in table:
             raise ValueError(f"{where}.{k} is required")
-
-
-def _num(where: str, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{where} must be finite, got {value!r}")
-    return value
-
-
-def _int(where: str, value):
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ValueError(f"{where} must be an integer, got {value!r}")
-    return value
-
-
-def _str(where: str, value):
-    if not isinstance(value, str):
-        raise ValueError(f"{where} must be a string, got {value!r}")
-    return value
 
 
 def _array_of_tables(d, key):
@@ -201,13 +181,7 @@ MAX_TOML_BYTES = 16 * 2**20
 def check_rotor_file(path) -> None:
     """``IsADirectoryError`` / ``FileNotFoundError`` / ``ValueError`` unless ``path`` names an
     existing regular file (a rotor TOML may then be read from it)."""
-    path = os.fspath(path)
-    if os.path.isdir(path):
-        raise IsADirectoryError(f"rotor file {path} is a directory")
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"rotor file not found: {path}")
-    if not os.path.isfile(path):
-        raise ValueError(f"rotor file {path} is not a regular file")
+    check_file(path, "rotor file")
 
 
 def load_rotor(path) -> Rotor:
@@ -221,20 +195,7 @@ def load_rotor(path) -> Rotor:
         Invalid TOML or invalid description (message names the entry).
     """
     path = os.fspath(path)
-    check_rotor_file(path)
-    size = os.path.getsize(path)
-    if size > MAX_TOML_BYTES:
-        raise ValueError(f"rotor file {path} is {size} bytes, more than the {MAX_TOML_BYTES} a rotor description "
-                         "may have")
-    with open(path, "rb") as f:
-        try:
-            d = tomllib.load(f)
-        except tomllib.TOMLDecodeError as err:
-            raise ValueError(f"{path}: invalid TOML: {err}") from None
-        except UnicodeDecodeError as err:
-            raise ValueError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
-        except RecursionError:
-            raise ValueError(f"{path}: invalid TOML: nested too deeply") from None
+    d = read_toml(path, "rotor file", MAX_TOML_BYTES, "a rotor description")
     d = dict(d)
     try:
         rotor = rotor_from_dict(d)
@@ -306,20 +267,6 @@ def rotor_to_dict(rotor: Rotor) -> dict:
     return d
 
 
-def _val(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_val(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} to TOML")
-
-
 def rotor_to_toml(rotor: Rotor, header: str = "") -> str:
     """Serialise a rotor to TOML text (floats written exactly, ``repr``).
 
@@ -329,16 +276,10 @@ def rotor_to_toml(rotor: Rotor, header: str = "") -> str:
         Optional comment text put at the top (each line prefixed with ``#``).
     """
     d = rotor_to_dict(rotor)
+    if not d["shaft"]:
+        del d["shaft"]  # no [[shaft]] tables (not an empty array)
     lines = [f"# {h}".rstrip() for h in header.splitlines()] if header else []
-    for k in ("name", "beam", "node_names"):
-        if k in d:
-            lines.append(f"{k} = {_val(d[k])}")
-    if "material" in d:
-        lines += ["", "[material]"] + [f"{k} = {_val(v)}" for k, v in d["material"].items()]
-    for key in ("shaft", "disk", "bearing"):
-        for t in d.get(key, []):
-            lines += ["", f"[[{key}]]"] + [f"{k} = {_val(v)}" for k, v in t.items()]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + toml_lines(d)) + "\n"
 
 
 def save_rotor(rotor: Rotor, path, header: str = "") -> None:

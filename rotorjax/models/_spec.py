@@ -213,31 +213,43 @@ class ModelSpec:
             raise ValueError(f"unknown preset {preset!r} for model {self.name}; known: {', '.join(self.presets)}")
         return preset
 
-    def make_adr(self, preset, plant, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd: int | None = None):
-        """The thesis' ADR for this model with weights ``dG``, ``dH`` (thesis units) and
-        activation times (s). Models whose ADR needs more (an observer, preset-dependent
-        gain scalings) override this method.
+    def adr_outputs(self, preset, plant) -> tuple:
+        """``(CG, CH)``: the output matrices of the ADR's laws (Eq. 5.59-5.62), ``(p_G, n)`` and
+        ``(p_H, n)`` for the plant's ``n`` states: the model's own :attr:`CG`, :attr:`CH`. Models
+        whose outputs depend on the plant or the preset (FE plants) override this method.
 
         ``CG``, ``CH`` are written for the model's own states; a plant with more states, which
         follow those (the Jeffcott rotor's Maxwell arms under ``internal_damping="hysteretic"``),
         gets zero columns for them: the laws' outputs do not read them."""
-        import jax.numpy as jnp
-
-        from ..controllers import ADR
 
         def padded(C):
             C = np.asarray(C, dtype=float)
             extra = int(plant.n_states) - C.shape[1]
-            return jnp.asarray(np.pad(C, ((0, 0), (0, extra))) if extra > 0 else C)
+            return np.pad(C, ((0, 0), (0, extra))) if extra > 0 else C
 
+        return padded(self.CG), padded(self.CH)
+
+    def make_adr(self, preset, plant, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd: int | None = None, *,
+                 guard=None):
+        """The thesis' ADR for this model on the outputs :meth:`adr_outputs`, with weights ``dG``,
+        ``dH`` (as stored on the controller: thesis units times :meth:`adr_scale`), activation
+        times (s), ``nd`` phi_d terms (None: :attr:`adr_nd`) and an optional ``guard``
+        (:class:`rotorjax.controllers.SigmaModification`, ...). Models whose ADR needs more (an
+        observer) override this method."""
+        import jax.numpy as jnp
+
+        from ..controllers import ADR
+
+        CG, CH = self.adr_outputs(preset, plant)
         return ADR(
-            CG=padded(self.CG),
-            CH=padded(self.CH),
+            CG=jnp.asarray(CG),
+            CH=jnp.asarray(CH),
             dG=jnp.asarray(dG, dtype=float),
             dH=jnp.asarray(dH, dtype=float),
             nd=self.adr_nd if nd is None else nd,
             t_on_G=float(t_on_G),
             t_on_H=float(t_on_H),
+            guard=guard,
         )
 
     def make_fixed_gain(self, preset, design_plant: AbstractPlant):

@@ -36,18 +36,20 @@ Schema (docs/system.md; every plant parameter has one key, named as in
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
+from .._io import read_toml, toml_lines
+from .._io import toml_integer as _integer
+from .._io import toml_number as _number
+from .._io import toml_string as _string
 from ..plants._flexshaft_table import DISPLACEMENT_LABELS, PARAMETERS
 from ._spec import Preset
-from .fe_rotor import FERotorSpec
+from .fe_rotor import FERotorSpec, levitated_plant
 
 if TYPE_CHECKING:
     from ..fem import Rotor
@@ -133,15 +135,6 @@ _TOP = ("name", "description", "rotor", "n_modes", "imbalance", *_STRUCTURE)
 
 
 # ---------------------------------------------------------------- checks of single values
-def _number(where: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{where} must be finite, got {value!r}")
-    return value
-
-
 def _parameter(where: str, name: str, value):
     """A plant parameter's value (float), checked against its row of the parameter table and the
     schema's ranges (fractions in [0, 1], ``imbalance_sense`` +1 or -1), or a static option's
@@ -166,20 +159,6 @@ def _parameter(where: str, name: str, value):
     if name == "imbalance_sense" and v not in (-1.0, 1.0):
         raise ValueError(f"{where} must be +1 or -1, got {v!r}")
     return v
-
-
-def _string(where: str, value) -> str:
-    if not isinstance(value, str):
-        raise ValueError(f"{where} must be a string, got {value!r}")
-    return value
-
-
-def _integer(where: str, value, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ValueError(f"{where} must be an integer, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{where} must be >= {minimum}, got {value}")
-    return value
 
 
 def _node(where: str, value, rotor) -> str | int:
@@ -374,20 +353,8 @@ class SystemModel(FERotorSpec):
     def make_plant(self, preset=None, overrides=None) -> FlexShaftPlant:
         """The plant with the preset's values and ``overrides``, ``KF`` designed at
         ``design_omega`` (:func:`rotorjax.plants.flexshaft.with_levitation`) and the plant then
-        set to its own speed."""
-        from ..plants.flexshaft import FlexShaftPlant, with_levitation
-
-        values = self.preset_values(preset, overrides)
-        for name, value in values.items():
-            if not isinstance(value, str) and (np.ndim(value) != 0 or np.isnan(float(value))):
-                raise ValueError(f"{self.name} parameter {name} must be a scalar, got {value!r}")
-        base = self.base_plant
-        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
-        fields.update({k: v if isinstance(v, str) else float(v) for k, v in values.items()})
-        if self.design_omega is None or self.design_omega == fields["omega"]:
-            return with_levitation(FlexShaftPlant(**fields))
-        designed = with_levitation(FlexShaftPlant(**{**fields, "omega": float(self.design_omega)}))
-        return dataclasses.replace(designed, omega=fields["omega"])
+        set to its own speed (:func:`~rotorjax.models.fe_rotor.levitated_plant`)."""
+        return levitated_plant(self.name, self.base_plant, self.preset_values(preset, overrides), self.design_omega)
 
     def default_x0(self, plant):
         """The system's start: the rotor at rest at the sensor displacements ``x0``
@@ -532,22 +499,7 @@ def load_system(path) -> RotorSystem:
         ``PATH: KEY ...``.
     """
     path = os.fspath(path)
-    if os.path.isdir(path):
-        raise IsADirectoryError(f"system file {path} is a directory")
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"system file not found: {path}")
-    size = os.path.getsize(path)
-    if size > MAX_FILE_BYTES:
-        raise ValueError(f"system file {path} is {size} bytes, more than the {MAX_FILE_BYTES} a system file may have")
-    with open(path, "rb") as f:
-        try:
-            d = tomllib.load(f)
-        except tomllib.TOMLDecodeError as err:
-            raise ValueError(f"{path}: invalid TOML: {err}") from None
-        except UnicodeDecodeError as err:
-            raise ValueError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
-        except RecursionError:
-            raise ValueError(f"{path}: invalid TOML: nested too deeply") from None
+    d = read_toml(path, "system file", MAX_FILE_BYTES, "a system file")
     try:
         return system_from_dict(d, base_dir=os.path.dirname(os.path.abspath(path)), source=path)
     except (FileNotFoundError, IsADirectoryError) as err:
@@ -557,41 +509,11 @@ def load_system(path) -> RotorSystem:
 
 
 # ---------------------------------------------------------------- writing
-def _value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    raise ValueError(f"cannot write {v!r} to TOML")
-
-
-def _tables_of(v) -> bool:
-    return isinstance(v, list) and bool(v) and all(isinstance(t, Mapping) for t in v)
-
-
-def _lines(d: Mapping, prefix: str = "") -> list[str]:
-    """TOML lines of ``d``: its values, then its tables ``[prefix.key]`` and arrays of tables."""
-    lines = [f"{k} = {_value(v)}" for k, v in d.items() if not isinstance(v, Mapping) and not _tables_of(v)]
-    for k, v in d.items():
-        if isinstance(v, Mapping):
-            lines += ["", f"[{prefix}{k}]"] + _lines(v, f"{prefix}{k}.")
-        elif _tables_of(v):
-            for t in v:
-                lines += ["", f"[[{prefix}{k}]]"] + _lines(t, f"{prefix}{k}.")
-    return lines
-
-
 def system_to_toml(system: RotorSystem) -> str:
     """The system file's text of ``system``: every value explicit, the rotor inline, floats
     written exactly (``repr``); :func:`load_system` of it gives an equal system."""
     header = [f"# {h}" for h in HEADER.splitlines()]
-    return "\n".join(header + [""] + _lines(system.to_dict())) + "\n"
+    return "\n".join(header + [""] + toml_lines(system.to_dict())) + "\n"
 
 
 def save_system(system: RotorSystem, path) -> None:

@@ -46,39 +46,43 @@ class FERotorSpec(ModelSpec):
             raise ValueError(f"model {self.name}: base_plant must be a FlexShaftPlant")
 
     def make_plant(self, preset=None, overrides=None) -> FlexShaftPlant:
-        """The rotor's plant under ``preset`` with scalar ``overrides`` (validated), ``KF``
-        designed at its speed."""
-        from ..plants.flexshaft import FlexShaftPlant, with_levitation
+        """The rotor's plant under ``preset`` with ``overrides`` (validated), ``KF`` designed at
+        its speed (:func:`levitated_plant`)."""
+        return levitated_plant(self.name, self.base_plant, self.preset_values(preset, overrides))
 
-        values = self.preset_values(preset, overrides)
-        for name, value in values.items():
-            if np.ndim(value) != 0 or not np.isfinite(float(value)):
-                raise ValueError(f"{self.name} parameter {name} must be a finite scalar, got {value!r}")
-        base = self.base_plant
-        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
-        fields.update({k: float(v) for k, v in values.items()})
-        return with_levitation(FlexShaftPlant(**fields))
-
-    def make_adr(self, preset, plant, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd=None):
-        """ADR with the plant's ``CG`` (Eq. 5.102) and ``CH`` (Eq. 5.103), weights ``dG``, ``dH``
-        (as stored), activation times ``t_on_G``, ``t_on_H`` (s)."""
-        import jax.numpy as jnp
-
-        from ..controllers import ADR
-
-        return ADR(
-            CG=plant.CG(),
-            CH=plant.CH(),
-            dG=jnp.asarray(dG, dtype=float),
-            dH=jnp.asarray(dH, dtype=float),
-            nd=self.adr_nd if nd is None else nd,
-            t_on_G=float(t_on_G),
-            t_on_H=float(t_on_H),
-        )
+    def adr_outputs(self, preset, plant) -> tuple:
+        """The plant's ``CG`` (Eq. 5.102) and ``CH`` (Eq. 5.103)."""
+        return plant.CG(), plant.CH()
 
     def spr_outputs(self, preset, plant) -> dict:
         """``CG`` and ``CH`` of this plant."""
         return {"CG": np.asarray(plant.CG()), "CH": np.asarray(plant.CH())}
+
+
+def levitated_plant(model: str, base: FlexShaftPlant, values: dict, design_omega: float | None = None) -> FlexShaftPlant:
+    """``base`` (a :class:`rotorjax.FlexShaftPlant`, ``KF`` not designed) with ``values`` set
+    (``{name: number}`` of its ``PARAMETERS``, SI units, or ``{name: str}`` of its ``OPTIONS``),
+    ``KF`` designed at ``design_omega`` (rad/s; None: the plant's own speed;
+    :func:`rotorjax.plants.flexshaft.with_levitation`), the plant then at its own speed.
+
+    The one construction of the FE plants of :class:`FERotorSpec`, :class:`~rotorjax.models.SystemModel`
+    and the thesis shaft's model. ValueError naming ``model`` for a value that is not a scalar; the
+    plant checks the rest (its constraints: finite, positive, a limit that inf switches off).
+    """
+    from ..plants.flexshaft import FlexShaftPlant, with_levitation
+
+    for name, value in values.items():
+        if isinstance(value, str):  # a static option (FlexShaftPlant.OPTIONS), checked by preset_values
+            continue
+        v = np.asarray(value, dtype=float)
+        if v.ndim != 0:
+            raise ValueError(f"{model} parameter {name} must be a scalar, got shape {v.shape}")
+    fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+    fields.update({k: v if isinstance(v, str) else float(v) for k, v in values.items()})
+    if design_omega is None or design_omega == fields["omega"]:
+        return with_levitation(FlexShaftPlant(**fields))  # runs __check_init__ on the new values
+    designed = with_levitation(FlexShaftPlant(**{**fields, "omega": float(design_omega)}))
+    return dataclasses.replace(designed, omega=fields["omega"])
 
 
 def fe_rotor_model(

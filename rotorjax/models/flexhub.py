@@ -166,7 +166,6 @@ class FlexHubSpec(ModelSpec):
         """
         import jax.numpy as jnp
 
-        from ..controllers import ADR
         from ..controllers.observer import ObservedADR
 
         preset = self.check_preset(preset)
@@ -175,17 +174,14 @@ class FlexHubSpec(ModelSpec):
             if opts not in OBSERVERS:
                 raise ValueError(f"unknown observer {opts!r}; known: {', '.join(OBSERVERS)}")
             opts = OBSERVERS[opts]
-        adr = ADR(
-            CG=jnp.asarray(self.CG),
-            CH=jnp.asarray(self.CH),
-            dG=jnp.asarray(dG, dtype=float) * DG_UNIT,
-            dH=jnp.asarray(dH, dtype=float),
-            nd=self.adr_nd if nd is None else nd,
-            t_on_G=float(t_on_G),
-            t_on_H=float(t_on_H),
-            guard=guard,
-        )
+        adr = super().make_adr(preset, plant, jnp.asarray(dG, dtype=float) * DG_UNIT, dH, t_on_G, t_on_H, nd,
+                               guard=guard)
         return ObservedADR(adr=adr, observer=opts.observer(), feed=opts.feed, z0=opts.z0, harmonic=opts.harmonic)
+
+    def adr_outputs(self, preset, plant) -> tuple:
+        """``CG``, ``CH`` as stored: the laws read the observer's estimate (:meth:`make_adr`), not
+        the plant's states, so no columns are added for a plant with more states."""
+        return np.asarray(self.CG), np.asarray(self.CH)
 
     def adr_scale(self, name: str) -> float:
         """Caption dG is in units of 1e6 (:data:`DG_UNIT`); dH as stored."""

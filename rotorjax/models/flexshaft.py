@@ -63,7 +63,6 @@ and the closed-form Gp along it), evaluated by the tests and ``rotorjax reproduc
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -76,6 +75,7 @@ from ..plants._flexshaft_table import TAU_LISTING, TAU_TABLE
 from ._causes import AdaptationTooSlow, GapBeforeControl
 from ._scenario import Disagreement, Scenario
 from ._spec import ModelSpec, Preset
+from .fe_rotor import levitated_plant
 
 if TYPE_CHECKING:
     from ..plants.flexshaft import FlexShaftPlant
@@ -133,43 +133,18 @@ class FlexShaftModelSpec(ModelSpec):
         preset : one of ``fe``, ``thesis_table``, ``listing``, ``fe_listing`` (default ``fe``).
         overrides : ``{name: value}`` of :attr:`FlexShaftPlant.PARAMETERS` (SI units).
         """
-        from ..plants.flexshaft import FlexShaftPlant, with_levitation
-
         preset = self.check_preset(preset)
-        values = self.preset_values(preset, overrides)
         base = _base_plant(_STRUCTURE[preset]["frequencies"])
-        for name, value in values.items():
-            if isinstance(value, str):  # a static option (FlexShaftPlant.OPTIONS), checked above
-                continue
-            v = np.asarray(value, dtype=float)
-            if v.ndim != 0:
-                raise ValueError(f"flexshaft parameter {name} must be a scalar, got shape {v.shape}")
-        # the plant checks each value against its constraint (finite, positive, a limit that inf switches off)
-        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
-        fields.update({k: (v if isinstance(v, str) else float(v)) for k, v in values.items()})
-        plant = FlexShaftPlant(**fields)  # runs __check_init__ on the new values
-        return with_levitation(plant)
+        return levitated_plant("flexshaft", base, self.preset_values(preset, overrides))
 
     def cg_reading(self, preset) -> str:
         """``"text"`` (Eq. 5.102) or ``"listing"`` (Flex_Damp.m ``cx``) for a preset."""
         return _STRUCTURE[self.check_preset(preset)]["cg"]
 
-    def make_adr(self, preset, plant, dG=0.0, dH=0.0, t_on_G=0.0, t_on_H=0.0, nd=None):
-        """ADR of Flex_Damp.m: ``CG`` of Eq. 5.102 (or the listing's ``cx``), ``CH`` of Eq. 5.103,
-        ``nd = 71`` phi_d terms, weights ``dG`` (A/(pseudo-output)^2/s) and ``dH``, activation times (s)."""
-        import jax.numpy as jnp
-
-        from ..controllers import ADR
-
-        return ADR(
-            CG=plant.CG(self.cg_reading(preset)),
-            CH=plant.CH(),
-            dG=jnp.asarray(dG, dtype=float),
-            dH=jnp.asarray(dH, dtype=float),
-            nd=self.adr_nd if nd is None else nd,
-            t_on_G=float(t_on_G),
-            t_on_H=float(t_on_H),
-        )
+    def adr_outputs(self, preset, plant) -> tuple:
+        """The outputs of Flex_Damp.m's ADR (``nd = 71`` phi_d terms): ``CG`` of Eq. 5.102 (or the
+        listing's ``cx``, :meth:`cg_reading`) and ``CH`` of Eq. 5.103."""
+        return plant.CG(self.cg_reading(preset)), plant.CH()
 
     def make_fixed_gain(self, preset, design_plant):
         """FixedGain1.m: ``K = place(ac, b1, mirror(eig(a1)))`` on the design plant.

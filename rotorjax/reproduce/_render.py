@@ -12,6 +12,7 @@ import re
 import numpy as np
 
 from .. import scenarios
+from .._io import atomic_write
 from ..models import MODELS, get_model
 from ._report import OnsetRow, Report, seed_discrepancies
 from ._run import _Outcome
@@ -297,10 +298,7 @@ def render_html(report: Report, out_dir: str | None = None) -> str:
 
 
 def _atomic_write(path: str, text: str) -> None:
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    atomic_write(path, lambda fh: fh.write(text), binary=False)
 
 
 def _remove_stale_figures(report: Report, out_dir: str) -> list:
