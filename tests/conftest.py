@@ -163,11 +163,45 @@ or exercise plumbing at full size. The default run (``python -m pytest -q -n 2``
 ``python -m pytest -q -n 2 -m slow`` runs them (docs/tests.md)."""
 
 
+_TESTS = os.path.dirname(os.path.abspath(__file__))
+_COLLECTED: set = set()
+"""Node ids of every test collected in this process, before any selection (-k, -m, --lf)."""
+_SKIPPED_FILES: set = set()
+"""Test files skipped as a whole at collection (``pytest.importorskip``: test_ross.py without ROSS)."""
+
+
+def pytest_itemcollected(item):
+    _COLLECTED.update((item.nodeid, item.nodeid.split("[")[0]))
+
+
+def pytest_collectreport(report):
+    if report.skipped:
+        _SKIPPED_FILES.add(report.nodeid.split("::")[0])
+
+
+def _whole_directory(config) -> bool:
+    """Whether this run collects all of tests/ (no file, test or other folder named; not
+    ``--lf``, which leaves files without failures uncollected)."""
+    if config.getoption("lf", False):
+        return False
+    args = config.args or [_TESTS]
+    return all(os.path.abspath(os.path.join(str(config.invocation_params.dir), a)) == _TESTS for a in args)
+
+
 def pytest_collection_modifyitems(config, items):
-    """Mark the :data:`LONG_CHECKS` (node ids, or a test function's id without its parameters) slow."""
+    """Mark the :data:`LONG_CHECKS` (node ids, or a test function's id without its parameters) slow.
+
+    Where the whole tests/ directory is collected, a listed id that names no collected test (a
+    test renamed or removed) is a usage error: otherwise a renamed slow test would silently run
+    in the default tier. Ids in a file skipped as a whole (test_ross.py without ROSS) are exempt."""
     for item in items:
         if item.nodeid in LONG_CHECKS or item.nodeid.split("[")[0] in LONG_CHECKS:
             item.add_marker(pytest.mark.slow)
+    if _whole_directory(config):
+        dead = [n for n in LONG_CHECKS if n not in _COLLECTED and n.split("::")[0] not in _SKIPPED_FILES]
+        if dead:
+            raise pytest.UsageError(f"tests/conftest.py LONG_CHECKS names {len(dead)} test(s) that do not exist: "
+                                    + ", ".join(dead))
 
 
 @pytest.fixture(scope="session")
