@@ -66,7 +66,7 @@ LONG_CHECKS = (
     "tests/test_campbell.py::test_lowest_modes_vs_dense[0.0]",
     "tests/test_campbell.py::test_lowest_modes_vs_dense[2000.0]",
     "tests/test_ross.py::test_rotor_example_modes_and_campbell",
-    "tests/test_ross.py::test_compressor_modes_at_speed",
+    "tests/test_ross.py::test_compressor_modes_and_campbell",
     "tests/test_docs.py::test_readme_tour_runs",
     "tests/test_docs.py::test_tour_notebook_executes",
     "tests/test_sampled.py::test_shaft_sensors_quantise_the_sensor_stations",

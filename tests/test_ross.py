@@ -1,8 +1,10 @@
 """ROSS import (rotorjax.fem.from_ross): modal frequencies and the Campbell diagram against ROSS's own.
 
-Reference: ROSS (ross-rotordynamics) run_modal / run_campbell on its example rotors. ROSS models 6 DOF
-per node; its axial and torsional modes have no counterpart in our lateral model and are left out of
-the comparison (they are the ROSS frequencies farther than 1e-6 from every one of ours).
+Reference: ROSS (ross-rotordynamics) run_modal / run_campbell. ROSS models 6 DOF per node; its axial
+and torsional modes have no counterpart in our lateral model and are left out of the comparison by
+ROSS's own classification of each mode (``shapes[k].mode_type``). Each ROSS lateral frequency below
+the top of the band compared is paired with ours in order (lowest first), so a lost or extra mode
+fails the test.
 """
 
 import warnings
@@ -13,74 +15,204 @@ import pytest
 ross = pytest.importorskip("ross")
 
 import rotorjax  # noqa: E402,F401
-from rotorjax.fem import campbell, from_ross, lowest_modes  # noqa: E402
+from rotorjax.fem import BearingTable, campbell, from_ross, log_decrement, lowest_modes  # noqa: E402
+
+STEEL = ross.materials.steel
+TABLE_SPEEDS = [0.0, 250.0, 500.0, 750.0, 1000.0]
 
 
+def quiet(f, *args, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return f(*args, **kw)
+
+
+def small_rotor(table=True, shaft_flags=None):
+    """ROSS's rotor_example geometry (6 elements of 0.25 m, two disks) on two bearings, the left one
+    with a speed-dependent, cross-coupled table (or constant coefficients)."""
+    flags = shaft_flags or {}
+    shaft = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL, **flags) for _ in range(6)]
+    disks = [ross.DiskElement.from_geometry(n=2, material=STEEL, width=0.07, i_d=0.05, o_d=0.28),
+             ross.DiskElement.from_geometry(n=4, material=STEEL, width=0.07, i_d=0.05, o_d=0.28)]
+    if table:
+        b0 = ross.BearingElement(
+            n=0, frequency=TABLE_SPEEDS,
+            kxx=[1.0e6, 2.0e6, 4.5e6, 8.0e6, 1.2e7], kyy=[0.8e6, 1.5e6, 3.0e6, 6.0e6, 1.0e7],
+            kxy=[0.0, 2.0e5, 5.0e5, 9.0e5, 1.4e6], kyx=[0.0, -2.0e5, -5.0e5, -9.0e5, -1.4e6],
+            cxx=[800.0, 700.0, 600.0, 500.0, 450.0], cyy=[900.0, 800.0, 650.0, 550.0, 500.0],
+            cxy=[0.0, 10.0, 20.0, 30.0, 40.0], cyx=[0.0, 10.0, 20.0, 30.0, 40.0])
+    else:
+        b0 = ross.BearingElement(n=0, kxx=2.0e6, kyy=1.5e6, kxy=3.0e5, kyx=-3.0e5, cxx=600.0, cyy=700.0)
+    b1 = ross.BearingElement(n=6, kxx=1.0e6, kyy=1.2e6, cxx=300.0)
+    return ross.Rotor(shaft, disks, [b0, b1])
+
+
+def ross_lateral(m):
+    """ROSS's lateral, oscillating modes of a run_modal result: wd, wn, log_dec (ascending wd)."""
+    k = [i for i in range(len(m.wd)) if m.shapes[i].mode_type == "Lateral" and m.wd[i] > 0]
+    k = sorted(k, key=lambda i: m.wd[i])
+    return m.wd[k], m.wn[k], m.log_dec[k]
+
+
+def compare_modes(r, ours, speeds, num_modes=24, rtol=1e-8, band=0.8):
+    """Pair ROSS's lateral modes (wd below band * its highest) with ours at each speed; the largest
+    relative differences of wd, wn and the largest absolute difference of the log decrements."""
+    worst = np.zeros(3)
+    for speed in speeds:
+        wd, wn, ld = ross_lateral(quiet(r.run_modal, speed=speed, num_modes=num_modes))
+        keep = wd < band * wd.max()
+        wd, wn, ld = wd[keep], wn[keep], ld[keep]
+        lm = quiet(lowest_modes, ours, speed, wd.size + 4)
+        osc = ~lm.rigid & (lm.frequencies > 0)
+        f = lm.frequencies[osc][: wd.size]
+        s = lm.eigenvalues[osc][: wd.size]
+        assert f.size == wd.size
+        e = (np.max(np.abs(f / wd - 1)), np.max(np.abs(np.abs(s) / wn - 1)),
+             np.max(np.abs(log_decrement(lm.damping_ratios[osc][: wd.size]) - ld)))
+        assert e[0] < rtol and e[1] < rtol and e[2] < 1e-6, (speed, e)
+        worst = np.maximum(worst, e)
+    return worst
+
+
+def compare_campbell(r, ours, speeds, frequencies=6, rtol=1e-8):
+    """Every lateral frequency of ROSS's run_campbell at every speed is one of ours (a superset of
+    tracked modes) to rtol, with its log decrement; returns the largest relative difference."""
+    camp = quiet(r.run_campbell, speeds, frequencies=frequencies)
+    cd = quiet(campbell, ours, speeds, n_modes=frequencies + 4)
+    worst = 0.0
+    for i, w in enumerate(camp.speed_range):
+        shapes = camp.modal_results[w].shapes
+        for j in range(frequencies):
+            if shapes[j].mode_type != "Lateral" or camp.wd[i, j] <= 0:
+                continue
+            k = np.nanargmin(np.abs(cd.frequencies[i] / camp.wd[i, j] - 1))
+            e = abs(cd.frequencies[i, k] / camp.wd[i, j] - 1)
+            assert e < rtol, (w, camp.wd[i, j], cd.frequencies[i, k])
+            assert abs(cd.log_decrements[i, k] - camp.log_dec[i, j]) < 1e-6
+            worst = max(worst, e)
+    return worst
+
+
+def test_speed_dependent_bearing_modes_at_each_speed():
+    """A cross-coupled bearing table imported once (no speed=): ROSS's run_modal wd, wn and log
+    decrements at 0, 300 and 900 rad/s (inside the table) to 1e-8; frozen at 0 rad/s it is off."""
+    r = small_rotor()
+    ours = from_ross(r)
+    assert len(ours.bearing_tables) == 1 and len(ours.bearings) == 1
+    compare_modes(r, ours, (0.0, 300.0, 900.0))
+    frozen = from_ross(r, speed=0.0)
+    wd, _, _ = ross_lateral(quiet(r.run_modal, speed=900.0, num_modes=24))
+    lm = lowest_modes(frozen, 900.0, 8)
+    f = lm.frequencies[~lm.rigid & (lm.frequencies > 0)]
+    assert np.max(np.abs(f[:4] / wd[:4] - 1)) > 1e-3
+
+
+def test_speed_dependent_bearing_campbell_and_warning():
+    """run_campbell of the table rotor over 0..1000 rad/s (the bearings re-evaluated at each speed):
+    every lateral ROSS frequency and log decrement is ours to 1e-8; beyond the table both warn."""
+    r = small_rotor()
+    ours = from_ross(r)
+    compare_campbell(r, ours, np.linspace(0.0, 1000.0, 5))
+    with pytest.warns(UserWarning, match="extrapolating"):
+        campbell(ours, np.array([500.0, 1200.0]), n_modes=4)
+    with pytest.warns(UserWarning, match="extrapolating"):
+        lowest_modes(ours, 1200.0, 4)
+    with pytest.warns(UserWarning, match="Extrapolating"):
+        r.run_campbell(np.array([500.0, 1200.0]), frequencies=4)
+    with pytest.raises(ValueError, match="at_speed"):
+        ours.matrices()
+
+
+def test_bearing_table_reproduces_ross_interpolant():
+    """The imported B-splines are ROSS's interpolants (cubic smoothing spline of 5 points, linear
+    interpolant of 2) at and between the table speeds and beyond them (extrapolated)."""
+    r = small_rotor()
+    t = from_ross(r).bearing_tables[0]
+    b = r.bearing_elements[0]
+    for w in (0.0, 125.0, 333.0, 1000.0, 1300.0):
+        got = t.at(w)
+        for c in ("kxx", "kyy", "kxy", "kyx", "cxx", "cyy", "cxy", "cyx"):
+            ref = float(getattr(b, f"{c}_interpolated")(w))
+            assert getattr(got, c) == pytest.approx(ref, rel=1e-12, abs=1e-9)
+    two = ross.BearingElement(n=0, kxx=[1e6, 3e6], cxx=[100.0, 50.0], frequency=[0.0, 500.0])
+    rr = ross.Rotor([ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL) for _ in range(2)], [],
+                    [two, ross.BearingElement(n=2, kxx=1e6, cxx=0.0)])
+    tt = from_ross(rr).bearing_tables[0]
+    assert isinstance(tt, BearingTable)
+    assert tt.at(250.0).kxx == pytest.approx(2e6, rel=1e-12) and tt.at(750.0).cxx == pytest.approx(25.0)
+
+
+def test_euler_bernoulli_without_gyroscopics():
+    """Euler-Bernoulli elements (shear_effects, rotary_inertia and gyroscopic all False) and constant
+    cross-coupled bearings: ROSS's run_modal at 0 and 900 rad/s."""
+    flags = dict(shear_effects=False, rotary_inertia=False, gyroscopic=False)
+    r = small_rotor(table=False, shaft_flags=flags)
+    ours = from_ross(r)
+    assert ours.beam == "euler-bernoulli"
+    compare_modes(r, ours, (0.0, 900.0))
+
+
+def test_shaft_flags_refused_with_the_flag_named():
+    """gyroscopic=False with rotary inertia (Timoshenko or Rayleigh), gyroscopic=True without it,
+    shear without rotary inertia and shaft damping are refused, naming the flag."""
+    for flags, match in ((dict(gyroscopic=False), "gyroscopic=False"),
+                         (dict(shear_effects=False, gyroscopic=False), "gyroscopic=False"),
+                         (dict(shear_effects=False, rotary_inertia=False), "gyroscopic=True"),
+                         (dict(rotary_inertia=False, gyroscopic=False), "shear_effects"),
+                         (dict(alpha=1.0), "alpha")):
+        with pytest.raises(ValueError, match=match):
+            from_ross(small_rotor(table=False, shaft_flags=flags))
+
+
+def test_refused_elements_are_named():
+    """A CouplingElement (lumped masses and springs between two shafts, no beam), layered sleeves
+    (ROSS's compressor_example as shipped), and a point mass on a ROSS support node (n_link) are
+    refused with a ValueError naming the element."""
+    sh = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL) for _ in range(2)]
+    cp = ross.CouplingElement(m_l=1.0, m_r=1.0, Ip_l=0.01, Ip_r=0.01, kt_x=1e7, kt_y=1e7, kr_x=1e5, kr_y=1e5)
+    sh2 = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL) for _ in range(2)]
+    brg = [ross.BearingElement(n=0, kxx=1e6, cxx=0.0), ross.BearingElement(n=5, kxx=1e6, cxx=0.0)]
+    with pytest.raises(ValueError, match="CouplingElement"):
+        from_ross(quiet(ross.Rotor, sh + [cp] + sh2, [], brg))
+    with pytest.raises(ValueError, match="layers"):
+        from_ross(quiet(ross.compressor_example))
+    sup = [ross.BearingElement(n=0, kxx=1e6, cxx=0.0, n_link=3), ross.BearingElement(n=3, kxx=1e7, cxx=0.0),
+           ross.BearingElement(n=2, kxx=1e6, cxx=0.0)]
+    with pytest.raises(ValueError, match="n_link"):
+        from_ross(ross.Rotor(sh, [], sup, point_mass_elements=[ross.PointMass(n=3, m=2.0)]))
+
+
+# ------------------------------------------------------------------ long tier (ROSS's own examples)
 def structural_compressor():
-    """ROSS's compressor_example without its mass-only sleeve layers (a second element on the same
-    nodes, E = 6.9 kPa): 56 nodes, 7 disks, 14 speed-dependent, cross-coupled bearings and seals."""
-    c = ross.compressor_example()
+    """ROSS's compressor_example with its sleeves removed: the sleeves are a second ShaftElement on the
+    same nodes (E = 6.9 kPa, mass only), which rotorjax's consecutive sections cannot hold (from_ross
+    refuses them, test_refused_elements_are_named); the rest as shipped: 56 nodes, 7 disks, 14
+    speed-dependent, cross-coupled bearings and seals."""
+    c = quiet(ross.compressor_example)
     seen, shaft = set(), []
     for e in sorted(c.shaft_elements, key=lambda e: e.n):
         if e.n not in seen:
             seen.add(e.n)
             shaft.append(ross.ShaftElement(e.L, e.idl, e.odl, material=e.material, n=e.n))
-    return ross.Rotor(shaft, c.disk_elements, c.bearing_elements)
-
-
-def lateral(ross_wd, ours):
-    """ROSS frequencies that are lateral modes of ours (within 1e-6), in ROSS's order."""
-    return np.asarray([f for f in ross_wd if np.min(np.abs(ours / f - 1)) < 1e-6])
+    return quiet(ross.Rotor, shaft, c.disk_elements, c.bearing_elements)
 
 
 def test_rotor_example_modes_and_campbell():
-    """ross.rotor_example (6 Timoshenko elements, 2 disks, anisotropic bearings): lateral frequencies
-    at 0 and 400 rad/s and the 6-frequency Campbell diagram over 0..400 rad/s, both to rtol 1e-9."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = ross.rotor_example()
-        ours = from_ross(r)
-        assert ours.beam == "timoshenko" and ours.n_nodes == 7 and not ours.is_isotropic()
-        for speed in (0.0, 400.0):
-            wd = r.run_modal(speed=speed, num_modes=16).wd
-            lm = lowest_modes(ours, speed, 8)
-            f = lm.frequencies[~lm.rigid]
-            ref = lateral(wd, f)
-            assert ref.size >= 6
-            np.testing.assert_allclose(f[: ref.size], ref, rtol=1e-9)
-        w = np.linspace(0.0, 400.0, 11)
-        camp = r.run_campbell(w, frequencies=6)
-    cd = campbell(ours, w, n_modes=6)
-    np.testing.assert_allclose(np.sort(cd.frequencies, axis=1), np.sort(np.asarray(camp.wd), axis=1), rtol=1e-9)
+    """ross.rotor_example (6 Timoshenko elements, 2 disks, anisotropic bearings): lateral modes at 0
+    and 400 rad/s and the Campbell diagram over 0..400 rad/s to 1e-9."""
+    r = quiet(ross.rotor_example)
+    ours = from_ross(r)
+    assert ours.beam == "timoshenko" and ours.n_nodes == 7 and not ours.is_isotropic()
+    compare_modes(r, ours, (0.0, 400.0), num_modes=16, rtol=1e-9)
+    compare_campbell(r, ours, np.linspace(0.0, 400.0, 11), rtol=1e-9)
 
 
-def test_compressor_modes_at_speed():
-    """ROSS's compressor (sleeves removed, see structural_compressor): its speed-dependent bearing
-    and seal coefficients evaluated by from_ross(speed=...) as ROSS's run_modal does; lateral
-    frequencies and damping ratios at 500 and 1000 rad/s to rtol 1e-7."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = structural_compressor()
-        for speed in (500.0, 1000.0):
-            ours = from_ross(r, speed=speed)
-            m = r.run_modal(speed=speed, num_modes=24)
-            lm = lowest_modes(ours, speed, 20)
-            osc = ~lm.rigid & (lm.frequencies > 0)  # ROSS lists its overdamped (real) modes last
-            f = lm.frequencies[osc]
-            keep = [i for i, x in enumerate(m.wd) if np.min(np.abs(f / x - 1)) < 1e-6]
-            assert len(keep) >= 8
-            ref, zref = m.wd[keep], m.damping_ratio[keep]
-            np.testing.assert_allclose(f[: len(keep)], ref, rtol=1e-7)
-            np.testing.assert_allclose(lm.damping_ratios[osc][: len(keep)], zref, rtol=1e-5, atol=1e-9)
-
-
-def test_refusals():
-    """Layers, tapers and shaft damping are refused with the element named."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        with pytest.raises(ValueError, match="layers"):
-            from_ross(ross.compressor_example(), speed=500.0)
-        with pytest.raises(ValueError, match="shaft damping"):
-            from_ross(ross.rotor_example_with_damping())
-        with pytest.raises(ValueError, match="speed="):
-            from_ross(structural_compressor())
+def test_compressor_modes_and_campbell():
+    """The compressor (sleeves removed, see structural_compressor) imported once, its bearing and seal
+    tables evaluated at each speed: run_modal at 500 and 1000 rad/s and run_campbell over
+    100..1200 rad/s, frequencies to 1e-7."""
+    r = structural_compressor()
+    ours = from_ross(r)
+    assert len(ours.bearing_tables) == 14
+    compare_modes(r, ours, (500.0, 1000.0), num_modes=24, rtol=1e-7)
+    compare_campbell(r, ours, np.linspace(100.0, 1200.0, 6), rtol=1e-7)

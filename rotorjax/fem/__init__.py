@@ -26,7 +26,7 @@ from ._modal import (
 )
 from ._ross import from_ross
 from ._sparse import lowest_modes, sparse_matrices, sparse_planar_matrices
-from ._rotor import DOF_NAMES, STEEL, Bearing, Disk, Material, Rotor, RotorMatrices, ShaftSection
+from ._rotor import DOF_NAMES, STEEL, Bearing, BearingTable, Disk, Material, Rotor, RotorMatrices, ShaftSection
 from ._thesis_shaft import (
     THESIS_NODES,
     THESIS_TABLE_5_3_FLEXIBLE,
@@ -38,6 +38,7 @@ from ._toml import check_rotor_file, load_rotor, rotor_from_dict, rotor_to_dict,
 __all__ = [
     "BEAM_THEORIES",
     "Bearing",
+    "BearingTable",
     "CampbellDiagram",
     "ComplexModes",
     "CriticalSpeed",

@@ -31,7 +31,7 @@ from typing import Sequence
 import numpy as np
 
 from ._modal import RIGID_TOL, _sorted_modes
-from ._rotor import Rotor
+from ._rotor import Rotor, warn_if_extrapolated
 from ._sparse import DEFAULT_SIGMA, _ShiftInvert
 
 __all__ = ["CampbellDiagram", "CriticalSpeed", "campbell", "log_decrement"]
@@ -211,7 +211,8 @@ def campbell(
     Parameters
     ----------
     rotor : Rotor
-        With concrete parameters (bearing coefficients independent of speed).
+        With concrete parameters. Speed-dependent bearings (:class:`BearingTable`) are
+        evaluated at every speed (a ``UserWarning`` when ``speeds`` leave a table's range).
     speeds : (ns,) array_like
         Spin speeds ``Omega``, rad/s, strictly increasing.
     n_modes : int
@@ -240,11 +241,31 @@ def campbell(
     n_modes = int(n_modes)
     w = _check_speeds(speeds)
     harmonics = _check_harmonics(harmonics) if len(tuple(np.atleast_1d(harmonics))) else ()
-    problem = _ShiftInvert(rotor, supports, sigma)
     window = n_modes + max(4, n_modes // 2)
-    planar = window if problem.complex_form else 2 * window
-    red = _Reduced(problem, planar + 4 + (problem.n_rigid_max() if not supports or not rotor.bearings else 0))
-    s_all, x_all = red.eig(w)
+
+    def reduced(problem, bearings):
+        planar = window if problem.complex_form else 2 * window
+        return _Reduced(problem, planar + 4 + (problem.n_rigid_max() if not supports or not bearings else 0))
+
+    if supports and rotor.bearing_tables:
+        # the bearings change with the speed: one model (and reduced basis) per speed
+        warn_if_extrapolated(rotor.bearing_tables, w)
+        form = rotor.at_speed(w[0], warn=False).is_isotropic() and all(
+            t.is_isotropic() for t in rotor.bearing_tables)
+        problem_at = _PerSpeed(rotor, supports, sigma, form)
+        s_all, x_all = [], []
+        for om in w:
+            p = problem_at(om)
+            s1, x1 = reduced(p, True).eig([om])
+            s_all.append(s1[0])
+            x_all.append(x1[0])
+    else:
+        problem = _ShiftInvert(rotor, supports, sigma)
+
+        def problem_at(om):
+            return problem
+
+        s_all, x_all = reduced(problem, rotor.bearings).eig(w)
 
     ns = w.size
     freq = np.full((ns, n_modes), np.nan)
@@ -258,6 +279,7 @@ def campbell(
     from scipy.optimize import linear_sum_assignment
 
     for i, om in enumerate(w):
+        problem = problem_at(om)
         s, X, Y, V = problem.orbits(s_all[i], x_all[i])
         x = _displacements(problem, s_all[i], x_all[i])
         rigid = problem.rigid(s, rigid_tol)
@@ -292,7 +314,7 @@ def campbell(
         for t in range(n_modes):
             if t not in pick:
                 vecs[t] = None
-    crit = _critical_speeds(problem, w, freq, states, harmonics) if harmonics else ()
+    crit = _critical_speeds(problem_at, w, freq, states, harmonics) if harmonics else ()
     return CampbellDiagram(
         speeds=w,
         frequencies=freq,
@@ -313,7 +335,24 @@ def _displacements(problem: _ShiftInvert, s, x):
     return x[:, keep]
 
 
-def _critical_speeds(problem, w, freq, states, harmonics):
+class _PerSpeed:
+    """The :class:`_ShiftInvert` problem of a rotor with speed-dependent bearings at a speed (cached)."""
+
+    def __init__(self, rotor: Rotor, supports: bool, sigma: float, complex_form: bool):
+        self.rotor, self.supports, self.sigma, self.complex_form = rotor, supports, sigma, complex_form
+        self._cache = {}
+
+    def __call__(self, speed: float) -> _ShiftInvert:
+        key = float(speed)
+        if key not in self._cache:
+            if len(self._cache) > 256:
+                self._cache.clear()
+            self._cache[key] = _ShiftInvert(self.rotor.at_speed(key, warn=False), self.supports, self.sigma,
+                                            self.complex_form)
+        return self._cache[key]
+
+
+def _critical_speeds(problem_at, w, freq, states, harmonics):
     from scipy.optimize import brentq
 
     out = []
@@ -325,11 +364,11 @@ def _critical_speeds(problem, w, freq, states, harmonics):
                     continue
                 (sa, xa), (sb, _) = states[i][t], states[i + 1][t]
                 wa, wb = w[i], w[i + 1]
-                _, _, _, Va = problem.orbits(np.array([sa]), xa[:, None])
+                _, _, _, Va = problem_at(wa).orbits(np.array([sa]), xa[:, None])
 
                 def follow(om):
                     s0 = sa + (sb - sa) * (om - wa) / (wb - wa)
-                    s1, x1 = problem.polish(om, s0, xa)
+                    s1, x1 = problem_at(om).polish(om, s0, xa)
                     return s1, x1
 
                 def gap(om):
@@ -341,7 +380,7 @@ def _critical_speeds(problem, w, freq, states, harmonics):
 
                 wc = brentq(gap, wa, wb, xtol=1e-12 * max(abs(wb), 1.0), rtol=1e-15, maxiter=100)
                 s1, x1 = follow(wc)
-                s2, X2, Y2, V2 = problem.orbits(np.array([s1]), x1[:, None])
+                s2, X2, Y2, V2 = problem_at(wc).orbits(np.array([s1]), x1[:, None])
                 if s2.size == 0 or _mac(Va, V2)[0, 0] < 0.5:
                     continue  # could not follow the mode into the bracket; the grid is too coarse
                 one, _ = _sorted_modes(wc, s2, X2, Y2, np.zeros(1, bool))

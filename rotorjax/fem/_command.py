@@ -90,7 +90,7 @@ def modes_command(
         "rotor_file": None if rotor_file is None else str(rotor_file),
         "beam": rotor.beam,
         "speed_rad_s": speed,
-        "boundary": "bearings" if rotor.bearings else "free-free",
+        "boundary": "bearings" if rotor.bearings or rotor.bearing_tables else "free-free",
         "n_nodes": rotor.n_nodes,
         "natural_frequencies_rad_s": [float(cm.frequencies[k]) for k in keep],
         "whirl": [cm.whirl[k] for k in keep],

@@ -414,6 +414,7 @@ def complex_modes(
     Parameters
     ----------
     rotor : Rotor
+        Speed-dependent bearings (:class:`BearingTable`) are evaluated at ``speed``.
     speed : float
         Spin speed ``Omega``, rad/s.
     n_reduce : int, optional
@@ -430,6 +431,8 @@ def complex_modes(
         ``2 * n`` modes for a basis of ``n`` real modes per plane.
     """
     speed = float(speed)
+    if supports:
+        rotor = rotor.at_speed(speed)
     _check_gyro_massless(rotor)
     n = rotor.n_nodes
     _, _, Cx, R = (np.asarray(a) for a in rotor.planar_matrices("x", supports))

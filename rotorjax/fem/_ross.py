@@ -5,25 +5,31 @@ What maps exactly
 * ``ShaftElement`` (uniform: ``idl == idr``, ``odl == odr``) -> one
   :class:`ShaftSection` of one element with the element's length, diameters and
   material (``E``, ``G_s``, ``rho``) and ROSS' own shear coefficient ``kappa``
-  (Cowper or Hutchinson, as the element chose). ROSS' shaft element is the same
-  interdependent-interpolation Timoshenko element (Friswell et al.) as ours, with
-  ``shear_effects`` / ``rotary_inertia`` giving ``"timoshenko"``, ``"rayleigh"`` or
-  ``"euler-bernoulli"`` (all elements must agree).
-* ``DiskElement`` -> :class:`Disk` (``m``, ``Id``, ``Ip``); ``PointMass`` -> :class:`Disk`
-  with mass only (it must sit on a shaft node).
-* ``BearingElement`` / ``SealElement`` / ``MagneticBearingElement`` -> :class:`Bearing`
-  with ``kxx, kxy, kyx, kyy, cxx, cxy, cyx, cyy``; speed-dependent coefficients are
-  evaluated at ``speed`` with ROSS' own interpolation (our bearings are constant).
+  (``shear_method_calc``: Cowper or Hutchinson). ROSS' shaft element is the same
+  interdependent-interpolation Timoshenko element (Friswell et al.) as ours. Its flags
+  ``shear_effects`` / ``rotary_inertia`` give ``"timoshenko"`` (both), ``"rayleigh"``
+  (rotary inertia only) or ``"euler-bernoulli"`` (neither), all elements alike; the flag
+  ``gyroscopic`` must be ``True`` with rotary inertia (our Rayleigh and Timoshenko elements
+  carry the shaft's gyroscopic matrix) and ``False`` without (ours has none there).
+* ``DiskElement`` -> :class:`Disk` (``m``, ``Id``, ``Ip``); ``PointMass`` on a shaft node
+  -> :class:`Disk` with mass only.
+* ``BearingElement`` and its subclasses (``SealElement``, ``MagneticBearingElement``,
+  ``BallBearingElement``, ...) -> :class:`Bearing` with ``kxx, kxy, kyx, kyy, cxx, cxy,
+  cyx, cyy``. A bearing with a frequency table (speed-dependent coefficients) ->
+  :class:`BearingTable` holding ROSS' own interpolants as B-splines, so that every analysis
+  at a spin speed uses ROSS' coefficients at that speed (ROSS' ``run_modal(speed)`` and
+  ``run_campbell`` evaluate them at the spin speed too) and warns outside the table.
 
-What is refused (``ValueError`` naming the element)
---------------------------------------------------
-Tapered elements, several elements on the same pair of nodes (ROSS' layered
-sleeves), shaft damping ``alpha, beta``, axial force or torque, bearings linked to
-an extra node (``n_link``) or with added mass ``mxx ...``, and (for
-``"euler-bernoulli"``) ROSS' shaft gyroscopic term without rotary inertia, which
-our Euler-Bernoulli element leaves out. ROSS models 6 DOF per node (axial and
-torsion too); only the lateral DOF are imported, which are uncoupled from the
-others in these elements.
+What is refused (``ValueError`` naming the element and the attribute)
+---------------------------------------------------------------------
+Elements of other classes (``CouplingElement``, ``GearElement``, ...), tapered shaft
+elements, several elements on the same pair of nodes (ROSS' layered sleeves), shaft damping
+``alpha, beta``, axial force or torque, ``shear_effects`` without ``rotary_inertia``, a
+``gyroscopic`` flag that our beam theory cannot follow (see above), mixed beam theories,
+bearings linked to an extra node (``n_link``: ROSS' support nodes, and the point masses on
+them) or with added mass ``mxx ...``, point masses with ``mx != my``. ROSS models 6 DOF per
+node (axial and torsion too); only the lateral DOF are imported, which are uncoupled from
+the others in these elements.
 """
 
 from __future__ import annotations
@@ -33,28 +39,79 @@ from typing import Optional
 
 import numpy as np
 
-from ._rotor import Bearing, Disk, Material, Rotor, ShaftSection
+from ._rotor import TABLE_COEFFICIENTS, Bearing, BearingTable, Disk, Material, Rotor, ShaftSection
 
 __all__ = ["from_ross"]
 
-_BEARING_COEFFICIENTS = ("kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy")
+_SHAFT_CLASSES = ("ShaftElement",)
+_DISK_CLASSES = ("DiskElement",)
+_POINT_CLASSES = ("PointMass",)
 
 
-def _scalar(value, where: str) -> float:
-    v = np.asarray(value, dtype=float).ravel()
-    if v.size != 1:
-        raise ValueError(f"{where} has {v.size} values (speed-dependent): pass speed=")
-    return float(v[0])
+def _kind(e) -> str:
+    return type(e).__name__
 
 
-def _coefficient(b, name: str, speed: Optional[float], where: str) -> float:
-    raw = np.asarray(getattr(b, name), dtype=float).ravel()
-    if raw.size == 1 or getattr(b, "frequency", None) is None:
-        return _scalar(raw, f"{where}.{name}")
-    if speed is None:
-        raise ValueError(f"{where}.{name} depends on the frequency (ROSS frequency table): pass speed= to "
-                         "evaluate every bearing at one speed")
-    return float(getattr(b, f"{name}_interpolated")(speed))
+def _label(e) -> str:
+    tag = getattr(e, "tag", None)
+    return f"{_kind(e)} {tag!r}" if tag else _kind(e)
+
+
+def _spline(f, x, where: str):
+    """ROSS' interpolant ``f`` of the table abscissae ``x`` as a B-spline ``(t, c, k)``."""
+    from scipy.interpolate import make_interp_spline, splev
+
+    tck = getattr(f, "_eval_args", None)  # UnivariateSpline (ROSS' cubic smoothing spline)
+    if tck is None and getattr(f, "_spline", None) is not None:  # interp1d of kind 2 (and slinear)
+        b = f._spline
+        tck = (b.t, b.c, b.k)
+    if tck is None and getattr(f, "_kind", None) == "linear":  # interp1d of kind "linear"
+        b = make_interp_spline(np.asarray(f.x, dtype=float), np.asarray(f.y, dtype=float), k=1)
+        tck = (b.t, b.c, b.k)
+    if tck is None:
+        raise ValueError(f"{where}: ROSS' interpolant {type(f).__name__} of the frequency table is not a spline "
+                         "rotorjax can read")
+    t, c, k = np.asarray(tck[0], dtype=float), np.asarray(tck[1], dtype=float).ravel(), int(tck[2])
+    # the B-spline must be ROSS' function: at the table, between its points and beyond its ends
+    lo, hi = float(np.min(x)), float(np.max(x))
+    probe = np.unique(np.concatenate([x, 0.5 * (x[1:] + x[:-1]), [lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)]]))
+    ours = splev(probe, (t, c, k), ext=0)
+    ref = np.asarray(f(probe), dtype=float)
+    if not np.allclose(ours, ref, rtol=1e-10, atol=1e-12 * max(np.max(np.abs(ref)), 1e-300)):
+        raise ValueError(f"{where}: could not reproduce ROSS' interpolant of the frequency table")
+    return t, c, k
+
+
+def _bearing(b, i: int, n_nodes: int):
+    w = f"bearing {i} ({_label(b)} on node {b.n})"
+    if getattr(b, "n_link", None) is not None:
+        raise ValueError(f"{w} links to node {b.n_link} (n_link, a ROSS support node); rotorjax supports act "
+                         "between a shaft node and the ground")
+    for m in ("mxx", "mxy", "myx", "myy"):
+        if np.any(np.asarray(getattr(b, m, 0.0), dtype=float) != 0):
+            raise ValueError(f"{w} has added mass {m}; not modelled here")
+    if not 0 <= int(b.n) < n_nodes:
+        raise ValueError(f"{w} sits on node {b.n}, not a shaft node")
+    raw = {c: np.asarray(getattr(b, c), dtype=float).ravel() for c in TABLE_COEFFICIENTS}
+    for c, v in raw.items():
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{w}.{c} is not finite")
+    freq = getattr(b, "frequency", None)
+    name = str(getattr(b, "tag", "") or "")
+    if freq is None or all(v.size == 1 for v in raw.values()):
+        if any(v.size != 1 for v in raw.values()):
+            raise ValueError(f"{w} has coefficient arrays but no frequency table")
+        return Bearing(node=int(b.n), name=name, **{c: float(v[0]) for c, v in raw.items()})
+    x = np.asarray(freq, dtype=float).ravel()
+    if np.any(np.diff(x) <= 0):
+        raise ValueError(f"{w}: its frequency table is not increasing")
+    splines = []
+    for c in TABLE_COEFFICIENTS:
+        f = getattr(b, f"{c}_interpolated", None)
+        if f is None:
+            raise ValueError(f"{w}.{c}: ROSS has no interpolant for its frequency table")
+        splines.append(_spline(f, x, f"{w}.{c}"))
+    return BearingTable(node=int(b.n), speeds=tuple(x), splines=tuple(splines), name=name)
 
 
 def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) -> Rotor:
@@ -66,17 +123,24 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
         A rotor of ``ross-rotordynamics`` (2.x); only its attributes are read, ROSS
         need not be imported by the caller.
     speed : float, optional
-        Speed (rad/s) at which speed-dependent bearing and seal coefficients are
-        evaluated (ROSS' interpolation). Required when any bearing has a frequency
-        table; ignored otherwise.
+        Spin speed (rad/s) at which speed-dependent bearings and seals are evaluated
+        into constant :class:`Bearing` entries (warning outside their tables). By
+        default they are kept as :class:`BearingTable` entries, evaluated at the speed
+        of each analysis (as ROSS does).
     name : str, optional
-        Name of the result (default ``"ross rotor"``, or ROSS' ``tag``).
+        Name of the result (default ROSS' ``tag``, or ``"ross rotor"``).
 
     Returns
     -------
     Rotor
         One section per ROSS shaft element (node ``i`` of ROSS is node ``i`` here),
         SI units as in ROSS.
+
+    Raises
+    ------
+    ValueError
+        For an element or an attribute without a rotorjax counterpart, naming both
+        (see the module docstring).
     """
     if speed is not None:
         speed = float(speed)
@@ -89,13 +153,28 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
         points = list(getattr(rotor, "point_mass_elements", ()))
     except AttributeError as err:
         raise ValueError(f"not a ROSS Rotor (needs shaft_elements, disk_elements, bearing_elements): {err}") from None
+    known = {id(e) for e in shaft + disks + bearings + points}
+    for e in getattr(rotor, "elements", ()):
+        if id(e) not in known:
+            raise ValueError(f"{_label(e)}: an element rotorjax does not import")
+    for e in shaft:
+        if _kind(e) not in _SHAFT_CLASSES:
+            raise ValueError(f"{_label(e)} on node {getattr(e, 'n', '?')}: rotorjax imports only uniform "
+                             "ShaftElement beams, not this element")
+    for kinds, items in ((_DISK_CLASSES, disks), (_POINT_CLASSES, points)):
+        for e in items:
+            if _kind(e) not in kinds:
+                raise ValueError(f"{_label(e)} on node {getattr(e, 'n', '?')}: an element rotorjax does not import")
+    for e in bearings:
+        if not hasattr(e, "kxx_interpolated"):
+            raise ValueError(f"{_label(e)} on node {getattr(e, 'n', '?')}: not a ROSS BearingElement")
     if not shaft:
         raise ValueError("the ROSS rotor has no shaft elements")
     shaft.sort(key=lambda e: int(e.n))
     beams = set()
     sections = []
     for i, e in enumerate(shaft):
-        w = f"shaft element {i} (ROSS n={e.n})"
+        w = f"shaft element {i} ({_label(e)}, n={e.n})"
         if int(e.n) != i:
             raise ValueError(f"{w}: several shaft elements on the same nodes (layers) or a gap in the node "
                              "numbering; rotorjax sections are consecutive single elements")
@@ -105,16 +184,19 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
             raise ValueError(f"{w} has shaft damping alpha={e.alpha}, beta={e.beta}; not modelled here")
         if np.any(np.asarray(e.axial_force) != 0) or np.any(np.asarray(e.torque) != 0):
             raise ValueError(f"{w} has an axial force or torque; not modelled here")
-        beam = ("timoshenko" if e.shear_effects else "rayleigh") if e.rotary_inertia else (
-            "timoshenko-without-rotary-inertia" if e.shear_effects else "euler-bernoulli")
-        if beam == "timoshenko-without-rotary-inertia":
-            raise ValueError(f"{w}: shear without rotary inertia has no rotorjax beam theory")
-        if beam == "euler-bernoulli" and e.gyroscopic:
-            raise ValueError(f"{w}: ROSS keeps the shaft gyroscopic term without rotary inertia; rotorjax's "
-                             "Euler-Bernoulli element has neither (build the ROSS rotor with gyroscopic=False)")
+        shear, rotary, gyro = bool(e.shear_effects), bool(e.rotary_inertia), bool(e.gyroscopic)
+        if shear and not rotary:
+            raise ValueError(f"{w}: shear_effects=True with rotary_inertia=False has no rotorjax beam theory")
+        beam = ("timoshenko" if shear else "rayleigh") if rotary else "euler-bernoulli"
+        if rotary and not gyro:
+            raise ValueError(f"{w} has gyroscopic=False; rotorjax's {beam} element always carries the shaft's "
+                             "gyroscopic matrix (build the ROSS element with gyroscopic=True)")
+        if not rotary and gyro:
+            raise ValueError(f"{w} has gyroscopic=True without rotary inertia; rotorjax's Euler-Bernoulli "
+                             "element has neither (build the ROSS element with gyroscopic=False)")
         beams.add(beam)
         mat = e.material
-        kappa = float(e.kappa) if e.shear_effects else None
+        kappa = float(e.kappa) if shear else None
         sections.append(ShaftSection(
             length=float(e.L), outer_diameter=float(e.odl), inner_diameter=float(e.idl), n_elements=1,
             material=Material(E=float(mat.E), G=float(mat.G_s), rho=float(mat.rho)), shear_coefficient=kappa))
@@ -124,27 +206,21 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
     out_disks = []
     for i, d in enumerate(disks):
         if not 0 <= int(d.n) < n_nodes:
-            raise ValueError(f"disk {i} sits on node {d.n}, not a shaft node")
+            raise ValueError(f"disk {i} ({_label(d)}) sits on node {d.n}, not a shaft node")
         out_disks.append(Disk(node=int(d.n), mass=float(d.m), Ip=float(d.Ip), Id=float(d.Id),
                               name=str(getattr(d, "tag", "") or "")))
     for i, p in enumerate(points):
         if not 0 <= int(p.n) < n_nodes:
-            raise ValueError(f"point mass {i} sits on node {p.n}, not a shaft node (a bearing support mass)")
+            raise ValueError(f"point mass {i} ({_label(p)}) sits on node {p.n}, a ROSS support node off the "
+                             "shaft (a bearing's n_link); rotorjax has no support nodes")
         mx, my = float(p.mx), float(p.my)
         if mx != my:
-            raise ValueError(f"point mass {i} has mx != my; not modelled here")
+            raise ValueError(f"point mass {i} ({_label(p)}) has mx={mx} != my={my}; not modelled here")
         out_disks.append(Disk(node=int(p.n), mass=mx, name=str(getattr(p, "tag", "") or "")))
-    out_bearings = []
+    constant, tables = [], []
     for i, b in enumerate(bearings):
-        w = f"bearing {i} (ROSS {getattr(b, 'tag', '')})"
-        if getattr(b, "n_link", None) is not None:
-            raise ValueError(f"{w} links to an extra node (n_link); not modelled here")
-        for m in ("mxx", "mxy", "myx", "myy"):
-            if np.any(np.asarray(getattr(b, m, 0.0), dtype=float) != 0):
-                raise ValueError(f"{w} has added mass {m}; not modelled here")
-        if not 0 <= int(b.n) < n_nodes:
-            raise ValueError(f"{w} sits on node {b.n}, not a shaft node")
-        kw = {c: _coefficient(b, c, speed, w) for c in _BEARING_COEFFICIENTS}
-        out_bearings.append(Bearing(node=int(b.n), name=str(getattr(b, "tag", "") or ""), **kw))
-    return Rotor(sections=sections, disks=out_disks, bearings=out_bearings, beam=beams.pop(),
-                 name=name or str(getattr(rotor, "tag", None) or "ross rotor"))
+        out = _bearing(b, i, n_nodes)
+        (tables if isinstance(out, BearingTable) else constant).append(out)
+    rotor_out = Rotor(sections=sections, disks=out_disks, bearings=constant, beam=beams.pop(),
+                      name=name or str(getattr(rotor, "tag", None) or "ross rotor"), bearing_tables=tables)
+    return rotor_out if speed is None else rotor_out.at_speed(speed)

@@ -36,7 +36,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Optional, Union
+import warnings
+from typing import Optional, Sequence, Union
 
 import equinox as eqx
 import jax
@@ -47,6 +48,7 @@ from ._elements import check_beam, circular_section, cowper_shear_coefficient, p
 
 __all__ = [
     "Bearing",
+    "BearingTable",
     "Disk",
     "Material",
     "Rotor",
@@ -300,6 +302,93 @@ class Bearing(eqx.Module):
         return not all(_is_zero(getattr(self, f)) for f in ("kxy", "kyx", "cxy", "cyx"))
 
 
+#: Coefficients of a :class:`BearingTable`, in the order of its ``splines``.
+TABLE_COEFFICIENTS = ("kxx", "kyy", "kxy", "kyx", "cxx", "cyy", "cxy", "cyx")
+
+
+class BearingTable(eqx.Module):
+    """A bearing whose coefficients depend on the spin speed (e.g. a fluid-film bearing or seal).
+
+    Each of the eight coefficients of :class:`Bearing` is a function of the spin speed
+    ``Omega`` (rad/s) given as a B-spline ``(t, c, k)`` (knots, coefficients, degree, as
+    :func:`scipy.interpolate.splev` takes them; extrapolated by its end pieces outside the
+    knots). :func:`rotorjax.fem.from_ross` fills them with ROSS' own interpolants of its
+    frequency tables (a cubic smoothing spline, or a linear / quadratic interpolant for 2 or 3
+    points), so that the coefficients are ROSS' at every speed.
+
+    The analyses that take a spin speed (:func:`rotorjax.fem.complex_modes`,
+    :func:`rotorjax.fem.lowest_modes`, :func:`rotorjax.fem.campbell`) evaluate the table at
+    each speed (:meth:`Rotor.at_speed`); those without one refuse a rotor with tables.
+
+    Parameters
+    ----------
+    node : int
+        Node index (0-based, static).
+    speeds : sequence of float
+        The speeds of the table, rad/s (increasing); outside ``[min, max]`` the coefficients
+        are extrapolated and :meth:`Rotor.at_speed` warns (as ROSS does).
+    splines : sequence of 8 ``(t, c, k)``
+        B-splines of ``kxx, kyy, kxy, kyx`` (N/m) and ``cxx, cyy, cxy, cyx`` (N s/m) over
+        ``Omega`` (rad/s), in that order (:data:`TABLE_COEFFICIENTS`).
+    name : str
+        Optional label (static).
+    """
+
+    node: int = eqx.field(static=True)
+    speeds: tuple = eqx.field(static=True, converter=lambda v: tuple(float(x) for x in v))
+    splines: tuple = eqx.field(static=True, converter=lambda v: tuple(
+        (tuple(float(x) for x in t), tuple(float(x) for x in c), int(k)) for t, c, k in v))
+    name: str = eqx.field(default="", static=True)
+
+    def __check_init__(self):
+        _check_int("node", self.node, 0)
+        sp = np.asarray(self.speeds)
+        if sp.size < 2 or not np.all(np.isfinite(sp)) or not np.all(np.diff(sp) > 0):
+            raise ValueError(f"bearing table {self.name!r}: speeds must be >= 2 finite increasing values")
+        if len(self.splines) != len(TABLE_COEFFICIENTS):
+            raise ValueError(f"bearing table {self.name!r}: needs {len(TABLE_COEFFICIENTS)} splines "
+                             f"({', '.join(TABLE_COEFFICIENTS)}), got {len(self.splines)}")
+        for f, (t, c, k) in zip(TABLE_COEFFICIENTS, self.splines):
+            if not 1 <= k <= 5 or len(t) < 2 * (k + 1) or len(c) < len(t) - k - 1:
+                raise ValueError(f"bearing table {self.name!r}: {f} is not a B-spline (t, c, k)")
+            if not (np.all(np.isfinite(t)) and np.all(np.isfinite(c))):
+                raise ValueError(f"bearing table {self.name!r}: {f} has non-finite knots or coefficients")
+
+    def at(self, speed: float) -> Bearing:
+        """The :class:`Bearing` of this table at spin speed ``speed`` (rad/s); no range warning."""
+        from scipy.interpolate import splev
+
+        speed = float(speed)
+        if not math.isfinite(speed):
+            raise ValueError(f"speed must be finite, got {speed!r}")
+        vals = {f: float(splev(speed, (np.asarray(t), np.asarray(c), k), ext=0))
+                for f, (t, c, k) in zip(TABLE_COEFFICIENTS, self.splines)}
+        return Bearing(node=self.node, name=self.name, **vals)
+
+    def is_isotropic(self) -> bool:
+        """True when ``kxx, kyy`` and ``cxx, cyy`` share one spline and the cross-coupled ones are 0
+        (then the bearing is isotropic at every speed)."""
+        sp = dict(zip(TABLE_COEFFICIENTS, self.splines))
+        return (sp["kxx"] == sp["kyy"] and sp["cxx"] == sp["cyy"]
+                and all(not any(sp[f][1]) for f in ("kxy", "kyx", "cxy", "cyx")))
+
+    def outside(self, speeds) -> bool:
+        """True when some of ``speeds`` (rad/s) lie outside the table's ``[min, max]``."""
+        w = np.asarray(speeds, dtype=float)
+        return bool(np.any(w < self.speeds[0]) or np.any(w > self.speeds[-1]))
+
+
+def warn_if_extrapolated(tables: Sequence[BearingTable], speeds) -> None:
+    """``warnings.warn`` once when ``speeds`` (rad/s) leave the range of any of the ``tables``."""
+    out = [t for t in tables if t.outside(speeds)]
+    if out:
+        names = ", ".join(f"{t.name or 'node ' + str(t.node)} [{t.speeds[0]:g}, {t.speeds[-1]:g}] rad/s"
+                          for t in out)
+        w = np.asarray(speeds, dtype=float)
+        warnings.warn(f"extrapolating bearing coefficients beyond their tables ({names}) at speeds "
+                      f"{w.min():g}..{w.max():g} rad/s", stacklevel=3)
+
+
 class RotorMatrices(eqx.Module):
     """Global lateral matrices, DOF order ``[x, y, rx, ry]`` per node.
 
@@ -332,6 +421,10 @@ class Rotor(eqx.Module):
         Label (static).
     node_names : sequence of str or None
         Optional node labels (e.g. ANSYS node numbers), one per node.
+    bearing_tables : sequence of BearingTable
+        Supports whose coefficients depend on the spin speed (static tables). The analyses at
+        a spin speed evaluate them there (:meth:`at_speed`); :meth:`planar_matrices` and
+        :meth:`matrices` (which have no speed) refuse a rotor with tables and supports.
     """
 
     sections: tuple = eqx.field(converter=tuple)
@@ -345,6 +438,7 @@ class Rotor(eqx.Module):
         static=True,
         converter=lambda v: None if v is None else tuple(str(s) for s in v),
     )
+    bearing_tables: tuple = eqx.field(default=(), converter=tuple)
 
     def __check_init__(self):
         if len(self.sections) == 0:
@@ -359,7 +453,8 @@ class Rotor(eqx.Module):
                     f"shaft[{i}] has no material and the rotor has no default material"
                 )
         n = self.n_nodes
-        for kind, items, cls in (("disk", self.disks, Disk), ("bearing", self.bearings, Bearing)):
+        for kind, items, cls in (("disk", self.disks, Disk), ("bearing", self.bearings, Bearing),
+                                 ("bearing_tables", self.bearing_tables, BearingTable)):
             for i, d in enumerate(items):
                 if not isinstance(d, cls):
                     raise ValueError(f"{kind}[{i}] must be a {cls.__name__}, got {d!r}")
@@ -422,6 +517,29 @@ class Rotor(eqx.Module):
             tuple(s.n_elements for s in self.sections),
         )
 
+    def at_speed(self, speed: float, warn: bool = True) -> "Rotor":
+        """This rotor with its :attr:`bearing_tables` evaluated at spin speed ``speed`` (rad/s).
+
+        The tables become constant :class:`Bearing` entries appended to :attr:`bearings`; a rotor
+        without tables is returned as it is. With ``warn`` a speed outside a table's range
+        gives a ``UserWarning`` (the coefficients are extrapolated there).
+        """
+        if not self.bearing_tables:
+            return self
+        speed = float(speed)
+        if not math.isfinite(speed):
+            raise ValueError(f"speed must be finite, got {speed!r}")
+        if warn:
+            warn_if_extrapolated(self.bearing_tables, [speed])
+        return dataclasses.replace(
+            self, bearings=self.bearings + tuple(t.at(speed) for t in self.bearing_tables), bearing_tables=())
+
+    def _require_constant_bearings(self, supports: bool) -> None:
+        if supports and self.bearing_tables:
+            raise ValueError(
+                f"the rotor has {len(self.bearing_tables)} speed-dependent bearing(s) (bearing_tables): "
+                "evaluate them at a spin speed first, rotor.at_speed(speed)")
+
     def with_beam(self, beam: str) -> "Rotor":
         """Copy of this rotor using another beam theory."""
         return dataclasses.replace(self, beam=check_beam(beam))
@@ -479,6 +597,7 @@ class Rotor(eqx.Module):
         """
         if plane not in ("x", "y"):
             raise ValueError(f"plane must be 'x' or 'y', got {plane!r}")
+        self._require_constant_bearings(supports)
         sec, disks, static = self._assembly_inputs()
         brg = self.bearings if supports else ()
         kc = tuple((b.kxx, b.cxx) if plane == "x" else (b.kyy, b.cyy) for b in brg)

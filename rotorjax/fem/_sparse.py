@@ -74,6 +74,7 @@ def sparse_planar_matrices(rotor: Rotor, plane: str = "x", supports: bool = True
     """
     if plane not in ("x", "y"):
         raise ValueError(f"plane must be 'x' or 'y', got {plane!r}")
+    rotor._require_constant_bearings(supports)
     sp, _ = _scipy_sparse()
     sec, disks, static = _concrete_parameters(rotor)
     Ke, Me, Re = (np.asarray(a) for a in _element_matrices(sec, static["repeats"], static["beam"]))
@@ -183,12 +184,14 @@ class _ShiftInvert:
     rigid-body threshold); :meth:`solve` factors and iterates per speed.
     """
 
-    def __init__(self, rotor: Rotor, supports: bool, sigma: float):
+    def __init__(self, rotor: Rotor, supports: bool, sigma: float, complex_form=None):
         sp, spla = _scipy_sparse()
         _check_gyro_massless(rotor)
         self.n_nodes = rotor.n_nodes
         self.sigma = float(sigma)
-        self.complex_form = not supports or rotor.is_isotropic()
+        # complex_form=False forces the real lateral form (a rotor isotropic at one speed only)
+        self.complex_form = (not supports or rotor.is_isotropic()) if complex_form is None else (
+            bool(complex_form) and (not supports or rotor.is_isotropic()))
         self._massless = rotor.massless_dofs()
         Mx, Kx, Cx, R = sparse_planar_matrices(rotor, "x", supports)
         self._planes = [(Kx, Mx)]
@@ -377,7 +380,8 @@ def lowest_modes(
     Parameters
     ----------
     rotor : Rotor
-        With concrete parameters (the result is not differentiable).
+        With concrete parameters (the result is not differentiable); speed-dependent
+        bearings (:class:`BearingTable`) are evaluated at ``speed``.
     speed : float
         Spin speed ``Omega``, rad/s.
     n_modes : int
@@ -407,5 +411,5 @@ def lowest_modes(
     sigma = float(sigma)
     if not math.isfinite(sigma):
         raise ValueError(f"sigma must be finite, got {sigma!r}")
-    problem = _ShiftInvert(rotor, supports, sigma)
+    problem = _ShiftInvert(rotor.at_speed(speed) if supports else rotor, supports, sigma)
     return _modes_at(problem, speed, int(n_modes), rigid_tol)[0]
