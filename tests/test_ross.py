@@ -76,7 +76,11 @@ def compare_modes(r, ours, speeds, num_modes=24, rtol=1e-8, band=0.8):
 
 def compare_campbell(r, ours, speeds, frequencies=6, rtol=1e-8):
     """Every lateral frequency of ROSS's run_campbell at every speed is one of ours (a superset of
-    tracked modes) to rtol, with its log decrement; returns the largest relative difference."""
+    tracked modes) to rtol, with its log decrement; returns the largest relative difference.
+
+    ROSS lists the lowest modes at each speed, ours follows the modes of the first speed: a heavily
+    damped mode born between two speeds from a pair of real (overdamped) eigenvalues is no branch of
+    ours. Such a ROSS value (damping ratio > 0.5) must be one of our lowest_modes at that speed."""
     camp = quiet(r.run_campbell, speeds, frequencies=frequencies)
     cd = quiet(campbell, ours, speeds, n_modes=frequencies + 4)
     worst = 0.0
@@ -85,10 +89,15 @@ def compare_campbell(r, ours, speeds, frequencies=6, rtol=1e-8):
         for j in range(frequencies):
             if shapes[j].mode_type != "Lateral" or camp.wd[i, j] <= 0:
                 continue
-            k = np.nanargmin(np.abs(cd.frequencies[i] / camp.wd[i, j] - 1))
-            e = abs(cd.frequencies[i, k] / camp.wd[i, j] - 1)
-            assert e < rtol, (w, camp.wd[i, j], cd.frequencies[i, k])
-            assert abs(cd.log_decrements[i, k] - camp.log_dec[i, j]) < 1e-6
+            f, ld = cd.frequencies[i], cd.log_decrements[i]
+            if np.nanmin(np.abs(f / camp.wd[i, j] - 1)) >= rtol and camp.damping_ratio[i, j] > 0.5:
+                lm = quiet(lowest_modes, ours, w, 3 * frequencies)
+                osc = ~lm.rigid & (lm.frequencies > 0)
+                f, ld = lm.frequencies[osc], log_decrement(lm.damping_ratios[osc])
+            k = np.nanargmin(np.abs(f / camp.wd[i, j] - 1))
+            e = abs(f[k] / camp.wd[i, j] - 1)
+            assert e < rtol, (w, camp.wd[i, j], f[k])
+            assert abs(ld[k] - camp.log_dec[i, j]) < 1e-6 * max(1.0, abs(camp.log_dec[i, j]))
             worst = max(worst, e)
     return worst
 

@@ -292,6 +292,9 @@ def rotor_to_dict(rotor: Rotor) -> dict:
         disks.append(t)
     if disks:
         d["disk"] = disks
+    if rotor.bearing_tables:
+        raise ValueError("a rotor with speed-dependent bearings (bearing_tables) has no TOML form; save "
+                         "rotor.at_speed(speed)")
     bearings = []
     for b in rotor.bearings:
         t = {"node": int(b.node)}
