@@ -11,14 +11,37 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy.linalg
+from scipy.interpolate import make_interp_spline
 
-ross = pytest.importorskip("ross")
+import rotorjax  # noqa: F401  (float64)
+from rotorjax.fem import (
+    STEEL as OUR_STEEL,
+    Bearing,
+    BearingTable,
+    Disk,
+    Rotor,
+    ShaftSection,
+    campbell,
+    complex_modes,
+    from_ross,
+    log_decrement,
+    lowest_modes,
+)
 
-import rotorjax  # noqa: E402,F401
-from rotorjax.fem import BearingTable, campbell, from_ross, log_decrement, lowest_modes  # noqa: E402
+try:  # the tests that compare with ROSS skip without it (importorskip in the fixture below)
+    import ross
+except ImportError:  # pragma: no cover - CI has no ROSS
+    ross = None
 
-STEEL = ross.materials.steel
+STEEL = None if ross is None else ross.materials.steel
 TABLE_SPEEDS = [0.0, 250.0, 500.0, 750.0, 1000.0]
+
+
+@pytest.fixture
+def needs_ross():
+    """Skip a test that compares with ROSS where ross-rotordynamics is not installed."""
+    pytest.importorskip("ross")
 
 
 def quiet(f, *args, **kw):
@@ -102,7 +125,7 @@ def compare_campbell(r, ours, speeds, frequencies=6, rtol=1e-8):
     return worst
 
 
-def test_speed_dependent_bearing_modes_at_each_speed():
+def test_speed_dependent_bearing_modes_at_each_speed(needs_ross):
     """A cross-coupled bearing table imported once (no speed=): ROSS's run_modal wd, wn and log
     decrements at 0, 300 and 900 rad/s (inside the table) to 1e-8; frozen at 0 rad/s it is off."""
     r = small_rotor()
@@ -116,7 +139,7 @@ def test_speed_dependent_bearing_modes_at_each_speed():
     assert np.max(np.abs(f[:4] / wd[:4] - 1)) > 1e-3
 
 
-def test_speed_dependent_bearing_campbell_and_warning():
+def test_speed_dependent_bearing_campbell_and_warning(needs_ross):
     """run_campbell of the table rotor over 0..1000 rad/s (the bearings re-evaluated at each speed):
     every lateral ROSS frequency and log decrement is ours to 1e-8; beyond the table both warn."""
     r = small_rotor()
@@ -132,7 +155,7 @@ def test_speed_dependent_bearing_campbell_and_warning():
         ours.matrices()
 
 
-def test_bearing_table_reproduces_ross_interpolant():
+def test_bearing_table_reproduces_ross_interpolant(needs_ross):
     """The imported B-splines are ROSS's interpolants (cubic smoothing spline of 5 points, linear
     interpolant of 2) at and between the table speeds and beyond them (extrapolated)."""
     r = small_rotor()
@@ -151,7 +174,7 @@ def test_bearing_table_reproduces_ross_interpolant():
     assert tt.at(250.0).kxx == pytest.approx(2e6, rel=1e-12) and tt.at(750.0).cxx == pytest.approx(25.0)
 
 
-def test_euler_bernoulli_without_gyroscopics():
+def test_euler_bernoulli_without_gyroscopics(needs_ross):
     """Euler-Bernoulli elements (shear_effects, rotary_inertia and gyroscopic all False) and constant
     cross-coupled bearings: ROSS's run_modal at 0 and 900 rad/s."""
     flags = dict(shear_effects=False, rotary_inertia=False, gyroscopic=False)
@@ -161,7 +184,7 @@ def test_euler_bernoulli_without_gyroscopics():
     compare_modes(r, ours, (0.0, 900.0))
 
 
-def test_shaft_flags_refused_with_the_flag_named():
+def test_shaft_flags_refused_with_the_flag_named(needs_ross):
     """gyroscopic=False with rotary inertia (Timoshenko or Rayleigh), gyroscopic=True without it,
     shear without rotary inertia and shaft damping are refused, naming the flag."""
     for flags, match in ((dict(gyroscopic=False), "gyroscopic=False"),
@@ -173,7 +196,7 @@ def test_shaft_flags_refused_with_the_flag_named():
             from_ross(small_rotor(table=False, shaft_flags=flags))
 
 
-def test_refused_elements_are_named():
+def test_refused_elements_are_named(needs_ross):
     """A CouplingElement (lumped masses and springs between two shafts, no beam), layered sleeves
     (ROSS's compressor_example as shipped), and a point mass on a ROSS support node (n_link) are
     refused with a ValueError naming the element."""
@@ -191,6 +214,76 @@ def test_refused_elements_are_named():
         from_ross(ross.Rotor(sh, [], sup, point_mass_elements=[ross.PointMass(n=3, m=2.0)]))
 
 
+# ------------------------------------------------------------------ bearing tables without ROSS
+TABLE = {"kxx": [5e7, 6e7, 8e7, 1.1e8], "kyy": [4e7, 5e7, 6.5e7, 9e7], "kxy": [0.0, 2e6, 5e6, 9e6],
+         "kyx": [0.0, -2e6, -5e6, -9e6], "cxx": [300.0, 280.0, 250.0, 200.0], "cyy": [350.0, 300.0, 260.0, 220.0],
+         "cxy": [0.0, 10.0, 20.0, 30.0], "cyx": [0.0, -5.0, -10.0, -15.0]}
+TABLE_W = [0.0, 1000.0, 2000.0, 3000.0]
+
+
+def overhung(left):
+    return Rotor([ShaftSection(0.8, 0.04, n_elements=8), ShaftSection(0.3, 0.04, n_elements=3)],
+                 material=OUR_STEEL, disks=[Disk(11, 8.0, 0.12, 0.07)],
+                 bearings=[Bearing(8, 5e7, 5e7, 200.0, 200.0)], bearing_tables=left, beam="timoshenko")
+
+
+def table_rotor():
+    """An overhung Timoshenko rotor whose left bearing is a linear table (B-splines of degree 1)."""
+    splines = []
+    for c in ("kxx", "kyy", "kxy", "kyx", "cxx", "cyy", "cxy", "cyx"):
+        b = make_interp_spline(TABLE_W, TABLE[c], k=1)
+        splines.append((b.t, b.c, b.k))
+    return overhung([BearingTable(node=0, speeds=TABLE_W, splines=splines, name="left")])
+
+
+def frozen_rotor(speed):
+    """The same rotor with a constant left bearing, its coefficients np.interp of the table at speed."""
+    v = {c: float(np.interp(speed, TABLE_W, TABLE[c])) for c in TABLE}
+    r = overhung([])
+    return Rotor(r.sections, material=r.material, disks=r.disks, beam=r.beam,
+                 bearings=[Bearing(0, name="left", **v)] + list(r.bearings))
+
+
+def dense_eigenvalues(rotor, speed):
+    """All eigenvalues of [[0, I], [-K, -(C + Omega G)]] z = s [[I, 0], [0, M]] z (scipy QZ)."""
+    m = rotor.matrices()
+    M, K, C, G = (np.asarray(a) for a in (m.M, m.K, m.C, m.G))
+    n = M.shape[0]
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-K, -(C + speed * G)]])
+    B = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), M]])
+    s = scipy.linalg.eig(A, B, right=False)
+    return s[np.isfinite(s)]
+
+
+def test_bearing_table_evaluated_at_each_speed_without_ross():
+    """Reference: scipy QZ of the full pencil of the rotor with the table's coefficients taken by
+    np.interp at each speed. lowest_modes, complex_modes and every tracked mode of the Campbell
+    diagram at 0..3000 rad/s are its eigenvalues (rtol 1e-8); beyond the table all three warn, and the
+    analyses without a speed refuse the table."""
+    r = table_rotor()
+    speeds = np.linspace(0.0, 3000.0, 4)
+    cd = campbell(r, speeds, n_modes=6, harmonics=())
+    for i, om in enumerate(speeds):
+        ref = dense_eigenvalues(frozen_rotor(om), om)
+        got = np.concatenate([cd.eigenvalues[i], lowest_modes(r, om, 6).eigenvalues])
+        if om in (0.0, 3000.0):
+            cm = complex_modes(r, om)
+            got = np.concatenate([got, cm.eigenvalues[np.argsort(np.abs(cm.eigenvalues))][:12]])
+        for s_got in got:
+            assert np.min(np.abs(ref - s_got)) < 1e-8 * max(abs(s_got), 1.0), (om, s_got)
+    f1 = lowest_modes(r, 3000.0, 4).frequencies
+    f0 = lowest_modes(frozen_rotor(0.0), 3000.0, 4).frequencies
+    assert np.max(np.abs(f1[:4] / f0[:4] - 1)) > 1e-3  # the table matters at this speed
+    for call in (lambda: campbell(r, [1000.0, 3500.0], n_modes=2, harmonics=()),
+                 lambda: lowest_modes(r, -10.0, 2), lambda: complex_modes(r, 3100.0)):
+        with pytest.warns(UserWarning, match="extrapolating"):
+            call()
+    for call in (r.matrices, lambda: r.planar_matrices("x")):
+        with pytest.raises(ValueError, match="at_speed"):
+            call()
+    assert r.at_speed(1500.0, warn=False).bearings[-1].kxy == pytest.approx(3.5e6, rel=1e-12)
+
+
 # ------------------------------------------------------------------ long tier (ROSS's own examples)
 def structural_compressor():
     """ROSS's compressor_example with its sleeves removed: the sleeves are a second ShaftElement on the
@@ -206,7 +299,7 @@ def structural_compressor():
     return quiet(ross.Rotor, shaft, c.disk_elements, c.bearing_elements)
 
 
-def test_rotor_example_modes_and_campbell():
+def test_rotor_example_modes_and_campbell(needs_ross):
     """ross.rotor_example (6 Timoshenko elements, 2 disks, anisotropic bearings): lateral modes at 0
     and 400 rad/s and the Campbell diagram over 0..400 rad/s to 1e-9."""
     r = quiet(ross.rotor_example)
@@ -216,7 +309,7 @@ def test_rotor_example_modes_and_campbell():
     compare_campbell(r, ours, np.linspace(0.0, 400.0, 11), rtol=1e-9)
 
 
-def test_compressor_modes_and_campbell():
+def test_compressor_modes_and_campbell(needs_ross):
     """The compressor (sleeves removed, see structural_compressor) imported once, its bearing and seal
     tables evaluated at each speed: run_modal at 500 and 1000 rad/s and run_campbell over
     100..1200 rad/s, frequencies to 1e-7."""
