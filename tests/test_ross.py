@@ -7,6 +7,7 @@ the top of the band compared is paired with ours in order (lowest first), so a l
 fails the test.
 """
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -27,6 +28,7 @@ from rotorjax.fem import (
     from_ross,
     log_decrement,
     lowest_modes,
+    sparse_matrices,
 )
 
 try:  # the tests that compare with ROSS skip without it (importorskip in the fixture below)
@@ -174,26 +176,37 @@ def test_bearing_table_reproduces_ross_interpolant(needs_ross):
     assert tt.at(250.0).kxx == pytest.approx(2e6, rel=1e-12) and tt.at(750.0).cxx == pytest.approx(25.0)
 
 
-def test_euler_bernoulli_without_gyroscopics(needs_ross):
-    """Euler-Bernoulli elements (shear_effects, rotary_inertia and gyroscopic all False) and constant
-    cross-coupled bearings: ROSS's run_modal at 0 and 900 rad/s."""
-    flags = dict(shear_effects=False, rotary_inertia=False, gyroscopic=False)
+@pytest.mark.parametrize("beam, flags", [
+    ("timoshenko", dict(gyroscopic=False)),
+    ("rayleigh", dict(shear_effects=False, gyroscopic=False)),
+    ("euler-bernoulli", dict(shear_effects=False, rotary_inertia=False, gyroscopic=False)),
+])
+def test_shaft_elements_without_gyroscopics(needs_ross, beam, flags):
+    """ShaftElement(gyroscopic=False) of each beam theory (the disks keep their gyroscopics) with
+    constant cross-coupled bearings: ROSS's run_modal wd, wn, log decrements at 0 and 900 rad/s to 1e-8;
+    with the shaft's gyroscopics the Timoshenko and Rayleigh rotors are off at 900 rad/s."""
     r = small_rotor(table=False, shaft_flags=flags)
     ours = from_ross(r)
-    assert ours.beam == "euler-bernoulli"
+    assert ours.beam == beam
     compare_modes(r, ours, (0.0, 900.0))
+    if beam != "euler-bernoulli":
+        assert not ours.shaft_gyroscopic
+        with pytest.raises(AssertionError):
+            compare_modes(r, dataclasses.replace(ours, shaft_gyroscopic=True), (900.0,))
 
 
 def test_shaft_flags_refused_with_the_flag_named(needs_ross):
-    """gyroscopic=False with rotary inertia (Timoshenko or Rayleigh), gyroscopic=True without it,
-    shear without rotary inertia and shaft damping are refused, naming the flag."""
-    for flags, match in ((dict(gyroscopic=False), "gyroscopic=False"),
-                         (dict(shear_effects=False, gyroscopic=False), "gyroscopic=False"),
-                         (dict(shear_effects=False, rotary_inertia=False), "gyroscopic=True"),
+    """gyroscopic=True without rotary inertia, shear without rotary inertia, shaft damping and mixed
+    gyroscopic flags are refused, naming the flag."""
+    for flags, match in ((dict(shear_effects=False, rotary_inertia=False), "gyroscopic=True"),
                          (dict(rotary_inertia=False, gyroscopic=False), "shear_effects"),
-                         (dict(alpha=1.0), "alpha")):
+                         (dict(alpha=1.0), "alpha"), (dict(beta=1e-5), "beta")):
         with pytest.raises(ValueError, match=match):
             from_ross(small_rotor(table=False, shaft_flags=flags))
+    r = small_rotor(table=False)
+    mixed = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL, gyroscopic=(i != 3)) for i in range(6)]
+    with pytest.raises(ValueError, match="gyroscopic"):
+        from_ross(ross.Rotor(mixed, r.disk_elements, r.bearing_elements))
 
 
 def test_refused_elements_are_named(needs_ross):
@@ -282,6 +295,20 @@ def test_bearing_table_evaluated_at_each_speed_without_ross():
         with pytest.raises(ValueError, match="at_speed"):
             call()
     assert r.at_speed(1500.0, warn=False).bearings[-1].kxy == pytest.approx(3.5e6, rel=1e-12)
+
+
+def test_shaft_gyroscopic_false_leaves_only_the_disks_gyroscopics():
+    """Reference: the disk's gyroscopic rows of the module docstring (Id rx'' + Omega Ip ry' = Mx,
+    Id ry'' - Omega Ip rx' = My): without the shaft's gyroscopics G holds only +-Ip at the disk's
+    (rx, ry), dense and sparse alike, and M (rotary inertia included) is unchanged."""
+    with_shaft = overhung([])
+    r = dataclasses.replace(with_shaft, shaft_gyroscopic=False)
+    G = np.zeros((4 * r.n_nodes, 4 * r.n_nodes))
+    G[4 * 11 + 2, 4 * 11 + 3], G[4 * 11 + 3, 4 * 11 + 2] = 0.12, -0.12
+    np.testing.assert_array_equal(np.asarray(r.matrices().G), G)
+    np.testing.assert_array_equal(sparse_matrices(r).G.toarray(), G)
+    assert np.abs(np.asarray(with_shaft.matrices().G) - G).max() > 1e-4
+    np.testing.assert_array_equal(np.asarray(r.matrices().M), np.asarray(with_shaft.matrices().M))
 
 
 # ------------------------------------------------------------------ long tier (ROSS's own examples)

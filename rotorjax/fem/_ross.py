@@ -9,8 +9,8 @@ What maps exactly
   interdependent-interpolation Timoshenko element (Friswell et al.) as ours. Its flags
   ``shear_effects`` / ``rotary_inertia`` give ``"timoshenko"`` (both), ``"rayleigh"``
   (rotary inertia only) or ``"euler-bernoulli"`` (neither), all elements alike; the flag
-  ``gyroscopic`` must be ``True`` with rotary inertia (our Rayleigh and Timoshenko elements
-  carry the shaft's gyroscopic matrix) and ``False`` without (ours has none there).
+  ``gyroscopic`` (all elements alike) gives ``Rotor.shaft_gyroscopic``; without rotary
+  inertia it must be ``False`` (our Euler-Bernoulli element has no shaft gyroscopics).
 * ``DiskElement`` -> :class:`Disk` (``m``, ``Id``, ``Ip``); ``PointMass`` on a shaft node
   -> :class:`Disk` with mass only.
 * ``BearingElement`` and its subclasses (``SealElement``, ``MagneticBearingElement``,
@@ -24,8 +24,8 @@ What is refused (``ValueError`` naming the element and the attribute)
 ---------------------------------------------------------------------
 Elements of other classes (``CouplingElement``, ``GearElement``, ...), tapered shaft
 elements, several elements on the same pair of nodes (ROSS' layered sleeves), shaft damping
-``alpha, beta``, axial force or torque, ``shear_effects`` without ``rotary_inertia``, a
-``gyroscopic`` flag that our beam theory cannot follow (see above), mixed beam theories,
+``alpha, beta``, axial force or torque, ``shear_effects`` without ``rotary_inertia``, ``gyroscopic=True`` without ``rotary_inertia``,
+mixed beam theories or ``gyroscopic`` flags,
 bearings linked to an extra node (``n_link``: ROSS' support nodes, and the point masses on
 them) or with added mass ``mxx ...``, point masses with ``mx != my``. ROSS models 6 DOF per
 node (axial and torsion too); only the lateral DOF are imported, which are uncoupled from
@@ -171,7 +171,7 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
     if not shaft:
         raise ValueError("the ROSS rotor has no shaft elements")
     shaft.sort(key=lambda e: int(e.n))
-    beams = set()
+    beams, gyros = set(), set()
     sections = []
     for i, e in enumerate(shaft):
         w = f"shaft element {i} ({_label(e)}, n={e.n})"
@@ -188,13 +188,11 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
         if shear and not rotary:
             raise ValueError(f"{w}: shear_effects=True with rotary_inertia=False has no rotorjax beam theory")
         beam = ("timoshenko" if shear else "rayleigh") if rotary else "euler-bernoulli"
-        if rotary and not gyro:
-            raise ValueError(f"{w} has gyroscopic=False; rotorjax's {beam} element always carries the shaft's "
-                             "gyroscopic matrix (build the ROSS element with gyroscopic=True)")
         if not rotary and gyro:
             raise ValueError(f"{w} has gyroscopic=True without rotary inertia; rotorjax's Euler-Bernoulli "
                              "element has neither (build the ROSS element with gyroscopic=False)")
         beams.add(beam)
+        gyros.add(gyro)
         mat = e.material
         kappa = float(e.kappa) if shear else None
         sections.append(ShaftSection(
@@ -202,6 +200,8 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
             material=Material(E=float(mat.E), G=float(mat.G_s), rho=float(mat.rho)), shear_coefficient=kappa))
     if len(beams) != 1:
         raise ValueError(f"the shaft elements mix beam theories {sorted(beams)}; rotorjax uses one per rotor")
+    if len(gyros) != 1:
+        raise ValueError("the shaft elements mix gyroscopic=True and gyroscopic=False; rotorjax uses one per rotor")
     n_nodes = len(shaft) + 1
     out_disks = []
     for i, d in enumerate(disks):
@@ -221,6 +221,8 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
     for i, b in enumerate(bearings):
         out = _bearing(b, i, n_nodes)
         (tables if isinstance(out, BearingTable) else constant).append(out)
-    rotor_out = Rotor(sections=sections, disks=out_disks, bearings=constant, beam=beams.pop(),
-                      name=name or str(getattr(rotor, "tag", None) or "ross rotor"), bearing_tables=tables)
+    beam = beams.pop()
+    rotor_out = Rotor(sections=sections, disks=out_disks, bearings=constant, beam=beam,
+                      name=name or str(getattr(rotor, "tag", None) or "ross rotor"), bearing_tables=tables,
+                      shaft_gyroscopic=gyros.pop() or beam == "euler-bernoulli")
     return rotor_out if speed is None else rotor_out.at_speed(speed)

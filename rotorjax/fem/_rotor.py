@@ -425,6 +425,10 @@ class Rotor(eqx.Module):
         Supports whose coefficients depend on the spin speed (static tables). The analyses at
         a spin speed evaluate them there (:meth:`at_speed`); :meth:`planar_matrices` and
         :meth:`matrices` (which have no speed) refuse a rotor with tables and supports.
+    shaft_gyroscopic : bool, default True
+        ``False`` leaves the shaft's distributed gyroscopic matrix (``rho I_p`` of the Rayleigh
+        and Timoshenko elements) out of ``R`` and ``G``, keeping its rotary inertia in ``M``
+        (ROSS' ``gyroscopic=False``); the disks keep theirs (static).
     """
 
     sections: tuple = eqx.field(converter=tuple)
@@ -439,6 +443,7 @@ class Rotor(eqx.Module):
         converter=lambda v: None if v is None else tuple(str(s) for s in v),
     )
     bearing_tables: tuple = eqx.field(default=(), converter=tuple)
+    shaft_gyroscopic: bool = eqx.field(default=True, static=True, converter=bool)
 
     def __check_init__(self):
         if len(self.sections) == 0:
@@ -573,6 +578,7 @@ class Rotor(eqx.Module):
             repeats=tuple(s.n_elements for s in self.sections),
             beam=self.beam,
             disk_nodes=tuple(d.node for d in self.disks),
+            shaft_gyroscopic=self.shaft_gyroscopic,
         )
         return sec, disks, static
 
@@ -666,9 +672,9 @@ class Rotor(eqx.Module):
 
 
 @functools.partial(
-    jax.jit, static_argnames=("repeats", "beam", "disk_nodes", "bearing_nodes")
+    jax.jit, static_argnames=("repeats", "beam", "disk_nodes", "bearing_nodes", "shaft_gyroscopic")
 )
-def _assemble_planar(sec, disks, kc, *, repeats, beam, disk_nodes, bearing_nodes):
+def _assemble_planar(sec, disks, kc, *, repeats, beam, disk_nodes, bearing_nodes, shaft_gyroscopic=True):
     n_el = sum(repeats)
     n = n_el + 1
     Ke, Me, Re = _element_arrays(sec, repeats, beam)
@@ -677,7 +683,7 @@ def _assemble_planar(sec, disks, kc, *, repeats, beam, disk_nodes, bearing_nodes
     z = jnp.zeros((2 * n, 2 * n))
     K = z.at[rows, cols].add(Ke)
     M = z.at[rows, cols].add(Me)
-    R = z.at[rows, cols].add(Re)
+    R = z.at[rows, cols].add(Re) if shaft_gyroscopic else z
     C = z
     if disk_nodes:
         dn = np.asarray(disk_nodes)

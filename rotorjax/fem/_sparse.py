@@ -97,7 +97,7 @@ def sparse_planar_matrices(rotor: Rotor, plane: str = "x", supports: bool = True
         return sp.csr_matrix((v, (r, c)), shape=(N, N))
 
     M = build(Me, (2 * dn, 2 * dn + 1), (d[:, 0], d[:, 1]))
-    R = build(Re, (2 * dn + 1,), (d[:, 2],))
+    R = build(Re if static["shaft_gyroscopic"] else np.zeros_like(Re), (2 * dn + 1,), (d[:, 2],))
     K = build(Ke, (2 * bn,), (kc[:, 0],))
     C = sp.csr_matrix((kc[:, 1], (2 * bn, 2 * bn)), shape=(N, N))
     return M, K, C, R
