@@ -24,10 +24,10 @@ What is refused (``ValueError`` naming the element and the attribute)
 ---------------------------------------------------------------------
 Elements of other classes (``CouplingElement``, ``GearElement``, ...), tapered shaft
 elements, several elements on the same pair of nodes (ROSS' layered sleeves), shaft damping
-``alpha, beta``, axial force or torque, ``shear_effects`` without ``rotary_inertia``, ``gyroscopic=True`` without ``rotary_inertia``,
-mixed beam theories or ``gyroscopic`` flags,
-bearings linked to an extra node (``n_link``: ROSS' support nodes, and the point masses on
-them) or with added mass ``mxx ...``, point masses with ``mx != my``. ROSS models 6 DOF per
+``alpha, beta``, axial force or torque, ``shear_effects`` or ``gyroscopic=True`` without
+``rotary_inertia``, mixed beam theories or ``gyroscopic`` flags, bearings linked to an extra
+node (``n_link``: ROSS' support nodes, and the point masses on them) or with added mass
+``mxx ...``, point masses with ``mx != my``. ROSS models 6 DOF per
 node (axial and torsion too); only the lateral DOF are imported, which are uncoupled from
 the others in these elements.
 """
