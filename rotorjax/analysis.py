@@ -351,6 +351,12 @@ def onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-8, max_evals: int = 
     def f(om):
         return float(f_one(loop, jnp.asarray(om, dtype=float)))
 
+    return _sign_changes(f, w, g, rtol, max_evals)
+
+
+def _sign_changes(f, w, g, rtol: float, max_evals: int) -> "OnsetResult":
+    """The speeds where the growth rate ``g`` (on the ascending grid ``w``) changes sign, each
+    bracketed by the grid and refined by Brent's method on ``f(omega)`` to ``rtol``."""
     speeds, dirs, evals = [], [], []
     for i in range(len(w) - 1):
         if g[i] == 0.0:
@@ -396,18 +402,7 @@ def exact_onset_speeds(loop: ClosedLoop, omegas, rtol: float = 1e-10, max_evals:
     def f(om):
         return float(np.max(_exact_at(loop, om).real))
 
-    speeds, dirs, evals = [], [], []
-    for i in range(len(w) - 1):
-        if g[i] == 0.0:
-            speeds.append(float(w[i]))
-            dirs.append(int(np.sign(g[i + 1])) or 1)
-            evals.append(0)
-        elif g[i] * g[i + 1] < 0:
-            root, k = _brent(f, w[i], w[i + 1], g[i], g[i + 1], rtol, max_evals)
-            speeds.append(float(root))
-            dirs.append(1 if g[i + 1] > 0 else -1)
-            evals.append(k)
-    return OnsetResult(tuple(speeds), tuple(dirs), tuple(evals))
+    return _sign_changes(f, w, g, rtol, max_evals)
 
 
 @dataclass(frozen=True)
