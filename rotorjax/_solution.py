@@ -16,6 +16,7 @@ same :class:`Solution`. Generic code (``simulate``, ``sweep``, ``reproduce``) ca
 from __future__ import annotations
 
 import abc
+import dataclasses
 import functools
 from typing import ClassVar
 
@@ -25,7 +26,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
-from .metrics import STATUS, Metrics, _format_value, _has_tracer
+from ._validate import check_finite, check_positive
+from .metrics import BIN, STATUS, Metrics, _format_value, _has_tracer
 
 
 class Solution(eqx.Module):
@@ -189,3 +191,135 @@ def onto_gap(plant, x, c, x1, c1):
     x1 = jnp.where(ok, xs * (plant.clearance * (1.0 + 1e-12) / jnp.where(ok, rs, 1.0)), jnp.where(hit, xs, x1))
     c1 = jax.tree.map(lambda a, b: a + s * (b - a), c, c1)
     return x1, c1, hit, s
+
+
+def held(take, new, old):
+    """``new`` where ``take`` (a bool, or one per run under ``vmap``), ``old`` elsewhere, leaf by
+    leaf of two pytrees of one structure: a step a run does not take leaves it as it was."""
+    return jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
+
+
+def fixed_steps(t_end: float, x0, h: float, per_bin: int, mode: str) -> int:
+    """The number of steps of ``h`` s in ``[0, t_end]`` of a fixed-step run, after checking
+    ``t_end`` (s, > 0, a whole multiple of the metrics' bin of ``per_bin`` steps) and ``x0``
+    (finite); ``mode`` names the integrator in the ValueError (``"for ETDRK4"``)."""
+    check_positive("t_end", t_end)
+    check_finite("initial state x0", x0)
+    n = int(round(float(t_end) / h))
+    if abs(n * h - float(t_end)) > 1e-9 * float(t_end) or n % per_bin:
+        raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s {mode} (the metrics' bins)")
+    return n
+
+
+def checked_step(plant, stop_at_clearance: bool, x, c, x1, c1):
+    """A step ``(x, c) -> (x1, c1)`` of a fixed-step run checked: ``(x1, c1, hit, frac, finite)``,
+    ``finite`` whether the new state (plant and controller) is finite; with ``stop_at_clearance``
+    a step that reaches the clearance ended on it (:func:`onto_gap`: ``hit``, and ``frac`` the
+    fraction of the step at the crossing), otherwise ``hit`` False and ``frac`` 1."""
+    finite = jnp.all(jnp.isfinite(x1))
+    for leaf in jax.tree.leaves(c1):
+        finite = finite & jnp.all(jnp.isfinite(leaf))
+    if stop_at_clearance:
+        x1, c1, hit, frac = onto_gap(plant, x, c, x1, c1)
+    else:
+        hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
+    return x1, c1, hit, frac, finite
+
+
+class StepCarry(eqx.Module):
+    """What a fixed-step run (:func:`rotorjax.etd.run`, :func:`rotorjax.sampled.run`) carries from
+    one step to the next, per run (under ``jax.vmap`` every leaf has the batch as leading axis).
+
+    A field an integrator does not keep is None (no leaf). A run that has stopped, was refused
+    or is no longer finite (:attr:`frozen`) takes no more steps: every field stays as it is.
+
+    Attributes
+    ----------
+    k : int, steps taken; the run is at ``t = k h``.
+    x : (n_states,) plant state, SI units.
+    c : controller state pytree.
+    acc : :class:`rotorjax.metrics.MetricsAccumulator` updated at every step (sampled runs;
+        ETDRK4 runs update theirs per bin, outside the steps' carry).
+    q_prev : (n_positions,) m, the measured positions of the last sample (sampled runs: the
+        backward-difference velocities).
+    ubuf : (delay, n_inputs) the commands computed but not yet applied (sampled runs'
+        computation delay; zero rows for no delay).
+    out : the last taken step's sample of the caller's ``outputs(t, x, c)`` (None: none asked).
+    t_stop : s, when the run reached the clearance, interpolated inside the crossing step;
+        ``t_end`` until it does.
+    stopped : bool, the run reached the clearance and is frozen there.
+    refused : bool, the step guard refused a step (ETDRK4, status ``step_unstable``).
+    bad : bool, a step's new state was not finite (status ``nonfinite``).
+    err_max : the largest step error estimate ``eps_n`` of the steps tried (ETDRK4), a fraction of
+        ``max(clearance, max|d|)``.
+    touched : bool, the retainer was touched (ETDRK4; False for a plant without a retainer).
+    """
+
+    k: Array
+    x: Float[Array, " n"]
+    c: object
+    acc: object = None
+    q_prev: Float[Array, " p"] | None = None
+    ubuf: Float[Array, "delay m"] | None = None
+    out: object = None
+    t_stop: Float[Array, ""] | None = None
+    stopped: Bool[Array, ""] | None = None
+    refused: Bool[Array, ""] | None = None
+    bad: Bool[Array, ""] | None = None
+    err_max: Float[Array, ""] | None = None
+    touched: Bool[Array, ""] | None = None
+
+    @classmethod
+    def start(cls, x, c, t_stop, out=None, acc=None, q_prev=None, ubuf=None, guarded: bool = False,
+              touched=None) -> "StepCarry":
+        """The carry of a run at ``t = 0`` from the state ``x``, ``c``: no step taken, ``t_stop``
+        (s, the run's end until it reaches the clearance), not stopped, not bad; with ``guarded``
+        (a step guard, ETDRK4) also not refused, ``err_max`` 0 and ``touched`` (default False).
+        The counters and flags are numpy numbers, not traced values: a number known when the
+        program is traced stays known to a sweep's row evaluation (:mod:`rotorjax._rows`)."""
+        false = np.asarray(False)
+        if guarded and touched is None:
+            touched = false
+        return cls(k=np.asarray(0), x=x, c=c, acc=acc, q_prev=q_prev, ubuf=ubuf, out=out,
+                   t_stop=np.asarray(t_stop, dtype=x.dtype), stopped=false, refused=false if guarded else None,
+                   bad=false, err_max=np.zeros((), dtype=x.dtype) if guarded else None, touched=touched)
+
+    @property
+    def frozen(self):
+        """bool: the run takes no more steps (stopped at the clearance, refused, not finite)."""
+        done = self.stopped if self.refused is None else self.stopped | self.refused
+        return done | self.bad
+
+    def advanced(self, take, x1, c1, hit, t_hit, nonfinite, t_next, outputs):
+        """The carry after a step to ``(x1, c1)`` that the run takes where ``take``: one more
+        step, the new state, ``outputs(t_next, x1, c1)`` sampled (``outputs`` None: none),
+        ``t_stop = t_hit`` (s) where the step reached the clearance (``hit``), and the run
+        marked not finite where ``nonfinite``. Where not ``take`` everything stays as it was
+        (``nonfinite`` aside). Returns the new carry; integrator-specific fields unchanged."""
+        x1, c1 = held(take, (x1, c1), (self.x, self.c))
+        out1 = self.out if outputs is None else held(take, outputs(t_next, x1, c1), self.out)
+        return dataclasses.replace(
+            self, k=jnp.where(take, self.k + 1, self.k), x=x1, c=c1, out=out1,
+            t_stop=jnp.where(take & hit, t_hit, self.t_stop), stopped=self.stopped | (take & hit),
+            bad=self.bad | nonfinite)
+
+
+def fixed_step_solution(plant, carry: StepCarry, metrics, h: float, n_steps: int, disp0, ds, outs,
+                        out0, dt_suggested, step_error) -> Solution:
+    """The :class:`Solution` of a fixed-step run of ``n_steps`` steps of ``h`` s from its last
+    carry. ``disp0`` (k,) the start's displacements and ``ds`` (bins, steps per bin, k) the
+    steps' (None: series not saved); ``outs`` the steps' samples of ``outputs`` (leading axes
+    bins, steps per bin) after ``out0``, the start's (None: none asked)."""
+    series = ts = valid = sampled = None
+    if ds is not None:
+        series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0)
+        ts = jnp.arange(n_steps + 1, dtype=carry.x.dtype) * h
+        valid = ts <= carry.k.astype(carry.x.dtype) * h + 0.5 * h
+    if out0 is not None:
+        sampled = jax.tree.map(lambda a0, a: jnp.concatenate([a0[None], a.reshape(-1, *a.shape[2:])], axis=0),
+                               out0, outs)
+    return Solution(
+        metrics=metrics, final_state=carry.x, final_controller_state=carry.c, stopped=carry.stopped,
+        steps=carry.k, dt_suggested=dt_suggested, step_error=step_error, displacements=series, ts=ts,
+        valid=valid, outputs=sampled, t_stop=carry.t_stop, labels=plant.displacement_labels,
+    )

@@ -135,6 +135,7 @@ How the small matrix-vector products are formed is :func:`rotorjax._linalg.mv`'s
 
 from __future__ import annotations
 
+import dataclasses
 from typing import ClassVar
 
 import equinox as eqx
@@ -146,8 +147,9 @@ from jax.flatten_util import ravel_pytree
 from . import _rows
 from ._linalg import expm_fixed, mv
 from ._phases import Phases
-from ._solution import AbstractIntegrator, Solution, compiled_when_eager, onto_gap
-from ._validate import check_finite, check_positive
+from ._solution import (AbstractIntegrator, Solution, StepCarry, checked_step, compiled_when_eager, fixed_step_solution,
+                        fixed_steps, held)
+from ._validate import check_positive
 from .metrics import BIN, MetricsAccumulator
 
 STEP_ERROR_TOL = 0.1
@@ -260,8 +262,7 @@ def _nonlinear_part(loop, L):
     """
     plant, ctrl = loop.plant, loop.controller
     if plant.is_linear:
-        # B computed as traced where the plant's numbers are known (a sweep's constants,
-        # rotorjax.sweep._Constants): its zeros then cost nothing in the rows
+        # B by numpy where the plant's numbers are known, so that the rows fold its zeros (as the start)
         B = _rows.known(lambda: plant.linearise()[1])
         with jax.ensure_compile_time_eval():  # a known zero K (ADR's) costs no products per stage
             K = ctrl.feedback_matrix(plant)
@@ -358,9 +359,9 @@ def _checked(loop, settings: ETDRK4):
     Returns ``advance(k, x, c, N) -> (x1, c1, hit, frac, err, finite)``: an ETDRK4 step
     from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`; ``N`` as
     :func:`_make_stages` takes it), with ``settings.stop_at_clearance`` the crossing step ended on
-    the gap (:func:`onto_gap`; ``frac`` its fraction of the step, 1 otherwise); ``err`` the
-    step's ``eps_n`` (module docstring, "Step guard") and ``finite`` whether the step's new
-    state is finite.
+    the gap (:func:`rotorjax._solution.checked_step`; ``frac`` its fraction of the step, 1
+    otherwise); ``err`` the step's ``eps_n`` (module docstring, "Step guard") and ``finite``
+    whether the step's new state is finite.
     """
     h = float(settings.dt)
     plant = loop.plant
@@ -371,13 +372,7 @@ def _checked(loop, settings: ETDRK4):
         x1, c1, x_low = stages(k.astype(x.dtype) * h, x, c, N)
         r0 = _max_abs(plant.displacements(x))
         err = _max_abs(plant.displacements(x1) - plant.displacements(x_low)) / jnp.maximum(plant.clearance, r0)
-        finite = jnp.all(jnp.isfinite(x1))
-        for leaf in jax.tree.leaves(c1):
-            finite = finite & jnp.all(jnp.isfinite(leaf))
-        if stop:
-            x1, c1, hit, frac = onto_gap(plant, x, c, x1, c1)
-        else:
-            hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
+        x1, c1, hit, frac, finite = checked_step(plant, stop, x, c, x1, c1)
         return x1, c1, hit, frac, err, finite
 
     return advance
@@ -488,12 +483,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     ``t_stop`` is the time the run reached the clearance, interpolated inside the crossing
     step (differentiable), or ``t_end`` for a run that did not.
     """
-    check_positive("t_end", t_end)
-    check_finite("initial state x0", x0)
-    h = float(settings.dt)
-    n_steps = int(round(float(t_end) / h))
-    if abs(n_steps * h - float(t_end)) > 1e-9 * float(t_end) or n_steps % settings.steps_per_bin:
-        raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s for ETDRK4 (the metrics' bins)")
+    fixed_steps(t_end, x0, float(settings.dt), settings.steps_per_bin, "for ETDRK4")
     return _run(loop, x0, float(t_end), settings, bool(save_series), outputs, bool(checkpoint))
 
 
@@ -504,7 +494,8 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     n_steps = int(round(float(t_end) / h))
     loop = loop.prepared()
     plant = loop.plant
-    x, c = _rows.known(loop.initial_state, x0)  # a known start (zero gains) stays known (rotorjax._rows)
+    # the start by numpy where its inputs are known (zero gains): the rows see values, not their making
+    x, c = _rows.known(loop.initial_state, x0)
     checked = _checked(loop, settings)
     tol = float(settings.max_step_error)
     spb = settings.steps_per_bin
@@ -528,17 +519,9 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     sample_arg = jnp.asarray(np.arange(1, spb + 1) * h) * w_sync
     sample_turn = (jnp.cos(sample_arg), jnp.sin(sample_arg))
 
-    def sample(t, x, c):
-        return None if outputs is None else outputs(t, x, c)
-
-    def held(take, new, old):
-        return jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
-
     touchdown = plant.touchdown_penetration(x) is not None  # static: a plant with a retainer
 
-    def advance(carry, turn, base):
-        k, x, c, out, t_stop, stopped, refused, bad, err_max, touched = carry
-
+    def advance(cr, turn, base):
         def N(t, xx, cc, j):
             def trig(g):
                 (rc, rs), (sb, cb) = (turn[g][0][j], turn[g][1][j]), base[g]
@@ -546,47 +529,38 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
 
             return phases(t, (xx, cc), trig)
 
-        x1, c1, hit, frac, err, finite = checked(k, x, c, N)
-        active = ~(stopped | refused | bad)
+        x1, c1, hit, frac, err, finite = checked(cr.k, cr.x, cr.c, N)
+        active = ~cr.frozen
         unresolved = active & (err > tol)  # NaN compares False: a NaN step is nonfinite, not unresolved
         nonfinite = active & ~finite & ~unresolved
         take = active & ~unresolved & ~nonfinite
-        x1, c1 = held(take, (x1, c1), (x, c))
-        kf = k.astype(x.dtype)
-        out1 = held(take, sample((kf + 1.0) * h, x1, c1), out)
-        t_stop1 = jnp.where(take & hit, (kf + frac) * h, t_stop)
-        k1 = jnp.where(take, k + 1, k)
-        err_max1 = jnp.where(active & ~jnp.isnan(err), jnp.maximum(err_max, err), err_max)
+        kf = cr.k.astype(x.dtype)
+        cr1 = cr.advanced(take, x1, c1, hit, (kf + frac) * h, nonfinite, (kf + 1.0) * h, outputs)
+        touched = cr.touched
         if touchdown:
-            touched = touched | (take & (plant.touchdown_penetration(x1) > 0))
-        carry1 = (k1, x1, c1, out1, t_stop1, stopped | (take & hit), refused | unresolved, bad | nonfinite, err_max1,
-                  touched)
-        return carry1, (plant.displacements(x1), take, out1)
+            touched = touched | (take & (plant.touchdown_penetration(cr1.x) > 0))
+        cr1 = dataclasses.replace(
+            cr1, refused=cr.refused | unresolved, touched=touched,
+            err_max=jnp.where(active & ~jnp.isnan(err), jnp.maximum(cr.err_max, err), cr.err_max))
+        return cr1, (plant.displacements(cr1.x), take, cr1.out)
 
-    out0 = sample(zero, x, c)
-    false = np.asarray(False)  # numbers, not traced: known to the rows (rotorjax._rows)
-    start = (np.asarray(0), np.asarray(n_steps * h, dtype=x.dtype), np.zeros((), dtype=x.dtype))
-    touched0 = (plant.touchdown_penetration(x) > 0) if touchdown else false
-    carry0 = (start[0], x, c, out0, start[1], false, false, false, start[2], touched0)
-
-    def frozen(cr):  # a run that advance() holds as it is (active False): the bin changes nothing
-        stopped, refused, bad = cr[5:8]
-        return stopped | refused | bad
+    out0 = None if outputs is None else outputs(zero, x, c)
+    carry0 = StepCarry.start(x, c, n_steps * h, out0, guarded=True,
+                             touched=(plant.touchdown_penetration(x) > 0) if touchdown else None)
 
     def steps(cr, base):
-        return _bin_scan(lambda cc, turn: advance(cc, turn, base), cr, turns, spb, idle=frozen)
+        return _bin_scan(lambda cc, turn: advance(cc, turn, base), cr, turns, spb, idle=lambda cc: cc.frozen)
 
     if checkpoint:
         steps = jax.checkpoint(steps)
 
     def one_bin(state, _):
         cr, acc, snap = state
-        stopped, refused, bad = cr[5:8]
         # the state at the start of the bin, kept from before a refused step (for dt_suggested)
-        snap = held(stopped | refused | bad, snap, cr[:3])
-        t_bin = cr[0].astype(x.dtype) * h
+        snap = held(cr.frozen, snap, (cr.k, cr.x, cr.c))
+        t_bin = cr.k.astype(x.dtype) * h
         base = [(jnp.sin(p), jnp.cos(p)) for p in phases.phases(t_bin)]
-        k0 = cr[0]
+        k0 = cr.k
         cr, (ds, takes, outs) = steps(cr, base)
         # the bin's samples into the metrics at once, then one shift of the history
         bs, bc = jnp.sin(w_sync * t_bin), jnp.cos(w_sync * t_bin)
@@ -598,28 +572,15 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     # A scan over the bins: a frozen run costs what a live one does, until every run of its
     # batch is frozen (then, except for rows, a bin costs one step: _bin_scan's idle).
     # (carries that keep known values, a switched-off law's zero gains, are constants of the bins)
-    (carry, acc, snap), (ds, outs) = _rows.scan_fixed(one_bin, (carry0, acc0, (carry0[0], x, c)), None,
+    (carry, acc, snap), (ds, outs) = _rows.scan_fixed(one_bin, (carry0, acc0, (carry0.k, x, c)), None,
                                                       length=n_steps // spb)
-    k, x, c, _, t_stop, stopped, refused, bad, err_max, touched = carry
-    series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0) if save_series else None
-    sampled = None
-    if outputs is not None:
-        sampled = jax.tree.map(lambda a0, a: jnp.concatenate([a0[None], a.reshape(-1, *a.shape[2:])], axis=0),
-                               out0, outs)
-    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=refused,
-                         touched=touched)
+    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=carry.bad,
+                         step_unstable=carry.refused, touched=carry.touched)
     # the explicit part's stiffness at the start of the bin of the refused step sets the step
     # (the held state itself may already carry the growth the guard saw)
     k_s, x_s, c_s = jax.lax.stop_gradient(snap)  # a suggestion, not differentiated
-    rho = _refused_radius(loop, refused, k_s.astype(x.dtype) * h, x_s, c_s)
+    rho = _refused_radius(loop, carry.refused, k_s.astype(x.dtype) * h, x_s, c_s)
     limit = jnp.minimum(h / 2, STEP_TARGET / jnp.where(rho > 0, rho, jnp.inf))
-    dt_suggested = jnp.where(refused, _nice_step(limit), jnp.nan)
-    ts = valid = None
-    if save_series:
-        ts = jnp.arange(n_steps + 1, dtype=x.dtype) * h
-        valid = ts <= k.astype(x.dtype) * h + 0.5 * h
-    return Solution(
-        metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k,
-        dt_suggested=dt_suggested, step_error=err_max, displacements=series, ts=ts, valid=valid,
-        outputs=sampled, t_stop=t_stop, labels=plant.displacement_labels,
-    )
+    dt_suggested = jnp.where(carry.refused, _nice_step(limit), jnp.nan)
+    return fixed_step_solution(plant, carry, metrics, h, n_steps, disp0, ds, outs, out0, dt_suggested,
+                               carry.err_max)

@@ -65,6 +65,7 @@ A run that is not finite is ``nonfinite``. The metrics are streamed as in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import ClassVar
 
@@ -74,8 +75,9 @@ import jax.numpy as jnp
 
 from . import _rows
 from ._linalg import expm_fixed, mv
-from ._solution import AbstractIntegrator, Solution, compiled_when_eager, onto_gap
-from ._validate import check_finite, check_positive
+from ._solution import (AbstractIntegrator, Solution, StepCarry, checked_step, compiled_when_eager, fixed_step_solution,
+                        fixed_steps, held)
+from ._validate import check_positive
 from .metrics import BIN, MetricsAccumulator
 
 __all__ = ["Sampled", "discretise", "VELOCITIES", "IMBALANCES", "CONTROLLER_STEPS"]
@@ -241,13 +243,7 @@ def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool
     exact; ``t_stop`` the gap crossing interpolated inside its sample, or ``t_end``). Pure and
     traceable (``jax.vmap`` over grids, ``jax.grad``).
     """
-    check_positive("t_end", t_end)
-    check_finite("initial state x0", x0)
-    h = settings.h
-    spb = settings.samples_per_bin
-    n_samples = int(round(float(t_end) / h))
-    if abs(n_samples * h - float(t_end)) > 1e-9 * float(t_end) or n_samples % spb:
-        raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s in sampled mode (the metrics' bins)")
+    fixed_steps(t_end, x0, settings.h, settings.samples_per_bin, "in sampled mode")
     return _run(loop, x0, float(t_end), settings, bool(save_series), outputs, bool(checkpoint))
 
 
@@ -311,80 +307,49 @@ def _run(loop, x0, t_end: float, settings: Sampled, save_series: bool, outputs, 
     disp0 = plant.displacements(x)
     acc0 = MetricsAccumulator.start(disp0, spb, h, w, plant.clearance)
 
-    def sample(t, x, c):
-        return None if outputs is None else outputs(t, x, c)
-
-    def advance(carry):
-        k, x, c, acc, q_prev, ubuf, out, t_stop, stopped, bad = carry
-        t = k.astype(x.dtype) * h
-        xm, q = measure(k, x, q_prev)
+    def advance(cr):
+        t = cr.k.astype(x.dtype) * h
+        xm, q = measure(cr.k, cr.x, cr.q_prev)
         if settings.controller_step == "exact":
-            c1 = ctrl.step(t, c, xm, plant, h)
+            c1 = ctrl.step(t, cr.c, xm, plant, h)
         else:
-            c1 = jax.tree.map(lambda a, r: a + h * r, c, ctrl.rates(t, c, xm, plant))
-        u = limit(ctrl.output(t, c1 if settings.update_first else c, xm, plant))
+            c1 = jax.tree.map(lambda a, r: a + h * r, cr.c, ctrl.rates(t, cr.c, xm, plant))
+        u = limit(ctrl.output(t, c1 if settings.update_first else cr.c, xm, plant))
         if settings.delay:
-            u_applied, ubuf1 = ubuf[0], jnp.concatenate([ubuf[1:], u[None]], axis=0)
+            u_applied, ubuf1 = cr.ubuf[0], jnp.concatenate([cr.ubuf[1:], u[None]], axis=0)
         else:
-            u_applied, ubuf1 = u, ubuf
+            u_applied, ubuf1 = u, cr.ubuf
         if settings.imbalance == "exact":
             drive = mv(Psi, jnp.stack([jnp.sin(w * t), jnp.cos(w * t)]))
         else:
             drive = mv(Gamma_f, plant.forcing(t))
-        x1 = mv(Phi, x) + mv(Gamma, u_applied) + drive
-        finite = jnp.all(jnp.isfinite(x1))
-        for leaf in jax.tree.leaves(c1):
-            finite = finite & jnp.all(jnp.isfinite(leaf))
-        if settings.stop_at_clearance:
-            x1, c1, hit, frac = onto_gap(plant, x, c, x1, c1)
-        else:
-            hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
-        active = ~(stopped | bad)
+        x1 = mv(Phi, cr.x) + mv(Gamma, u_applied) + drive
+        x1, c1, hit, frac, finite = checked_step(plant, settings.stop_at_clearance, cr.x, cr.c, x1, c1)
+        active = ~cr.frozen
         take = active & finite
-        x1, c1, q1, ubuf1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), (x1, c1, q, ubuf1),
-                                         (x, c, q_prev, ubuf))
-        d1 = plant.displacements(x1)
-        acc1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), acc.update(k + 1, d1), acc)
-        out1 = jax.tree.map(lambda a, b: jnp.where(take, a, b), sample(t + h, x1, c1), out)
-        t_stop1 = jnp.where(take & hit, t + frac * h, t_stop)
-        k1 = jnp.where(take, k + 1, k)
-        return ((k1, x1, c1, acc1, q1, ubuf1, out1, t_stop1, stopped | (take & hit), bad | (active & ~finite)),
-                ((d1 if save_series else None), out1))
+        cr1 = cr.advanced(take, x1, c1, hit, t + frac * h, active & ~finite, t + h, outputs)
+        d1 = plant.displacements(cr1.x)
+        cr1 = dataclasses.replace(cr1, q_prev=held(take, q, cr.q_prev), ubuf=held(take, ubuf1, cr.ubuf),
+                                  acc=held(take, cr.acc.update(cr.k + 1, d1), cr.acc))
+        return cr1, ((d1 if save_series else None), cr1.out)
 
-    false = jnp.asarray(False)
-    ubuf0 = jnp.zeros((settings.delay, m), dtype=x.dtype)
-    out0 = sample(jnp.zeros((), dtype=x.dtype), x, c)
-    carry0 = (jnp.asarray(0), x, c, acc0, x[pos], ubuf0, out0, jnp.asarray(n_samples * h, dtype=x.dtype), false,
-              false)
-
-    def frozen(cr):  # a run that advance() holds as it is (stopped at the gap or not finite)
-        return cr[8] | cr[9]
+    zero = jnp.zeros((), dtype=x.dtype)
+    out0 = None if outputs is None else outputs(zero, x, c)
+    carry0 = StepCarry.start(x, c, n_samples * h, out0, acc=acc0, q_prev=x[pos],
+                             ubuf=jnp.zeros((settings.delay, m), dtype=x.dtype))
 
     def steps(cr):  # a batch whose runs are all frozen skips the bin (rotorjax._rows.scan)
-        return _rows.scan(lambda cc, _: advance(cc), cr, None, length=spb, idle=frozen, rows=False)
+        return _rows.scan(lambda cc, _: advance(cc), cr, None, length=spb, idle=lambda cc: cc.frozen, rows=False)
 
     if checkpoint:
         steps = jax.checkpoint(steps)
 
     def one_bin(cr, _):
         cr, ys = steps(cr)
-        return (*cr[:3], cr[3].close_bin(), *cr[4:]), ys
+        return dataclasses.replace(cr, acc=cr.acc.close_bin()), ys
 
     carry, (ds, outs) = jax.lax.scan(one_bin, carry0, None, length=n_samples // spb)
-    k, x, c, acc, _, _, _, t_stop, stopped, bad = carry
-    sampled = None
-    if outputs is not None:
-        sampled = jax.tree.map(lambda a0, a: jnp.concatenate([a0[None], a.reshape(-1, *a.shape[2:])], axis=0),
-                               out0, outs)
-    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=False)
-    ts = valid = series = None
-    if save_series:
-        series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0)
-        ts = jnp.arange(n_samples + 1, dtype=x.dtype) * h
-        valid = ts <= k.astype(x.dtype) * h + 0.5 * h
+    metrics = carry.acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=carry.bad,
+                               step_unstable=False)
     nan = jnp.full((), jnp.nan, dtype=x.dtype)
-    return Solution(
-        metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k,
-        dt_suggested=nan, step_error=nan, displacements=series, ts=ts, valid=valid,
-        outputs=sampled, t_stop=t_stop, labels=plant.displacement_labels,
-    )
+    return fixed_step_solution(plant, carry, metrics, h, n_samples, disp0, ds, outs, out0, nan, nan)

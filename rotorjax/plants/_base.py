@@ -248,12 +248,10 @@ class AbstractPlant(eqx.Module):
 
         Obtained by differentiating :meth:`free_dynamics` at ``x = 0, u = 0`` (``A`` in forward,
         ``B`` in reverse mode); for the linear thesis plants this is exact (Eq. 5.10, 5.11).
-        Reverse mode keeps ``B`` a number known when a sweep is traced wherever the input path
-        does not involve a swept parameter (forward mode stages it with the speed's terms), so
-        the sweep's row evaluation folds its zeros (:mod:`rotorjax._rows`).
         """
         x0 = jnp.zeros(self.n_states)
         u0 = jnp.zeros(self.n_inputs)
         A = jax.jacfwd(lambda x: self.free_dynamics(t, x, u0))(x0)
+        # reverse mode: forward mode rounds some plants' B differently (the shaft's listing presets)
         B = jax.jacrev(lambda u: self.free_dynamics(t, x0, u))(u0)
         return A, B
