@@ -20,9 +20,8 @@ from . import _rows
 
 BATCH_SIZE_CPU = 256
 """Grid points advanced together on a CPU device (``jax.lax.map`` over batches of
-``jax.vmap``). Measured on a 2-core CPU (Jeffcott, ETDRK4, 4096 points): one
-vmap over all points was ~1.9x slower per point than batches of 128-512,
-whose working set stays in cache (benchmarks/bench_sweep.py). On GPUs and TPUs
+``jax.vmap``): one vmap over all points is slower per point than batches of a few
+hundred, whose working set stays in cache (docs/benchmarks.md). On GPUs and TPUs
 the default is one vmap over each device's points. Results do not depend on it."""
 
 
@@ -30,9 +29,8 @@ BATCH_SIZE_ROWS = 64
 """Grid points advanced together on a CPU device in a process where the fixed-step loops can run
 as rows over the runs (:func:`rotorjax._rows.enabled`), for the sweeps whose integrator's loop
 does (``AbstractIntegrator.rows``: ETDRK4; the sampled-data loop keeps :data:`BATCH_SIZE_CPU`).
-The step's few hundred rows of a batch then stay in cache. Measured
-on a 2-core CPU (10,000 Jeffcott ADR runs, ETDRK4): 6.5, 5.5, 5.6 and 6.6 s at 32, 64, 128 and
-256 points per batch."""
+The step's few hundred rows of a batch then stay in cache (the batch sizes timed:
+docs/benchmarks.md)."""
 
 
 def _default_batch_size(rows: bool = True) -> int | None:

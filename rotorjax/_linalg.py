@@ -6,14 +6,9 @@ import jax.numpy as jnp
 def mv(M, v):
     """Matrix-vector product ``M @ v`` (M (..., m, n), v (..., n)) -> (..., m).
 
-    The one place to choose how small products are formed under ``vmap``. Measured
-    (2026-12-15, 2-core CPU) per step and run of the batched ETDRK4 loop in a sweep set up by
-    :func:`rotorjax.sweep.use_cpu_cores`: a broadcast multiply and sum is faster than
-    ``matmul`` for matrices of at most :data:`SMALL` entries (Jeffcott ADR loop, with the
-    gains' 2 x 2 and 2 x 3, the output matrices' 2 x 4 and the input matrix's 4 x 2 products
-    summed: 152 vs 189 ns; 520 vs 558 ns without the sweep's XLA options), ``matmul`` for
-    larger ones (with the 4 x 4 propagators summed too: 164 ns; the shaft's 20 x 20 summed:
-    4.2 vs 2.7 us).
+    The one place to choose how small products are formed under ``vmap``: in the batched ETDRK4
+    loop of a sweep a broadcast multiply and sum is faster than ``matmul`` for matrices of at
+    most :data:`SMALL` entries, ``matmul`` for larger ones (timed in docs/benchmarks.md).
     """
     if M.shape[-2] * M.shape[-1] <= SMALL:
         return jnp.sum(M * v[..., None, :], axis=-1)

@@ -3,9 +3,8 @@ tracing.
 
 JAX's persistent compilation cache (:func:`rotorjax._config.use_compilation_cache`) reuses the
 compiled program of an earlier process, but every process still traces the program first, to
-find the cache's key: about 3 s of the 9.5-10.6 s that ``rotorjax sweep`` took for 10,000 Jeffcott
-runs with a warm cache (2-core CPU, 2026-12-23; docs/benchmarks.md). Here a
-traced program is stored as JAX's serialized :class:`jax.export.Exported` (StableHLO, with its
+find the cache's key: for a large sweep, seconds of a command that otherwise loads its compiled
+program and runs (docs/benchmarks.md, "Start-up and the caches"). Here a traced program is stored as JAX's serialized :class:`jax.export.Exported` (StableHLO, with its
 input and output shapes and shardings) in ``<cache_dir>/programs/<key>.rjp``, and a later process
 with the same key calls it without tracing; its compilation is then found in the compilation
 cache.

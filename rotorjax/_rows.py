@@ -34,9 +34,8 @@ computed once. A carry that keeps its known start (the zero gains of a law
 switched off) is found from the loop's jaxpr (:func:`_fixed_carries`; the bins' loop of
 :func:`rotorjax.etd.run` likewise, :func:`scan_fixed`) and is a constant of the loop, not
 carried. A weight switched off (``dH = 0``), a zero imbalance, the zero entries of an output
-matrix or of the input matrix ``B`` then cost nothing per run: the Jeffcott ADR step (fig6.3)
-drops from 1,148 to 801 row operations (before XLA's own simplification), and a 2,500-run
-5 s sweep of it from 2.09 s to 1.06 s (2-core CPU, 2026-12-23). ``0 x = 0`` is the one fold
+matrix or of the input matrix ``B`` then cost nothing per run (for the Jeffcott ADR step of
+fig6.3, about 30 % of its row operations; docs/benchmarks.md). ``0 x = 0`` is the one fold
 that is not IEEE arithmetic: it is ``NaN`` for ``x = inf`` or ``NaN``. A run whose state is not
 finite is still reported as such (the step's check reads the state itself, not a product of it
 with a zero).
@@ -45,12 +44,12 @@ Where it is not used
 --------------------
 Outside ``vmap`` (one run) and for derivatives (``custom_jvp``: tangents take the plain
 ``lax.scan``); where XLA:CPU's multi-output fusion is off (without it XLA duplicates shared
-row computations into every consumer: measured 6x slower than the ``vmap`` loop); and for a
-step of more than :data:`MAX_ELEMENT_OPS` per-run element operations (the 20-state shaft,
-whose 20 x 20 propagators would compile to tens of thousands of row operations: measured at
-nd = 3, 8,114 element operations, 215 s of compilation and 1.3x the ``vmap`` loop's run time);
-and for a step with a per-run operation that has no row rule here (a gather, a factorisation),
-which runs as the ``vmap`` loop. Triangular solves have a rule (substitution row by row: the
+row computations into every consumer, and the rows run several times slower than the ``vmap``
+loop); and for a step of more than :data:`MAX_ELEMENT_OPS` per-run element operations (the
+20-state shaft, whose 20 x 20 propagators compile to thousands of row operations: minutes of
+compilation, and a slower run than the ``vmap`` loop's; docs/benchmarks.md); and for a step
+with a per-run operation that has no row rule here (a gather, a factorisation), which runs as
+the ``vmap`` loop. Triangular solves have a rule (substitution row by row: the
 hub observer's LU solve).
 """
 

@@ -150,8 +150,8 @@ def compiled_when_eager(fn):
     inlined into the caller's trace otherwise (a sweep's ``vmap``, tuning's ``grad``).
 
     Called eagerly, the run would otherwise dispatch its set-up (matrix exponentials, tables)
-    operation by operation and compile its loops one by one: measured 11.9 s against 1.8 s, 2.1 s
-    compile included, for 0.5 s of a Jeffcott ADR run at dt = 0.2 ms (2-core CPU, 2026-12-23).
+    operation by operation and compile its loops one by one, several times slower
+    (docs/benchmarks.md).
     """
     compiled = eqx.filter_jit(fn)
 

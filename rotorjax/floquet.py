@@ -18,8 +18,8 @@ Gauss-Legendre nodes per step (the review of Blanes, Casas, Oteo & Ros, Phys. Re
 
 with nodes ``c = t + h (1/2 - sqrt(15)/10, 1/2, 1/2 + sqrt(15)/10)``; it is exact for a constant
 ``A``. Steps per period: given, or by default the fewest with ``h max|lambda(A(0))| <= 0.2``
-over the speeds asked for (at least 32). Measured (2026-12-15, 2-core CPU), anisotropic hub
-(dkH = 300 N/m, dcH = 2 N s/m) against scipy's DOP853 integration of the fundamental matrix
+over the speeds asked for (at least 32). For the anisotropic hub (dkH = 300 N/m,
+dcH = 2 N s/m) against scipy's DOP853 integration of the fundamental matrix
 (rtol 1e-13): the error of ``Phi(T)`` falls by 64x per halving of ``h`` (order 6); with the
 default steps it is 2e-11 relative (Frobenius) at 40 rad/s (128 steps) and below 1e-10
 from 10 to 150 rad/s. Speed batches are padded to a multiple of 16 and default step counts

@@ -174,8 +174,7 @@ def _batch_runner():
 RESULT_MEMORY_SHARE = 0.9
 """Largest share of the machine's physical memory that a CPU sweep's results may take
 (:func:`run_points` refuses a larger one: such a sweep cannot finish). A sweep's peak memory is
-above its results: 14.4 GB for the 13.7 GB of 10,000 diffrax runs with their saved series, 2.1x
-for a padded sweep of 2,401 points (2-core CPU, 2026-12-22)."""
+above its results (docs/benchmarks.md, "Memory")."""
 _POINT_BYTES: dict = {}
 
 
