@@ -4,8 +4,8 @@ Why a second integrator
 -----------------------
 The adaptive diffrax path (:func:`rotorjax.simulate` with :class:`SolverSettings`)
 is the accurate reference, but its step size is set by the fastest pole of the
-loop: the flexible shaft's amplifier/coil poles near -1.8e4 1/s force ~70,000
-explicit steps per 5 s (SOLVER_NOTES), and under ``vmap`` a batch runs as long
+loop: the flexible shaft's amplifier/coil poles near -1.8e4 1/s force tens of thousands
+of explicit steps per 5 s (docs/solver.md), and under ``vmap`` a batch runs as long
 as its slowest member. Sweeps over thousands of grid points need a scheme whose
 step is set by the *signals* (the rotor speed, the adaptation), not by the
 stiffest pole.
@@ -34,101 +34,68 @@ is
 The linear part, stiff or not, is propagated exactly; the controller states
 (for which ``L = 0``) get exactly the classical RK4 step (the formulas reduce to
 it). Stage times sit 1e-9 h inside the step, so activation times that are
-whole multiples of ``dt`` (all scenarios') switch exactly between steps. The step is fixed (default 0.5 ms, the 2 kHz sampling of the metrics) and
-must resolve the synchronous frequency and the adaptation; tests compare the
-results with tight adaptive diffrax solutions.
+whole multiples of ``dt`` (all scenarios') switch exactly between steps. The step is fixed
+(default 0.5 ms, the 2 kHz sampling of the metrics) and must resolve the synchronous frequency
+and the adaptation; tests compare the results with tight adaptive diffrax solutions.
 
 Step guard (``status = step_unstable``)
 ----------------------------------------
-A fixed step that does not resolve the loop can blow up while the physics
-stays bounded: with a very large adaptation weight (Jeffcott, fig6.3 at
-omega = 50 rad/s with dG = 1e12) the controller gains and the rotor exchange
-energy in a mode that stiffens as Gp grows; at 0.5 ms its ``h |lambda|``
-(an eigenvalue of the explicit part near the imaginary axis) passes RK4's
-bound 2.83 there near t = 0.1 s and the step jumps to the gap at
-0.1245 s, where diffrax and ETDRK4 at 0.1 ms stay inside at 1.2 mm. The
-guard uses the scheme's own stages: stage ``c`` above is a second-order
-approximation of ``x(t_n + h)`` (for the controller states it is the
-midpoint-type ``y + h k_3`` of classical RK4), so
+A fixed step that does not resolve the loop can blow up while the physics stays bounded (a
+very large adaptation weight stiffens the loop as the gains grow, until ``h |lambda|`` leaves
+RK4's stability region). The guard uses the scheme's own stages: stage ``c`` above is a
+second-order approximation of ``x(t_n + h)`` (for the controller states the midpoint-type
+``y + h k_3`` of classical RK4), so
 
     eps_n = max_j |d_j(x_{n+1}) - d_j(c)| / max(clearance, max_j |d_j(x_n)|)
 
-(``d`` the displacement signals) is an O(h^3) estimate of the local error of
-the lower-order solution (for small h larger than the step's own, O(h^5)),
-measured in the quantity the verdict compares with the clearance and costing
-one difference per step (tests: the ratio is 8 per halving of dt). A step
-with ``eps_n > ETDRK4.max_step_error`` (default :data:`STEP_ERROR_TOL` = 0.1,
-a tenth of the clearance) is not taken: the run
-is frozen at the state before it with status ``step_unstable`` (never a
-touchdown), and ``dt_suggested`` = the largest step ``v 10^k``, ``v`` in
-{1, 1.25, 2, 2.5, 5}, that divides the bin and satisfies
-``dt_suggested <= min(dt / 2, STEP_TARGET / rho)``, ``rho`` the spectral
-radius of ``dN/dy`` at the start of the refused step's bin
-(:func:`spectral_radius`, once per run; the state just before the refused
-step can already carry the growth: for dG = 1e12 its Gp is up to 30x off the
-converged path) and :data:`STEP_TARGET` = 0.65 a quarter of the radius 2.6156
-of the largest left half-disk inside RK4's stability region (a quarter, not the
-whole: these loops stiffen on as Gp grows). Measured at 0.5 ms over every
-scenario and preset for 5 s (118 runs): the largest ``eps_n`` of a
-run the guard lets through is 4.5e-3 (fig6.17, thesis_code_conditioned, a
-physical touchdown at 2.5 ms that diffrax confirms). The dG = 1e12 run's
-estimate rises from 1e-7 to 2.2e-4 while its gains run away, then 1e18 in the
-blow-up step, which the guard refuses at t = 0.124 s with dt_suggested = 1e-4 s
-(stable there, as diffrax). The printed observers of fig6.10/6.11/6.16/6.17
-(presets thesis, thesis_code), whose loops reach the gap within 1.7e-5 ...
-1.2e-4 s (diffrax), give 9e12 ... 4e18 in their first step: ``step_unstable``
-at 0.5 ms, dt_suggested 2.5e-6 ... 1e-5 s, at which they reach the gap at
-1.75e-5 ... 1.2e-4 s. A loop that stiffens further later in the run may need
-the suggestion again.
+(``d`` the displacement signals) is an O(h^3) estimate of the local error of the lower-order
+solution, in the quantity the verdict compares with the clearance, at one difference per step
+(tests: the ratio is 8 per halving of dt). A step with ``eps_n > ETDRK4.max_step_error``
+(default :data:`STEP_ERROR_TOL` = 0.1, a tenth of the clearance) is not taken: the run is frozen
+at the state before it with status ``step_unstable`` (never a touchdown), and ``dt_suggested``
+= the largest step ``v 10^k``, ``v`` in {1, 1.25, 2, 2.5, 5}, that divides the bin and satisfies
+``dt_suggested <= min(dt / 2, STEP_TARGET / rho)``, ``rho`` the spectral radius of ``dN/dy`` at
+the start of the refused step's bin (:func:`spectral_radius`, once per run; the state just
+before the refused step can already carry the growth the guard saw) and :data:`STEP_TARGET`.
+A loop that stiffens further later in the run may need the suggestion again. How the bound and
+the target were chosen, and what the guard gives on the thesis' scenarios: docs/solver.md.
 
 Memory
 ------
-The forward-only path (:func:`run`) keeps per run only the state, the
-controller state and a :class:`rotorjax.metrics.MetricsAccumulator`
-(O(states) numbers, independent of ``t_end``); a run that reaches the
-clearance is frozen there (its verdict is known; state and metrics stop
-changing, so no inf or NaN appear): the crossing step's state is interpolated to
-the clearance, so a stopped run reports max|d| = clearance, not the overshoot of
-its last step. ``save_series=True`` also returns the sampled
-displacements (for plots, gradients through ``lax.scan``). The metrics take each
-bin's samples at once after its steps (the bin's displacements, ``steps_per_bin x k``
-numbers per run, are the only per-bin buffer).
+The forward-only path (:func:`run`) keeps per run only the state, the controller state and a
+:class:`rotorjax.metrics.MetricsAccumulator` (O(states) numbers, independent of ``t_end``); a
+run that reaches the clearance is frozen there (its verdict is known; state and metrics stop
+changing, so no inf or NaN appear): the crossing step's state is interpolated to the clearance,
+so a stopped run reports max|d| = clearance, not the overshoot of its last step.
+``save_series=True`` also returns the sampled displacements (for plots, gradients through
+``lax.scan``). The metrics take each bin's samples at once after its steps (the bin's
+displacements, ``steps_per_bin x k`` numbers per run, are the only per-bin buffer).
 
-Speed of the batched loop
--------------------------
+The batched loop
+----------------
 A sweep runs this loop under ``jax.vmap``; per step and run the work is a few hundred
-multiply-adds (Jeffcott), so what costs is what XLA:CPU makes of them. Measured
-(benchmarks/bench_sweep.py), these matter:
+multiply-adds, so the loop is written for what XLA:CPU makes of it (each choice timed in
+docs/benchmarks.md):
 
-- the phases of ``N`` linear in ``t`` (phi_d's ``w_k t``, the imbalance's ``w t + phase``)
-  are advanced by exact rotations (:mod:`rotorjax._phases`): one sine and cosine per
-  phase and bin, and per stage two products, instead of a float64 library sine or
-  cosine per value and stage (12 per step for the Jeffcott loop, ~150 for the shaft at
-  nd = 71); the metrics' fit basis ``(sin, cos)(w t)`` likewise;
-- the metrics are accumulated per bin (:meth:`MetricsAccumulator.update_bin`), not per
-  step; a feedback matrix known to be zero (ADR's) is left out of ``N``;
-- under ``vmap``, a batch whose runs have all stopped (at the clearance,
-  refused by the step guard, or no longer finite) skips the steps of its later bins: each
-  such bin evaluates the step once (:func:`rotorjax._rows.scan`'s ``idle``; the numbers are
-  unchanged, bitwise), so a batch costs the bins of its longest-running run, not ``t_end``
-  (a grid of Jeffcott runs that all reach the gap: 0.6 s against 2.4-2.8 s). A batch
-  evaluated as rows runs every bin: there the branch cost the 10,000-run sweep 1.14x;
-- the step suggestion's spectral radius (16 products of the Jacobian, 166 x 166 for the
-  shaft at nd = 71: a third of that sweep's time when every run computed it) is computed
-  only in batches that hold a refused run (:func:`_refused_radius`);
-- with the XLA:CPU option :func:`rotorjax.sweep.use_cpu_cores` sets (``rotorjax sweep``
-  calls it before JAX starts), each while loop of a batch runs as one compiled kernel
-  (small-while-loop hoisting; the sweep then compiles without YNNPACK fusions, which the
-  hoisting cannot take in): the ~70 kernels of a step no longer pay ~1.3 us of dispatch
-  each;
-- with the multi-output fusion option it also sets, a batch's bin of steps runs as rows over
-  the runs (:mod:`rotorjax._rows`, through :func:`_bin_scan`): every per-run number its own
-  array over the batch, the step fused into loops vectorised across the runs (measured in
-  benchmarks/bench_sweep.py; a step with more than :data:`rotorjax._rows.MAX_ELEMENT_OPS`
-  element operations, the shaft's, keeps ``vmap``); the sweep then compiles the loop's own
-  numbers in as constants (``ETDRK4.rows``), so the rows fold its known zeros and
-  ones and the bins' loop (:func:`rotorjax._rows.scan_fixed`) stops carrying the gains of a law
-  switched off (``dH = 0``): the Jeffcott step of fig6.3 at about half the time.
+- the phases of ``N`` linear in ``t`` (phi_d's ``w_k t``, the imbalance's ``w t + phase``) are
+  advanced by exact rotations (:mod:`rotorjax._phases`): one sine and cosine per phase and bin,
+  then two products per stage, instead of a float64 library sine per value and stage; the
+  metrics' fit basis ``(sin, cos)(w t)`` likewise;
+- the metrics are accumulated per bin (:meth:`MetricsAccumulator.update_bin`), not per step; a
+  feedback matrix known to be zero (ADR's) is left out of ``N``;
+- under ``vmap``, a batch whose runs have all stopped (at the clearance, refused by the step
+  guard, or no longer finite) skips the steps of its later bins (:func:`rotorjax._rows.scan`'s
+  ``idle``; the numbers are unchanged, bitwise), so a batch costs the bins of its longest
+  run, not ``t_end``;
+- the step suggestion's spectral radius (16 products of the Jacobian) is computed only in
+  batches that hold a refused run (:func:`_refused_radius`);
+- with the XLA:CPU options :func:`rotorjax.sweep.use_cpu_cores` sets, each while loop of a batch
+  runs as one compiled kernel, and a batch's bin of steps runs as rows over the runs
+  (:mod:`rotorjax._rows`, through :func:`_bin_scan`; a step with more than
+  :data:`rotorjax._rows.MAX_ELEMENT_OPS` element operations keeps ``vmap``). The sweep then
+  compiles the loop's own numbers in as constants (``ETDRK4.rows``), so the rows fold its known
+  zeros and ones, and the bins' loop (:func:`rotorjax._rows.scan_fixed`) stops carrying the
+  gains of a law switched off (``dH = 0``).
 
 How the small matrix-vector products are formed is :func:`rotorjax._linalg.mv`'s choice.
 """
