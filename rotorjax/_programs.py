@@ -4,10 +4,10 @@ tracing.
 JAX's persistent compilation cache (:func:`rotorjax._config.use_compilation_cache`) reuses the
 compiled program of an earlier process, but every process still traces the program first, to
 find the cache's key: for a large sweep, seconds of a command that otherwise loads its compiled
-program and runs (docs/benchmarks.md, "Start-up and the caches"). Here a traced program is stored as JAX's serialized :class:`jax.export.Exported` (StableHLO, with its
-input and output shapes and shardings) in ``<cache_dir>/programs/<key>.rjp``, and a later process
-with the same key calls it without tracing; its compilation is then found in the compilation
-cache.
+program and runs (docs/benchmarks.md, "Start-up and the caches"). Here a traced program is
+stored as JAX's serialized :class:`jax.export.Exported` (StableHLO, with its input and output
+shapes and shardings) in ``<cache_dir>/programs/<key>.rjp``, and a later process with the same
+key calls it without tracing; its compilation is then found in the compilation cache.
 
 The key is a sha256 of everything the traced program depends on:
 
