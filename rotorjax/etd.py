@@ -4,8 +4,8 @@ Why a second integrator
 -----------------------
 The adaptive diffrax path (:func:`rotorjax.simulate` with :class:`SolverSettings`)
 is the accurate reference, but its step size is set by the fastest pole of the
-loop: the flexible shaft's amplifier/coil poles near -1.8e4 1/s force ~70,000
-explicit steps per 5 s (SOLVER_NOTES), and under ``vmap`` a batch runs as long
+loop: the flexible shaft's amplifier/coil poles near -1.8e4 1/s force tens of thousands
+of explicit steps per 5 s (docs/solver.md), and under ``vmap`` a batch runs as long
 as its slowest member. Sweeps over thousands of grid points need a scheme whose
 step is set by the *signals* (the rotor speed, the adaptation), not by the
 stiffest pole.
@@ -34,107 +34,75 @@ is
 The linear part, stiff or not, is propagated exactly; the controller states
 (for which ``L = 0``) get exactly the classical RK4 step (the formulas reduce to
 it). Stage times sit 1e-9 h inside the step, so activation times that are
-whole multiples of ``dt`` (all scenarios') switch exactly between steps. The step is fixed (default 0.5 ms, the 2 kHz sampling of the metrics) and
-must resolve the synchronous frequency and the adaptation; tests compare the
-results with tight adaptive diffrax solutions.
+whole multiples of ``dt`` (all scenarios') switch exactly between steps. The step is fixed
+(default 0.5 ms, the 2 kHz sampling of the metrics) and must resolve the synchronous frequency
+and the adaptation; tests compare the results with tight adaptive diffrax solutions.
 
 Step guard (``status = step_unstable``)
 ----------------------------------------
-A fixed step that does not resolve the loop can blow up while the physics
-stays bounded: with a very large adaptation weight (Jeffcott, fig6.3 at
-omega = 50 rad/s with dG = 1e12) the controller gains and the rotor exchange
-energy in a mode that stiffens as Gp grows; at 0.5 ms its ``h |lambda|``
-(an eigenvalue of the explicit part near the imaginary axis) passes RK4's
-bound 2.83 there near t = 0.1 s and the step jumps to the gap at
-0.1245 s, where diffrax and ETDRK4 at 0.1 ms stay inside at 1.2 mm. The
-guard uses the scheme's own stages: stage ``c`` above is a second-order
-approximation of ``x(t_n + h)`` (for the controller states it is the
-midpoint-type ``y + h k_3`` of classical RK4), so
+A fixed step that does not resolve the loop can blow up while the physics stays bounded (a
+very large adaptation weight stiffens the loop as the gains grow, until ``h |lambda|`` leaves
+RK4's stability region). The guard uses the scheme's own stages: stage ``c`` above is a
+second-order approximation of ``x(t_n + h)`` (for the controller states the midpoint-type
+``y + h k_3`` of classical RK4), so
 
     eps_n = max_j |d_j(x_{n+1}) - d_j(c)| / max(clearance, max_j |d_j(x_n)|)
 
-(``d`` the displacement signals) is an O(h^3) estimate of the local error of
-the lower-order solution (for small h larger than the step's own, O(h^5)),
-measured in the quantity the verdict compares with the clearance and costing
-one difference per step (tests: the ratio is 8 per halving of dt). A step
-with ``eps_n > ETDRK4.max_step_error`` (default :data:`STEP_ERROR_TOL` = 0.1,
-a tenth of the clearance) is not taken: the run
-is frozen at the state before it with status ``step_unstable`` (never a
-touchdown), and ``dt_suggested`` = the largest step ``v 10^k``, ``v`` in
-{1, 1.25, 2, 2.5, 5}, that divides the bin and satisfies
-``dt_suggested <= min(dt / 2, STEP_TARGET / rho)``, ``rho`` the spectral
-radius of ``dN/dy`` at the start of the refused step's bin
-(:func:`spectral_radius`, once per run; the state just before the refused
-step can already carry the growth: for dG = 1e12 its Gp is up to 30x off the
-converged path) and :data:`STEP_TARGET` = 0.65 a quarter of the radius 2.6156
-of the largest left half-disk inside RK4's stability region (a quarter, not the
-whole: these loops stiffen on as Gp grows). Measured at 0.5 ms over every
-scenario and preset for 5 s (118 runs): the largest ``eps_n`` of a
-run the guard lets through is 4.5e-3 (fig6.17, thesis_code_conditioned, a
-physical touchdown at 2.5 ms that diffrax confirms). The dG = 1e12 run's
-estimate rises from 1e-7 to 2.2e-4 while its gains run away, then 1e18 in the
-blow-up step, which the guard refuses at t = 0.124 s with dt_suggested = 1e-4 s
-(stable there, as diffrax). The printed observers of fig6.10/6.11/6.16/6.17
-(presets thesis, thesis_code), whose loops reach the gap within 1.7e-5 ...
-1.2e-4 s (diffrax), give 9e12 ... 4e18 in their first step: ``step_unstable``
-at 0.5 ms, dt_suggested 2.5e-6 ... 1e-5 s, at which they reach the gap at
-1.75e-5 ... 1.2e-4 s. A loop that stiffens further later in the run may need
-the suggestion again.
+(``d`` the displacement signals) is an O(h^3) estimate of the local error of the lower-order
+solution, in the quantity the verdict compares with the clearance, at one difference per step
+(tests: the ratio is 8 per halving of dt). A step with ``eps_n > ETDRK4.max_step_error``
+(default :data:`STEP_ERROR_TOL` = 0.1, a tenth of the clearance) is not taken: the run is frozen
+at the state before it with status ``step_unstable`` (never a touchdown), and ``dt_suggested``
+= the largest step ``v 10^k``, ``v`` in {1, 1.25, 2, 2.5, 5}, that divides the bin and satisfies
+``dt_suggested <= min(dt / 2, STEP_TARGET / rho)``, ``rho`` the spectral radius of ``dN/dy`` at
+the start of the refused step's bin (:func:`spectral_radius`, once per run; the state just
+before the refused step can already carry the growth the guard saw) and :data:`STEP_TARGET`.
+A loop that stiffens further later in the run may need the suggestion again. How the bound and
+the target were chosen, and what the guard gives on the thesis' scenarios: docs/solver.md.
 
 Memory
 ------
-The forward-only path (:func:`run`) keeps per run only the state, the
-controller state and a :class:`rotorjax.metrics.MetricsAccumulator`
-(O(states) numbers, independent of ``t_end``); a run that reaches the
-clearance is frozen there (its verdict is known; state and metrics stop
-changing, so no inf or NaN appear): the crossing step's state is interpolated to
-the clearance, so a stopped run reports max|d| = clearance, not the overshoot of
-its last step. ``save_series=True`` also returns the sampled
-displacements (for plots, gradients through ``lax.scan``). The metrics take each
-bin's samples at once after its steps (the bin's displacements, ``steps_per_bin x k``
-numbers per run, are the only per-bin buffer).
+The forward-only path (:func:`run`) keeps per run only the state, the controller state and a
+:class:`rotorjax.metrics.MetricsAccumulator` (O(states) numbers, independent of ``t_end``); a
+run that reaches the clearance is frozen there (its verdict is known; state and metrics stop
+changing, so no inf or NaN appear): the crossing step's state is interpolated to the clearance,
+so a stopped run reports max|d| = clearance, not the overshoot of its last step.
+``save_series=True`` also returns the sampled displacements (for plots, gradients through
+``lax.scan``). The metrics take each bin's samples at once after its steps (the bin's
+displacements, ``steps_per_bin x k`` numbers per run, are the only per-bin buffer).
 
-Speed of the batched loop
--------------------------
+The batched loop
+----------------
 A sweep runs this loop under ``jax.vmap``; per step and run the work is a few hundred
-multiply-adds (Jeffcott), so what costs is what XLA:CPU makes of them. Measured
-(benchmarks/bench_sweep.py), these matter:
+multiply-adds, so the loop is written for what XLA:CPU makes of it (each choice timed in
+docs/benchmarks.md):
 
-- the phases of ``N`` linear in ``t`` (phi_d's ``w_k t``, the imbalance's ``w t + phase``)
-  are advanced by exact rotations (:mod:`rotorjax._phases`): one sine and cosine per
-  phase and bin, and per stage two products, instead of a float64 library sine or
-  cosine per value and stage (12 per step for the Jeffcott loop, ~150 for the shaft at
-  nd = 71); the metrics' fit basis ``(sin, cos)(w t)`` likewise;
-- the metrics are accumulated per bin (:meth:`MetricsAccumulator.update_bin`), not per
-  step; a feedback matrix known to be zero (ADR's) is left out of ``N``;
-- under ``vmap``, a batch whose runs have all stopped (at the clearance,
-  refused by the step guard, or no longer finite) skips the steps of its later bins: each
-  such bin evaluates the step once (:func:`rotorjax._rows.scan`'s ``idle``; the numbers are
-  unchanged, bitwise), so a batch costs the bins of its longest-running run, not ``t_end``
-  (a grid of Jeffcott runs that all reach the gap: 0.6 s against 2.4-2.8 s). A batch
-  evaluated as rows runs every bin: there the branch cost the 10,000-run sweep 1.14x;
-- the step suggestion's spectral radius (16 products of the Jacobian, 166 x 166 for the
-  shaft at nd = 71: a third of that sweep's time when every run computed it) is computed
-  only in batches that hold a refused run (:func:`_refused_radius`);
-- with the XLA:CPU option :func:`rotorjax.sweep.use_cpu_cores` sets (``rotorjax sweep``
-  calls it before JAX starts), each while loop of a batch runs as one compiled kernel
-  (small-while-loop hoisting; the sweep then compiles without YNNPACK fusions, which the
-  hoisting cannot take in): the ~70 kernels of a step no longer pay ~1.3 us of dispatch
-  each;
-- with the multi-output fusion option it also sets, a batch's bin of steps runs as rows over
-  the runs (:mod:`rotorjax._rows`, through :func:`_bin_scan`): every per-run number its own
-  array over the batch, the step fused into loops vectorised across the runs (measured in
-  benchmarks/bench_sweep.py; a step with more than :data:`rotorjax._rows.MAX_ELEMENT_OPS`
-  element operations, the shaft's, keeps ``vmap``); the sweep then compiles the loop's own
-  numbers in as constants (``ETDRK4.rows``), so the rows fold its known zeros and
-  ones and the bins' loop (:func:`rotorjax._rows.scan_fixed`) stops carrying the gains of a law
-  switched off (``dH = 0``): the Jeffcott step of fig6.3 at about half the time.
+- the phases of ``N`` linear in ``t`` (phi_d's ``w_k t``, the imbalance's ``w t + phase``) are
+  advanced by exact rotations (:mod:`rotorjax._phases`): one sine and cosine per phase and bin,
+  then two products per stage, instead of a float64 library sine per value and stage; the
+  metrics' fit basis ``(sin, cos)(w t)`` likewise;
+- the metrics are accumulated per bin (:meth:`MetricsAccumulator.update_bin`), not per step; a
+  feedback matrix known to be zero (ADR's) is left out of ``N``;
+- under ``vmap``, a batch whose runs have all stopped (at the clearance, refused by the step
+  guard, or no longer finite) skips the steps of its later bins (:func:`rotorjax._rows.scan`'s
+  ``idle``; the numbers are unchanged, bitwise), so a batch costs the bins of its longest
+  run, not ``t_end``;
+- the step suggestion's spectral radius (16 products of the Jacobian) is computed only in
+  batches that hold a refused run (:func:`_refused_radius`);
+- with the XLA:CPU options :func:`rotorjax.sweep.use_cpu_cores` sets, each while loop of a batch
+  runs as one compiled kernel, and a batch's bin of steps runs as rows over the runs
+  (:mod:`rotorjax._rows`, through :func:`_bin_scan`; a step with more than
+  :data:`rotorjax._rows.MAX_ELEMENT_OPS` element operations keeps ``vmap``). The sweep then
+  compiles the loop's own numbers in as constants (``ETDRK4.rows``), so the rows fold its known
+  zeros and ones, and the bins' loop (:func:`rotorjax._rows.scan_fixed`) stops carrying the
+  gains of a law switched off (``dH = 0``).
 
 How the small matrix-vector products are formed is :func:`rotorjax._linalg.mv`'s choice.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import ClassVar
 
 import equinox as eqx
@@ -146,8 +114,9 @@ from jax.flatten_util import ravel_pytree
 from . import _rows
 from ._linalg import expm_fixed, mv
 from ._phases import Phases
-from ._solution import AbstractIntegrator, Solution, compiled_when_eager, onto_gap
-from ._validate import check_finite, check_positive
+from ._solution import (AbstractIntegrator, Solution, StepCarry, checked_step, compiled_when_eager, fixed_step_solution,
+                        fixed_steps, held)
+from ._validate import check_positive
 from .metrics import BIN, MetricsAccumulator
 from .plants._capabilities import HasTouchdownBearing
 
@@ -261,8 +230,7 @@ def _nonlinear_part(loop, L):
     """
     plant, ctrl = loop.plant, loop.controller
     if plant.is_linear:
-        # B computed as traced where the plant's numbers are known (a sweep's constants,
-        # rotorjax.sweep._Constants): its zeros then cost nothing in the rows
+        # B by numpy where the plant's numbers are known, so that the rows fold its zeros (as the start)
         B = _rows.known(lambda: plant.linearise()[1])
         with jax.ensure_compile_time_eval():  # a known zero K (ADR's) costs no products per stage
             K = ctrl.feedback_matrix(plant)
@@ -359,9 +327,9 @@ def _checked(loop, settings: ETDRK4):
     Returns ``advance(k, x, c, N) -> (x1, c1, hit, frac, err, finite)``: an ETDRK4 step
     from ``t = k dt`` (``loop`` already :meth:`~rotorjax.ClosedLoop.prepared`; ``N`` as
     :func:`_make_stages` takes it), with ``settings.stop_at_clearance`` the crossing step ended on
-    the gap (:func:`onto_gap`; ``frac`` its fraction of the step, 1 otherwise); ``err`` the
-    step's ``eps_n`` (module docstring, "Step guard") and ``finite`` whether the step's new
-    state is finite.
+    the gap (:func:`rotorjax._solution.checked_step`; ``frac`` its fraction of the step, 1
+    otherwise); ``err`` the step's ``eps_n`` (module docstring, "Step guard") and ``finite``
+    whether the step's new state is finite.
     """
     h = float(settings.dt)
     plant = loop.plant
@@ -372,13 +340,7 @@ def _checked(loop, settings: ETDRK4):
         x1, c1, x_low = stages(k.astype(x.dtype) * h, x, c, N)
         r0 = _max_abs(plant.displacements(x))
         err = _max_abs(plant.displacements(x1) - plant.displacements(x_low)) / jnp.maximum(plant.clearance, r0)
-        finite = jnp.all(jnp.isfinite(x1))
-        for leaf in jax.tree.leaves(c1):
-            finite = finite & jnp.all(jnp.isfinite(leaf))
-        if stop:
-            x1, c1, hit, frac = onto_gap(plant, x, c, x1, c1)
-        else:
-            hit, frac = jnp.asarray(False), jnp.asarray(1.0, dtype=x.dtype)
+        x1, c1, hit, frac, finite = checked_step(plant, stop, x, c, x1, c1)
         return x1, c1, hit, frac, err, finite
 
     return advance
@@ -489,12 +451,7 @@ def run(loop, x0, t_end: float, settings: ETDRK4 = ETDRK4(), save_series: bool =
     ``t_stop`` is the time the run reached the clearance, interpolated inside the crossing
     step (differentiable), or ``t_end`` for a run that did not.
     """
-    check_positive("t_end", t_end)
-    check_finite("initial state x0", x0)
-    h = float(settings.dt)
-    n_steps = int(round(float(t_end) / h))
-    if abs(n_steps * h - float(t_end)) > 1e-9 * float(t_end) or n_steps % settings.steps_per_bin:
-        raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s for ETDRK4 (the metrics' bins)")
+    fixed_steps(t_end, x0, float(settings.dt), settings.steps_per_bin, "for ETDRK4")
     return _run(loop, x0, float(t_end), settings, bool(save_series), outputs, bool(checkpoint))
 
 
@@ -505,7 +462,8 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     n_steps = int(round(float(t_end) / h))
     loop = loop.prepared()
     plant = loop.plant
-    x, c = _rows.known(loop.initial_state, x0)  # a known start (zero gains) stays known (rotorjax._rows)
+    # the start by numpy where its inputs are known (zero gains): the rows see values, not their making
+    x, c = _rows.known(loop.initial_state, x0)
     checked = _checked(loop, settings)
     tol = float(settings.max_step_error)
     spb = settings.steps_per_bin
@@ -529,17 +487,9 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     sample_arg = jnp.asarray(np.arange(1, spb + 1) * h) * w_sync
     sample_turn = (jnp.cos(sample_arg), jnp.sin(sample_arg))
 
-    def sample(t, x, c):
-        return None if outputs is None else outputs(t, x, c)
-
-    def held(take, new, old):
-        return jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
-
     touchdown = isinstance(plant, HasTouchdownBearing)  # static: a plant with a retainer
 
-    def advance(carry, turn, base):
-        k, x, c, out, t_stop, stopped, refused, bad, err_max, touched = carry
-
+    def advance(cr, turn, base):
         def N(t, xx, cc, j):
             def trig(g):
                 (rc, rs), (sb, cb) = (turn[g][0][j], turn[g][1][j]), base[g]
@@ -547,47 +497,38 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
 
             return phases(t, (xx, cc), trig)
 
-        x1, c1, hit, frac, err, finite = checked(k, x, c, N)
-        active = ~(stopped | refused | bad)
+        x1, c1, hit, frac, err, finite = checked(cr.k, cr.x, cr.c, N)
+        active = ~cr.frozen
         unresolved = active & (err > tol)  # NaN compares False: a NaN step is nonfinite, not unresolved
         nonfinite = active & ~finite & ~unresolved
         take = active & ~unresolved & ~nonfinite
-        x1, c1 = held(take, (x1, c1), (x, c))
-        kf = k.astype(x.dtype)
-        out1 = held(take, sample((kf + 1.0) * h, x1, c1), out)
-        t_stop1 = jnp.where(take & hit, (kf + frac) * h, t_stop)
-        k1 = jnp.where(take, k + 1, k)
-        err_max1 = jnp.where(active & ~jnp.isnan(err), jnp.maximum(err_max, err), err_max)
+        kf = cr.k.astype(x.dtype)
+        cr1 = cr.advanced(take, x1, c1, hit, (kf + frac) * h, nonfinite, (kf + 1.0) * h, outputs)
+        touched = cr.touched
         if touchdown:
-            touched = touched | (take & (plant.touchdown_penetration(x1) > 0))
-        carry1 = (k1, x1, c1, out1, t_stop1, stopped | (take & hit), refused | unresolved, bad | nonfinite, err_max1,
-                  touched)
-        return carry1, (plant.displacements(x1), take, out1)
+            touched = touched | (take & (plant.touchdown_penetration(cr1.x) > 0))
+        cr1 = dataclasses.replace(
+            cr1, refused=cr.refused | unresolved, touched=touched,
+            err_max=jnp.where(active & ~jnp.isnan(err), jnp.maximum(cr.err_max, err), cr.err_max))
+        return cr1, (plant.displacements(cr1.x), take, cr1.out)
 
-    out0 = sample(zero, x, c)
-    false = np.asarray(False)  # numbers, not traced: known to the rows (rotorjax._rows)
-    start = (np.asarray(0), np.asarray(n_steps * h, dtype=x.dtype), np.zeros((), dtype=x.dtype))
-    touched0 = (plant.touchdown_penetration(x) > 0) if touchdown else false
-    carry0 = (start[0], x, c, out0, start[1], false, false, false, start[2], touched0)
-
-    def frozen(cr):  # a run that advance() holds as it is (active False): the bin changes nothing
-        stopped, refused, bad = cr[5:8]
-        return stopped | refused | bad
+    out0 = None if outputs is None else outputs(zero, x, c)
+    carry0 = StepCarry.start(x, c, n_steps * h, out0, guarded=True,
+                             touched=(plant.touchdown_penetration(x) > 0) if touchdown else None)
 
     def steps(cr, base):
-        return _bin_scan(lambda cc, turn: advance(cc, turn, base), cr, turns, spb, idle=frozen)
+        return _bin_scan(lambda cc, turn: advance(cc, turn, base), cr, turns, spb, idle=lambda cc: cc.frozen)
 
     if checkpoint:
         steps = jax.checkpoint(steps)
 
     def one_bin(state, _):
         cr, acc, snap = state
-        stopped, refused, bad = cr[5:8]
         # the state at the start of the bin, kept from before a refused step (for dt_suggested)
-        snap = held(stopped | refused | bad, snap, cr[:3])
-        t_bin = cr[0].astype(x.dtype) * h
+        snap = held(cr.frozen, snap, (cr.k, cr.x, cr.c))
+        t_bin = cr.k.astype(x.dtype) * h
         base = [(jnp.sin(p), jnp.cos(p)) for p in phases.phases(t_bin)]
-        k0 = cr[0]
+        k0 = cr.k
         cr, (ds, takes, outs) = steps(cr, base)
         # the bin's samples into the metrics at once, then one shift of the history
         bs, bc = jnp.sin(w_sync * t_bin), jnp.cos(w_sync * t_bin)
@@ -599,28 +540,15 @@ def _run(loop, x0, t_end: float, settings: ETDRK4, save_series: bool, outputs, c
     # A scan over the bins: a frozen run costs what a live one does, until every run of its
     # batch is frozen (then, except for rows, a bin costs one step: _bin_scan's idle).
     # (carries that keep known values, a switched-off law's zero gains, are constants of the bins)
-    (carry, acc, snap), (ds, outs) = _rows.scan_fixed(one_bin, (carry0, acc0, (carry0[0], x, c)), None,
+    (carry, acc, snap), (ds, outs) = _rows.scan_fixed(one_bin, (carry0, acc0, (carry0.k, x, c)), None,
                                                       length=n_steps // spb)
-    k, x, c, _, t_stop, stopped, refused, bad, err_max, touched = carry
-    series = jnp.concatenate([disp0[None], ds.reshape(-1, ds.shape[-1])], axis=0) if save_series else None
-    sampled = None
-    if outputs is not None:
-        sampled = jax.tree.map(lambda a0, a: jnp.concatenate([a0[None], a.reshape(-1, *a.shape[2:])], axis=0),
-                               out0, outs)
-    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=bad, step_unstable=refused,
-                         touched=touched)
+    metrics = acc.finish(plant.clearance, allow_short=settings.allow_short, nonfinite=carry.bad,
+                         step_unstable=carry.refused, touched=carry.touched)
     # the explicit part's stiffness at the start of the bin of the refused step sets the step
     # (the held state itself may already carry the growth the guard saw)
     k_s, x_s, c_s = jax.lax.stop_gradient(snap)  # a suggestion, not differentiated
-    rho = _refused_radius(loop, refused, k_s.astype(x.dtype) * h, x_s, c_s)
+    rho = _refused_radius(loop, carry.refused, k_s.astype(x.dtype) * h, x_s, c_s)
     limit = jnp.minimum(h / 2, STEP_TARGET / jnp.where(rho > 0, rho, jnp.inf))
-    dt_suggested = jnp.where(refused, _nice_step(limit), jnp.nan)
-    ts = valid = None
-    if save_series:
-        ts = jnp.arange(n_steps + 1, dtype=x.dtype) * h
-        valid = ts <= k.astype(x.dtype) * h + 0.5 * h
-    return Solution(
-        metrics=metrics, final_state=x, final_controller_state=c, stopped=stopped, steps=k,
-        dt_suggested=dt_suggested, step_error=err_max, displacements=series, ts=ts, valid=valid,
-        outputs=sampled, t_stop=t_stop, labels=plant.displacement_labels,
-    )
+    dt_suggested = jnp.where(carry.refused, _nice_step(limit), jnp.nan)
+    return fixed_step_solution(plant, carry, metrics, h, n_steps, disp0, ds, outs, out0, dt_suggested,
+                               carry.err_max)
