@@ -38,6 +38,8 @@ _EXPORTS = {
     "plants._retainer": ("Retainer",),
     "plants._harmonic": ("HarmonicForce",),
     "touchdown": ("TouchdownReport", "touchdown_from_solution", "touchdown_report"),
+    "response": ("UnbalanceResponse", "critical_speeds", "unbalance_response"),
+    "margins": ("SensitivityMargins", "sensitivity_margins"),
 }
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS, submodules=("scenarios", "reproduce", "tuning"))
 

@@ -124,6 +124,18 @@ class AbstractPlant(eqx.Module):
         raise ValueError(f"{type(self).__name__} has no levitation command in input units "
                          "(an observer fed the total coil current needs one)")
 
+    def levitation_loop(self, t=0.0):
+        """The plant's own levitation loop split at the controller: ``(A_P, B_P, K_P, labels)`` with
+        ``A_P`` (n_states, n_states) the plant's linear part at time ``t`` (s) without its levitation
+        feedback, ``B_P`` (n_states, m) the way the levitation controller's output (one signal per
+        bearing axis, in the plant's own current units) enters, ``K_P`` (m, n_states) the levitation
+        law as negative feedback, ``output = -K_P x`` (a derivative in ``K_P`` is a velocity state),
+        and ``labels`` the ``m`` bearing axes. They satisfy ``A_P - B_P K_P == linearise(t)[0]``.
+        Breaking the loop there gives ``L(s) = K_P (s I - A_P)^-1 B_P`` and the sensitivity
+        ``(I + L)^-1`` (:mod:`rotorjax.margins`). Default: ``ValueError`` (no levitation loop
+        inside the plant)."""
+        raise ValueError(f"{type(self).__name__} has no levitation loop inside it to break at the controller")
+
     def state_guess(self, y) -> Float[Array, " n_states"]:
         """A plant state guessed from the measured outputs ``y`` (observers starting from a
         guess). Plants without one raise ``ValueError``."""

@@ -394,6 +394,16 @@ class FlexShaftPlant(AbstractPlant):
         C = C.at[2, :nm].set(P[1]).at[3, nm:2 * nm].set(P[1])
         return C
 
+    def levitation_loop(self, t=0.0):
+        """The levitation feedback split at the controller (Flex_Damp.m ``ac1 = ac - b1 Kc``): the
+        amplifier command (A) per bearing axis ``(x1, y1, x2, y2)`` enters as the input matrix ``B``
+        of :meth:`linearise`, and the levitation law is ``-K_P x`` with ``K_P = levitation KF``;
+        ``A_P`` is the linear part without it (:meth:`bare_matrices`,
+        :meth:`rotorjax.AbstractPlant.levitation_loop`)."""
+        A, B = self.linearise(t)
+        K = self.levitation * jnp.asarray(self.KF, dtype=jnp.result_type(A))
+        return A + B @ K, B, K, ("x_b1", "y_b1", "x_b2", "y_b2")
+
     def kinematic_pairs(self):
         """Modal positions ``(qx, qy)`` = state 0..2 nm - 1; their velocities = 2 nm..4 nm - 1."""
         nm = self.n_modes

@@ -299,6 +299,19 @@ class JeffcottPlant(AbstractPlant):
             return f
         return jnp.concatenate([f, jnp.zeros(self.n_states - 4, dtype=f.dtype)])
 
+    def levitation_loop(self, t=0.0):
+        """The PD loop of Eq. 5.7 split at the controller: the coil control current ``ic`` per axis
+        ``(x, y)`` (A) enters ``(x'', y'')`` as ``Ki ic / m`` (Eq. 5.3/5.4), and ``ic = Kp x + Kd x'``
+        is ``-K_P q`` with ``K_P = -[Kp I, Kd I]`` (zero on the Maxwell arms' states); ``A_P`` is the
+        linear part with ``Kp = Kd = 0`` (:meth:`rotorjax.AbstractPlant.levitation_loop`)."""
+        n = self.n_states
+        A, _ = self.linearise(t)
+        dtype = jnp.result_type(A)
+        B = jnp.zeros((n, 2), dtype=dtype).at[2, 0].set(self.Ki / self.m).at[3, 1].set(self.Ki / self.m)
+        K = jnp.zeros((2, n), dtype=dtype).at[0, 0].set(-self.Kp).at[1, 1].set(-self.Kp)
+        K = K.at[0, 2].set(-self.Kd).at[1, 3].set(-self.Kd)
+        return A + B @ K, B, K, ("x", "y")
+
     def kinematic_pairs(self):
         """Positions ``(x, y)`` = state 0, 1; their velocities = state 2, 3."""
         return (0, 1), (2, 3)
