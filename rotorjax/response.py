@@ -45,7 +45,7 @@ _FORCING_RTOL = 1e-9
 
 
 def _phasor_at(loop: ClosedLoop, omega):
-    """``(D, F-residual, |F|, max real part)`` of the loop at one speed (traceable)."""
+    """``(D, F-residual, |F|, A)`` of the loop at one speed (traceable)."""
     lp = _at_speed(loop, omega)
     plant = lp.plant
     w = plant.synchronous_frequency
@@ -58,7 +58,7 @@ def _phasor_at(loop: ClosedLoop, omega):
     n = A.shape[0]
     X = jnp.linalg.solve(1j * w * jnp.eye(n) - A, F)
     D = plant.displacement_matrix() @ X
-    return D, resid, jnp.max(jnp.abs(F)), jnp.max(jnp.real(jnp.linalg.eigvals(A)))
+    return D, resid, jnp.max(jnp.abs(F)), A
 
 
 def unbalance_phasors(loop: ClosedLoop, omegas):
@@ -72,7 +72,11 @@ def unbalance_phasors(loop: ClosedLoop, omegas):
 
 @eqx.filter_jit
 def _batch(loop, w):
-    return jax.vmap(lambda om: _phasor_at(loop, om))(w)
+    def one(om):
+        D, resid, fmax, A = _phasor_at(loop, om)
+        return D, resid, fmax, jnp.max(jnp.real(jnp.linalg.eigvals(A)))
+
+    return jax.vmap(one)(w)
 
 
 @dataclass(frozen=True)

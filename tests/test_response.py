@@ -1,0 +1,193 @@
+"""The steady-state unbalance response (rotorjax.response, `rotorjax response`) against the Jeffcott
+rotor's closed form, time-domain runs to steady state, finite differences and the API 684 formulas."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rotorjax
+from rotorjax.cli import main
+from rotorjax.models import get_model
+from rotorjax.response import critical_speeds, required_separation_margin, unbalance_phasors, unbalance_response
+
+U = 1.0e-5  # imbalance in the plant's own unit
+
+
+def _imbalance_force_per_u(plant):
+    """Force per unit ``u`` over Omega^2, from the plant's own parameter table (Eq. 5.5): ``m`` for an
+    eccentricity (unit m: force m Omega^2 u), 1 for an imbalance in kg m (force Omega^2 u)."""
+    unit = next(p.unit for p in plant.PARAMETERS if p.name == "u").replace(" ", "")
+    if unit == "m":
+        return float(plant.m)
+    assert unit in ("kgm", "kg*m"), unit
+    return 1.0
+
+
+def _jeffcott_closed_form(plant, omegas):
+    """Forward whirl of Eq. 5.3-5.7 in z = x + i y at the forcing frequency ws = freq_factor Omega:
+    with z = Z e^{i ws t}, m z'' + (ce + ci) z' - i Omega ci z + k z = F Omega^2 u e^{i ws t} gives
+    Z = F Omega^2 u / (k - m ws^2 + i (ce + ci) ws - i Omega ci) (at ws = Omega the internal damping
+    cancels: k - m Omega^2 + i ce Omega); x = Re(Z e^{i ws t}), y = Re(-i Z e^{i ws t})."""
+    m, k, ce = float(plant.m), float(-(plant.Kx + plant.Ki * plant.Kp)), float(-plant.Ki * plant.Kd)
+    ci = float(plant.ci)
+    W = np.asarray(omegas)
+    ws = float(plant.freq_factor) * W
+    Z = _imbalance_force_per_u(plant) * W**2 * float(plant.u) / (k - m * ws**2 + 1j * (ce + ci) * ws - 1j * W * ci)
+    return np.stack([Z, -1j * Z], axis=1)
+
+
+def test_jeffcott_amplitude_and_phase_vs_closed_form():
+    plant = rotorjax.JeffcottPlant(u=U)
+    w = np.linspace(5.0, 120.0, 24)
+    r = unbalance_response(rotorjax.ClosedLoop(plant), w)
+    ref = _jeffcott_closed_form(plant, w)
+    assert r.labels == ("x", "y")
+    np.testing.assert_allclose(r.amplitude, np.abs(ref), rtol=1e-10)
+    np.testing.assert_allclose(np.exp(1j * r.phase), np.exp(1j * np.angle(ref)), atol=1e-10)
+    # a steady state exists below the closed-form onset omega_n (1 + ce/ci) only
+    onset = float(plant.onset_speed_closed_form())
+    np.testing.assert_array_equal(r.stable, w < onset)
+    np.testing.assert_allclose(r.frequencies, w)
+
+
+def test_response_is_linear_in_the_imbalance_and_follows_freq_factor():
+    """Ratio to u (independent of u's unit); with freq_factor = 2 pi the forcing runs at 2 pi Omega with
+    the amplitude Omega^2 u, and the internal damping no longer cancels (closed form's docstring)."""
+    base = rotorjax.JeffcottPlant(u=U, freq_factor=2 * np.pi)
+    w = np.array([2.0, 3.0, 3.7, 5.0])
+    r1 = unbalance_response(rotorjax.ClosedLoop(base), w)
+    r2 = unbalance_response(rotorjax.ClosedLoop(rotorjax.JeffcottPlant(u=3 * U, freq_factor=2 * np.pi)), w)
+    np.testing.assert_allclose(r2.phasors, 3 * r1.phasors, rtol=1e-12)
+    np.testing.assert_allclose(r1.phasors, _jeffcott_closed_form(base, w), rtol=1e-10)
+    np.testing.assert_allclose(r1.frequencies, 2 * np.pi * w)
+
+
+def _final_synchronous_phasor(sol, w, span):
+    """Least-squares fit d(t) = Re(D e^{i w t}) + c over the last ``span`` seconds of a run."""
+    ts = np.asarray(sol.ts)
+    d = np.asarray(sol.displacements)
+    sel = ts >= ts[-1] - span
+    t = ts[sel]
+    M = np.stack([np.cos(w * t), -np.sin(w * t), np.ones_like(t)], axis=1)
+    coef, *_ = np.linalg.lstsq(M, d[sel], rcond=None)
+    return coef[0] + 1j * coef[1]
+
+
+@pytest.mark.parametrize("model,omega,overrides,t_end", [
+    ("jeffcott", 20.0, {"u": U}, 8.0),
+    ("flexhub", 50.0, {"u": 1e-6}, 8.0),
+])
+def test_phasor_equals_the_time_run_at_steady_state(model, omega, overrides, t_end):
+    plant = get_model(model).make_plant(None, {**overrides, "omega": omega})
+    loop = rotorjax.ClosedLoop(plant)
+    r = unbalance_response(loop, [omega])
+    assert r.stable[0] and r.max_real[0] * t_end < -15  # the transient has died out
+    sol = rotorjax.simulate(loop, x0=np.zeros(plant.n_states), t_end=t_end,
+                            settings=rotorjax.SolverSettings(rtol=1e-10, atol=1e-14, sample_rate=400.0))
+    D = _final_synchronous_phasor(sol, float(plant.synchronous_frequency), 1.0)
+    np.testing.assert_allclose(D, r.phasors[0], rtol=1e-5, atol=1e-6 * np.abs(r.phasors[0]).max())
+
+
+def test_gradient_matches_finite_difference_of_the_closed_form():
+    plant = rotorjax.JeffcottPlant(u=U)
+    loop = rotorjax.ClosedLoop(plant)
+    g = jax.jit(jax.grad(lambda om: jnp.abs(unbalance_phasors(loop, om[None])[0, 0])))(jnp.asarray(21.0))
+    h = 1e-5
+    fd = (np.abs(_jeffcott_closed_form(plant, [21.0 + h])[0, 0])
+          - np.abs(_jeffcott_closed_form(plant, [21.0 - h])[0, 0])) / (2 * h)
+    np.testing.assert_allclose(float(g), fd, rtol=1e-6)
+
+
+def _dense_reference(plant, lo, hi):
+    """Peak and half-power points of the closed form on a dense grid (numpy, brute force)."""
+    w = np.linspace(lo, hi, 400_001)
+    a = np.abs(_jeffcott_closed_form(plant, w)[:, 0])
+    i = int(np.argmax(a))
+    level = a[i] / np.sqrt(2)
+    n1 = w[:i][a[:i] <= level][-1]
+    n2 = w[i:][a[i:] <= level][0]
+    return w[i], a[i], n1, n2
+
+
+def test_critical_speed_and_amplification_factor_vs_dense_closed_form():
+    plant = rotorjax.JeffcottPlant(u=U)
+    r = unbalance_response(rotorjax.ClosedLoop(plant), np.linspace(10.0, 200.0, 191))
+    peaks = critical_speeds(r, operating=(30.0, 40.0))
+    assert [c.signal for c in peaks] == ["x", "y"]
+    nc, peak, n1, n2 = _dense_reference(plant, 10.0, 45.0)
+    c = peaks[0]
+    assert abs(c.speed - nc) < 0.1  # a tenth of the 1 rad/s grid step
+    assert abs(c.amplitude / peak - 1) < 2e-3
+    assert abs(c.n1 - n1) < 0.05 and abs(c.n2 - n2) < 0.05
+    af = nc / (n2 - n1)
+    assert abs(c.amplification_factor / af - 1) < 0.01
+    # API 684: below the operating range, SM required 17 (1 - 1/(AF - 1.5)), actual (N_min - N_c)/N_min
+    assert c.margin_required == pytest.approx(min(16.0, 17.0 * (1 - 1 / (c.amplification_factor - 1.5))))
+    assert c.margin_actual == pytest.approx(100 * (30.0 - c.speed) / 30.0)
+    assert c.meets is True
+    # the unstable speeds above the onset carry no peak
+    assert all(p.speed < float(plant.onset_speed_closed_form()) for p in peaks)
+
+
+def test_required_separation_margin_formulas():
+    assert required_separation_margin(2.4, True) == 0.0 and required_separation_margin(2.4, False) == 0.0
+    assert required_separation_margin(4.0, True) == pytest.approx(10.2)
+    assert required_separation_margin(4.0, False) == pytest.approx(20.2)
+    assert required_separation_margin(1e6, True) == 16.0 and required_separation_margin(1e6, False) == 26.0
+
+
+def test_peak_inside_the_operating_range_fails():
+    plant = rotorjax.JeffcottPlant(u=U)
+    r = unbalance_response(rotorjax.ClosedLoop(plant), np.linspace(10.0, 44.0, 69))
+    c = critical_speeds(r, operating=(20.0, 30.0))[0]
+    assert c.margin_actual < 0 and c.meets is False
+
+
+def test_bad_inputs_are_refused():
+    loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant(u=U))
+    with pytest.raises(ValueError, match="> 0"):
+        unbalance_response(loop, [0.0, 10.0])
+    with pytest.raises(ValueError, match="imbalance forcing is zero"):
+        unbalance_response(rotorjax.ClosedLoop(rotorjax.JeffcottPlant()), [10.0, 20.0])
+    hub = get_model("flexhub").make_plant(None, {"form": "anisotropic", "dkH": 100.0, "u": 1e-6})
+    with pytest.raises(ValueError, match="time-periodic"):
+        unbalance_response(rotorjax.ClosedLoop(hub), [10.0, 20.0])
+    r = unbalance_response(loop, [10.0, 20.0])
+    with pytest.raises(ValueError, match="operating"):
+        critical_speeds(r, operating=(30.0, 20.0))
+
+
+def _cli(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_json_nulls_where_unstable_and_plot(capsys, tmp_path):
+    png = tmp_path / "r.png"
+    code, out, _ = _cli(capsys, "response", "jeffcott", "--omega", "10:60:11", "--imbalance", str(U),
+                        "--operating", "30:40", "--json", "--plot", str(png))
+    assert code == 0
+    d = json.loads(out)
+    onset = float(rotorjax.JeffcottPlant().onset_speed_closed_form())
+    for w, a, p, s in zip(d["omega"], d["amplitude"], d["phase"], d["stable"]):
+        assert s == (w < onset)
+        assert (a is None) == (not s) and (p is None) == (not s)
+    ref = np.abs(_jeffcott_closed_form(rotorjax.JeffcottPlant(u=U), [10.0])[0])
+    np.testing.assert_allclose(d["amplitude"][0], ref, rtol=1e-10)
+    assert d["critical_speeds"] and d["critical_speeds"][0]["amplification_factor"] > 2.5
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["response", "jeffcott", "--omega", "0:10:3", "--imbalance", "1e-5"], "> 0"),
+    (["response", "jeffcott", "--omega", "10:20:3"], "imbalance forcing is zero"),
+    (["response", "jeffcott", "--omega", "10:20:3", "--imbalance", "1e-5", "--operating", "5"], "LO:HI"),
+    (["response", "jeffcott", "--omega", "10:20:3", "--imbalance", "1e-5", "--set", "u=1"], "given twice"),
+])
+def test_cli_errors_are_one_line(capsys, argv, needle):
+    code, _, err = _cli(capsys, *argv)
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
