@@ -21,6 +21,7 @@ import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
     "tests/test_response.py::test_phasor_equals_the_time_run_at_steady_state",
+    "tests/test_margins.py::test_flexshaft_per_bearing_axis_vs_python_control",
     "tests/test_etd.py::test_batched_step_suggestion_equals_the_single_runs",
     "tests/test_etd.py::test_etd_sweep_point_equals_single_run",
     "tests/test_sweep.py::test_batched_sweep_of_a_loop_without_controller_states[fixed]",
