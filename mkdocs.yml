@@ -62,6 +62,7 @@ nav:
       - Reproduce the thesis: reproduce.md
       - The command line: cli.md
       - Sweeps and stability maps: sweeps.md
+      - Unbalance response and ISO 14839-3 margins: response.md
       - Sampled-data mode: sampled.md
       - Speed run-up: runup.md
       - Touchdown on the retainer bearing: touchdown.md
@@ -87,12 +88,14 @@ nav:
       - rotorjax.fem: api/fem.md
       - rotorjax.interop: api/interop.md
       - rotorjax.loop: api/loop.md
+      - rotorjax.margins: api/margins.md
       - rotorjax.metrics: api/metrics.md
       - rotorjax.models: api/models.md
       - rotorjax.params: api/params.md
       - rotorjax.plants: api/plants.md
       - rotorjax.plotting: api/plotting.md
       - rotorjax.reproduce: api/reproduce.md
+      - rotorjax.response: api/response.md
       - rotorjax.sampled: api/sampled.md
       - rotorjax.scenarios: api/scenarios.md
       - rotorjax.simulate: api/simulate.md

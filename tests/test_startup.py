@@ -35,7 +35,8 @@ EXPORTED = (
     "SpeedTable TouchdownReport touchdown_from_solution touchdown_report "
     "FlexHubPlant FlexShaftPlant JeffcottPlant ParamSpec SimulationResult SolverSettings default_initial_state "
     "simulate AbstractIntegrator Solution ETDRK4 ETDResult Sampled to_statespace grid_points run_points sweep "
-    "reproduce tuning sensitivity tune __version__"
+    "reproduce tuning sensitivity tune __version__ UnbalanceResponse critical_speeds unbalance_response "
+    "SensitivityMargins sensitivity_margins"
 ).split()
 
 MODELS = ("jeffcott", "flexhub", "flexshaft")
