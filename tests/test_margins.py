@@ -70,6 +70,10 @@ def _control_diag(A, B, K, w):
 def test_flexshaft_per_bearing_axis_vs_python_control():
     plant = get_model("flexshaft").make_plant(None, {"zeta": 0.002})
     A0, B0 = plant.bare_matrices()  # the plant without its levitation feedback (its own method)
+    A_P, B_P, K_P, _ = (np.asarray(v) if i < 3 else v for i, v in enumerate(plant.levitation_loop()))
+    scale = np.abs(A0).max()
+    np.testing.assert_allclose(A_P, A0, atol=1e-12 * scale)
+    np.testing.assert_allclose(A_P - B_P @ K_P, np.asarray(plant.linearise()[0]), atol=1e-12 * scale)
     w = np.geomspace(5.0, 5.0e3, 60)
     ref = _control_diag(A0, B0, np.asarray(plant.KF), w)
     r = sensitivity_margins(rotorjax.ClosedLoop(plant), [float(plant.omega)], w)
@@ -141,3 +145,38 @@ def test_cli_json_and_plot(capsys, tmp_path):
 def test_cli_errors_are_one_line(capsys, argv, needle):
     code, _, err = _cli(capsys, *argv)
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_added_static_feedback_stays_closed():
+    """A StateFeedback adding the damping c (u = -(c/m) x', an acceleration, Eq. 5.11) is part of the
+    rest of the loop: the closed form with ci + c in place of ci in the plants' s-term."""
+    c = 40.0
+    plant = rotorjax.JeffcottPlant()
+    K = np.zeros((2, 4))
+    K[0, 2] = K[1, 3] = c / 10.0
+    loop = rotorjax.ClosedLoop(plant, rotorjax.StateFeedback(K=K))
+    om = 30.0
+    r = sensitivity_margins(loop, [om], FREQS)
+    m, ci, Kx, Ki, Kp, Kd = (float(getattr(plant, n)) for n in ("m", "ci", "Kx", "Ki", "Kp", "Kd"))
+    s = 1j * FREQS
+    Kpd = -(Kp + Kd * s)
+    S = 0.5 * sum(1.0 / (1.0 + Ki / (m * s**2 + (ci + c) * s - sign * 1j * om * ci - Kx) * Kpd) for sign in (1, -1))
+    np.testing.assert_allclose(r.magnitude_db[0, :, 0], 20 * np.log10(np.abs(S)), atol=1e-9)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"internal_damping": "hysteretic", "eta": 0.05},
+                                       {"bearing": "nonlinear"}])
+def test_levitation_split_rebuilds_the_linear_part(overrides):
+    """A_P - B_P K_P is the plant's linear part, and A_P is the plant linearised with Kp = Kd = 0 (where the
+    rotor's model does not itself depend on Kp: the hysteretic arms are fitted at omega_n)."""
+    for model in ("jeffcott", "flexhub"):
+        if model == "flexhub" and "internal_damping" in overrides:
+            continue
+        plant = get_model(model).make_plant(None, overrides)
+        A_P, B_P, K_P, labels = (np.asarray(v) if i < 3 else v for i, v in enumerate(plant.levitation_loop()))
+        A = np.asarray(plant.linearise()[0])
+        np.testing.assert_allclose(A_P - B_P @ K_P, A, atol=1e-9 * np.abs(A).max())
+        if "internal_damping" not in overrides:  # the Maxwell arms are fitted at omega_n, which needs Kp
+            bare = set_params(rotorjax.ClosedLoop(plant), {"Kp": 0.0, "Kd": 0.0}, validate=False).plant
+            np.testing.assert_allclose(A_P, np.asarray(bare.linearise()[0]), atol=1e-9 * np.abs(A).max())
+        assert len(labels) == B_P.shape[1] == K_P.shape[0]

@@ -65,6 +65,20 @@ def test_response_is_linear_in_the_imbalance_and_follows_freq_factor():
     np.testing.assert_allclose(r1.frequencies, 2 * np.pi * w)
 
 
+def test_an_added_static_feedback_is_part_of_the_loop():
+    """A StateFeedback u = -(c/m) x' (an acceleration, Eq. 5.11) adds the damping c: the closed form
+    with ce + c."""
+    c = 40.0
+    plant = rotorjax.JeffcottPlant(u=U)
+    K = np.zeros((2, 4))
+    K[0, 2] = K[1, 3] = c / 10.0
+    w = np.linspace(10.0, 60.0, 11)
+    r = unbalance_response(rotorjax.ClosedLoop(plant, rotorjax.StateFeedback(K=K)), w)
+    m, k, ce = 10.0, float(-(plant.Kx + plant.Ki * plant.Kp)), float(-plant.Ki * plant.Kd)
+    Z = _imbalance_force_per_u(plant) * w**2 * U / (k - m * w**2 + 1j * (ce + c) * w)
+    np.testing.assert_allclose(r.phasors[:, 0], Z, rtol=1e-10)
+
+
 def _final_synchronous_phasor(sol, w, span):
     """Least-squares fit d(t) = Re(D e^{i w t}) + c over the last ``span`` seconds of a run."""
     ts = np.asarray(sol.ts)
