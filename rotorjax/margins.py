@@ -21,7 +21,7 @@ sensor.
 
 A plant whose levitation law feeds back its whole state (the flexible shaft's ``KF``) gives the
 margins of full-state feedback, with every state measured and no sensor or filter dynamics: an
-upper bound of what a machine's loop, which ISO 14839-3 measures, achieves.
+idealised loop; a machine's, which ISO 14839-3 measures, has those dynamics too.
 
 The peak ``max_w |S_jj(i w)|`` in dB over a frequency grid sets the zone of ISO 14839-3:
 A below 9.5 dB (3), B below 12 dB (4), C below 14 dB (5), D above. A loop that is not
