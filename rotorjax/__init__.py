@@ -38,8 +38,10 @@ _EXPORTS = {
     "plants._retainer": ("Retainer",),
     "plants._harmonic": ("HarmonicForce",),
     "plants._capabilities": ("CAPABILITIES", "HasCoils", "HasImbalance", "HasLevitationCommand", "HasRetainerStations",
-                             "HasSpeedProfile", "HasStateGuess", "HasTouchdownBearing", "capabilities"),
+                             "HasLevitationLoop", "HasSpeedProfile", "HasStateGuess", "HasTouchdownBearing", "capabilities"),
     "touchdown": ("TouchdownReport", "touchdown_from_solution", "touchdown_report"),
+    "response": ("UnbalanceResponse", "critical_speeds", "unbalance_response"),
+    "margins": ("SensitivityMargins", "sensitivity_margins"),
 }
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS, submodules=("scenarios", "reproduce", "tuning"))
 

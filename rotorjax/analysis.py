@@ -133,6 +133,15 @@ def _time_invariant(loop: ClosedLoop, what: str, omegas) -> None:
                          "and onset_map use it)")
 
 
+def _frequency_response_plant(loop: ClosedLoop, what: str) -> None:
+    """ValueError for a loop whose plant is time-periodic in the fixed frame: it has no frequency
+    response of one frequency (each harmonic couples to its sidebands), whatever frame it is
+    time-invariant in."""
+    if loop.plant.period() is not None:
+        raise ValueError(f"{what}: {type(loop.plant).__name__} is time-periodic (period() is not None): it has no "
+                         "frequency response of one frequency in the fixed frame")
+
+
 def _matrix_fn(loop):
     def f(omega):
         return _frame_matrix(_at_speed(loop, omega))

@@ -19,11 +19,12 @@ from rotorjax.plants._wrapper import AbstractPlantWrapper
 
 IMB, STATIONS, COILS = rj.HasImbalance, rj.HasRetainerStations, rj.HasCoils
 LEV, GUESS, PROFILE, TOUCH = rj.HasLevitationCommand, rj.HasStateGuess, rj.HasSpeedProfile, rj.HasTouchdownBearing
+LOOP = rj.HasLevitationLoop
 
 DECLARED = {  # what each built-in plant implements (its methods, read from its module)
-    "JeffcottPlant": {IMB, STATIONS, COILS},
-    "FlexHubPlant": {IMB, STATIONS, COILS, LEV, GUESS},
-    "FlexShaftPlant": {IMB, STATIONS, COILS},
+    "JeffcottPlant": {IMB, STATIONS, COILS, LOOP},
+    "FlexHubPlant": {IMB, STATIONS, COILS, LEV, GUESS, LOOP},
+    "FlexShaftPlant": {IMB, STATIONS, COILS, LOOP},
 }
 
 
@@ -207,7 +208,17 @@ def _check_touchdown(p):
     assert f[pair[0]] * d_true[pair[0]] + f[pair[1]] * d_true[pair[1]] < 0.0
 
 
-CHECKS = {IMB: _check_imbalance, STATIONS: _check_stations, COILS: _check_coils, LEV: _check_levitation,
+def _check_loop(p):
+    """The levitation loop split at the controller closes to the plant's own linear part:
+    ``A_P - B_P K_P == A`` (A of ``linearise``), with one label per row of ``K_P``."""
+    A_P, B_P, K_P, labels = p.levitation_loop()
+    A = np.asarray(p.linearise()[0])
+    np.testing.assert_allclose(np.asarray(A_P) - np.asarray(B_P) @ np.asarray(K_P), A, rtol=1e-10,
+                               atol=1e-10 * np.abs(A).max())
+    assert len(labels) == np.asarray(K_P).shape[0] == np.asarray(B_P).shape[1]
+
+
+CHECKS = {LOOP: _check_loop, IMB: _check_imbalance, STATIONS: _check_stations, COILS: _check_coils, LEV: _check_levitation,
           GUESS: _check_guess, PROFILE: _check_profile, TOUCH: _check_touchdown}
 
 

@@ -2,7 +2,8 @@
 
 :class:`~rotorjax.AbstractPlant` holds the few methods every plant has (vector field, forcing,
 displacement signals, control current). A plant that also has an imbalance model, retainer
-stations, coils with amplifiers, a levitation command or a state guess for observers says so
+stations, coils with amplifiers, a levitation command or a state guess for observers, or a levitation
+loop that can be broken at its controller says so
 by deriving from the matching base below::
 
     class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils): ...
@@ -102,6 +103,21 @@ class HasStateGuess(eqx.Module):
         """A state (n_states,) whose measured outputs are ``y``."""
 
 
+class HasLevitationLoop(eqx.Module):
+    """The plant's own levitation loop, split at the controller so that the loop can be broken
+    there (the sensitivity margins of ISO 14839-3, :mod:`rotorjax.margins`)."""
+
+    @abc.abstractmethod
+    def levitation_loop(self, t=0.0):
+        """``(A_P, B_P, K_P, labels)``: ``A_P`` (n_states, n_states) the plant's linear part at time
+        ``t`` (s) without its levitation feedback, ``B_P`` (n_states, m) the way the levitation
+        controller's output (one signal per bearing axis, in the plant's own current units) enters,
+        ``K_P`` (m, n_states) the levitation law as negative feedback, ``output = -K_P x`` (a
+        derivative in ``K_P`` is a velocity state), and ``labels`` the ``m`` bearing axes. They
+        satisfy ``A_P - B_P K_P == linearise(t)[0]``. Breaking the loop there gives
+        ``L(s) = K_P (s I - A_P)^-1 B_P`` and the sensitivity ``(I + L)^-1``."""
+
+
 class HasSpeedProfile(eqx.Module):
     """A rotor speed that follows a profile ``Omega(t)`` instead of the constant ``omega``
     (:class:`rotorjax.RunUp`); the plant's ``rotor_angle(t)`` is the profile's angle."""
@@ -131,7 +147,7 @@ class HasTouchdownBearing(eqx.Module):
 
 
 CAPABILITIES = (HasImbalance, HasRetainerStations, HasCoils, HasLevitationCommand, HasStateGuess,
-                HasSpeedProfile, HasTouchdownBearing)
+                HasLevitationLoop, HasSpeedProfile, HasTouchdownBearing)
 """Every capability, in the order :func:`capabilities` lists them."""
 
 

@@ -27,8 +27,8 @@ from typing import ClassVar
 import equinox as eqx
 
 from ._base import AbstractPlant
-from ._capabilities import (CAPABILITIES, HasCoils, HasImbalance, HasLevitationCommand, HasRetainerStations,
-                            HasSpeedProfile, HasStateGuess, HasTouchdownBearing)
+from ._capabilities import (CAPABILITIES, HasCoils, HasImbalance, HasLevitationCommand, HasLevitationLoop,
+                            HasRetainerStations, HasSpeedProfile, HasStateGuess, HasTouchdownBearing)
 from ._params import ParamSpec
 
 
@@ -64,6 +64,11 @@ class _ForwardStateGuess(HasStateGuess):
         return self.plant.state_guess(y)
 
 
+class _ForwardLevitationLoop(HasLevitationLoop):
+    def levitation_loop(self, t=0.0):
+        return self.plant.levitation_loop(t)
+
+
 class _ForwardSpeedProfile(HasSpeedProfile):
     @property
     def profile(self):
@@ -84,7 +89,8 @@ class _ForwardTouchdownBearing(HasTouchdownBearing):
 
 FORWARDS = {HasImbalance: _ForwardImbalance, HasRetainerStations: _ForwardRetainerStations,
             HasCoils: _ForwardCoils, HasLevitationCommand: _ForwardLevitationCommand,
-            HasStateGuess: _ForwardStateGuess, HasSpeedProfile: _ForwardSpeedProfile,
+            HasStateGuess: _ForwardStateGuess, HasLevitationLoop: _ForwardLevitationLoop,
+            HasSpeedProfile: _ForwardSpeedProfile,
             HasTouchdownBearing: _ForwardTouchdownBearing}
 """Per capability, the class that passes its methods through to the wrapped ``plant``."""
 

@@ -81,7 +81,8 @@ from jaxtyping import Array, Float
 from .._amb_law import pair_force, pair_from_stiffness
 from ..amb import limit_current
 from ._base import AbstractPlant
-from ._capabilities import HasCoils, HasImbalance, HasLevitationCommand, HasRetainerStations, HasStateGuess
+from ._capabilities import (HasCoils, HasImbalance, HasLevitationCommand, HasLevitationLoop, HasRetainerStations,
+                            HasStateGuess)
 from ._flexhub_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._flexhub_table import OPTIONS as _OPTIONS
 from ._flexhub_table import KI as _KI
@@ -98,7 +99,7 @@ _FRAMES = _OPTIONS["aniso_frame"]
 
 
 class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, HasLevitationCommand,
-                   HasStateGuess):
+                   HasStateGuess, HasLevitationLoop):
     """Shaft + rim on a flexible hub, two PD-levitated linear AMBs (Eq. 5.21-5.49).
 
     All numeric fields are floats or 0-d arrays (vmappable), SI units.
@@ -296,6 +297,19 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
         z = jnp.zeros_like(arg)
         return jnp.stack([z, z, z, z, k * (w2 * c + acceleration * s), k * (w2 * s - acceleration * c),
                           kR * (w2 * cR + acceleration * sR), kR * (w2 * sR - acceleration * cR)])
+
+    def levitation_loop(self, t=0.0):
+        """The PD loop of Eq. 5.45 split at the controller: the PD current ``ic`` per axis ``(x, y)``
+        (A, the same in both bearings) enters ``(xS'', yS'')`` as ``2 Ki ic / mS`` (Eq. 5.44), and
+        ``ic = Kp xS + Kd xS'`` is ``-K_P q`` with ``K_P = -[Kp I, 0, Kd I, 0]``; ``A_P`` is the
+        linear part with ``Kp = Kd = 0`` (:meth:`rotorjax.HasLevitationLoop.levitation_loop`)."""
+        A, _ = self.linearise(t)
+        dtype = jnp.result_type(A)
+        b = 2.0 * self.Ki / self.mS
+        B = jnp.zeros((8, 2), dtype=dtype).at[4, 0].set(b).at[5, 1].set(b)
+        K = jnp.zeros((2, 8), dtype=dtype).at[0, 0].set(-self.Kp).at[1, 1].set(-self.Kp)
+        K = K.at[0, 4].set(-self.Kd).at[1, 5].set(-self.Kd)
+        return A + B @ K, B, K, ("x", "y")
 
     def kinematic_pairs(self):
         """Positions ``(xS, yS, xR, yR)`` = state 0..3; their velocities = state 4..7."""

@@ -86,7 +86,7 @@ from .._validate import check_finite, check_positive
 from .._amb_law import MU0, pair_force
 from ..amb import limit_current
 from ._base import AbstractPlant
-from ._capabilities import HasCoils, HasImbalance, HasRetainerStations
+from ._capabilities import HasCoils, HasImbalance, HasLevitationLoop, HasRetainerStations
 from ._flexshaft_table import BEARINGS as _BEARINGS
 from ._flexshaft_table import OPTIONS as _OPTIONS
 from ._flexshaft_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
@@ -131,7 +131,7 @@ def _sign_patterns(listing: bool):
     return S1, S2
 
 
-class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils):
+class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, HasLevitationLoop):
     """Flexible shaft with internal damping on two linearised AMBs with amplifiers (Section 5.3).
 
     Build it with :meth:`from_rotor` (any :class:`rotorjax.fem.Rotor`) or
@@ -394,6 +394,16 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils)
         C = C.at[0, :nm].set(P[0]).at[1, nm:2 * nm].set(P[0])
         C = C.at[2, :nm].set(P[1]).at[3, nm:2 * nm].set(P[1])
         return C
+
+    def levitation_loop(self, t=0.0):
+        """The levitation feedback split at the controller (Flex_Damp.m ``ac1 = ac - b1 Kc``): the
+        amplifier command (A) per bearing axis ``(x1, y1, x2, y2)`` enters as the input matrix ``B``
+        of :meth:`linearise`, and the levitation law is ``-K_P x`` with ``K_P = levitation KF``;
+        ``A_P`` is the linear part without it (:meth:`bare_matrices`,
+        :meth:`rotorjax.HasLevitationLoop.levitation_loop`)."""
+        A, B = self.linearise(t)
+        K = self.levitation * jnp.asarray(self.KF, dtype=jnp.result_type(A))
+        return A + B @ K, B, K, ("x_b1", "y_b1", "x_b2", "y_b2")
 
     def kinematic_pairs(self):
         """Modal positions ``(qx, qy)`` = state 0..2 nm - 1; their velocities = 2 nm..4 nm - 1."""

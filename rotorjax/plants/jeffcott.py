@@ -91,7 +91,7 @@ from .._amb_law import pair_force, pair_from_stiffness
 from ..amb import limit_current
 from . import _maxwell
 from ._base import AbstractPlant
-from ._capabilities import HasCoils, HasImbalance, HasRetainerStations
+from ._capabilities import HasCoils, HasImbalance, HasLevitationLoop, HasRetainerStations
 from ._jeffcott_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._jeffcott_table import KI as _KI
 from ._jeffcott_table import KR as _KR
@@ -111,7 +111,7 @@ _DAMPING = _OPTIONS["internal_damping"]
 _BEARINGS = _OPTIONS["bearing"]
 
 
-class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils):
+class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, HasLevitationLoop):
     """Jeffcott rotor with internal damping on a PD-levitated linear AMB (Eq. 5.3-5.11).
 
     All fields are floats (or 0-d arrays, so a grid can be vmapped over any of them).
@@ -299,6 +299,19 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils):
         if self.n_states == 4:
             return f
         return jnp.concatenate([f, jnp.zeros(self.n_states - 4, dtype=f.dtype)])
+
+    def levitation_loop(self, t=0.0):
+        """The PD loop of Eq. 5.7 split at the controller: the coil control current ``ic`` per axis
+        ``(x, y)`` (A) enters ``(x'', y'')`` as ``Ki ic / m`` (Eq. 5.3/5.4), and ``ic = Kp x + Kd x'``
+        is ``-K_P q`` with ``K_P = -[Kp I, Kd I]`` (zero on the Maxwell arms' states); ``A_P`` is the
+        linear part with ``Kp = Kd = 0`` (:meth:`rotorjax.HasLevitationLoop.levitation_loop`)."""
+        n = self.n_states
+        A, _ = self.linearise(t)
+        dtype = jnp.result_type(A)
+        B = jnp.zeros((n, 2), dtype=dtype).at[2, 0].set(self.Ki / self.m).at[3, 1].set(self.Ki / self.m)
+        K = jnp.zeros((2, n), dtype=dtype).at[0, 0].set(-self.Kp).at[1, 1].set(-self.Kp)
+        K = K.at[0, 2].set(-self.Kd).at[1, 3].set(-self.Kd)
+        return A + B @ K, B, K, ("x", "y")
 
     def kinematic_pairs(self):
         """Positions ``(x, y)`` = state 0, 1; their velocities = state 2, 3."""
