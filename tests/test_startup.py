@@ -36,7 +36,8 @@ EXPORTED = (
     "FlexHubPlant FlexShaftPlant JeffcottPlant ParamSpec SimulationResult SolverSettings default_initial_state "
     "simulate AbstractIntegrator Solution ETDRK4 ETDResult Sampled to_statespace grid_points run_points sweep "
     "reproduce tuning sensitivity tune __version__ UnbalanceResponse critical_speeds unbalance_response "
-    "SensitivityMargins sensitivity_margins"
+    "SensitivityMargins sensitivity_margins CAPABILITIES HasCoils HasImbalance HasLevitationCommand HasLevitationLoop "
+    "HasRetainerStations HasSpeedProfile HasStateGuess HasTouchdownBearing capabilities"
 ).split()
 
 MODELS = ("jeffcott", "flexhub", "flexshaft")

@@ -35,7 +35,7 @@ from jaxtyping import Array, Float
 
 from .._validate import check_at_most, check_finite, check_positive
 from ._base import AbstractPlant
-from ._capabilities import HasImbalance, HasSpeedProfile
+from ._capabilities import HasImbalance, HasLevitationLoop, HasSpeedProfile
 from ._params import MAX_SPEED, ParamSpec
 from ._wrapper import AbstractPlantWrapper
 
@@ -196,6 +196,12 @@ class SpeedTable(AbstractSpeedProfile):
         return self.speeds[-1]
 
 
+class _RunUpLevitationLoop(HasLevitationLoop):
+    def levitation_loop(self, t=0.0):
+        """The wrapped plant's levitation loop at the speed ``Omega(t)`` (the frozen-speed plant)."""
+        return self.at_speed(t).levitation_loop(t)
+
+
 class RunUp(AbstractPlantWrapper, HasSpeedProfile):
     """``plant`` with its speed following ``profile`` (module docstring).
 
@@ -225,6 +231,8 @@ class RunUp(AbstractPlantWrapper, HasSpeedProfile):
     profile: AbstractSpeedProfile = SpeedRamp()
 
     HIDDEN_PARAMETERS: ClassVar[tuple[str, ...]] = ("omega",)
+
+    CAPABILITY_CLASSES: ClassVar[dict] = {HasLevitationLoop: _RunUpLevitationLoop}
 
     def __check_init__(self):
         if not isinstance(self.profile, AbstractSpeedProfile):
