@@ -32,7 +32,7 @@ from ._causes import (
     OnsetMovedByParameters,
     Subcritical,
 )
-from ._scenario import Disagreement, OnsetDisagreement, OnsetScenario, Scenario
+from ._scenario import Disagreement, Intervention, OnsetDisagreement, OnsetScenario, Scenario
 from ._spec import ModelSpec, Preset
 from .flexhub import FLEXHUB
 from .fe_rotor import FERotorSpec, fe_rotor_model
@@ -52,6 +52,7 @@ __all__ = [
     "CauseCheck",
     "Check",
     "Disagreement",
+    "Intervention",
     "GapBeforeControl",
     "IllConditionedObserver",
     "ImbalanceBiasedObserver",

@@ -18,6 +18,79 @@ if TYPE_CHECKING:
     from ..loop import ClosedLoop
 
 _VERDICTS = ("stable", "unstable")
+_CONTROLLER_SETTINGS = ("dG", "dH", "t_on_G", "t_on_H")
+_INITIAL_STATES = ("forced_orbit",)
+
+
+@dataclass(frozen=True)
+class Intervention:
+    """One change to a scenario under a preset that a disagreement's cause predicts will bring
+    the source's verdict back; :meth:`Scenario.intervened` builds the changed loop, and
+    ``rotorjax reproduce`` runs it with the row's solver.
+
+    Attributes
+    ----------
+    params : plant parameter overrides ``{name: value}`` (the model's parameter table, SI).
+    controller : controller settings ``{name: value}``, names among ``dG``, ``dH``, ``t_on_G``,
+        ``t_on_H`` (the scenario's units: caption units of dG for the hub, s for the times).
+    observer : an observer variant (a name or options object the model's ADR takes; None: the
+        preset's).
+    observer_changes : what ``observer`` changes against the preset's, ``{field: value}``, as
+        the report shows it (e.g. ``{"poles": (-100.0, ...)}``).
+    x0 : ``None`` (the model's default initial state) or ``"forced_orbit"``: the default state
+        replaced by the plant's state on the harmonic steady state of the loop without
+        adaptation at t = 0 (``Re X``, ``X = (i w I - A)^-1 F``, numpy solve), so the imbalance
+        switched on at t = 0 excites no free vibration.
+    """
+
+    params: dict = field(default_factory=dict)
+    controller: dict = field(default_factory=dict)
+    observer: object = None
+    observer_changes: dict = field(default_factory=dict)
+    x0: str | None = None
+
+    def __post_init__(self):
+        bad = sorted(set(self.controller) - set(_CONTROLLER_SETTINGS))
+        if bad:
+            raise ValueError(f"Intervention.controller: unknown setting {bad[0]!r}; known: "
+                             f"{', '.join(_CONTROLLER_SETTINGS)}")
+        if self.x0 is not None and self.x0 not in _INITIAL_STATES:
+            raise ValueError(f"Intervention.x0 must be None or 'forced_orbit', got {self.x0!r}")
+        if not (self.params or self.controller or self.observer is not None or self.x0):
+            raise ValueError("Intervention: nothing changed")
+
+    def shown(self) -> dict:
+        """``{NAME: VALUE}`` of every change (observer fields as ``observer.FIELD``, the initial
+        state as ``x0``), JSON-serialisable."""
+        out = {k: _plain(v) for k, v in {**self.params, **self.controller}.items()}
+        if self.observer is not None:
+            changes = self.observer_changes or {"": self.observer}
+            out.update({("observer." + k if k else "observer"): _plain(v) for k, v in changes.items()})
+        if self.x0 is not None:
+            out["x0"] = self.x0
+        return out
+
+    def text(self) -> str:
+        """The changes in one line: ``name = value, ...``."""
+        return ", ".join(f"{k} = {_fmt_value(v)}" for k, v in self.shown().items())
+
+
+def _plain(v):
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    if hasattr(v, "description"):  # an observer options object
+        return getattr(v, "description") or type(v).__name__
+    return float(v)
+
+
+def _fmt_value(v) -> str:
+    if isinstance(v, list):
+        return "(" + ", ".join(_fmt_value(x) for x in v) + ")"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
 
 
 def printed_tolerance(number: str) -> float:
@@ -42,17 +115,30 @@ class Disagreement:
         in ``cause`` (strings); ``quantity`` is ``"measured"``, ``"reference"`` or a key of the
         check's ``values``. :meth:`stated_mismatches` compares them with the check's result to
         the digits printed.
+    intervention : the :class:`Intervention` the cause predicts will bring the source's verdict
+        back (None: the cause names none; the report then counts the row as not explained).
+        ``check`` gives the supporting numbers; whether the cause holds is whether the run
+        with ``intervention`` gives the source's verdict.
+    alone : interventions that the report also runs, each of them a part of ``intervention``
+        on its own (where ``intervention`` needs several changes: which single change does
+        not suffice), or a tried alternative.
     """
 
     verdict: str
     cause: str
     check: Check
     stated: dict = field(default_factory=dict)
+    intervention: Intervention | None = None
+    alone: tuple = ()
 
     def __post_init__(self):
         self._check_verdict()
         if not isinstance(self.check, Check):
             raise ValueError(f"Disagreement.check must be a rotorjax.models._causes.Check, got {self.check!r}")
+        if self.intervention is not None and not isinstance(self.intervention, Intervention):
+            raise ValueError(f"Disagreement.intervention must be an Intervention, got {self.intervention!r}")
+        if not all(isinstance(a, Intervention) for a in self.alone):
+            raise ValueError("Disagreement.alone must hold Interventions")
         for key, number in self.stated.items():
             if not isinstance(number, str) or not re.fullmatch(r"-?\d+(\.\d+)?(e-?\d+)?", number):
                 raise ValueError(f"Disagreement.stated[{key!r}] must be a number as printed, got {number!r}")
@@ -202,6 +288,22 @@ class Scenario:
 
         return ClosedLoop(plant, ctrl)
 
+    def intervened(self, preset: str | None, intervention: Intervention) -> tuple:
+        """``(loop, x0)``: the scenario's closed loop under ``preset`` with ``intervention``
+        applied (plant overrides, controller settings, observer) and its initial plant state
+        (n_states,), m and m/s: the model's default, or the forced orbit (:class:`Intervention`)."""
+        import numpy as np
+
+        c = intervention.controller
+        loop = self.build(preset, intervention.params or None, dG=c.get("dG"), dH=c.get("dH"),
+                          t_on_G=c.get("t_on_G"), t_on_H=c.get("t_on_H"), observer=intervention.observer)
+        if intervention.x0 == "forced_orbit":
+            from ._causes import _particular
+
+            _, X, _ = _particular(loop)
+            return loop, np.real(X)
+        return loop, np.asarray(get_model(self.model).default_x0(loop.plant), dtype=float)
+
     def reference_loop(self, preset: str | None = None) -> ClosedLoop:
         """The same plant without ADR (fixed gain kept): the baseline for ``claim`` checks."""
         if self.controller == "fixed":
@@ -243,8 +345,8 @@ class OnsetScenario:
         if not lo <= hi:
             raise ValueError(f"onset scenario {self.name}: bracket must be (lo, hi) with lo <= hi")
 
-    def loop(self, preset: str | None = None) -> ClosedLoop:
-        """The model's plant under ``preset`` with no added controller."""
+    def loop(self, preset: str | None = None, overrides: dict | None = None) -> ClosedLoop:
+        """The model's plant under ``preset`` (with plant ``overrides``) and no added controller."""
         from ..loop import ClosedLoop
 
-        return ClosedLoop(get_model(self.model).make_plant(preset))
+        return ClosedLoop(get_model(self.model).make_plant(preset, overrides))

@@ -68,7 +68,7 @@ import numpy as np
 
 from ..plants import _flexhub_table
 from ._causes import GapBeforeControl, IllConditionedObserver, ImbalanceBiasedObserver, OnsetMovedByParameters, Subcritical
-from ._scenario import Disagreement, OnsetDisagreement, OnsetScenario, Scenario
+from ._scenario import Disagreement, Intervention, OnsetDisagreement, OnsetScenario, Scenario
 from ._spec import ModelSpec, Preset
 
 if TYPE_CHECKING:
@@ -201,31 +201,95 @@ class FlexHubSpec(ModelSpec):
 _F = "flexhub"
 _U = 0.005
 _ILL = IllConditionedObserver(bound=1e8, early=1e-3)
+_PRESET_OBSERVER = {
+    "thesis": "printed",
+    "thesis_code": "printed_listing",
+    "thesis_conditioned": "conditioned",
+    "thesis_code_conditioned": "conditioned",
+}
+"""The observer each preset's ADR uses (:data:`OBSERVERS`)."""
 
 
-def _printed_obs(cond: str, err: str, dG: float, extra: str = "") -> Disagreement:
+def _observer_change(preset: str, **changes) -> Intervention:
+    """The preset's observer with the fields ``changes`` of :class:`ObserverOptions` replaced
+    (``poles``, ``z0``, ``feed``), as an :class:`Intervention`."""
+    from dataclasses import replace
+
+    base = _PRESET_OBSERVER[preset]
+    said = ", ".join(f"{k} = {v}" for k, v in changes.items())
+    return Intervention(observer=replace(OBSERVERS[base], **changes, description=f"{base} with {said}"),
+                        observer_changes=changes)
+
+
+_COND = OBSERVERS["conditioned"]
+LISTING_FREQUENCY = Intervention(params={"freq_factor": _CODE["freq_factor"]})
+"""flexhub10.m's reading of the imbalance frequency (2 pi Omega), nothing else changed."""
+LISTING_BEARINGS = Intervention(params={"Kx": _CODE["Kx"], "Kd": _CODE["Kd"]})
+"""flexhub10.m's bearing constants (position stiffness 10 N/m, PD derivative gain 10)."""
+
+
+def _printed_obs(cond: str, err: str, dG: float, extra: str, intervention: Intervention,
+                 alone: tuple = ()) -> Disagreement:
     """The printed observer's ``[C; T]`` (condition ``cond``) turns z(0) = 0 into a first
-    estimate off by ``err`` m; Gp with ``dG`` (caption units) then reaches the gap at once."""
+    estimate off by ``err`` m; Gp with ``dG`` (caption units) then reaches the gap at once.
+    ``intervention``: the change that brings the thesis' verdict back; ``alone``: its parts."""
     return Disagreement(
         "unstable",
         f"the printed observer (F = diag(-1000..-4000), L = I, z(0) = 0) has cond[C; T] = {cond} (scipy Sylvester "
         f"solve, numpy cond; above 1e8): its first estimate of the rim is off by {err} m, and Gp with "
-        f"dG = {dG:g}e6 drives the rotor into the air gap within 1 ms. The conditioned observer (poles -100..-400, "
-        f"started at the shaft) has cond ~1e6" + extra,
+        f"dG = {dG:g}e6 drives the rotor into the air gap within 1 ms. " + extra,
         _ILL,
         stated={"measured": cond, "first_estimate_error_m": err},
+        intervention=intervention, alone=alone,
     )
 
 
-_STABLE_CONDITIONED = " and is stable here under both presets"
-_IMB_AFTER = ("; with it the unmodelled imbalance still biases the rim estimate and the rotor reaches the gap "
-              "(the *_conditioned presets)")
+_CONDITIONING_NEEDS = {"thesis": ("z0",), "thesis_code": ("feed", "z0")}
+"""Per preset, the smallest set of the conditioned observer's changes that gives the thesis'
+verdict in 6.10 and 6.11 (found by running each single change and each pair; the report reruns
+the set and each single change)."""
 
 
-def _imb_obs(err: str, true: str, alone: str | None = None) -> Disagreement:
+def _conditioning(preset: str) -> tuple:
+    """``(intervention, alone)`` of the ill-conditioned observer (6.10, 6.11): the preset's
+    observer with the conditioned observer's values of :data:`_CONDITIONING_NEEDS` (poles
+    -100..-400, z(0) started at the shaft, fed the ADR command); every single change the
+    conditioned observer makes against the preset's is run on its own as well."""
+    fields = {"poles": _COND.poles, "z0": _COND.z0, "feed": _COND.feed}
+    base = OBSERVERS[_PRESET_OBSERVER[preset]]
+    differ = [k for k in ("poles", "z0", "feed") if getattr(base, k) != fields[k]]
+    needs = _CONDITIONING_NEEDS[preset]
+    singles = [k for k in differ if (k,) != needs]
+    return (_observer_change(preset, **{k: fields[k] for k in needs}),
+            tuple(_observer_change(preset, **{k: fields[k]}) for k in singles))
+
+
+_CONDITIONING_TEXT = {
+    "thesis": "Started at the shaft (z0 = shaft) instead of z(0) = 0, the same observer gives the thesis' verdict; "
+              "the conditioned observer's poles (-100..-400, cond ~1e6) alone are run as well",
+    "thesis_code": "Fed the ADR command (not the total coil current) and started at the shaft, the same observer "
+                   "gives the thesis' verdict; each of the conditioned observer's changes alone (poles -100..-400, "
+                   "z0, feed) is run as well",
+}
+_AWARE = Intervention(observer="imbalance_aware", controller={"t_on_G": 0.2})
+"""An observer that models the synchronous force, with Gp started at 0.2 s once it has converged."""
+_AWARE_ALONE = (Intervention(observer="imbalance_aware"), Intervention(controller={"t_on_G": 0.2}))
+_AWARE_THESIS = Intervention(params={"freq_factor": _CODE["freq_factor"]}, observer="imbalance_aware",
+                             controller={"t_on_G": 0.2})
+_AWARE_THESIS_ALONE = (LISTING_FREQUENCY, Intervention(params={"freq_factor": _CODE["freq_factor"]},
+                                                       observer="imbalance_aware"))
+_AWARE_TEXT = ("An observer that models the synchronous force (imbalance_aware) with Gp started at 0.2 s, after "
+               "it has converged, is the change that gives the thesis' verdict")
+_AWARE_THESIS_TEXT = ("Under Table 5.2's reading the forced response at Omega alone exceeds the gap, so the change "
+                      "needs the listings' imbalance frequency 2 pi Omega as well as the imbalance-aware observer with "
+                      "Gp from 0.2 s")
+
+
+def _imb_obs(err: str, true: str, alone: str | None = None, thesis_plant: bool = False) -> Disagreement:
     """The conditioned observer's model has no imbalance force: its rim estimate is biased by
     ``err`` mm (closed-form steady state) against a true rim motion of ``true`` mm; ``alone``:
-    when the imbalance alone would reach the gap (s, exact linear loop), if it would soon."""
+    when the imbalance alone would reach the gap (s, exact linear loop), if it would soon.
+    ``thesis_plant``: Table 5.2's plant, whose forced response at Omega exceeds the gap."""
     extra = "" if alone is None else (f"; the imbalance alone would reach the gap only at t = {alone} s "
                                       "(exact linear loop without ADR, as in fig6.13)")
     return Disagreement(
@@ -233,23 +297,53 @@ def _imb_obs(err: str, true: str, alone: str | None = None) -> Disagreement:
         f"the observer's model has no imbalance force, so it reads that force as hub force: in the closed-form "
         f"steady state the estimated rim position (eyG) is off by {err} mm against a true rim motion of "
         f"{true} mm; Gp adapts on that bias and the rotor reaches the air gap within a few ms, long before Hp "
-        f"starts at 1 s{extra}. Only an observer that models the synchronous force, with Gp bounded or started "
-        f"after the observer has converged, gives a stable run (thesis_code; docs/flexhub_notes.md)",
+        f"starts at 1 s{extra}. " + (_AWARE_THESIS_TEXT if thesis_plant else _AWARE_TEXT),
         ImbalanceBiasedObserver(),
         stated={"measured": err, "reference": true, **({} if alone is None else {"linear_gap_time_s": alone})},
+        intervention=_AWARE_THESIS if thesis_plant else _AWARE,
+        alone=_AWARE_THESIS_ALONE if thesis_plant else _AWARE_ALONE,
     )
 
 
 def _thesis_imb(force: float, t: str, amp: str, how: str) -> Disagreement:
     """Under ``thesis`` the imbalance force ``force`` N at Omega reaches the gap at ``t`` s
-    (exact linear loop without ADR; forced amplitude ``amp`` mm)."""
+    (exact linear loop without ADR; forced amplitude ``amp`` mm). Intervention: flexhub10.m's
+    imbalance frequency 2 pi Omega."""
     return Disagreement(
         "unstable",
         f"u Omega^2 = {force:.1f} N at Omega (Eq. 5.41) drives the rotor near resonance into the 2 mm gap at "
-        f"t = {t} s (exact trajectory of the loop without ADR; forced amplitude {amp} mm){how}",
+        f"t = {t} s (exact trajectory of the loop without ADR; forced amplitude {amp} mm){how}. With "
+        f"flexhub10.m's imbalance frequency 2 pi Omega (freq_factor = 2 pi), far above resonance, the run gives "
+        f"the thesis' verdict",
         GapBeforeControl(),
         stated={"measured": t, "forced_amplitude_mm": amp},
+        intervention=LISTING_FREQUENCY,
     )
+
+
+def _subcritical() -> Disagreement:
+    return Disagreement(
+        "stable", "Table 5.2 in the Eq. 5.6 convention puts the onset at 91.39 rad/s (Fig. 5.5 analysis), so "
+        "80 rad/s is subcritical: max Re = -0.66 1/s (numpy eigenvalues of the PD loop). flexhub10.m's position "
+        "stiffness alone (Kx = -10 N/m; onset 67.5 rad/s) gives the thesis' verdict; its PD derivative gain alone "
+        "(Kd = -10; onset 97.3 rad/s) is run as well",
+        Subcritical(onset_search=(0.0, 200.0)), stated={"measured": "-0.66", "onset_rad_s": "91.39"},
+        intervention=Intervention(params={"Kx": _CODE["Kx"]}), alone=(Intervention(params={"Kd": _CODE["Kd"]}),))
+
+
+def _printed(preset: str, cond: str, err: str, dG: float, imbalance: bool = False) -> Disagreement:
+    """:func:`_printed_obs` with the preset's intervention: the conditioned observer's changes
+    (6.10, 6.11), or, with imbalance (6.16, 6.17), the imbalance-aware observer with Gp from
+    0.2 s (and under ``thesis`` the listings' imbalance frequency)."""
+    if not imbalance:
+        iv, alone = _conditioning(preset)
+        return _printed_obs(cond, err, dG, _CONDITIONING_TEXT[preset], iv, alone)
+    if preset == "thesis":
+        return _printed_obs(cond, err, dG, "With a conditioned observer the unmodelled imbalance still biases the "
+                            "rim estimate (the *_conditioned presets). " + _AWARE_THESIS_TEXT, _AWARE_THESIS,
+                            _AWARE_THESIS_ALONE)
+    return _printed_obs(cond, err, dG, "With a conditioned observer the unmodelled imbalance still biases the rim "
+                        "estimate (the *_conditioned presets). " + _AWARE_TEXT, _AWARE, _AWARE_ALONE)
 
 
 SCENARIOS = (
@@ -261,22 +355,19 @@ SCENARIOS = (
         "fig6.9", _F, "Omega=80 rad/s, u=0, dG=0, dH=0: supercritical, internal damping drives the response "
         "unstable (onset near 70 rad/s, Fig. 5.5).",
         "unstable", params={"omega": 80.0, "u": 0.0},
-        disagreements={"thesis": Disagreement(
-            "stable", "Table 5.2 in the Eq. 5.6 convention puts the onset at 91.39 rad/s (Fig. 5.5 analysis), so "
-            "80 rad/s is subcritical: max Re = -0.66 1/s (numpy eigenvalues of the PD loop)",
-            Subcritical(onset_search=(0.0, 200.0)), stated={"measured": "-0.66", "onset_rad_s": "91.39"})},
+        disagreements={"thesis": _subcritical()},
     ),
     Scenario(
         "fig6.10", _F, "Omega=80 rad/s, u=0, dG=500, dH=0: Gp with the observer's rim estimate stabilises it, slowly.",
         "stable", params={"omega": 80.0, "u": 0.0}, controller="adr", dG=500.0,
-        disagreements={"thesis": _printed_obs("2.9e9", "2.7", 500, _STABLE_CONDITIONED),
-                       "thesis_code": _printed_obs("2.1e9", "1.98", 500, _STABLE_CONDITIONED)},
+        disagreements={"thesis": _printed("thesis", "2.9e9", "2.7", 500),
+                       "thesis_code": _printed("thesis_code", "2.1e9", "1.98", 500)},
     ),
     Scenario(
         "fig6.11", _F, "Omega=80 rad/s, u=0, dG=1500, dH=0: stable, faster than with dG=500.",
         "stable", params={"omega": 80.0, "u": 0.0}, controller="adr", dG=1500.0,
-        disagreements={"thesis": _printed_obs("2.9e9", "2.7", 1500, _STABLE_CONDITIONED),
-                       "thesis_code": _printed_obs("2.1e9", "1.98", 1500, _STABLE_CONDITIONED)},
+        disagreements={"thesis": _printed("thesis", "2.9e9", "2.7", 1500),
+                       "thesis_code": _printed("thesis_code", "2.1e9", "1.98", 1500)},
     ),
     Scenario(
         "fig6.12", _F, "Omega=70 rad/s, u=0.005, dG=0, dH=0: subcritical; a persistent synchronous vibration.",
@@ -301,9 +392,9 @@ SCENARIOS = (
         "fig6.16", _F, "Omega=80 rad/s, u=0.005, dG=1500, dH=100: stable; Gp stabilises, Hp rejects the imbalance.",
         "stable", params={"omega": 80.0, "u": _U}, controller="adr", dG=1500.0, dH=100.0, t_on_H=1.0,
         disagreements={
-            "thesis": _printed_obs("2.9e9", "2.7", 1500, _IMB_AFTER),
-            "thesis_code": _printed_obs("2.1e9", "1.98", 1500, _IMB_AFTER),
-            "thesis_conditioned": _imb_obs("16.1", "2.38", alone="0.009"),
+            "thesis": _printed("thesis", "2.9e9", "2.7", 1500, imbalance=True),
+            "thesis_code": _printed("thesis_code", "2.1e9", "1.98", 1500, imbalance=True),
+            "thesis_conditioned": _imb_obs("16.1", "2.38", alone="0.009", thesis_plant=True),
             "thesis_code_conditioned": _imb_obs("20.7", "0.011"),
         },
     ),
@@ -312,14 +403,15 @@ SCENARIOS = (
         "same gains.",
         "stable", params={"omega": 120.0, "u": _U}, controller="adr", dG=1500.0, dH=100.0, t_on_H=1.0,
         disagreements={
-            "thesis": _printed_obs("2.8e9", "2.26", 1500, _IMB_AFTER),
-            "thesis_code": _printed_obs("2.0e9", "1.70", 1500, _IMB_AFTER),
+            "thesis": _printed("thesis", "2.8e9", "2.26", 1500, imbalance=True),
+            "thesis_code": _printed("thesis_code", "2.0e9", "1.70", 1500, imbalance=True),
             "thesis_conditioned": Disagreement(
                 "unstable", "u Omega^2 = 72 N at Omega = 120 rad/s (Eq. 5.41) drives the rotor into the 2 mm gap at "
                 "t = 0.0026 s (exact trajectory of the loop without ADR; forced amplitude 4.31 mm): Gp, on from "
                 "t = 0, changes little before that (our run touches down at the same time within a sample) and Hp "
-                "starts at 1 s",
-                GapBeforeControl(), stated={"measured": "0.0026", "forced_amplitude_mm": "4.31"}),
+                "starts at 1 s. " + _AWARE_THESIS_TEXT,
+                GapBeforeControl(), stated={"measured": "0.0026", "forced_amplitude_mm": "4.31"},
+                intervention=_AWARE_THESIS, alone=_AWARE_THESIS_ALONE),
             "thesis_code_conditioned": _imb_obs("35.2", "0.0081"),
         },
     ),
@@ -369,9 +461,12 @@ ONSET_SCENARIOS = (
             "outside bracket",
             "Table 5.2 in the sign convention of Eq. 5.6/5.7 (Kx = 5508.1 N/m, Kd = -5) puts the first onset "
             "at 91.387 rad/s; the same loop with flexhub10.m's bearing constants (Kx = -10 N/m, Kd = -10) "
-            "has its onset at 74.590 rad/s, inside the thesis' 70-80 rad/s bracket",
+            "has its onset at 74.590 rad/s, inside the thesis' 70-80 rad/s bracket; either constant alone does not "
+            "suffice (Kx alone: 67.5 rad/s, Kd alone: 97.3 rad/s; both rerun)",
             OnsetMovedByParameters((("Kx", _CODE["Kx"]), ("Kd", _CODE["Kd"])), (70.0, 80.0)),
             {"reference": "91.387", "measured": "74.590"},
+            intervention=LISTING_BEARINGS,
+            alone=(Intervention(params={"Kx": _CODE["Kx"]}), Intervention(params={"Kd": _CODE["Kd"]})),
         ) for p in ("thesis", "thesis_conditioned")},
     ),
 )
@@ -427,10 +522,5 @@ FLEXHUB = FlexHubSpec(
     source_discrepancies=SOURCE_DISCREPANCIES,
     tune_scenario="fig6.16",
     title_parameters=("omega", "u", "cH"),
-    preset_observer={
-        "thesis": "printed",
-        "thesis_code": "printed_listing",
-        "thesis_conditioned": "conditioned",
-        "thesis_code_conditioned": "conditioned",
-    },
+    preset_observer=dict(_PRESET_OBSERVER),
 )

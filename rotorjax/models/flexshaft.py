@@ -74,7 +74,7 @@ import numpy as np
 from ..plants import _flexshaft_table
 from ..plants._flexshaft_table import TAU_LISTING, TAU_TABLE
 from ._causes import AdaptationTooSlow, GapBeforeControl
-from ._scenario import Disagreement, Scenario
+from ._scenario import Disagreement, Intervention, Scenario
 from ._spec import ModelSpec, Preset
 
 if TYPE_CHECKING:
@@ -212,31 +212,45 @@ _T_ON = {"t_on_G": 1.0, "t_on_H": 1.0}
 _FIXED = {"levitation": 0.0}
 
 
-def _gp(rows: dict) -> dict:
+FASTER_GP = 100.0
+"""Factor on the scenario's dG of the adaptation-rate interventions (fig6.24, 6.25, 6.30)."""
+
+
+def _faster(dG: float) -> Intervention:
+    """The adaptation-rate intervention: dG times :data:`FASTER_GP`."""
+    return Intervention(controller={"dG": dG * FASTER_GP})
+
+
+def _gp(rows: dict, dG: float) -> dict:
     """``{preset: (growth, max_re, gain)}`` (numbers as printed) -> ``{preset: Disagreement}``:
-    Gp adapts too slowly to change the unforced loop's growth (fig6.24, 6.25)."""
+    Gp adapts too slowly to change the unforced loop's growth (fig6.24, 6.25); the scenario's
+    ``dG`` times :data:`FASTER_GP` is the intervention."""
     return {
         preset: Disagreement(
             "unstable",
             f"Gp adapts at a rate proportional to |eyG|^2; the flexible modes that zeta destabilises move by "
             f"micrometres, so Gp reaches only {gain} by t = 5 s (largest entry, dGp/dt integrated in closed form "
             f"along the loop without ADR) and the run grows at {g} 1/s, the rate of the loop without ADR "
-            f"(max Re {re} 1/s)",
-            AdaptationTooSlow(), stated={"measured": g, "reference": re, "gain_linear": gain})
+            f"(max Re {re} 1/s). A faster adaptation (dG x {FASTER_GP:g}) is the change this predicts will "
+            f"stabilise the run (the report's rerun says whether it does)",
+            AdaptationTooSlow(), stated={"measured": g, "reference": re, "gain_linear": gain},
+            intervention=_faster(dG))
         for preset, (g, re, gain) in rows.items()
     }
 
 
-def _gp_slowed(g: str, re: str) -> Disagreement:
+def _gp_slowed(g: str, re: str, dG: float) -> Disagreement:
     """Gp slows the unforced loop's growth but has not stabilised it by the end of the run."""
     return Disagreement(
         "unstable",
         f"Gp adapts at a rate proportional to |eyG|^2 and slows the growth without stopping it: the run still "
-        f"grows at {g} 1/s at t = 5 s, against {re} 1/s for the loop without ADR (max Re; within 40 %)",
-        AdaptationTooSlow(rtol=0.4), stated={"measured": g, "reference": re})
+        f"grows at {g} 1/s at t = 5 s, against {re} 1/s for the loop without ADR (max Re). A faster adaptation "
+        f"(dG x {FASTER_GP:g}) is the change this predicts will stabilise the run (the report's rerun says "
+        f"whether it does)",
+        AdaptationTooSlow(rtol=0.4), stated={"measured": g, "reference": re}, intervention=_faster(dG))
 
 
-def _gp_forced(rows: dict, end: str = "by t = 5 s") -> dict:
+def _gp_forced(rows: dict, dG: float, end: str = "by t = 5 s") -> dict:
     """As :func:`_gp` with imbalance (fig6.30): Gp grows on the synchronous response but the
     loop keeps the growth rate of the loop without ADR."""
     return {
@@ -244,32 +258,50 @@ def _gp_forced(rows: dict, end: str = "by t = 5 s") -> dict:
             "unstable",
             f"Gp, driven by the synchronous response in eyG, grows to {gain} {end} (largest entry, in closed "
             f"form along the loop without ADR) but does not stabilise: the run grows at {g} 1/s, like the loop "
-            f"without ADR (max Re {re} 1/s)",
-            AdaptationTooSlow(), stated={"measured": g, "reference": re, "gain_linear": gain})
+            f"without ADR (max Re {re} 1/s). A faster adaptation (dG x {FASTER_GP:g}) is the change this "
+            f"predicts will stabilise the run (the report's rerun says whether it does)",
+            AdaptationTooSlow(), stated={"measured": g, "reference": re, "gain_linear": gain},
+            intervention=_faster(dG))
         for preset, (g, re, gain) in rows.items()
     }
 
 
-def _gap_omega(t: str, amp: str, extra: str = "") -> Disagreement:
+LISTING_FREQUENCY = Intervention(params={"freq_factor": 2.0 * math.pi})
+"""The listings' reading of the imbalance and phi_d frequency (2 pi Omega), nothing else changed."""
+FORCED_ORBIT = Intervention(x0="forced_orbit")
+"""Start on the forced orbit of the loop without adaptation (no free vibration excited at t = 0)."""
+
+
+def _gap_omega(t: str, amp: str, extra: str = "", intervention: Intervention = LISTING_FREQUENCY,
+               alone: tuple = (FORCED_ORBIT,)) -> Disagreement:
     """The imbalance at Omega reaches the gap at ``t`` s (exact linear loop without ADR); ``amp``:
-    closed-form forced amplitude at the sensors, mm."""
+    closed-form forced amplitude at the sensors, mm. Intervention: the listings' frequency
+    reading (the forced amplitude at 2 pi Omega is far below the gap); the forced orbit as the
+    initial state is run alongside (it removes the free vibration, not the forced amplitude)."""
+    said = ("the listings' imbalance frequency 2 pi Omega (freq_factor = 2 pi), where the forced amplitude is "
+            "far below the gap" if intervention is LISTING_FREQUENCY else
+            "starting on the forced orbit (no free vibration; the forced amplitude is below the gap)")
     return Disagreement(
         "unstable",
         f"the imbalance at Omega reaches the 1.25 mm air gap at t = {t} s (exact trajectory of the loop without "
-        f"ADR; forced amplitude at the sensors {amp} mm{extra}), before ADR switches on at 1 s",
-        GapBeforeControl(), stated={"measured": t, "forced_amplitude_mm": amp})
+        f"ADR; forced amplitude at the sensors {amp} mm{extra}), before ADR switches on at 1 s. The change this "
+        f"predicts will give the thesis' verdict: {said}",
+        GapBeforeControl(), stated={"measured": t, "forced_amplitude_mm": amp}, intervention=intervention,
+        alone=alone)
 
 
 def _gap_listing(t: str, amp: str) -> Disagreement:
     """Listing readings: the imbalance switched on at t = 0 at 2 pi Omega excites the undamped
-    flexible modes; the sensors reach the gap at ``t`` s (exact linear loop)."""
+    flexible modes; the sensors reach the gap at ``t`` s (exact linear loop). Intervention: the
+    forced orbit as the initial state."""
     return Disagreement(
         "unstable",
         f"the imbalance switched on at t = 0 at 2 pi Omega = 942 rad/s excites the undamped flexible modes "
         f"(zeta = 0 and, in this reading, no AMB force on them) with a free vibration (2 pi Omega/omega_n) times "
         f"their forced amplitude ({amp} mm at the sensors); the sensors reach the 1.25 mm gap at t = {t} s "
-        f"(exact trajectory of the loop without ADR), before ADR could act",
-        GapBeforeControl(), stated={"measured": t, "forced_amplitude_mm": amp})
+        f"(exact trajectory of the loop without ADR), before ADR could act. Started on the forced orbit "
+        f"(x0 = Re X), no free vibration is excited: the change this predicts will give the thesis' verdict",
+        GapBeforeControl(), stated={"measured": t, "forced_amplitude_mm": amp}, intervention=FORCED_ORBIT)
 
 
 SCENARIOS = (
@@ -294,15 +326,15 @@ SCENARIOS = (
         "Omega=150 rad/s, zeta=0.01, u=0, dG=50, dH=0: Gp stabilises the response.",
         "stable", params={**_B, "zeta": 0.01, "u": 0.0}, controller="adr", dG=50.0, **_T_ON,
         disagreements=_gp({"fe": ("0.265", "0.2845", "0.0037"), "thesis_table": ("0.46", "0.55", "0.0636"),
-                           "listing": ("0.573", "0.55", "4.9e-07"), "fe_listing": ("0.277", "0.27", "6.7e-09")}),
+                           "listing": ("0.573", "0.55", "4.9e-07"), "fe_listing": ("0.277", "0.27", "6.7e-09")}, 50.0),
     ),
     Scenario(
         "fig6.25", "flexshaft",
         "Omega=150 rad/s, zeta=0.01, u=0, dG=100, dH=0: Gp stabilises the response.",
         "stable", params={**_B, "zeta": 0.01, "u": 0.0}, controller="adr", dG=100.0, **_T_ON,
         disagreements={**_gp({"fe": ("0.24", "0.2845", "0.00736"), "listing": ("0.573", "0.55", "9.8e-07"),
-                                "fe_listing": ("0.277", "0.27", "1.335e-08")}),
-                       "thesis_table": _gp_slowed("0.36", "0.55")},
+                                "fe_listing": ("0.277", "0.27", "1.335e-08")}, 100.0),
+                       "thesis_table": _gp_slowed("0.36", "0.55", 100.0)},
     ),
     Scenario(
         "fig6.26", "flexshaft",
@@ -349,8 +381,9 @@ SCENARIOS = (
         disagreements={
             "fe": _gap_omega("0.0207", "0.914", "; the decaying response to the initial state adds the rest"),
             "thesis_table": _gap_omega("0.0128", "1.09"),
-            **_gp_forced({"listing": ("0.573", "0.55", "1.5")}, "by the time the sensors reach the gap, just before t = 5 s"),
-            **_gp_forced({"fe_listing": ("0.285", "0.27", "0.464")}),
+            **_gp_forced({"listing": ("0.573", "0.55", "1.5")}, 50.0,
+                         "by the time the sensors reach the gap, just before t = 5 s"),
+            **_gp_forced({"fe_listing": ("0.285", "0.27", "0.464")}, 50.0),
         },
     ),
     Scenario(

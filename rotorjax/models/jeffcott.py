@@ -32,21 +32,30 @@ import numpy as np
 
 from ..plants import _jeffcott_table
 from ._causes import GapBeforeControl
-from ._scenario import Disagreement, Scenario
+from ._scenario import Disagreement, Intervention, Scenario
 from ._spec import ModelSpec, Preset
 
 _BASE = {"omega": 50.0, "ci": 60.0}
 
 
+LISTING_FREQUENCY = Intervention(params={"freq_factor": 2.0 * math.pi})
+"""The listings' reading of the imbalance frequency (2 pi Omega, the ``thesis_code`` preset's
+only change): far above the rotor's resonance, the forced amplitude falls below the gap."""
+
+
 def _gap(t: str, amp: str, how: str) -> Disagreement:
     """Under ``thesis`` the imbalance at Omega reaches the 2 mm gap at ``t`` s (exact linear
-    loop), ``amp`` mm the closed-form forced amplitude; ``how``: why control does not prevent it."""
+    loop), ``amp`` mm the closed-form forced amplitude; ``how``: why control does not prevent it.
+    Intervention: the listings' imbalance frequency 2 pi Omega."""
     return Disagreement(
         "unstable",
         f"u = 5 mm eccentricity at Omega drives the rotor into the 2 mm gap at t = {t} s (exact trajectory of "
-        f"the loop without ADR; its forced amplitude is {amp} mm), {how}",
+        f"the loop without ADR; its forced amplitude is {amp} mm), {how}. With the listings' imbalance "
+        f"frequency 2 pi Omega (freq_factor = 2 pi), far above resonance, the forced amplitude is about 0.13 mm "
+        f"and the run gives the thesis' verdict",
         GapBeforeControl(),
         stated={"measured": t, "forced_amplitude_mm": amp},
+        intervention=LISTING_FREQUENCY,
     )
 
 SCENARIOS = (
