@@ -40,11 +40,13 @@ def section(report, src: str) -> str:
              f"{report.versions['rotorjax']}, jax {report.versions['jax']}, numpy {report.versions['numpy']}, "
              f"python {report.versions['python']}, {report.versions['cpu_count']} CPUs). "
              f"{report.n_agree} of {report.n_total} rows agree with the thesis."]
-    undocumented = [f"{r.scenario} ({r.preset})" for r in report.rows if not r.matches_documented]
-    lines.append(f"{len(report.rows) - len(undocumented)} of {len(report.rows)} scenario rows give the verdict their "
-                 "scenario records (the thesis' one, or a documented disagreement); "
-                 + ("all do.\n" if not undocumented else "these do not, and their row says so: "
-                    + ", ".join(undocumented) + ".\n"))
+    bad = [r for r in list(report.onsets) + list(report.rows) if not r.agree]
+    unexplained = [f"{r.scenario} ({r.preset})" for r in bad if r.cause_check is None or not r.cause_check["holds"]]
+    lines.append(f"{len(bad) - len(unexplained)} of the {len(bad)} disagreements are explained by an intervention: "
+                 "rerun with the one change their cause names, the scenario gives the thesis' verdict again "
+                 "(the table's last column gives the change and the verdict it gave). "
+                 + ("None is left unexplained.\n" if not unexplained else
+                    f"{len(unexplained)} are not explained: " + ", ".join(unexplained) + ".\n"))
     lines.append(f'<details markdown="1"><summary>The verdict table: {report.n_total} rows (scenario x preset, and '
                  "Figure 5.5 per hub preset), click to open</summary>\n")
     lines.append(verdict_table_md(report) + "\n")

@@ -91,6 +91,46 @@ def _judge_claim(s, preset, loop, o: _Outcome, results: dict):
     return claim_holds, claim_ratio, ref_mm, ref_what
 
 
+INTERVENTION = "intervention"
+"""Job tag of the run with a disagreement's intervention; ``(INTERVENTION, k)`` for its k-th
+``alone`` entry."""
+
+
+def intervention_keys(s, preset) -> list:
+    """``[(job_key, Intervention), ...]``: the runs the disagreement of scenario ``s`` under
+    ``preset`` asks for (its intervention, then each ``alone`` entry); empty without one."""
+    d = s.disagreements.get(preset)
+    if d is None or d.intervention is None:
+        return []
+    base = (s.name, s.model, preset)
+    return [(base + (INTERVENTION,), d.intervention)] + [
+        (base + ((INTERVENTION, k),), iv) for k, iv in enumerate(d.alone)]
+
+
+def _intervention_result(iv, o: _Outcome | None, thesis_verdict: str) -> dict:
+    """``{"intervention": {NAME: VALUE}, "verdict_after", "holds", "gap_time", "solver"}`` of one
+    intervention run ``o`` (None: not run; then ``verdict_after`` None and ``holds`` False)."""
+    after = None if o is None else _verdict(o.values)
+    return {"intervention": iv.shown(), "verdict_after": after, "holds": after == thesis_verdict,
+            "gap_time": round(o.values["t_final"], 6) if o is not None and o.stopped else None,
+            "solver": None if o is None else o.solver}
+
+
+def _cause_dict(s, preset, loop, o: _Outcome, results: dict) -> dict | None:
+    """The row's ``cause_check`` (see :class:`rotorjax.reproduce.Row`): the intervention's rerun
+    decides ``holds``; the disagreement's check gives the supporting numbers."""
+    d = s.disagreements.get(preset)
+    if d is None:
+        return None
+    support = d.as_dict(d.evaluate(loop, o))
+    runs = [_intervention_result(iv, results.get(key), s.thesis_verdict) for key, iv in intervention_keys(s, preset)]
+    main = runs[0] if runs else {"intervention": None, "verdict_after": None, "holds": False, "gap_time": None,
+                                 "solver": None}
+    return {"name": support["name"], **main, "alone": runs[1:], "measured": support["measured"],
+            "reference": support["reference"], "unit": support["unit"], "relation": support["relation"],
+            "relation_holds": support["holds"], "values": support["values"], "stated": support["stated"]}
+
+
 def _scenario_row(s, preset, loop, o: _Outcome, results: dict, params: dict, figure: str | None) -> Row:
     """The :class:`Row` of scenario ``s`` under ``preset`` from its run ``o`` (metrics in m, s, 1/s;
     the row in mm, s, 1/s); ``params``: :func:`_plant_parameters`; ``figure``: its path in the report
@@ -100,7 +140,7 @@ def _scenario_row(s, preset, loop, o: _Outcome, results: dict, params: dict, fig
     sync_ok = m["t_final"] >= 1.0  # the synchronous fit needs a second of run
     claim_holds, claim_ratio, ref_mm, ref_what = _judge_claim(s, preset, loop, o, results)
     d = s.disagreements.get(preset)
-    cause = d.as_dict(d.evaluate(loop, o)) if d is not None else None
+    cause = _cause_dict(s, preset, loop, o, results)
     return Row(
         scenario=s.name, model=s.model, preset=preset, statement=s.statement, thesis_verdict=s.thesis_verdict,
         verdict=verdict, agree=verdict == s.thesis_verdict,
@@ -141,6 +181,23 @@ def _onset_row(onset, preset, fig_dir) -> OnsetRow:
         plot_stability(ws, mr, on, onset.title.format(preset=preset),
                        os.path.join(fig_dir, os.path.basename(figure)))
     d = onset.disagreements.get(preset)
-    cause = d.as_dict(d.evaluate(loop, on)) if d is not None else None
+    cause = None
+    if d is not None:
+        support = d.as_dict(d.evaluate(loop, on))
+
+        def rerun(iv):
+            moved = tuple(float(v) for v in onset_speeds(onset.loop(preset, iv.params), ws).speeds)
+            after = ("onset " + ", ".join(f"{v:.3f}" for v in moved) + " rad/s") if moved else (
+                f"no onset in {start:g}-{stop:g} rad/s")
+            return {"intervention": iv.shown(), "verdict_after": after,
+                    "holds": bool(moved) and lo <= moved[0] <= hi, "gap_time": None, "solver": None}
+
+        runs = [rerun(iv) for iv in ((d.intervention,) if d.intervention is not None else ()) + tuple(d.alone)]
+        main = runs[0] if d.intervention is not None else {"intervention": None, "verdict_after": None,
+                                                            "holds": False, "gap_time": None, "solver": None}
+        cause = {"name": support["name"], **main, "alone": runs[1:] if d.intervention is not None else runs,
+                 "measured": support["measured"], "reference": support["reference"], "unit": support["unit"],
+                 "relation": support["relation"], "relation_holds": support["holds"], "values": support["values"],
+                 "stated": support["stated"]}
     return OnsetRow(onset.name, onset.model, preset, onset.statement, onset.thesis_verdict, verdict, agree, on, at,
                     figure, d.cause if d is not None else None, cause)

@@ -72,16 +72,20 @@ def _claim_text(r) -> str:
     return f"{r.claim}: {held}{ratio}{ref}"
 
 
-CAUSE_FAILS = "CAUSE CHECK DOES NOT HOLD"
-"""Marks a documented disagreement whose cause check fails (table, list, HTML)."""
+CAUSE_FAILS = "NOT EXPLAINED"
+"""Marks a documented disagreement whose intervention does not bring the thesis' verdict back,
+or that records no intervention (table, list, HTML)."""
 VERDICT_NOTE = ("Verdict: unstable when a displacement reaches the air gap ('gap at': when, dated as the solver "
                 "line says) or the envelope grows faster than 0.1 1/s over the last second "
                 "(docs/reproduce.md, 'What the verdicts mean'). "
                 "Sync. amplitude and growth: over the last second ('-' for runs shorter than 1 s). Settling: 5 % band "
                 "of the initial displacement ('-' if not settled). Claims: sync_reduced against the same loop with "
                 "dH = 0, sync_persistent against the closed-form forced response (ratio >= 0.5). A documented "
-                "disagreement's cause is checked against an independent closed form ('cause check': measured vs "
-                "reference, and whether the stated relation holds; '" + CAUSE_FAILS + "' where not).")
+                "disagreement names the change its cause predicts will bring the thesis' verdict back; the study "
+                "runs the scenario with that change ('intervention ... -> verdict'; 'alone': parts of it, or "
+                "alternatives, run on their own) with the row's solver: 'explained' when the thesis' verdict "
+                "comes back, '" + CAUSE_FAILS + "' when not. 'supporting': the cause's numbers from numpy/scipy "
+                "closed forms (measured vs reference).")
 TABLE_COLUMNS = ("scenario", "model", "preset", "thesis says", "our verdict", "agrees", "max disp. [mm]",
                  "sync amp. [mm]", "growth [1/s]", "settling [s]", "claim", "why it differs")
 
@@ -103,10 +107,20 @@ def _onset_why(r) -> str:
     return text
 
 
+def _after_text(run: dict) -> str:
+    """``name = value, ... -> VERDICT (gap at T s)`` of one intervention run."""
+    from ..models._scenario import _fmt_value
+
+    changes = ", ".join(f"{k} = {_fmt_value(v)}" for k, v in (run["intervention"] or {}).items())
+    gap = f" (gap at {run['gap_time']:.4g} s)" if run.get("gap_time") is not None else ""
+    return f"{changes} -> {run['verdict_after']}{gap}"
+
+
 def _cause_text(r) -> str:
-    """The cause check of a row's documented disagreement in one line ('' without one):
-    ``NAME: measured M vs reference R UNIT (relation): holds``, naming any number of the cause
-    that the check does not reproduce."""
+    """The intervention of a row's documented disagreement and what its rerun gave, in one line
+    ('' without a documented disagreement), then the changes tried alone and the supporting
+    numbers of the cause's check (measured vs reference), naming any number of the cause that
+    the check does not reproduce."""
     c = r.cause_check
     if c is None:
         return ""
@@ -114,9 +128,17 @@ def _cause_text(r) -> str:
     def num(v):
         return "none" if v is None else f"{v:.4g}"
 
+    if c.get("intervention") is None:
+        text = "no intervention recorded that brings the thesis' verdict back"
+    else:
+        text = (f"intervention {_after_text(c)}: "
+                + ("the thesis' verdict" if c["holds"] else "NOT the thesis' verdict"))
+    alone = c.get("alone") or []
+    if alone:
+        text += "; alone: " + "; ".join(_after_text(a) for a in alone)
     unit = f" {c['unit']}" if c["unit"] else ""
-    text = (f"{c['name']}: measured {num(c['measured'])}{unit} vs reference {num(c['reference'])}{unit} "
-            f"({c['relation']}): " + ("holds" if c["holds"] else "does not hold"))
+    text += (f"; supporting {c['name']}: {num(c['measured'])}{unit} vs {num(c['reference'])}{unit} "
+             f"({c['relation']})")
     off = [f"{k} stated {v['stated']}, computed {num(v['computed'])}"
            for k, v in c.get("stated", {}).items() if not v["agrees"]]
     if off:
@@ -125,8 +147,9 @@ def _cause_text(r) -> str:
 
 
 def _cause_label(r) -> str:
-    """``"cause check"``, or :data:`CAUSE_FAILS` for a row whose cause check does not hold."""
-    return CAUSE_FAILS if r.cause_fails else "cause check"
+    """``"explained"``, or :data:`CAUSE_FAILS` for a row whose intervention does not bring the
+    thesis' verdict back (or that records none)."""
+    return CAUSE_FAILS if r.cause_fails else "explained"
 
 
 def _why(r) -> str:
@@ -155,7 +178,7 @@ def _undocumented(r) -> str:
     """The text for a disagreement the scenario does not record for this preset (with what it
     records for the scenario's other presets, which may share the cause)."""
     other = scenarios.get(r.scenario).disagreements
-    text = "NOT DOCUMENTED for this preset in Scenario.disagreements"
+    text = "NOT DOCUMENTED for this preset in Scenario.disagreements (" + CAUSE_FAILS + ")"
     if other:
         text += "; recorded for " + "; ".join(f"{p}: {d.cause}" for p, d in other.items())
     return text
@@ -176,22 +199,27 @@ def verdict_table_md(report: Report) -> str:
 
 
 def _summary_lines(report: Report) -> list[str]:
-    n_doc = sum(r.matches_documented for r in report.rows)
+    """The report's headline: how many rows agree with the thesis, how many of the others an
+    intervention explains (the thesis' verdict comes back when the scenario is rerun with the
+    change its cause names), and which are not explained."""
     bad = [r for r in _ordered(report) if not r.agree]
-    undocumented = [r for r in report.rows if not r.matches_documented and not r.cause_fails]
-    checked = [r for r in report.onsets + report.rows if r.cause_check is not None]
-    failing = [r for r in checked if r.cause_fails]
+    explained = [r for r in bad if r.cause_check is not None and not r.cause_fails]
+    unexplained = [r for r in bad if r not in explained]
+    not_seen = [r for r in _ordered(report) if r.agree and r.cause_check is not None]
+
+    def names(rows):
+        return ", ".join(f"{r.scenario} ({r.preset})" for r in rows)
+
     lines = [
-        f"{report.n_agree} of {report.n_total} rows agree with the thesis' verdict; "
-        f"{len(bad)} do not (listed below with the numbers and the cause we documented).",
-        f"{n_doc} of {len(report.rows)} scenario rows give the verdict `Scenario.expected_verdict` records "
-        "(the thesis' one, or the documented disagreement, whose cause check holds); "
-        + ("none differ from it." if not undocumented else
-           "these differ from it: " + ", ".join(f"{r.scenario} ({r.preset})" for r in undocumented) + "."),
-        f"{len(checked)} documented disagreements have their cause checked against an independent closed form; "
-        + ("every check holds." if not failing else
-           f"{CAUSE_FAILS} for: " + ", ".join(f"{r.scenario} ({r.preset})" for r in failing) + "."),
+        f"{report.n_agree} of {report.n_total} rows agree with the thesis' verdict; {len(bad)} do not.",
+        f"{len(explained)} of those {len(bad)} disagreements are explained by an intervention: rerun with the one "
+        "change their cause names (a parameter, a reading, an initial state, an adaptation rate or start, the "
+        "observer), the scenario gives the thesis' verdict again. "
+        + (f"{len(unexplained)} are not explained ({CAUSE_FAILS}): {names(unexplained)}." if unexplained else
+           "None is left unexplained."),
     ]
+    if not_seen:
+        lines.append(f"A disagreement is recorded but the run agrees with the thesis for: {names(not_seen)}.")
     return lines
 
 
@@ -216,13 +244,13 @@ def render_markdown(report: Report, figures=True) -> str:
             out.append(f"- **{r.scenario} ({r.preset})**: thesis: {r.thesis_verdict}; ours: {r.verdict}; max Re "
                        + ", ".join(f"{v:.3f} 1/s at {w} rad/s" for w, v in r.max_real_at.items()) + "."
                        + (f" Why: {r.disagreement}." if r.disagreement else "")
-                       + (f" {'Cause check' if not r.cause_fails else CAUSE_FAILS}: {_cause_text(r)}."
+                       + (f" {'Explained' if not r.cause_fails else CAUSE_FAILS}: {_cause_text(r)}."
                           if r.cause_check is not None else ""))
         else:
             out.append(f"- **{r.scenario} ({r.preset})**: thesis: {r.thesis_verdict}; ours: {_verdict_text(r)}, "
                        f"max displacement {_f(r.max_displacement_mm)} mm, growth {_f(_growth(r))} 1/s. "
                        f"Why: {r.disagreement or _undocumented(r)}."
-                       + (f" {'Cause check' if not r.cause_fails else CAUSE_FAILS}: {_cause_text(r)}."
+                       + (f" {'Explained' if not r.cause_fails else CAUSE_FAILS}: {_cause_text(r)}."
                           if r.cause_check is not None else ""))
     out += ["", "## Presets used", "", "| model/preset | what it reads the thesis as |", "|---|---|"]
     out += [f"| {k} | {_md_escape(v)} |" for k, v in report.presets.items()]

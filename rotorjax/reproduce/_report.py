@@ -51,14 +51,19 @@ class Row(_Checked):
     Lengths in mm, rates in 1/s, times in s. ``gap_time``: when the run reached the
     air gap (None if it did not). ``claim_ratio``: see :mod:`rotorjax.reproduce`.
     ``disagreement``: the documented cause (:attr:`rotorjax.models.Disagreement.cause`) where
-    the scenario records one for this preset; ``cause_check``: its check evaluated on this run
-    (:meth:`rotorjax.models.Disagreement.as_dict`: ``name``, ``measured``, ``reference``,
-    ``holds``, ``relation``, ``unit``, ``values``, ``stated``; None without a disagreement).
+    the scenario records one for this preset; ``cause_check`` (None without a disagreement):
+    ``name`` (the cause's kind), ``intervention`` (``{NAME: VALUE}``: the change the cause
+    predicts will bring the thesis' verdict back; None where it names none),
+    ``verdict_after`` (the verdict of the same scenario and preset rerun with that change, the
+    study's solver), ``holds`` (``verdict_after`` is the thesis' verdict), ``gap_time`` and
+    ``solver`` of that run, ``alone`` (the same for each part of the intervention run on its
+    own, or a tried alternative), and the supporting numbers of the cause's numpy/scipy check:
+    ``measured``, ``reference``, ``unit``, ``relation``, ``relation_holds``, ``values``,
+    ``stated`` (:meth:`rotorjax.models.Disagreement.as_dict`).
     ``status``: the run's status (:data:`rotorjax.metrics.STATUS_NAMES`); ``solver``: how the run
     was integrated where it differs from the study's solver (None: the study's).
     ``matches_documented``: our verdict equals :meth:`Scenario.expected_verdict` and, where a
-    disagreement is documented, its cause check holds: any disagreement with the thesis is
-    the documented one, for the documented reason.
+    disagreement is documented, its intervention brings the thesis' verdict back.
     """
 
     matches_documented: bool
@@ -85,7 +90,8 @@ class Row(_Checked):
 
     @property
     def cause_fails(self) -> bool:
-        """A disagreement is documented for this row and its cause check does not hold."""
+        """A disagreement is documented for this row and its intervention does not bring the
+        thesis' verdict back (or it names none)."""
         return self.cause_check is not None and not self.cause_check["holds"]
 
 
@@ -105,7 +111,8 @@ class OnsetRow(_Checked):
 
     @property
     def cause_fails(self) -> bool:
-        """A disagreement is documented for this row and its cause check does not hold."""
+        """A disagreement is documented for this row and its intervention does not bring the
+        onset into the bracket (or it names none)."""
         return self.cause_check is not None and not self.cause_check["holds"]
 
 
@@ -133,6 +140,13 @@ class Report:
         """All rows, scenario and onset."""
         return len(self.rows) + len(self.onsets)
 
+    @property
+    def n_explained(self) -> int:
+        """Rows that disagree with the thesis and whose documented intervention brings the
+        thesis' verdict back when run."""
+        return sum(1 for r in self.rows + self.onsets if not r.agree and r.cause_check is not None
+                   and r.cause_check["holds"])
+
     def as_dict(self) -> dict:
         """Plain JSON-serialisable dict (the schema of ``verdicts.json``)."""
         return {
@@ -143,7 +157,10 @@ class Report:
             "versions": self.versions,
             "selection": self.selection,
             "presets": self.presets,
-            "summary": {"rows": self.n_total, "agree": self.n_agree, "scenario_rows": len(self.rows),
+            "summary": {"rows": self.n_total, "agree": self.n_agree, "disagree": self.n_total - self.n_agree,
+                        "explained": self.n_explained,
+                        "not_explained": self.n_total - self.n_agree - self.n_explained,
+                        "scenario_rows": len(self.rows),
                         "matches_documented": sum(r.matches_documented for r in self.rows),
                         "cause_checks": sum(r.cause_check is not None for r in self.rows + self.onsets),
                         "cause_checks_failing": sum(r.cause_fails for r in self.rows + self.onsets)},

@@ -14,7 +14,7 @@ from .. import etd, scenarios
 from ..models import get_model
 from ..params import parameter_names, set_params
 from ..simulate import SolverSettings
-from ._claims import _onset_row, _plant_parameters, _scenario_row
+from ._claims import _onset_row, _plant_parameters, _scenario_row, intervention_keys
 from ._render import _plot_run, write_report
 from ._report import Report, versions
 from ._run import _Job, _run_jobs, _solver_text
@@ -78,6 +78,9 @@ def reproduce(
         jobs.append(_Job((name, model, preset, "run"), loop, x0, s.t_end))
         if s.claim == "sync_reduced" and "dH" in parameter_names(loop):
             jobs.append(_Job((name, model, preset, "no_hp"), set_params(loop, {"dH": 0.0}), x0, s.t_end))
+        for key, iv in intervention_keys(s, preset):  # batched with the rows of the same loop structure
+            changed, x0_changed = s.intervened(preset, iv)
+            jobs.append(_Job(key, changed, x0_changed, s.t_end))
         rows_in.append((s, preset, loop))
     total = len(jobs) + sum(1 for n, *_ in chosen if n in onset_table)
     if progress is not None:
