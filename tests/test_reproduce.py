@@ -1,10 +1,11 @@
 """``rotorjax reproduce`` on a fast subset: files written, HTML lists every run, verdicts as the tests assert.
 
-Independent references: the verdicts the per-scenario tests assert (``Scenario.expected_verdict``,
-tests/test_scenarios.py, test_flexhub.py), the adaptive diffrax run of the same loop
-(``rotorjax.simulate``, the solver those tests use) against the batched ETDRK4 runs of the
-report, numpy eigenvalues for Figure 5.5's onsets, Python's html.parser and json for the files,
-and headless Chromium (slow test) for the page as a browser renders it.
+Independent references: the adaptive diffrax run of the same loop (``rotorjax.simulate``) against
+the batched ETDRK4 runs of the report, for the rows and for the interventions that explain a
+disagreement (the thesis' verdict is the reference of ``holds``), the exact linear trajectory
+(scipy expm) for gap times, numpy eigenvalues and brentq for Figure 5.5's onsets, Python's
+html.parser and json for the files, and headless Chromium (slow test) for the page as a browser
+renders it.
 """
 
 import html.parser
@@ -24,8 +25,6 @@ from rotorjax.models import get_model
 ONLY = "fig5.5,fig6.1,fig6.4"  # two compiled Jeffcott batches (no ADR; ADR with its dH = 0 reference) + eigenvalues
 EXPECTED_RUNS = {(s, p) for s in ("fig6.1", "fig6.4") for p in ("thesis", "thesis_code")}
 EXPECTED_ONSETS = {("fig5.5", p) for p in get_model("flexhub").presets}
-TESTED_PRESETS = {"jeffcott": ("thesis", "thesis_code"), "flexhub": ("thesis", "thesis_code"),
-                  "flexshaft": ("fe", "listing")}  # the presets the per-scenario verdict tests assert
 
 
 @pytest.fixture(scope="module")
@@ -88,8 +87,11 @@ def test_json_schema(report):
         assert (r["growth_rate"] is None) == (r["t_final"] < 1.0) and r["status"] in ("ok", "reached_gap")
         assert set(r["parameters"]) >= {"omega", "u"} and r["statement"]
         assert (r["gap_time"] is not None) == (r["max_displacement_mm"] >= 2.0)  # 2 mm air gap of both plants
-        if not r["agree"] and r["matches_documented"]:
-            assert r["disagreement"]  # a documented disagreement carries its explanation
+        if r["cause_check"] is not None:
+            c = r["cause_check"]
+            assert r["disagreement"] and set(c) >= {"name", "intervention", "verdict_after", "holds", "measured",
+                                                   "reference", "alone"}
+            assert c["holds"] == (c["verdict_after"] == r["thesis_verdict"])
     assert len(d["seed_discrepancies"]) >= 5
     assert set(d["presets"]) == {"jeffcott/thesis", "jeffcott/thesis_code"} | {
         f"flexhub/{p}" for p in get_model("flexhub").presets}
@@ -126,25 +128,47 @@ def test_undocumented_disagreement_is_called_so(report):
     rep = load_report(str(out / "verdicts.json"))
     row = next(r for r in rep.rows if (r.scenario, r.preset) == ("fig6.4", "thesis_code"))
     fake = dataclasses.replace(row, verdict="unstable", agree=False, matches_documented=False, disagreement=None)
-    rep = dataclasses.replace(rep, rows=(fake,))
+    rep = dataclasses.replace(rep, rows=(fake,), onsets=())
     md, page = render_markdown(rep), render_html(rep)
     for text in (md, page):
         assert "NOT DOCUMENTED for this preset" in text and "recorded for thesis: u = 5 mm eccentricity" in text
-    assert "these differ from it: fig6.4 (thesis_code)" in md
+    assert "0 of 1 rows agree with the thesis' verdict; 1 do not." in md
+    assert "0 of those 1 disagreements are explained by an intervention" in md
+    assert "1 are not explained (NOT EXPLAINED): fig6.4 (thesis_code)." in md
 
 
-def test_verdicts_match_scenario_tests_and_diffrax(report, sim):
-    """Each row's ETDRK4 verdict equals the one the per-scenario tests assert and the adaptive
-    diffrax verdict of the same loop and initial state."""
+def test_intervention_rerun_vs_diffrax(report, sim):
+    """fig6.4 (thesis): the report reruns the scenario with its cause's intervention (the listings'
+    imbalance frequency 2 pi Omega); its verdict is the adaptive diffrax run's of the same changed
+    loop, and ``holds`` is whether that verdict is the thesis' (stable). The headline counts it."""
+    import math
+
+    import rotorjax
+
+    out, _, _ = report
+    d = json.loads((out / "verdicts.json").read_text())
+    row = next(r for r in d["scenarios"] if (r["scenario"], r["preset"]) == ("fig6.4", "thesis"))
+    c = row["cause_check"]
+    assert c["intervention"] == {"freq_factor": pytest.approx(2 * math.pi)}
+    s = scenarios.get("fig6.4")
+    loop = s.build("thesis", {"freq_factor": 2 * math.pi})
+    ref = sim(loop, get_model("jeffcott").default_x0(loop.plant), s.t_end, rotorjax.SolverSettings())
+    assert c["verdict_after"] == ref.metrics.verdict == "stable" and c["holds"] is True
+    assert d["summary"]["explained"] == sum(1 for r in d["scenarios"] + d["figure_5_5"]
+                                            if not r["agree"] and r["cause_check"] and r["cause_check"]["holds"])
+    md = (out / "index.md").read_text()
+    assert "intervention freq_factor = 6.28319 -> stable: the thesis' verdict" in md
+
+
+def test_verdicts_match_diffrax(report, sim):
+    """Each row's ETDRK4 verdict equals the adaptive diffrax verdict of the same loop and initial
+    state."""
     import rotorjax
 
     out, _, _ = report
     d = json.loads((out / "verdicts.json").read_text())
     for r in d["scenarios"]:
         s = scenarios.get(r["scenario"])
-        assert r["matches_documented"] == (r["verdict"] == s.expected_verdict(r["preset"]))
-        if r["preset"] in TESTED_PRESETS[s.model]:
-            assert r["verdict"] == s.expected_verdict(r["preset"]), r
         loop = s.build(r["preset"])
         ref = sim(loop, get_model(s.model).default_x0(loop.plant), s.t_end, rotorjax.SolverSettings())
         assert ref.metrics.verdict == r["verdict"], (r["scenario"], r["preset"])
@@ -209,7 +233,9 @@ def test_figure_55_onsets(report):
 
             ref_moved = brentq(max_re_moved, 60.0, 90.0, xtol=1e-10)
             c = rows[preset]["cause_check"]
+            assert c["intervention"] == {"Kx": -10.0, "Kd": -10.0}
             assert c["holds"] and 70.0 <= ref_moved <= 80.0
+            np.testing.assert_allclose(float(c["verdict_after"].split()[1]), ref_moved, rtol=1e-5)
             np.testing.assert_allclose(c["measured"], ref_moved, rtol=1e-5)
             np.testing.assert_allclose(c["reference"], ref, rtol=1e-5)
         else:

@@ -1,18 +1,16 @@
-"""Chapter 6 scenarios: our verdict against the thesis' statement, per preset.
+"""Chapter 6 scenarios: verdicts against independent references, and the interventions that
+explain the disagreements with the thesis.
 
-Where a preset disagrees with the thesis, the scenario records a ``Disagreement``: our
-verdict, the cause in words and a check of the cause (``rotorjax.models._causes``: numpy /
-scipy closed forms such as the exact trajectory of the linear loop by matrix exponential
-plus the harmonic particular solution, eigenvalues, condition numbers, harmonic steady
-states). For EVERY documented disagreement a test runs the scenario, asserts our verdict
-is the entry's and that its check holds on that run, and that the numbers the cause states
-are the ones the check computes:
-
-- the Jeffcott scenarios under both presets here (adaptive diffrax runs);
-- the hub under ``thesis``/``thesis_code`` in tests/test_flexhub.py, the shaft under
-  ``fe``/``listing`` in tests/test_flexshaft.py (diffrax runs their verdict tests make);
-- every other (scenario, preset) entry here, from ETDRK4 runs (``rotorjax.etd.run``)
-  batched with ``jax.vmap`` per loop structure (:func:`test_other_presets_disagreements`).
+- Verdicts: the Jeffcott rows without adaptation are linear loops, so their verdict follows from
+  numpy eigenvalues of Eq. 5.10 typed in (unforced rows) or from a scipy ``solve_ivp`` of
+  Eq. 5.3-5.7 written out here (forced rows), read with the verdict's rule (gap, or envelope
+  growth over the last second); neither uses the code's disagreement records.
+- Interventions: where a scenario disagrees with the thesis under a preset, its cause names one
+  change (a reading, a parameter, an initial state, an adaptation rate, the observer); the run
+  with that change must give the thesis' verdict (the thesis, not a record of ours, is the
+  reference). Cheap rows here, the others in tests/conftest.py LONG_CHECKS.
+- The cause checks' supporting numbers (``rotorjax.models._causes``) against this file's own
+  matrix exponential, eigenvalues and brentq.
 """
 
 import types
@@ -36,12 +34,6 @@ from rotorjax.models._causes import (
 )
 from rotorjax.models._scenario import Disagreement, printed_tolerance
 
-JEFF = scenarios.names("jeffcott")
-PRESETS = ("thesis", "thesis_code")
-VERDICT_TEST_PRESETS = {"jeffcott": PRESETS, "flexhub": ("thesis", "thesis_code"), "flexshaft": ("fe", "listing")}
-"""Presets whose disagreements the per-model verdict tests check on their own runs."""
-OTHER = [(name, p) for name in scenarios.names() for p in scenarios.get(name).disagreements
-         if p not in VERDICT_TEST_PRESETS[scenarios.get(name).model]]
 
 
 def _run(sim, scenario, preset, **over):
@@ -60,25 +52,107 @@ def _linear_trajectory(loop, ts):
     return np.stack([scipy.linalg.expm(A * t) @ (x0 - xp.real) + (xp * np.exp(1j * w * t)).real for t in ts]), xp
 
 
-@pytest.mark.parametrize("preset", PRESETS)
-@pytest.mark.parametrize("name", JEFF)
-def test_verdict(sim, name, preset):
+# ---- verdicts against independent references ---------------------------------------------------
+CLEARANCE = 2e-3  # Table 5.1: the 2 mm air gap
+
+
+def _eq_5_10(p, K=None):
+    """Eq. 5.10 typed in from the thesis (PD loop, state (x, y, x', y')), minus B K (B = [0; I],
+    Eq. 5.11) for a fixed gain ``K`` (2, 4)."""
+    m, ci, w = float(p.m), float(p.ci), float(p.omega)
+    kx, kd = float(p.Kx) + float(p.Ki) * float(p.Kp), float(p.Ki) * float(p.Kd)
+    A = np.array([[0, 0, 1, 0], [0, 0, 0, 1],
+                  [kx / m, -w * ci / m, (kd - ci) / m, 0], [w * ci / m, kx / m, 0, (kd - ci) / m]])
+    if K is not None:
+        A = A - np.vstack([np.zeros((2, 2)), np.eye(2)]) @ np.asarray(K, dtype=float)
+    return A
+
+
+def _fixed_gain(loop):
+    c = loop.controller
+    return None if not hasattr(c, "members") else np.asarray(c.members[0].K)
+
+
+@pytest.mark.parametrize("name,preset", [("fig6.1", "thesis"), ("fig6.5", "thesis"), ("fig6.6", "thesis"),
+                                         ("fig6.6", "thesis_code")])
+def test_unforced_linear_verdict_vs_numpy_eigenvalues(sim, name, preset):
+    """u = 0, no adaptation: the loop is x' = A x with A of Eq. 5.10 (minus B K for the fixed gain),
+    so the run is unstable exactly when numpy's largest real part is positive (all four rows are
+    at least 0.5 1/s away from zero)."""
     s = scenarios.get(name)
+    loop = s.build(preset)
+    re = float(np.max(np.linalg.eigvals(_eq_5_10(loop.plant, _fixed_gain(loop))).real))
+    assert abs(re) > 0.5
     r = _run(sim, s, preset)
-    assert bool(r.success)
-    assert r.metrics.verdict == s.expected_verdict(preset), (name, preset, r.metrics.as_dict())
-    d = s.disagreements.get(preset)
-    if d is not None:
-        assert r.metrics.verdict == d.verdict
-        _assert_cause(d, s.build(preset), r)
+    assert r.metrics.verdict == ("unstable" if re > 0 else "stable"), (name, preset, re)
 
 
-def _assert_cause(d, loop, r):
-    """The disagreement's check holds on run ``r`` and the cause's stated numbers are the check's."""
-    c = d.evaluate(loop, r)
-    assert c.holds, c.text()
-    assert not d.stated_mismatches(c), d.stated_mismatches(c)
-    return c
+def _solve_ivp_verdict(loop, t_end):
+    """Eq. 5.3-5.7 written out (PD levitation, internal damping ci, the imbalance acceleration
+    Omega^2 u (cos, sin)(w_s t) with w_s = freq_factor Omega; the fixed gain as -K q), integrated by
+    scipy's DOP853 (rtol 1e-10) from jeff_fixed.m's initial state (x, y) = (0.5, -1.2) mm at rest; stop
+    where |x| or |y| reaches the 2 mm gap. Returns ``(verdict, t_gap or None)`` by the verdict's rule:
+    the gap, else an envelope growth ln(E2/E1)/0.5 s > 0.1 1/s over the last second."""
+    from scipy.integrate import solve_ivp
+
+    p = loop.plant
+    A = _eq_5_10(p, _fixed_gain(loop))
+    f0 = np.asarray(p.forcing(0.0), dtype=float)  # the amplitude only: Omega^2 u (eccentricity u)
+    amp, ws = float(np.hypot(f0[2], f0[3])), float(p.freq_factor) * float(p.omega)
+
+    def rhs(t, q):
+        return A @ q + amp * np.array([0.0, 0.0, np.cos(ws * t), np.sin(ws * t)])
+
+    def gap(t, q):
+        return np.max(np.abs(q[:2])) - CLEARANCE
+
+    gap.terminal, gap.direction = True, 1
+    ts = np.linspace(0.0, t_end, int(t_end * 2000) + 1)
+    sol = solve_ivp(rhs, (0.0, t_end), [0.5e-3, -1.2e-3, 0.0, 0.0], method="DOP853", rtol=1e-10, atol=1e-13,
+                    t_eval=ts, events=gap)
+    if sol.t_events[0].size:
+        return "unstable", float(sol.t_events[0][0])
+    r = np.max(np.abs(sol.y[:2]), axis=0)
+    e2, e1 = r[ts > t_end - 0.5].max(), r[(ts > t_end - 1.0) & (ts <= t_end - 0.5)].max()
+    return ("unstable" if np.log(e2 / e1) / 0.5 > 0.1 else "stable"), None
+
+
+@pytest.mark.parametrize("name,preset", [("fig6.2", "thesis"), ("fig6.2", "thesis_code"), ("fig6.7", "thesis"),
+                                         ("fig6.7", "thesis_code")])
+def test_forced_verdict_vs_solve_ivp(sim, name, preset):
+    """Forced loops without adaptation (no ADR, fixed gain): our verdict and gap time against
+    :func:`_solve_ivp_verdict` (the gap time within one 0.5 ms sample and 1 %)."""
+    s = scenarios.get(name)
+    verdict, t_gap = _solve_ivp_verdict(s.build(preset), s.t_end)
+    r = _run(sim, s, preset)
+    assert r.metrics.verdict == verdict, (name, preset)
+    assert bool(r.stopped) == (t_gap is not None)
+    if t_gap is not None:
+        assert abs(float(r.metrics.t_final) - t_gap) <= 5e-4 + 0.01 * t_gap, (float(r.metrics.t_final), t_gap)
+
+
+# ---- interventions: the thesis' verdict comes back ----------------------------------------------
+INTERVENTION_ROWS = (("fig6.4", "thesis"), ("fig6.7", "thesis"), ("fig6.9", "thesis"), ("fig6.12", "thesis"))
+"""Cheap rows: the reading of the imbalance frequency (Jeffcott, hub) and the listing's bearing
+constants (hub, subcritical). The observer, imbalance-bias, adaptation-rate and initial-state
+interventions are in :data:`INTERVENTION_ROWS_LONG`."""
+INTERVENTION_ROWS_LONG = (("fig6.10", "thesis"), ("fig6.16", "thesis_code_conditioned"), ("fig6.24", "fe"),
+                          ("fig6.26", "listing"))
+
+
+def _intervened_verdict(sim, s, preset, iv):
+    loop, x0 = s.intervened(preset, iv)
+    return sim(loop, jnp.asarray(x0), s.t_end, rotorjax.SolverSettings()).metrics.verdict
+
+
+@pytest.mark.parametrize("name,preset", INTERVENTION_ROWS + INTERVENTION_ROWS_LONG)
+def test_intervention_brings_the_thesis_verdict_back(sim, name, preset):
+    """The run with the change the disagreement's cause names (adaptive diffrax, the tests'
+    solver) gives the verdict the thesis reports."""
+    s = scenarios.get(name)
+    iv = s.disagreements[preset].intervention
+    assert iv is not None
+    assert _intervened_verdict(sim, s, preset, iv) == s.thesis_verdict, (name, preset, iv.shown())
 
 
 def test_fig64_hp_reduces_synchronous_vibration(sim):
@@ -107,56 +181,6 @@ def test_fixed_gain_off_design_eigenvalues():
         p = rotorjax.JeffcottPlant(ci=ci)
         A, B = (np.asarray(M) for M in p.linearise())
         assert (np.max(np.linalg.eigvals(A - B @ K).real) > 0) == unstable
-
-
-# ---- every other documented disagreement: batched ETDRK4 runs -----------------------------------
-def _structure(loop):
-    leaves, treedef = jax.tree.flatten(loop)
-    return treedef, tuple((np.shape(a), np.asarray(a).dtype.str) for a in leaves)
-
-
-@pytest.fixture(scope="module")
-def other_runs():
-    """ETDRK4 runs (``rotorjax.etd.run``, default 0.5 ms step) of the OTHER entries, from
-    ``plant.default_state()``; loops of one structure run as one vmapped program."""
-    groups = {}
-    for name, preset in OTHER:
-        s = scenarios.get(name)
-        loop = s.build(preset)
-        groups.setdefault((_structure(loop), s.t_end), []).append((name, preset, loop))
-    out = {}
-    for (_, t_end), items in groups.items():
-        loops = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, dtype=float) for x in xs]),
-                             *[lp for _, _, lp in items])
-        x0s = jnp.stack([jnp.asarray(lp.plant.default_state(), dtype=float) for _, _, lp in items])
-        res = jax.jit(jax.vmap(lambda lp, x: etd.run(lp, x, t_end)))(loops, x0s)
-        for i, (name, preset, loop) in enumerate(items):
-            out[(name, preset)] = (loop, jax.tree.map(lambda a: a[i], res))
-    return out
-
-
-@pytest.mark.parametrize("name,preset", OTHER)
-def test_other_presets_disagreements(other_runs, name, preset):
-    """Our ETDRK4 verdict is the entry's; the cause check holds on that run; for adaptation that
-    is too slow, the run's final Gp is the closed-form estimate the cause states (within 15 %)."""
-    s = scenarios.get(name)
-    d = s.disagreements[preset]
-    loop, r = other_runs[(name, preset)]
-    assert r.metrics.verdict == d.verdict == s.expected_verdict(preset), (name, preset)
-    c = _assert_cause(d, loop, r)
-    if isinstance(d.check, AdaptationTooSlow) and "gain_linear" in d.stated:
-        gp = float(np.max(np.abs(np.asarray(r.final_controller_state.Gp))))
-        np.testing.assert_allclose(gp, c.values["gain_linear"], rtol=0.15)
-
-
-def test_every_disagreement_is_checked_somewhere():
-    """Every entry is a Disagreement with the opposite of the thesis' verdict, and each is either
-    run here (OTHER) or under a preset its model's verdict test runs (VERDICT_TEST_PRESETS)."""
-    for name in scenarios.names():
-        s = scenarios.get(name)
-        for preset, d in s.disagreements.items():
-            assert isinstance(d, Disagreement) and {d.verdict, s.thesis_verdict} == {"stable", "unstable"}
-            assert ((name, preset) in OTHER) != (preset in VERDICT_TEST_PRESETS[s.model])
 
 
 # ---- the checks themselves ---------------------------------------------------------------------
