@@ -136,7 +136,7 @@ INTERVENTION_ROWS = (("fig6.4", "thesis"), ("fig6.7", "thesis"), ("fig6.9", "the
 """Cheap rows: the reading of the imbalance frequency (Jeffcott, hub) and the listing's bearing
 constants (hub, subcritical). The observer, imbalance-bias, adaptation-rate and initial-state
 interventions are in :data:`INTERVENTION_ROWS_LONG`."""
-INTERVENTION_ROWS_LONG = (("fig6.10", "thesis"), ("fig6.16", "thesis_code_conditioned"), ("fig6.24", "fe"),
+INTERVENTION_ROWS_LONG = (("fig6.10", "thesis"), ("fig6.16", "thesis_code_conditioned"), ("fig6.30", "fe_listing"),
                           ("fig6.26", "listing"))
 
 

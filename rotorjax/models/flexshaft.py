@@ -270,6 +270,8 @@ LISTING_FREQUENCY = Intervention(params={"freq_factor": 2.0 * math.pi})
 """The listings' reading of the imbalance and phi_d frequency (2 pi Omega), nothing else changed."""
 FORCED_ORBIT = Intervention(x0="forced_orbit")
 """Start on the forced orbit of the loop without adaptation (no free vibration excited at t = 0)."""
+FREQUENCY_AND_ORBIT = Intervention(params={"freq_factor": 2.0 * math.pi}, x0="forced_orbit")
+"""Both: the listings' frequency reading, started on its forced orbit."""
 
 
 def _gap_omega(t: str, amp: str, extra: str = "", intervention: Intervention = LISTING_FREQUENCY,
@@ -278,9 +280,13 @@ def _gap_omega(t: str, amp: str, extra: str = "", intervention: Intervention = L
     closed-form forced amplitude at the sensors, mm. Intervention: the listings' frequency
     reading (the forced amplitude at 2 pi Omega is far below the gap); the forced orbit as the
     initial state is run alongside (it removes the free vibration, not the forced amplitude)."""
-    said = ("the listings' imbalance frequency 2 pi Omega (freq_factor = 2 pi), where the forced amplitude is "
-            "far below the gap" if intervention is LISTING_FREQUENCY else
-            "starting on the forced orbit (no free vibration; the forced amplitude is below the gap)")
+    said = {"ff": "the listings' imbalance frequency 2 pi Omega (freq_factor = 2 pi), where the forced amplitude "
+                  "is far below the gap",
+            "orbit": "starting on the forced orbit (no free vibration; the forced amplitude is below the gap)",
+            "both": "the listings' imbalance frequency 2 pi Omega, where the forced amplitude is far below the "
+                    "gap, with the run started on that forced orbit (at 2 pi Omega the switch-on excites the "
+                    "flexible modes' free vibration, as under the listing readings)"}[
+        "both" if intervention is FREQUENCY_AND_ORBIT else "ff" if intervention is LISTING_FREQUENCY else "orbit"]
     return Disagreement(
         "unstable",
         f"the imbalance at Omega reaches the 1.25 mm air gap at t = {t} s (exact trajectory of the loop without "
@@ -341,8 +347,10 @@ SCENARIOS = (
         "Omega=150 rad/s, zeta=0, u=0.01, dG=0, dH=0: persistent synchronous vibration that does not decay.",
         "stable", params={**_B, "zeta": 0.0, "u": 0.01}, claim="sync_persistent",
         disagreements={
-            "fe": _gap_omega("0.0031", "9.15"),
-            "thesis_table": _gap_omega("0.00307", "10.87"),
+            "fe": _gap_omega("0.0031", "9.15", intervention=FREQUENCY_AND_ORBIT,
+                             alone=(LISTING_FREQUENCY, FORCED_ORBIT)),
+            "thesis_table": _gap_omega("0.00307", "10.87", intervention=FREQUENCY_AND_ORBIT,
+                                       alone=(LISTING_FREQUENCY, FORCED_ORBIT)),
             "listing": _gap_listing("0.00573", "0.236"),
             "fe_listing": _gap_listing("0.0101", "0.24"),
         },

@@ -40,13 +40,18 @@ Claims (``Scenario.claim``)
 Documented disagreements (``Scenario.disagreements``)
 -----------------------------------------------------
 Where a scenario records a :class:`rotorjax.models.Disagreement` for the preset, the row
-carries its cause (``disagreement``) and ``cause_check``: the disagreement's check
-(:mod:`rotorjax.models._causes`) evaluated on the scenario's loop and this run, i.e. an
-independent closed form (matrix exponential, harmonic steady state, eigenvalues, condition
-numbers) against its reference, whether the relation holds, and whether the numbers the cause
-states are the ones the check computes. A row whose check does not hold is marked
-:data:`CAUSE_FAILS` in the table and the list and does not count as matching the documented
-verdict (``matches_documented``).
+carries its cause (``disagreement``) and ``cause_check``. The disagreement names the change its
+cause predicts will bring the thesis' verdict back (:class:`rotorjax.models.Intervention`: plant
+parameters, controller settings, an observer variant, the initial state); the study runs the
+same scenario and preset with that change, batched with the runs of the same loop structure and
+with the same solver rule (ETDRK4, diffrax where the step guard refuses), and ``holds`` is true
+only when that run's verdict (``verdict_after``) is the thesis'. Each entry of
+``Disagreement.alone`` (the parts of a several-change intervention, or a tried alternative) is
+run and reported the same way. The disagreement's numpy/scipy check (:mod:`rotorjax.models._causes`)
+gives the supporting ``measured`` and ``reference`` numbers; it does not decide. A row whose
+intervention does not bring the thesis' verdict back, or that names none, is marked
+:data:`CAUSE_FAILS` and counted as not explained. Onset rows rerun the onset analysis with the
+intervention's plant parameters (``holds``: the first onset lies in the bracket).
 
 Onset scenarios (Figure 5.5)
 ----------------------------
