@@ -132,6 +132,7 @@ LONG_CHECKS = (
     "tests/test_scenarios.py::test_unforced_linear_verdict_vs_numpy_eigenvalues[fig6.1-thesis]",
     "tests/test_scenarios.py::test_unforced_linear_verdict_vs_numpy_eigenvalues[fig6.5-thesis]",
     "tests/test_scenarios.py::test_intervention_brings_the_thesis_verdict_back[fig6.12-thesis]",
+    "tests/test_scenarios.py::test_intervention_brings_the_thesis_verdict_back[fig6.4-thesis]",
     "tests/test_scenarios.py::test_intervention_brings_the_thesis_verdict_back[fig6.10-thesis]",
     "tests/test_scenarios.py::test_intervention_brings_the_thesis_verdict_back[fig6.16-thesis_code_conditioned]",
     "tests/test_scenarios.py::test_intervention_brings_the_thesis_verdict_back[fig6.30-fe_listing]",
