@@ -111,9 +111,10 @@ def test_bad_inputs_are_refused():
     hub = get_model("flexhub").make_plant(None, {"form": "anisotropic", "dkH": 100.0})
     with pytest.raises(ValueError, match="time-periodic"):
         sensitivity_margins(rotorjax.ClosedLoop(hub), [10.0])
+    # a retainer clear of the rotor at rest leaves the levitation loop as it is (the capability is forwarded)
     wrapped = rotorjax.Retainer(rotorjax.JeffcottPlant())
-    with pytest.raises(ValueError, match="no levitation loop"):
-        sensitivity_margins(rotorjax.ClosedLoop(wrapped), [10.0])
+    np.testing.assert_array_equal(sensitivity_margins(rotorjax.ClosedLoop(wrapped), [10.0]).peak_db,
+                                  sensitivity_margins(loop, [10.0]).peak_db)
 
 
 def _cli(capsys, *argv):
