@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 MU0 = 4e-7 * math.pi
 """Vacuum permeability used by the thesis listings, H/m."""
 
@@ -60,3 +62,27 @@ def pair_from_stiffness(Kx, Ki, IB):
     d = IB * Ki / Kx
     return d, Ki * d**2 / (4.0 * IB)
 
+
+
+GAP_RTOL = 1e-12
+"""Relative rounding allowed between a clearance and the air gap it may equal: the gap
+``IB Ki / Kx`` of a pair given by its stiffnesses is computed, not typed."""
+
+
+def check_clearance(model: str, clearance, gap, gap_name: str) -> None:
+    """``ValueError`` (one line) unless the verdict's ``clearance`` (m) is at most the nonlinear
+    bearing's air gap ``gap`` (m), the distance from the centre to the magnet's pole face where
+    the pair's force (Eq. 3.2) is singular: a rotor cannot move beyond the face, so a clearance
+    beyond it has no meaning. ``gap_name`` says how the plant gets its gap (e.g.
+    ``"d = IB Ki / Kx"``). Concrete numbers or arrays (every element checked, ``GAP_RTOL`` of
+    rounding allowed); the caller skips traced values."""
+    c = np.asarray(clearance, dtype=float)
+    g = np.asarray(gap, dtype=float)
+    bad = ~(c <= g * (1.0 + GAP_RTOL))
+    if np.any(bad):
+        cb, gb = np.broadcast_arrays(c, g)
+        k = int(np.flatnonzero(np.ravel(bad))[0])
+        raise ValueError(
+            f"{model} parameter clearance = {float(np.ravel(cb)[k]):.6g} m is beyond the nonlinear bearing's "
+            f"air gap {gap_name} = {float(np.ravel(gb)[k]):.6g} m (the magnet's pole face); "
+            "give a clearance at most the air gap")

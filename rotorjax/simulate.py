@@ -27,6 +27,17 @@ The stop state is then scaled onto the gap, ``max|d| = clearance (1 + 1e-12)``,
 as :mod:`rotorjax.etd` does, so that the verdict's ``max|d| >= clearance`` holds
 whatever the root finder's last digit.
 
+A force that is singular at the clearance (a nonlinear bearing whose clearance is its air gap:
+Eq. 3.2 grows as ``1/(d - x)^2``, and a rotor pulled in reaches the pole face in finite time
+with unbounded speed) makes the steps collapse before any step ends beyond the clearance, so
+the event cannot fire: the solver stops on ``max_steps`` a few picometres short of the gap.
+A run that gives up with ``max|d| >= clearance (1 - GAP_STALL_RTOL)`` (1e-6: 2 nm of a 2 mm
+gap) is read as having reached the clearance where it gave up, status ``reached_gap``: the
+displacement is on the gap to six digits, so this is what the rotor did, not a failure read
+as physics; a solver that gives up further from the gap keeps ``max_steps``. The stop time
+is where the steps collapsed: on the Jeffcott rotor's pull-in at 1.25 A it agrees with an
+independent solution's crossing of ``1 - 1e-6`` of the gap to 1e-5 s (tests).
+
 The run's status (:mod:`rotorjax.metrics`): ``max_steps`` where the solver gave
 up, ``nonfinite`` where the vector field at the initial state, a saved state or
 the stop state is not finite (e.g. a NaN parameter set through
@@ -46,6 +57,11 @@ from ._solution import AbstractIntegrator, Solution, no_value
 from ._validate import check_finite, check_positive
 from .loop import ClosedLoop
 from .metrics import compute_metrics
+
+
+GAP_STALL_RTOL = 1e-6
+"""A run whose steps collapse (``max_steps``) with ``max|d|`` within this fraction of the
+clearance has reached the clearance (module docstring): 2 nm of a 2 mm air gap."""
 
 
 class SolverSettings(AbstractIntegrator):
@@ -216,6 +232,11 @@ def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float)
     t_stop = sol.ts[1][0]
     stopped = sol.result == diffrax.RESULTS.event_occurred
     max_steps = sol.result == diffrax.RESULTS.max_steps_reached
+    if settings.stop_at_clearance:
+        # steps that collapse within GAP_STALL_RTOL of the clearance: the rotor is at the gap (a
+        # pull-in onto a pole face whose force is singular there, module docstring)
+        at_gap = max_steps & (jnp.max(jnp.abs(plant.displacements(x_end))) >= plant.clearance * (1.0 - GAP_STALL_RTOL))
+        stopped, max_steps = stopped | at_gap, max_steps & ~at_gap
     success = (sol.result == diffrax.RESULTS.successful) | stopped
     if settings.stop_at_clearance:
         # onto the gap exactly (the root finder's last digits), as rotorjax._solution.onto_gap

@@ -26,6 +26,7 @@ LONG_CHECKS = (
     "tests/test_touchdown.py::test_adaptive_run_verdict_reads_touchdown",
     "tests/test_touchdown.py::test_cli_sweep_reads_touchdown_per_point",
     "tests/test_coil_pairs.py::test_coil_currents_stay_within_the_limits",
+    "tests/test_coil_pairs.py::test_pull_in_onto_the_pole_face_reaches_the_gap_on_every_solver",
     "tests/test_flexhub.py::test_verdict[fig6.20-thesis_code]",
     "tests/test_flexhub.py::test_verdict[fig6.11-thesis_code]",
     "tests/test_rows.py::test_adaptive_sweep_with_rows_on_equals_it_off",

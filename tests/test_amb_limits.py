@@ -105,6 +105,10 @@ def test_bad_limits_and_options():
         _shaft(slew=float("nan"))
     with pytest.raises(ValueError, match="bearing"):
         _shaft(bearing="magic")
+    gap = float(_base_loop().plant.d)  # one air gap: the verdict's clearance not beyond the pole face
+    _shaft(bearing="nonlinear", clearance=gap)
+    with pytest.raises(ValueError, match="flexshaft parameter clearance .* beyond the nonlinear bearing's air gap d"):
+        _shaft(bearing="nonlinear", clearance=1.1 * gap)
     for plant in (rotorjax.JeffcottPlant(), rotorjax.FlexHubPlant()):  # their linear bearings have no coils
         with pytest.raises(ValueError, match="bearing='nonlinear'"):
             coil_current_report(rotorjax.ClosedLoop(plant), np.zeros(plant.n_states), 0.1, ETDRK4())

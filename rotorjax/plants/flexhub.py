@@ -27,9 +27,10 @@ Nonlinear bearings (``bearing="nonlinear"``; default ``"linear"``, Eq. 5.44). Ea
 a differential pair of electromagnets with the bias ``IB`` (:data:`BIAS_CURRENT`) pulling with
 Eq. 3.2, ``F = k ((IB + i)^2 / (d - x)^2 - (IB - i)^2 / (d + x)^2)``, the pair whose derivatives at
 the centre are the plant's ``Kx``, ``Ki`` (``d = IB Ki / Kx``, ``k = Ki d^2 / (4 IB)``:
-:func:`rotorjax._amb_law.pair_from_stiffness`; 2.0007 mm at Table 5.2's values). The coil current
+:func:`rotorjax._amb_law.pair_from_stiffness`; 2.0000 mm at Table 5.2's values). The coil current
 ``i = ic - u`` is limited so that both coil currents ``IB +- i`` stay in ``[0, i_max]``
-(:func:`rotorjax.amb.limit_current`). No amplifier dynamics (no slew limit). With the
+(:func:`rotorjax.amb.limit_current`). No amplifier dynamics (no slew limit). The ``clearance`` may
+not exceed ``d``, where the force is singular (``ValueError``). With the
 ``thesis_code`` preset's Kx = 10 N/m the derived gap is 1.1 m: that preset's Kx is not a coil's.
 
 Controller input. ``u`` (shape (2,), A) is the ADR command current, entering as
@@ -56,7 +57,7 @@ import numpy as np
 from jax.core import Tracer
 from jaxtyping import Array, Float
 
-from .._amb_law import pair_force, pair_from_stiffness
+from .._amb_law import check_clearance, pair_force, pair_from_stiffness
 from ..amb import limit_current
 from ._base import AbstractPlant
 from ._flexhub_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
@@ -141,6 +142,9 @@ class FlexHubPlant(AbstractPlant):
         if self.form not in _FORMS:
             raise ValueError(f"flexhub form must be one of {', '.join(_FORMS)}, got {self.form!r}")
         self.check_parameters()
+        if self.bearing == "nonlinear" and not any(isinstance(v, Tracer) for v in (self.clearance, self.Kx, self.Ki)):
+            check_clearance("flexhub", self.clearance, pair_from_stiffness(self.Kx, self.Ki, BIAS_CURRENT)[0],
+                            "d = IB Ki / Kx")
         if self.form == "isotropic":
             for name in ("dkH", "dcH"):
                 v = getattr(self, name)

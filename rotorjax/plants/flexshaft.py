@@ -83,7 +83,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._validate import check_finite, check_positive
-from .._amb_law import MU0, pair_force
+from .._amb_law import MU0, check_clearance, pair_force
 from ..amb import limit_current
 from ._base import AbstractPlant
 from ._flexshaft_table import BEARINGS as _BEARINGS
@@ -153,7 +153,8 @@ class FlexShaftPlant(AbstractPlant):
     slew : largest ``|di/dt|`` of a coil current, A/s, the amplifier's voltage over the coil
         inductance (inf: no limit; ``bearing="nonlinear"`` only).
     bearing : static, ``"linear"`` (Eq. 5.85, the thesis) or ``"nonlinear"`` (Eq. 5.72-5.75 with
-        bias currents and the amplifier limits; see :meth:`free_dynamics`).
+        bias currents and the amplifier limits; see :meth:`free_dynamics`; its ``clearance`` may
+        not exceed the air gap ``d``, where the force is singular).
 
     Scalar fields (``PARAMETERS``; defaults are the ``fe`` preset's)
     ---------------------------------------------------------------
@@ -199,6 +200,8 @@ class FlexShaftPlant(AbstractPlant):
         self.check_parameters()
         if self.bearing not in _BEARINGS:
             raise ValueError(f"flexshaft option bearing must be one of {', '.join(_BEARINGS)}, got {self.bearing!r}")
+        if self.bearing == "nonlinear" and not any(isinstance(v, jax.core.Tracer) for v in (self.clearance, self.d)):
+            check_clearance("flexshaft", self.clearance, self.d, "d")
         for pname in _SIGN_PARAMETERS + _UNIT_PARAMETERS:
             value = getattr(self, pname)
             if not isinstance(value, jax.core.Tracer):

@@ -54,12 +54,15 @@ and the control current ``i``, pulling with Eq. 3.2 per coil (Eq. 5.72-5.75 for 
     F = k ((IB + i)^2 / (d - x)^2 - (IB - i)^2 / (d + x)^2),
 
 whose derivatives at the centre are ``dF/dx = 4 k IB^2 / d^3`` and ``dF/di = 4 k IB / d^2``. The
-pair is the one whose linearisation is the plant's ``Kx``, ``Ki``: ``d = IB Ki / Kx`` (2.0007 mm
+pair is the one whose linearisation is the plant's ``Kx``, ``Ki``: ``d = IB Ki / Kx`` (2.0000 mm
 at the thesis values, the 2 mm gap of Table 5.1) and ``k = Ki d^2 / (4 IB)``. The control current
 is the PD levitation current plus the ADR command's current, ``i = Kp x + Kd x' + m u / Ki``
 (:meth:`JeffcottPlant.control_current`), clipped so that both coil currents ``IB +- i`` stay in
 ``[0, i_max]`` (unipolar coils; ``i_max`` inf: ``|i| <= IB``). The model has no amplifier
-dynamics, so it has no slew limit (the flexible shaft's amplifiers have one).
+dynamics, so it has no slew limit (the flexible shaft's amplifiers have one). The force is
+singular at the pole face ``|x| = d``: the ``clearance`` may not exceed ``d`` (``ValueError``; one
+air gap), and a run pulled onto the face stops there with status ``reached_gap``
+(:mod:`rotorjax.simulate`).
 """
 
 from __future__ import annotations
@@ -72,7 +75,7 @@ import numpy as np
 from jax.core import Tracer
 from jaxtyping import Array, Float
 
-from .._amb_law import pair_force, pair_from_stiffness
+from .._amb_law import check_clearance, pair_force, pair_from_stiffness
 from ..amb import limit_current
 from . import _maxwell
 from ._base import AbstractPlant
@@ -163,6 +166,8 @@ class JeffcottPlant(AbstractPlant):
             raise ValueError(f"jeffcott maxwell_elements must be an integer in [1, 50], got {self.maxwell_elements!r}")
         _maxwell.relaxation_times(self.maxwell_elements, self.band)  # checks the band
         self.check_parameters()
+        if self.bearing == "nonlinear" and not any(isinstance(v, Tracer) for v in (self.clearance, self.Kx, self.Ki)):
+            check_clearance("jeffcott", self.clearance, self.coil_pair()[0], "d = IB Ki / Kx")
         if isinstance(self.eta, Tracer):
             return
         eta = float(np.asarray(self.eta))
