@@ -235,6 +235,10 @@ def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool
         :func:`rotorjax.etd.run` (``loop`` already prepared).
     checkpoint : ``jax.checkpoint`` per 0.05 s bin (reverse mode stores O(bins)).
 
+    ``ValueError`` (one line, before anything runs) where the results that grow with the samples
+    (:func:`result_bytes`) would take more than :data:`rotorjax.sweep.RESULT_MEMORY_SHARE` of a CPU
+    machine's memory, as a sweep is refused (:func:`rotorjax.sweep.check_result_memory`).
+
     Returns
     -------
     :class:`rotorjax.Solution` (``dt_suggested`` and ``step_error`` NaN: the propagation is
@@ -248,7 +252,31 @@ def run(loop, x0, t_end: float, settings: Sampled = Sampled(), save_series: bool
     n_samples = int(round(float(t_end) / h))
     if abs(n_samples * h - float(t_end)) > 1e-9 * float(t_end) or n_samples % spb:
         raise ValueError(f"t_end = {t_end} s must be a whole multiple of {BIN} s in sampled mode (the metrics' bins)")
+    from .sweep import check_result_memory
+
+    check_result_memory(result_bytes(loop, x0, n_samples, bool(save_series), outputs),
+                        f"sampled mode: the results of {n_samples + 1} samples ({float(settings.fs):g} Hz over "
+                        f"{float(t_end):g} s)", "use a lower sample rate or a shorter t_end")
     return _run(loop, x0, float(t_end), settings, bool(save_series), outputs, bool(checkpoint))
+
+
+def result_bytes(loop, x0, n_samples: int, save_series: bool, outputs=None) -> int:
+    """Bytes of the results of a sampled run of ``n_samples`` samples that grow with the samples:
+    with ``save_series`` the displacements (signals of the plant), times and validity at every
+    sample, and the ``outputs`` sampled at every sample, each twice (the bins' scan output and
+    its concatenation). From shapes only (``jax.eval_shape`` of one output): nothing is run or
+    allocated, traced arguments included."""
+    shape = lambda a: jax.ShapeDtypeStruct(jnp.shape(a), jnp.result_type(a))  # noqa: E731
+    x, c = jax.tree.map(shape, loop.initial_state(jnp.zeros(jnp.shape(x0), jnp.result_type(x0, float))))
+    per_sample = 0
+    if save_series:
+        d = jax.eval_shape(loop.plant.displacements, x)
+        per_sample += 2 * math.prod(d.shape) * d.dtype.itemsize + x.dtype.itemsize + 1
+    if outputs is not None:
+        t = jax.ShapeDtypeStruct((), x.dtype)
+        out = jax.eval_shape(outputs, t, x, c)
+        per_sample += 2 * sum(math.prod(a.shape) * a.dtype.itemsize for a in jax.tree.leaves(out))
+    return int(n_samples + 1) * per_sample
 
 
 @compiled_when_eager

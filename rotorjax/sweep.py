@@ -206,21 +206,35 @@ def _check_result_memory(loop, flat: dict, x0, t_end: float, settings, save_seri
     """ValueError, before anything runs, when ``points`` results would take more than
     :data:`RESULT_MEMORY_SHARE` of the physical memory (CPU backend; elsewhere no check).
     ``point_bytes``: one point's results where known (else :func:`_point_bytes`)."""
-    if jax.default_backend() != "cpu":
-        return
-    try:
-        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):  # no such sysconf names on this platform
+    if _physical_memory() is None:
         return
     if point_bytes is None:
         point_bytes = _point_bytes(loop, flat, x0, t_end, settings, save_series)
-    need = point_bytes * points
-    if need > RESULT_MEMORY_SHARE * memory:
+    check_result_memory(point_bytes * points, f"sweep: the results of {points} points",
+                        "use fewer points, a shorter t_end, or ETDRK4 without save_series "
+                        "(metrics accumulated, no saved series)")
+
+
+def _physical_memory() -> int | None:
+    """Bytes of physical memory of a CPU machine; None on other backends or where unknown."""
+    if jax.default_backend() != "cpu":
+        return None
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # no such sysconf names on this platform
+        return None
+
+
+def check_result_memory(need: int, what: str, advice: str) -> None:
+    """ValueError (one line), before anything runs, when results of ``need`` bytes would take
+    more than :data:`RESULT_MEMORY_SHARE` of the physical memory (CPU backend; elsewhere no
+    check): ``"{what} would take ... GiB, ...; {advice}"``. Sweeps (:func:`run_points`) and
+    sampled-data runs (:func:`rotorjax.sampled.run`) refuse through it."""
+    memory = _physical_memory()
+    if memory is not None and need > RESULT_MEMORY_SHARE * memory:
         raise ValueError(
-            f"sweep: the results of {points} points would take {need / 2**30:.1f} GiB, more than "
-            f"{RESULT_MEMORY_SHARE:.0%} of this machine's {memory / 2**30:.1f} GiB (a sweep's peak memory "
-            "exceeds its results); use fewer points, a shorter t_end, or ETDRK4 without save_series "
-            "(metrics accumulated, no saved series)")
+            f"{what} would take {need / 2**30:.1f} GiB, more than {RESULT_MEMORY_SHARE:.0%} of this machine's "
+            f"{memory / 2**30:.1f} GiB (a run's peak memory exceeds its results); {advice}")
 
 
 def run_points(

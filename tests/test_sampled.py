@@ -630,3 +630,39 @@ def test_shaft_listing_scheme_in_numpy():
     got, _ = _sampled_positions(loop, x0, Sampled.listings(allow_short=True), 0.05)
     assert np.max(np.abs(Hp)) > 0
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+
+
+def test_sizes_beyond_memory_are_refused_before_anything_runs(monkeypatch, capsys):
+    """A saved series of N + 1 samples of the Jeffcott rotor's 2 displacements holds, counted by
+    hand, (N + 1) (2 x 2 x 8 + 8 + 1) bytes (displacements twice: the bins' output and its
+    concatenation; times; validity). On a machine of 1 GiB (the memory patched), 1e8 samples are
+    refused with one line before anything runs (the run itself is patched to fail if reached), as a
+    sweep refuses; the CLI says it in one line, exit 2; a size that fits runs."""
+    import importlib
+
+    from rotorjax.cli import main
+
+    sampled_mod, sweep_mod = (importlib.import_module(f"rotorjax.{m}") for m in ("sampled", "sweep"))
+
+    loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant())
+    x0 = np.asarray(loop.plant.default_state())
+    n = 500
+    assert sampled_mod.result_bytes(loop, x0, n, True) == (n + 1) * (2 * 2 * 8 + 8 + 1)
+    assert sampled_mod.result_bytes(loop, x0, n, False) == 0
+    small = jax.eval_shape(lambda: Sampled(fs=5000.0).run(loop, x0, T, save_series=True))  # saved as counted
+    saved = sum(math.prod(a.shape) * a.dtype.itemsize for a in (small.displacements, small.ts, small.valid))
+    assert saved == (n + 1) * (2 * 8 + 8 + 1)
+
+    monkeypatch.setattr(sweep_mod, "_physical_memory", lambda: 2**30)
+
+    def ran(*args, **kwargs):
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr(sampled_mod, "_run", ran)
+    with pytest.raises(ValueError, match=r"sampled mode: the results of 100000001 samples .* would take 3\.8 GiB"):
+        Sampled(fs=1e8).run(loop, x0, 1.0, save_series=True)
+    with pytest.raises(AssertionError, match="the run started"):  # metrics only: O(1) memory, not refused
+        Sampled(fs=1e8).run(loop, x0, 1.0, save_series=False)
+    assert main(["simulate", "jeffcott", "--mode", "sampled", "--fs", "1e8", "--t-end", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "would take 3.8 GiB, more than 90% of this machine's 1.0 GiB" in err[0]
