@@ -1,7 +1,7 @@
 """ADR against a disturbance at twice the rotor speed: phi_d with the 2x pair rejects it.
 
 Jeffcott rotor (thesis preset: Table 5.1, forcing at the rotor speed), Omega = 40 rad/s (below the
-onset, 45 rad/s, so that only the disturbance rejection acts: dG = 0), imbalance u = 2e-5 m
+onset, 45 rad/s, so that only the disturbance rejection acts: dG = 0), imbalance u = 2e-4 kg m
 (0.32 N at 40 rad/s) and a rotating force of 0.5 N at twice the rotor angle on the disk
 (rotorjax.HarmonicForce, order 2: e.g. a breathing crack or an out-of-round journal). Each run
 starts at rest at the centre and lasts 12 s (diffrax Tsit5):
@@ -34,7 +34,7 @@ from rotorjax import ADR, ClosedLoop, HarmonicForce, JeffcottPlant, get_model
 
 OUT = sys.argv[1] if len(sys.argv) > 1 else "out/harmonic_disturbance"
 os.makedirs(OUT, exist_ok=True)
-OMEGA, U, F2, T_END = 40.0, 2e-5, 0.5, 12.0
+OMEGA, U, F2, T_END = 40.0, 2e-4, 0.5, 12.0  # rad/s, kg m, N, s
 
 spec = get_model("jeffcott")
 plant = JeffcottPlant(omega=OMEGA, u=U)
@@ -68,7 +68,7 @@ for name, p, ctrl in [("phi_d 1x (nd=3)", HarmonicForce(plant, disturbance_force
           f"1x {a1:.3e} m, 2x {a2:.3e} m")
 
 with open(os.path.join(OUT, "harmonic_disturbance.json"), "w") as f:
-    json.dump({"omega_rad_s": OMEGA, "u_m": U, "force_2x_N": F2, "t_end_s": T_END, "results": results}, f, indent=2)
+    json.dump({"omega_rad_s": OMEGA, "u_kg_m": U, "force_2x_N": F2, "t_end_s": T_END, "results": results}, f, indent=2)
 
 fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4))
 for name in results:
@@ -77,7 +77,7 @@ for name in results:
     ax.plot(ts[late], d[late, 0] * 1e6, label=name)
 ax.set_xlabel("t (s)")
 ax.set_ylabel("x (um)")
-ax.set_title(f"Jeffcott, Omega = {OMEGA:g} rad/s, u = {U:g} m, {F2:g} N at 2x")
+ax.set_title(f"Jeffcott, Omega = {OMEGA:g} rad/s, u = {U:g} kg m, {F2:g} N at 2x")
 ax.legend()
 names = list(results)
 pos = np.arange(len(names))

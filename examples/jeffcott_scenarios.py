@@ -31,6 +31,6 @@ for name in scenarios.names("jeffcott"):
               f"{'yes' if m.verdict == s.thesis_verdict else '**no**'} | {float(m.max_displacement)*1e3:.3f} | "
               f"{float(m.sync_amplitude)*1e3:.4f} | {float(m.growth_rate):.3f} | {float(unbounded)*1e3:.3g} |")
         p = loop.plant
-        title = (f"{name} ({preset}): Omega={float(p.omega):g} rad/s, u={float(p.u):g}, "
+        title = (f"{name} ({preset}): Omega={float(p.omega):g} rad/s, u={float(p.u):g} kg m, "
                  f"ci={float(p.ci):g}, dG={s.dG:g}, dH={s.dH:g}, {s.controller}")
         plot_time_series(r, title, str(out / f"{name}_{preset}.png"), float(p.clearance))

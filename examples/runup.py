@@ -2,7 +2,7 @@
 
 The Jeffcott rotor of the thesis (``thesis`` preset: m = 10 kg, ci = 60 N s/m, PD levitation,
 critical speed omega_n = sqrt(-(Kx + Ki Kp) / m) = 23.47 rad/s, non-adaptive onset 45.0 rad/s)
-with a static imbalance u = 1e-4 m (eccentricity, phase 0) is run up from 10 to 40 rad/s by a
+with a static imbalance u = 1e-3 kg m (0.1 mm eccentricity, phase 0) is run up from 10 to 40 rad/s by a
 linear ramp (rotorjax.RunUp, rotorjax.SpeedRamp, starting at t = 0 from rest at the centre)
 whose duration goes from 0.05 to 20 s. The imbalance, with its angular-acceleration term, and the
 ADR's phi_d follow the integrated rotor angle. Two sweeps over ramp_time (rotorjax.sweep, ETDRK4,
@@ -33,7 +33,7 @@ from rotorjax import ETDRK4, scenarios  # noqa: E402
 out = sys.argv[1] if len(sys.argv) > 1 else os.path.join("out", "runup")
 os.makedirs(out, exist_ok=True)
 
-U = 1e-4  # imbalance eccentricity, m (peak response ~0.43 mm, well inside the 2 mm air gap)
+U = 1e-3  # imbalance, kg m (0.1 mm eccentricity of the 10 kg disk; peak response ~0.43 mm, well inside the 2 mm air gap)
 W0, W1 = 10.0, 40.0  # rad/s
 ramp_times = np.geomspace(0.05, 20.0, 13)  # s
 T_END = 21.0  # s: the longest ramp and one second at 40 rad/s (the metrics' final second)
@@ -66,7 +66,7 @@ elapsed = time.perf_counter() - t0
 rates = (W1 - W0) / ramp_times  # rad/s^2
 
 with open(os.path.join(out, "runup.json"), "w") as f:
-    json.dump({"u_m": U, "omega_start": W0, "omega_end": W1, "t_end_s": T_END, "dt_s": settings.dt,
+    json.dump({"u_kg_m": U, "omega_start": W0, "omega_end": W1, "t_end_s": T_END, "dt_s": settings.dt,
                "omega_n": float(np.sqrt(k / m)), "quasi_static_peak_m": quasi_static,
                "ramp_time_s": ramp_times.tolist(), "rate_rad_s2": rates.tolist(), "results": results,
                "sweep_seconds": elapsed}, f, indent=1)
@@ -77,7 +77,7 @@ for name, r in results.items():
 ax.axhline(1e3 * quasi_static, color="k", ls="--", lw=1, label="quasi-static peak, no ADR (closed form)")
 ax.set_xlabel("ramp rate (40 - 10 rad/s) / ramp time, rad/s$^2$")
 ax.set_ylabel("peak displacement max |x|, |y|, mm")
-ax.set_title(f"Jeffcott run-up 10 -> 40 rad/s (omega_n = {np.sqrt(k / m):.2f} rad/s), u = {U:g} m", fontsize=10)
+ax.set_title(f"Jeffcott run-up 10 -> 40 rad/s (omega_n = {np.sqrt(k / m):.2f} rad/s), u = {U:g} kg m", fontsize=10)
 ax.grid(True, which="both", alpha=0.3)
 ax.legend()
 fig.tight_layout()

@@ -1,7 +1,7 @@
 """Touchdown on the retainer bearing and the onset of friction-driven backward whirl.
 
 A Jeffcott rotor on its PD-levitated AMB (thesis values, no ADR) runs at Omega = 30 rad/s, above
-its critical speed 23.5 rad/s, with an imbalance (u = 1.5 mm) that alone would whirl it at 3.5 mm,
+its critical speed 23.5 rad/s, with an imbalance (u = 0.015 kg m, 1.5 mm eccentricity) that alone would whirl it at 3.5 mm,
 beyond the 2 mm air gap. A retainer bearing of radial clearance 0.5 mm (rotorjax.Retainer:
 contact stiffness 1e7 N/m, damping 200 N s/m, journal radius 5 mm) catches it. Over a grid of the
 friction coefficient mu (one vmapped program of rotorjax.touchdown_report) the rotor either rides
@@ -30,7 +30,7 @@ import rotorjax as rj  # noqa: E402
 out = sys.argv[1] if len(sys.argv) > 1 else os.path.join("out", "touchdown")
 os.makedirs(out, exist_ok=True)
 
-OMEGA, U, C_R, R = 30.0, 1.5e-3, 0.5e-3, 5e-3  # rad/s, m, m, m
+OMEGA, U, C_R, R = 30.0, 1.5e-2, 0.5e-3, 5e-3  # rad/s, kg m, m, m
 T, DT = 2.0, 1e-4  # s
 plant = rj.JeffcottPlant(omega=OMEGA, u=U)
 retainer = rj.Retainer(plant, retainer_clearance=C_R, contact_stiffness=1e7, contact_damping=200.0,
@@ -96,14 +96,14 @@ if onset is not None:
 ax[1].set_xlabel("friction coefficient mu")
 ax[1].set_ylabel("whirl rate, rad/s")
 ax[1].set_title("whirl rate in contact vs friction")
-fig.suptitle(f"Jeffcott rotor (no ADR), Omega = {OMEGA:g} rad/s, u = {U * 1e3:g} mm, retainer c_r = {C_R * 1e3:g} mm, "
+fig.suptitle(f"Jeffcott rotor (no ADR), Omega = {OMEGA:g} rad/s, u = {U:g} kg m, retainer c_r = {C_R * 1e3:g} mm, "
              f"R = {R * 1e3:g} mm, k = 1e7 N/m", fontsize=10)
 ax[1].legend(fontsize=8)
 fig.tight_layout()
 fig.savefig(os.path.join(out, "touchdown.png"), dpi=120)
 
 table = {
-    "omega": OMEGA, "u": U, "retainer_clearance": C_R, "journal_radius": R, "t_end": T, "dt": DT,
+    "omega": OMEGA, "u_kg_m": U, "retainer_clearance": C_R, "journal_radius": R, "t_end": T, "dt": DT,
     "friction": mus.tolist(), "whirl_rate": whirl.tolist(), "backward_whirl": backward.tolist(),
     "contact_share": np.asarray(rep.contact_share).tolist(),
     "peak_penetration": np.asarray(rep.peak_penetration).tolist(), "peak_force": np.asarray(rep.peak_force).tolist(),

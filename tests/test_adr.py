@@ -38,7 +38,7 @@ def numpy_adr_rhs(p, dG, dH, t_on_H):
         phi = np.array([np.sin(w * t), np.cos(w * t), 1.0])
         ey = C @ q
         u = Gp @ ey + Hp @ phi
-        imb = w**2 * p.u * np.array([0, 0, np.cos(w * t), np.sin(w * t)])
+        imb = w**2 * p.u / p.m * np.array([0, 0, np.cos(w * t), np.sin(w * t)])  # force Omega^2 u, u in kg m
         dq = A @ q + B @ u + imb
         dGp = -np.outer(ey, ey) @ W
         dHp = -np.outer(ey, phi) * dH * (t >= t_on_H)
@@ -47,7 +47,7 @@ def numpy_adr_rhs(p, dG, dH, t_on_H):
     return rhs
 
 
-@pytest.mark.parametrize("u,dG,dH,t_on_H", [(0.0, 5000.0, 0.0, 0.0), (2e-4, 5000.0, 500.0, 0.5)])
+@pytest.mark.parametrize("u,dG,dH,t_on_H", [(0.0, 5000.0, 0.0, 0.0), (2e-3, 5000.0, 500.0, 0.5)])
 def test_adaptive_run_vs_scipy(sim, u, dG, dH, t_on_H):
     """Reference: scipy solve_ivp (DOP853, rtol 1e-11) of numpy_adr_rhs: displacements and Gp."""
     p = JeffcottPlant(u=u)
@@ -78,11 +78,11 @@ def test_phi_d_matches_eq_5_19_and_listing():
 def test_zero_weights_follow_the_closed_form_linear_response(sim):
     """Reference: with dG = dH = 0 the loop is linear, x' = A x + Re(f e^{i w t}) with Eq. 5.10's A:
     its exact solution e^{A t} (x0 - Re xp) + Re(xp e^{i w t}), xp = (i w I - A)^-1 f (scipy expm)."""
-    w, u = 30.0, 1e-5
+    w, u = 30.0, 1e-4  # kg m
     p = JeffcottPlant(omega=w, u=u)
     r = sim(ClosedLoop(p, ADR(CG=C, CH=C)), None, 1.0, rotorjax.SolverSettings())
     A = numpy_adr_matrix(p)
-    f = w**2 * u * np.array([0, 0, 1, -1j])
+    f = w**2 * u / 10.0 * np.array([0, 0, 1, -1j])  # force Omega^2 u on the 10 kg disk
     xp = np.linalg.solve(1j * w * np.eye(4) - A, f)
     x0 = np.array([0.5e-3, -1.2e-3, 0.0, 0.0])  # jeff_fixed.m's initial state
     ts = np.asarray(r.ts)[::100]

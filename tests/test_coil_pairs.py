@@ -51,10 +51,10 @@ def test_small_motions_converge_to_the_linear_model():
 
 
 def test_coil_currents_stay_within_the_limits():
-    """Omega = 30 rad/s (stable levitation), u = 1e-4 m: the PD loop asks for more than the
+    """Omega = 30 rad/s (stable levitation), u = 1e-3 kg m: the PD loop asks for more than the
     0.3 A a 1.3 A coil limit leaves at the 1 A bias; the report's peak is the limit, never above,
     and the rotor stays levitated. Requested currents from numpy on the saved states exceed it."""
-    plant = JeffcottPlant(omega=30.0, u=1e-4, bearing="nonlinear", i_max=1.3)
+    plant = JeffcottPlant(omega=30.0, u=1e-3, bearing="nonlinear", i_max=1.3)
     x0 = np.array([1e-4, -1e-4, 0.0, 0.0])
     settings = ETDRK4(dt=1e-4, allow_short=True)
     rep = coil_current_report(ClosedLoop(plant), x0, 2.0, settings)
@@ -159,7 +159,7 @@ def test_pull_in_onto_the_pole_face_reaches_the_gap_on_every_solver():
     x0 = np.array([1e-4, -1e-4, 0.0, 0.0])
     t_ref = _pull_in_reference(1e-3, 1.25, x0[:2], 1.0)
     assert t_ref is not None and 0.5 < t_ref < 0.6
-    loop = ClosedLoop(JeffcottPlant(omega=30.0, u=1e-4, bearing="nonlinear", i_max=1.25))
+    loop = ClosedLoop(JeffcottPlant(omega=30.0, u=1e-3, bearing="nonlinear", i_max=1.25))
     adaptive = rotorjax.simulate(loop, x0, 1.0, rotorjax.SolverSettings(max_steps=20_000))
     fixed = ETDRK4(dt=1e-4).run(loop, x0, 1.0, save_series=False)
     for run in (adaptive, fixed):

@@ -39,11 +39,11 @@ def eq_5_10(m, ci, Kx, Ki, Kp, Kd, w):
 
 
 def jeffcott_adr_rhs(p, dG, dH, t_on_H):
-    """Eq. 5.3-5.19 in numpy (independent of rotorjax's modules): imbalance w^2 u (cos, sin)(ws t)
+    """Eq. 5.3-5.19 in numpy (independent of rotorjax's modules): imbalance w^2 u / m (cos, sin)(ws t)
     and phi_d = (sin, cos, 1)(ws t) at ws = freq_factor Omega, Gp' = -eyG eyG^T dG,
     Hp' = -eyH phi^T dH for t >= t_on_H, eyG = eyH = q + q'."""
     A = eq_5_10(*(float(getattr(p, n)) for n in ("m", "ci", "Kx", "Ki", "Kp", "Kd", "omega")))
-    w, ws, u = float(p.omega), float(p.freq_factor * p.omega), float(p.u)
+    w, ws, u = float(p.omega), float(p.freq_factor * p.omega), float(p.u) / float(p.m)  # eccentricity, m
 
     def rhs(t, s):
         q, Gp, Hp = s[:4], s[4:8].reshape(2, 2), s[8:].reshape(2, 3)

@@ -192,7 +192,7 @@ def test_simulate_vs_rotating_frame_reference():
     """Reference: scipy solve_ivp (rtol 1e-11) of the rotor with the arms written in the rotating
     frame, f_j' = k_j xi' - f_j / tau_j, xi = R(Omega t) (x, y), force on the rotor R^T sum f_j,
     with imbalance; against rotorjax.simulate (adaptive diffrax) of the fixed-frame form."""
-    W, eta, ci, u = 40.0, 0.1, 5.0, 1e-5
+    W, eta, ci, u = 40.0, 0.1, 5.0, 1e-4  # u in kg m
     p = _hyst(eta=eta, ci=ci, omega=W, u=u)
     k, tau = _arms(p)
 
@@ -206,8 +206,8 @@ def test_simulate_vs_rotating_frame_reference():
         F = R.T @ f.sum(axis=0)
         amb = -K * x - CE * vx
         internal = -ci * (vx + W * np.array([x[1], -x[0]]))
-        imb = W**2 * u * np.array([math.cos(W * t), math.sin(W * t)])
-        a = (amb + internal - F) / M + imb
+        imb = W**2 * u * np.array([math.cos(W * t), math.sin(W * t)])  # force, N
+        a = (amb + internal - F + imb) / M
         return np.concatenate([vx, a, df.ravel()])
 
     x0 = np.concatenate([[0.5e-3, -1.2e-3, 0.0, 0.0], np.zeros(12)])

@@ -97,17 +97,35 @@ def test_free_response_vs_matrix_exponential(sim):
 def test_forced_response_vs_closed_form(sim):
     """Reference: the exact solution e^{A t} (x0 - Re xp) + Re(xp e^{i w t}), xp = (i w I - A)^-1 f
     (scipy expm, numpy solve) with Eq. 5.10 typed in and Eq. 5.5's imbalance forcing."""
-    w, u = 30.0, 1e-5
+    w, u = 30.0, 1e-4  # kg m
     p = JeffcottPlant(omega=w, u=u)
     A = eq_5_10(p.m, p.ci, p.Kx, p.Ki, p.Kp, p.Kd, w)
-    # particular solution of x' = A x + Re(f e^{i w t}), f = w^2 u [0, 0, 1, -i]
-    f = w**2 * u * np.array([0, 0, 1, -1j])
+    # particular solution of x' = A x + Re(f e^{i w t}), f = w^2 u / m [0, 0, 1, -i] (force w^2 u, u in kg m)
+    f = w**2 * u / 10.0 * np.array([0, 0, 1, -1j])
     xp = np.linalg.solve(1j * w * np.eye(4) - A, f)
     x0 = np.zeros(4)
     r = sim(ClosedLoop(p), x0, 2.0, rotorjax.SolverSettings())
     ts = np.asarray(r.ts)[::100]
     ref = np.stack([(scipy.linalg.expm(A * t) @ (x0 - xp.real)) + (xp * np.exp(1j * w * t)).real for t in ts])
     np.testing.assert_allclose(np.asarray(r.states)[::100], ref, atol=1e-9 * np.max(np.abs(ref)) * 10 + 1e-15)
+
+
+@pytest.mark.parametrize("m", [10.0, 4.0])
+def test_imbalance_in_kg_m_gives_the_closed_form_orbit(sim, m):
+    """The imbalance u is in kg m (mass times eccentricity): the force Omega^2 u (cos, sin) on the
+    disk. In z = x + i y the loop is m z'' + (ce + ci) z' + (k - i Omega ci) z = Omega^2 u e^{i Omega t}
+    (k = -(Kx + Ki Kp), ce = -Ki Kd); the synchronous whirl does not stretch the internal damper, so
+    the steady orbit is a circle of radius |z| = Omega^2 u / |k - m Omega^2 + i ce Omega|, written
+    here from the thesis values. Started on that orbit, the run stays on it (for two disk masses:
+    the same u in kg m is a larger eccentricity u / m on the lighter disk)."""
+    w, u = 30.0, 1e-3  # rad/s (below the onset), kg m
+    Kx, Ki, Kp, Kd = 5508.1229836124485, 11.016245967224897, -1000.0, -5.0
+    k, ce = -(Kx + Ki * Kp), -Ki * Kd
+    Z = w**2 * u / (k - m * w**2 + 1j * ce * w)  # phase 0: z = Z e^{i w t}
+    x0 = np.array([Z.real, Z.imag, (1j * w * Z).real, (1j * w * Z).imag])
+    r = sim(ClosedLoop(JeffcottPlant(m=m, omega=w, u=u)), x0, 1.0, rotorjax.SolverSettings())
+    radius = np.hypot(*np.asarray(r.displacements).T)
+    np.testing.assert_allclose(radius, abs(Z), rtol=1e-7)  # 0.233 mm (10 kg), 0.357 mm (4 kg)
 
 
 def test_bad_speed_grids():

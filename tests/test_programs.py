@@ -35,7 +35,7 @@ def store(monkeypatch, tmp_path):
 
 
 def _sweep(loop):
-    return rotorjax.sweep(loop, {"omega": [40.0, 60.0], "u": [0.0, 1e-4]}, t_end=0.2,
+    return rotorjax.sweep(loop, {"omega": [40.0, 60.0], "u": [0.0, 1e-3]}, t_end=0.2,
                           settings=rotorjax.ETDRK4(dt=5e-4))
 
 
@@ -106,7 +106,7 @@ def test_key_follows_what_the_trace_depends_on(monkeypatch):
     same = scenarios.get("fig6.3").build("thesis")
     base = _key(loop)
     assert base is not None and _key(same) == base
-    assert _key(rotorjax.set_params(loop, {"u": 1e-4})) != base  # a static parameter's value
+    assert _key(rotorjax.set_params(loop, {"u": 1e-3})) != base  # a static parameter's value
     assert _key(loop, x0=np.zeros(5)) != base  # an argument's shape
     assert _key(loop, t_end=0.4) != base
     monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", "") + " --xla_cpu_enable_fast_math=false")

@@ -129,7 +129,7 @@ def test_undocumented_disagreement_is_called_so(report):
     rep = dataclasses.replace(rep, rows=(fake,))
     md, page = render_markdown(rep), render_html(rep)
     for text in (md, page):
-        assert "NOT DOCUMENTED for this preset" in text and "recorded for thesis: u = 5 mm eccentricity" in text
+        assert "NOT DOCUMENTED for this preset" in text and "recorded for thesis: u = 0.05 kg m (a 5 mm eccentricity)" in text
     assert "these differ from it: fig6.4 (thesis_code)" in md
 
 

@@ -191,7 +191,7 @@ def test_known_values_by_numpy_equal_jax(rows_on):
 
 @pytest.mark.parametrize("name,preset,grid", [
     ("fig6.3", "thesis", {"omega": [35.0, 60.0], "dG": [0.0, 5000.0]}),
-    ("fig6.4", "thesis", {"omega": [40.0, 55.0], "u": [0.002, 0.005]}),
+    ("fig6.4", "thesis", {"omega": [40.0, 55.0], "u": [0.02, 0.05]}),
     ("fig6.14", "thesis_code", {"omega": [60.0, 80.0]}),
 ])
 def test_sweep_as_rows_equals_vmap_sweep(name, preset, grid, rows_on, monkeypatch):

@@ -30,6 +30,7 @@ def reference(p, ramp, dG, dH, x0, ts_out, tangential=True):
     """scipy solve_ivp of the Jeffcott rotor + ADR (CG = CH = [I I], phi_d = [sin, cos, 1] of the
     angle) with the angle theta' = Omega(t) as a state; displacements (N, 2) at ts_out."""
     m, ci, Kx, Ki, Kp, Kd, u, ph = (float(getattr(p, n)) for n in ("m", "ci", "Kx", "Ki", "Kp", "Kd", "u", "phase"))
+    ecc = u / m  # eccentricity of the imbalance u (kg m), m
 
     def f(t, y):
         px, py, vx, vy = y[:4]
@@ -41,8 +42,8 @@ def reference(p, ramp, dG, dH, x0, ts_out, tangential=True):
         uc = Gp @ e + Hp @ phi
         fx = Kx * px + Ki * (Kp * px + Kd * vx)
         fy = Kx * py + Ki * (Kp * py + Kd * vy)
-        ax = (fx - ci * vx - W * ci * py) / m + uc[0] + u * (W**2 * math.cos(th + ph) + a * math.sin(th + ph))
-        ay = (fy - ci * vy + W * ci * px) / m + uc[1] + u * (W**2 * math.sin(th + ph) - a * math.cos(th + ph))
+        ax = (fx - ci * vx - W * ci * py) / m + uc[0] + ecc * (W**2 * math.cos(th + ph) + a * math.sin(th + ph))
+        ay = (fy - ci * vy + W * ci * px) / m + uc[1] + ecc * (W**2 * math.sin(th + ph) - a * math.cos(th + ph))
         dGp = -dG * np.outer(e, e)
         dHp = -dH * np.outer(e, phi)
         return np.concatenate([[vx, vy, ax, ay], dGp.ravel(), dHp.ravel(), [W]])
@@ -61,7 +62,7 @@ def reference(p, ramp, dG, dH, x0, ts_out, tangential=True):
     return d
 
 
-def jeffcott_loop(ramp, u=2e-4, dG=5000.0, dH=500.0, phase=0.3):
+def jeffcott_loop(ramp, u=2e-3, dG=5000.0, dH=500.0, phase=0.3):
     s = scenarios.get("fig6.4")
     base = s.build(None, {"u": u, "phase": phase}, controller="adr", dG=dG, dH=dH, t_on_G=0.0, t_on_H=0.0)
     return rj.ClosedLoop(rj.RunUp(base.plant, rj.SpeedRamp(*ramp)), base.controller)
@@ -100,7 +101,7 @@ def test_angular_acceleration_term_vs_scipy_etdrk4():
     alone (ADR off): ETDRK4 with a small step against the reference; the reference without the
     tangential term is far off, so the term is tested."""
     ramp = (10.0, 40.0, 0.1, 0.2)
-    loop = jeffcott_loop(ramp, u=2e-4, dG=0.0, dH=0.0)
+    loop = jeffcott_loop(ramp, u=2e-3, dG=0.0, dH=0.0)
     r = rj.simulate(loop, jnp.zeros(4), 1.0, rj.ETDRK4(dt=1e-4))
     ts = np.asarray(r.ts)
     d = np.asarray(r.displacements)
@@ -127,7 +128,7 @@ def test_runup_with_adr_vs_scipy_etdrk4_fast_ramp():
 def test_constant_speed_limit():
     """omega_start = omega_end: the run-up is the plain plant's run (same integrator)."""
     s = scenarios.get("fig6.4")
-    plain = s.build(None, {"omega": 30.0, "u": 1e-4, "phase": 0.4}, controller="adr", dG=5000.0, dH=500.0,
+    plain = s.build(None, {"omega": 30.0, "u": 1e-3, "phase": 0.4}, controller="adr", dG=5000.0, dH=500.0,
                     t_on_G=0.0, t_on_H=0.5)
     ru = rj.ClosedLoop(rj.RunUp(plain.plant, rj.SpeedRamp(30.0, 30.0, 0.2, 1.0)), plain.controller)
     for settings in (rj.ETDRK4(dt=5e-4), rj.SolverSettings()):
@@ -181,8 +182,8 @@ def test_speed_table_in_a_run_equals_the_same_ramp():
 
 
 def _plants():
-    yield rj.JeffcottPlant(u=3e-4, phase=0.7, omega=37.0)
-    yield rj.JeffcottPlant(u=3e-4, phase=0.7, omega=37.0, internal_damping="hysteretic", eta=0.05)
+    yield rj.JeffcottPlant(u=3e-3, phase=0.7, omega=37.0)
+    yield rj.JeffcottPlant(u=3e-3, phase=0.7, omega=37.0, internal_damping="hysteretic", eta=0.05)
     yield rj.FlexHubPlant(u=2e-5, u_scale=2.0, phase=-0.4, omega=61.0)
     yield rj.get_model("flexshaft").make_plant(None, {"u": 1e-5, "phase": 0.2, "omega": 120.0,
                                                       "imbalance_sense": -1.0})
@@ -201,12 +202,12 @@ def test_tangential_term_is_the_eccentric_mass_acceleration():
     """The Jeffcott forcing under a ramp = - (acceleration of the eccentric point) per unit
     eccentricity, by a central difference of its position at the profile's angle."""
     prof = rj.SpeedRamp(10.0, 40.0, 0.0, 0.3)
-    p = rj.RunUp(rj.JeffcottPlant(u=1e-3, phase=0.5), prof)
+    p = rj.RunUp(rj.JeffcottPlant(u=1e-2, phase=0.5), prof)
     h = 1e-4
     for t in (0.05, 0.17):
         pos = [1e-3 * np.array([math.cos(float(prof.angle(s)) + 0.5), math.sin(float(prof.angle(s)) + 0.5)])
                for s in (t - h, t, t + h)]
-        acc = (pos[2] - 2 * pos[1] + pos[0]) / h**2
+        acc = (pos[2] - 2 * pos[1] + pos[0]) / h**2  # u = 1e-2 kg m on 10 kg: 1e-3 m
         f = np.asarray(p.forcing(t))[2:4]
         np.testing.assert_allclose(f, -acc, rtol=1e-6)
 
@@ -221,7 +222,7 @@ def test_gradients_vs_central_difference():
     peak comes before the ramp's end), and the peak and the mean square in omega_end. (The mean
     square in ramp_time is not checked: the tangential term jumps at the ramp's end, and the
     derivative of moving that jump is missed by differentiating the integrand; docs/runup.md.)"""
-    loop = jeffcott_loop((10.0, 40.0, 0.1, 1.0), dG=0.0, dH=0.0, u=1e-4)
+    loop = jeffcott_loop((10.0, 40.0, 0.1, 1.0), dG=0.0, dH=0.0, u=1e-3)
     settings = rj.SolverSettings(rtol=1e-11, atol=1e-15)
 
     def terms(p):
@@ -304,11 +305,11 @@ def test_cli_runup_simulate_and_sweep(capsys):
     """The options build the same loop as the library: the CLI's peaks equal rotorjax's."""
     import json
 
-    args = ["--runup", "10:40:0.5:0.1", "--imbalance", "1e-4", "--x0", "0,0", "--t-end", "1.5", "--json"]
+    args = ["--runup", "10:40:0.5:0.1", "--imbalance", "1e-3", "--x0", "0,0", "--t-end", "1.5", "--json"]
     assert cli(["simulate", "jeffcott", *args]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["parameters"]["ramp_time"] == 0.5 and "omega" not in out["parameters"]
-    loop = jeffcott_loop((10.0, 40.0, 0.1, 0.5), u=1e-4, dG=0.0, dH=0.0, phase=0.0)
+    loop = jeffcott_loop((10.0, 40.0, 0.1, 0.5), u=1e-3, dG=0.0, dH=0.0, phase=0.0)
     one = rj.simulate(loop, jnp.zeros(4), 1.5)
     assert out["max_displacement"] == pytest.approx(float(one.metrics.max_displacement), rel=1e-6)
     assert cli(["sweep", "jeffcott", *args, "--ramp-time", "0.5,1"]) == 0

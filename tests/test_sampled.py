@@ -21,7 +21,7 @@ from rotorjax.sampled import Sampled, discretise
 T = 0.1  # s: 500 samples at 5 kHz
 
 
-def _jeffcott(preset="thesis_code", u=0.005, omega=50.0):
+def _jeffcott(preset="thesis_code", u=0.05, omega=50.0):
     """The fig6.4 loop (ADR, dG = 5000, dH = 500, Hp from 1 s in the scenario; here from 0) and its
     numbers as plain floats."""
     loop = rotorjax.set_params(scenarios.get("fig6.4").build(preset),
@@ -46,7 +46,7 @@ def _matrices(v):
 
 def _forcing(v, t):
     w = v["freq_factor"] * v["omega"]
-    a = v["omega"] ** 2 * v["u"]
+    a = v["omega"] ** 2 * v["u"] / v["m"]  # force Omega^2 u, u in kg m
     return np.array([0.0, 0.0, a * math.cos(w * t + v["phase"]), a * math.sin(w * t + v["phase"])])
 
 
@@ -68,7 +68,7 @@ def _listing_scheme(v, x0, fs, n, velocity="true", forcing="exact", delay=0, upd
     Gam_f = big[:4, 4:]
     Gam = Gam_f @ B
     w = v["freq_factor"] * v["omega"]
-    a = v["omega"] ** 2 * v["u"]
+    a = v["omega"] ** 2 * v["u"] / v["m"]
     F = np.array([0, 0, a * np.exp(1j * v["phase"]), -1j * a * np.exp(1j * v["phase"])])  # Re(F e^{iwt})
     X = np.linalg.solve(1j * w * np.eye(4) - A, F)
 
@@ -154,7 +154,7 @@ def test_converges_to_the_continuous_loop_at_first_order():
     """As fs doubles (1, 2, 4, 8 kHz) the sampled run approaches the continuous augmented ODE
     (plant + Gp + Hp, typed in numpy, scipy DOP853 at rtol 1e-11): error ratios near 2 (first order:
     zero-order hold and Euler adaptation)."""
-    loop, v = _jeffcott(preset="thesis", u=0.001)
+    loop, v = _jeffcott(preset="thesis", u=0.01)
     x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
     A, B = _matrices(v)
 

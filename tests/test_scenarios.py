@@ -54,7 +54,7 @@ def _linear_trajectory(loop, ts):
     p = loop.plant
     A = np.asarray(loop.linear_matrix())
     w = float(p.synchronous_frequency)
-    f = float(p.omega) ** 2 * float(p.u) * np.array([0, 0, 1, -1j])
+    f = float(p.omega) ** 2 * float(p.u) / float(p.m) * np.array([0, 0, 1, -1j])  # force Omega^2 u, u in kg m
     xp = np.linalg.solve(1j * w * np.eye(4) - A, f)
     x0 = np.asarray(rotorjax.default_initial_state(p))
     return np.stack([scipy.linalg.expm(A * t) @ (x0 - xp.real) + (xp * np.exp(1j * w * t)).real for t in ts]), xp

@@ -15,7 +15,7 @@ from rotorjax.tuning import metric_values, sensitivity
 
 def _linear_jeffcott():
     # heavier PD damping (Kd = -20): transients decay at ~14 1/s, gone after the first 4 s
-    plant = get_model("jeffcott").make_plant("thesis", {"omega": 30.0, "u": 1e-5, "Kd": -20.0})
+    plant = get_model("jeffcott").make_plant("thesis", {"omega": 30.0, "u": 1e-4, "Kd": -20.0})
     return ClosedLoop(plant)
 
 
@@ -29,7 +29,7 @@ def _harmonic_amplitude(plant, name, value):
     g = q["omega"] * q["ci"] / q["m"]
     A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [k, -g, c, 0], [g, k, 0, c]])
     w = q["omega"]  # preset thesis: the forcing at Omega
-    a = q["omega"] ** 2 * q["u"]
+    a = q["omega"] ** 2 * q["u"] / q["m"]  # force Omega^2 u, u in kg m
     F = np.array([0, 0, a, -1j * a])  # Re(F e^{iwt}) = (0, 0, a cos wt, a sin wt), Eq. 5.5
     X = np.linalg.solve(1j * w * np.eye(4) - A, F)
     return np.max(np.abs(X[:2]))

@@ -17,7 +17,7 @@ C = np.array([[1.0, 0, 1, 0], [0, 1, 0, 1]])
 
 
 def jeffcott_adr_rhs(m, ci, Kx, Ki, Kp, Kd, w, u, dG):
-    """Eq. 5.3-5.19 in numpy: x'' = (Kx x + Ki (Kp x + Kd x') - ci x' - w ci y)/m + u_ADR + w^2 u cos(w t),
+    """Eq. 5.3-5.19 in numpy: x'' = (Kx x + Ki (Kp x + Kd x') - ci x' - w ci y)/m + u_ADR + w^2 u cos(w t) / m,
     likewise y; u_ADR = Gp (q + q'), dGp/dt = -eyG eyG^T dG (Hp off)."""
     k, c, g = (Kx + Ki * Kp) / m, (Ki * Kd - ci) / m, w * ci / m
     A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [k, -g, c, 0], [g, k, 0, c]])
@@ -26,7 +26,7 @@ def jeffcott_adr_rhs(m, ci, Kx, Ki, Kp, Kd, w, u, dG):
         q, Gp = s[:4], s[4:].reshape(2, 2)
         ey = C @ q
         dq = A @ q
-        dq[2:] += Gp @ ey + w**2 * u * np.array([np.cos(w * t), np.sin(w * t)])
+        dq[2:] += Gp @ ey + w**2 * u / m * np.array([np.cos(w * t), np.sin(w * t)])  # u in kg m
         return np.concatenate([dq, (-np.outer(ey, ey) * dG).ravel()])
 
     return rhs
@@ -36,7 +36,7 @@ def test_sweep_points_vs_scipy():
     """Reference: scipy solve_ivp of jeffcott_adr_rhs with each point's (omega, dG, u), from
     jeff_fixed.m's (0.5, -1.2) mm; the verdict is the one of the numpy trajectory's amplitude."""
     base = scenarios.get("fig6.3").build("thesis")
-    grid = {"omega": [40.0, 50.0], "dG": [0.0, 5000.0], "u": [0.0, 1e-4]}
+    grid = {"omega": [40.0, 50.0], "dG": [0.0, 5000.0], "u": [0.0, 1e-3]}
     res = rotorjax.sweep(base, grid, t_end=1.5)
     assert res.metrics.max_displacement.shape == (2, 2, 2)
     p = JeffcottPlant()

@@ -146,7 +146,7 @@ def test_energy_is_conserved_through_impacts_without_friction(law):
     assert np.max(np.abs(E - E[0])) < 1e-7 * E[0]
 
 
-OMEGA_WHIRL, U_WHIRL = 30.0, 1.5e-3  # rad/s, m: the imbalance alone would whirl at 3.5 mm, beyond the gap
+OMEGA_WHIRL, U_WHIRL = 30.0, 1.5e-2  # rad/s, kg m (1.5 mm eccentricity): the imbalance alone would whirl at 3.5 mm, beyond the gap
 K_WHIRL, C_WHIRL, R_WHIRL, V_EPS_WHIRL = 1e7, 200.0, 0.005, 0.01
 MU_BELOW, MU_ABOVE = 0.1, 0.5
 T_WHIRL, DT_WHIRL = 1.0, 1e-4
@@ -195,12 +195,12 @@ def test_friction_drives_backward_whirl():
 
 
 def test_station_force_matrices():
-    # Jeffcott: the imbalance force m Omega^2 u (cos, sin) on the disk through G is its forcing
-    for plant in (rj.JeffcottPlant(u=1e-5, omega=70.0),
-                  rj.JeffcottPlant(u=1e-5, omega=70.0, internal_damping="hysteretic", eta=0.1)):
+    # Jeffcott: the imbalance force Omega^2 u (cos, sin) (u in kg m) on the disk through G is its forcing
+    for plant in (rj.JeffcottPlant(u=1e-4, omega=70.0),
+                  rj.JeffcottPlant(u=1e-4, omega=70.0, internal_damping="hysteretic", eta=0.1)):
         G = np.asarray(plant.station_force_matrix())
         t = 0.013
-        F = float(plant.m * plant.omega**2 * plant.u) * np.array([np.cos(70.0 * t), np.sin(70.0 * t)])
+        F = float(plant.omega**2 * plant.u) * np.array([np.cos(70.0 * t), np.sin(70.0 * t)])
         np.testing.assert_allclose(G @ F, np.asarray(plant.forcing(t)), rtol=1e-12, atol=1e-15)
         assert G.shape == (plant.n_states, 2)
     # hub: the shaft columns are the bearing input matrix (Eq. 5.49, force -2 Ki u) per newton; the rim

@@ -30,10 +30,10 @@ def _loop():
 def jeffcott_adr(p, dG, dH, t_on_H, t_end, events=None):
     """scipy solve_ivp (DOP853, rtol 1e-10) of Eq. 5.3-5.19 in numpy from jeff_fixed.m's (0.5, -1.2) mm,
     sampled at 2 kHz: ``(ts, displacements (N, 2), control currents (N, 2) A, solution)``. Imbalance
-    w^2 u (cos, sin)(ws t) and phi_d = (sin, cos, 1)(ws t) at ws = freq_factor Omega; u_ADR = Gp eyG
+    w^2 u / m (cos, sin)(ws t) (u in kg m) and phi_d = (sin, cos, 1)(ws t) at ws = freq_factor Omega; u_ADR = Gp eyG
     + Hp phi_d (m/s^2), the coil current m u_ADR / Ki (Eq. 5.11)."""
     m, ci, Kx, Ki, Kp, Kd, w = (float(getattr(p, n)) for n in ("m", "ci", "Kx", "Ki", "Kp", "Kd", "omega"))
-    ws, u = float(p.freq_factor) * w, float(p.u)
+    ws, u = float(p.freq_factor) * w, float(p.u) / m  # acceleration w^2 u / m, u in kg m
     k, c, g = (Kx + Ki * Kp) / m, (Ki * Kd - ci) / m, w * ci / m
     A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [k, -g, c, 0], [g, k, 0, c]])
 
@@ -350,7 +350,7 @@ def test_grid_start_and_cli_scan(capsys):
     assert g.best == values[int(np.argmin(one))]
     with pytest.raises(ValueError, match="positive"):
         rotorjax.tuning.grid_start([loop], "dG", [], x0, 0.5)
-    assert main(["tune", "jeffcott", "--preset", "thesis_code", "--omega", "50", "--imbalance", "0.005",
+    assert main(["tune", "jeffcott", "--preset", "thesis_code", "--omega", "50", "--imbalance", "0.05",
                  "--t-end", "0.25,0.5", "--steps", "1", "--scan", "dG=1000:100000:4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["horizons"] == [0.25, 0.5] and out["t_end"] == 0.5 and len(out["loss_history"]) >= 4

@@ -11,7 +11,12 @@ Choices where the thesis is ambiguous:
 
 - Fig. 6.4: jeff1.m updates Hp only for t > 1 s (``if(t1>1)``); we use
   ``t_on_H = 1`` as the listing does.
-- Imbalance size: under the ``thesis`` preset (force m Omega^2 u at Omega) u = 0.005 m
+- Imbalance unit: the plant's ``u`` is in kg m (force Omega^2 u). The captions' and
+  listings' ``u = 0.005`` is an eccentricity (jeff1.m adds ``w^2 imb`` to the acceleration,
+  Eq. 5.5 multiplies by m), so every preset reads it as ``u = m x 0.005 = 0.05`` kg m at the
+  disk's m = 10 kg: Table 5.1's own "u 0.05 kgm". The scenarios carry that value
+  (:data:`CAPTION_U`, :func:`caption_imbalance`).
+- Imbalance size: under the ``thesis`` preset (force Omega^2 u at Omega) u = 0.05 kg m
   is a 5 mm eccentricity, larger than the 2 mm air gap; starting from the default
   initial state the imbalance pushes the rotor into the gap within about 0.02 s,
   before any adaptation acts. Figures 6.4 and 6.7 therefore do not reproduce under
@@ -36,6 +41,18 @@ from ._scenario import Disagreement, Scenario
 from ._spec import ModelSpec, Preset
 
 _BASE = {"omega": 50.0, "ci": 60.0}
+_M = 10.0  # disk mass, kg (Table 5.1; the plant's default)
+CAPTION_U = 0.005
+"""The captions' (and jeff1.m's ``imb``) imbalance of Figures 6.2, 6.4 and 6.7: an eccentricity, m."""
+
+
+def caption_imbalance(e: float, m: float = _M) -> float:
+    """The plant's ``u`` (kg m) of a caption's or listing's imbalance ``e``: the listings add
+    ``w^2 e`` to the acceleration, so ``e`` is an eccentricity (m) and ``u = m e`` (m in kg)."""
+    return m * e
+
+
+_U = caption_imbalance(CAPTION_U)  # 0.05 kg m, Table 5.1's value
 
 
 def _gap(t: str, amp: str, how: str) -> Disagreement:
@@ -43,7 +60,7 @@ def _gap(t: str, amp: str, how: str) -> Disagreement:
     loop), ``amp`` mm the closed-form forced amplitude; ``how``: why control does not prevent it."""
     return Disagreement(
         "unstable",
-        f"u = 5 mm eccentricity at Omega drives the rotor into the 2 mm gap at t = {t} s (exact trajectory of "
+        f"u = 0.05 kg m (a 5 mm eccentricity) at Omega drives the rotor into the 2 mm gap at t = {t} s (exact trajectory of "
         f"the loop without ADR; its forced amplitude is {amp} mm), {how}",
         GapBeforeControl(),
         stated={"measured": t, "forced_amplitude_mm": amp},
@@ -59,7 +76,7 @@ SCENARIOS = (
     Scenario(
         "fig6.2", "jeffcott",
         "Omega=50 rad/s, u=0.005, dG=0, dH=0: internal damping and imbalance drive the system unstable even faster.",
-        "unstable", params={**_BASE, "u": 0.005},
+        "unstable", params={**_BASE, "u": _U},
     ),
     Scenario(
         "fig6.3", "jeffcott",
@@ -70,7 +87,7 @@ SCENARIOS = (
         "fig6.4", "jeffcott",
         "Omega=50 rad/s, u=0.005, dG=5000, dH=500: stable; Gp deals with the instability and Hp reduces the "
         "synchronous vibration.",
-        "stable", params={**_BASE, "u": 0.005}, controller="adr", dG=5000.0, dH=500.0, t_on_H=1.0,
+        "stable", params={**_BASE, "u": _U}, controller="adr", dG=5000.0, dH=500.0, t_on_H=1.0,
         claim="sync_reduced", notes="Hp active from t = 1 s as in jeff1.m.",
         disagreements={"thesis": _gap("0.0165", "6.35", "before Gp (on from t = 0) changes the motion: "
                                       "our run touches down at the same time")},
@@ -89,7 +106,7 @@ SCENARIOS = (
     Scenario(
         "fig6.7", "jeffcott",
         "Fixed gain, Omega=50 rad/s, u=0.005: the synchronous vibration is not suppressed.",
-        "stable", params={**_BASE, "u": 0.005}, controller="fixed", claim="sync_persistent",
+        "stable", params={**_BASE, "u": _U}, controller="fixed", claim="sync_persistent",
         disagreements={"thesis": _gap("0.0163", "6.43", "with the fixed gain, which has no adaptation")},
         notes="The thesis shows a persistent (bounded) synchronous response; verdict 'stable' with the claim "
         "that the synchronous amplitude stays at least half of the forced response.",
@@ -103,7 +120,8 @@ SOURCE_DISCREPANCIES = (
     ("imbalance frequency", "Eq. 5.5/5.19/5.41: Omega; listings: cos(wd 2 pi t) with wd = Omega in rad/s, "
      "i.e. 2 pi Omega", "Omega in thesis / fe / thesis_table; 2 pi Omega in thesis_code / listing / fe_listing"),
     ("imbalance size", "Table 5.1: u = 0.05 kg m; captions and listings: 0.005, 0.001 as an eccentricity",
-     "captions' values; at Omega they give millimetre responses beyond the air gap (rows marked 'gap')"),
+     "u in kg m; the Jeffcott captions' 0.005 read as the listings' eccentricity, u = m x 0.005 = 0.05 kg m "
+     "(Table 5.1's value); at Omega they give millimetre responses beyond the air gap (rows marked 'gap')"),
     ("sampled data", "listings: ode45 per 1/5000 s sample, control held, Euler adaptation, finite-difference "
      "velocities", "one continuous augmented ODE (design card)"),
 )
@@ -121,14 +139,17 @@ JEFFCOTT = ModelSpec(
     presets={
         "thesis": Preset(
             "thesis",
-            "Equations of Section 5.1 as printed: imbalance force m Omega^2 u at the rotor speed Omega "
-            "(Eq. 5.5) and phi_d at Omega (Eq. 5.19); Kx, Ki of the listings (Table 5.2 values).",
+            "Equations of Section 5.1 as printed: imbalance force Omega^2 u (u in kg m; Eq. 5.5's m Omega^2 "
+            "times its eccentricity u / m) at the rotor speed Omega and phi_d at Omega (Eq. 5.19); Kx, Ki of the "
+            "listings (Table 5.2 values). The captions' u = 0.005 is read as the listings' eccentricity: "
+            "u = m x 0.005 = 0.05 kg m (Table 5.1's value).",
             {},
         ),
         "thesis_code": Preset(
             "thesis_code",
             "As jeff1.m/jeff_fixed.m run it: imbalance and phi_d evaluated as cos(wd*2*pi*t) with wd = Omega "
-            "in rad/s, i.e. at 2 pi Omega, with amplitude Omega^2 u.",
+            "in rad/s, i.e. at 2 pi Omega, with the acceleration w^2 imb, imb the eccentricity u / m (u in kg m). "
+            "The captions' u = 0.005 is jeff1.m's imb: u = m x 0.005 = 0.05 kg m.",
             {"freq_factor": 2.0 * math.pi},
         ),
     },

@@ -26,7 +26,7 @@ PARAMETERS = (
     ParamSpec("Kp", "A/m", -1000.0, "PD levitation proportional gain (Eq. 5.7)"),
     ParamSpec("Kd", "A s/m", -5.0, "PD levitation derivative gain (Eq. 5.7)"),
     ParamSpec("omega", "rad/s", 50.0, "rotor speed Omega", "nonnegative", MAX_SPEED),
-    ParamSpec("u", "m", 0.0, "static imbalance (eccentricity; force m Omega^2 u, Eq. 5.5)", "nonnegative"),
+    ParamSpec("u", "kg m", 0.0, "static imbalance (mass x eccentricity; force Omega^2 u, Eq. 5.5)", "nonnegative"),
     ParamSpec("phase", "rad", 0.0, "imbalance phase angle"),
     ParamSpec("freq_factor", "-", 1.0, "imbalance/phi_d frequency over Omega (2 pi in the listings)", "positive"),
     ParamSpec("clearance", "m", 2.0e-3, "bearing clearance (air gap) for the verdict", "positive"),

@@ -2,8 +2,8 @@
 
 Equations of motion (Eq. 5.3-5.7)::
 
-    m x'' + ci x' + Omega ci y = Kx x + Ki icx + m Omega^2 u cos(w_s t + phase)
-    m y'' + ci y' - Omega ci x = Kx y + Ki icy + m Omega^2 u sin(w_s t + phase)
+    m x'' + ci x' + Omega ci y = Kx x + Ki icx + Omega^2 u cos(w_s t + phase)
+    m y'' + ci y' - Omega ci x = Kx y + Ki icy + Omega^2 u sin(w_s t + phase)
     icx = Kp x + Kd x',   icy = Kp y + Kd y'
 
 State ``q = (x, y, x', y')`` (Eq. 5.9, m and m/s). With the PD levitation
@@ -12,12 +12,15 @@ inside, the linear part is Eq. 5.10 and the controller input enters through
 unit rotor mass), exactly as in jeff1_ode.m, where ``b*u`` is added to the
 state derivative.
 
-Imbalance (Eq. 5.5): ``u`` multiplies ``m Omega^2``, so it is an eccentricity in
-metres (Table 5.1 prints "kgm"; the listings add ``w^2 imb`` to the
-acceleration, which is the same reading). The forcing runs at the rotor speed,
+Imbalance: ``u`` is the static imbalance in kg m (mass times eccentricity, as ISO 21940 quotes
+it, and as Table 5.1 prints it: "u 0.05 kgm"), the force ``Omega^2 u``, so the acceleration is
+``Omega^2 u / m``. Eq. 5.5 writes ``m Omega^2 u`` with ``u`` an eccentricity, and the listings add
+``w^2 imb`` to the acceleration (``imb`` an eccentricity, m): that eccentricity is ``u / m``, so the
+captions' and listings' ``0.005`` is ``u = 0.05`` kg m at m = 10 kg, Table 5.1's number
+(:mod:`rotorjax.models.jeffcott`). The forcing runs at the rotor speed,
 ``w_s = Omega`` (``freq_factor = 1``). The listings evaluate
 ``cos(wd*2*pi*dt*k)`` with ``wd`` in rad/s, i.e. ``w_s = 2 pi Omega``, with the
-amplitude still ``Omega^2 u``; that reading is ``freq_factor = 2 pi`` (preset
+acceleration still ``Omega^2 u / m``; that reading is ``freq_factor = 2 pi`` (preset
 ``thesis_code``).
 
 Closed-form onset of instability of this plant (no ADR): with the external
@@ -112,7 +115,7 @@ class JeffcottPlant(AbstractPlant):
     Kp : PD proportional gain, A/m (-1000).
     Kd : PD derivative gain, A s/m (-5).
     omega : rotor speed Omega, rad/s (50).
-    u : static imbalance as eccentricity, m (0).
+    u : static imbalance, kg m (0): mass times eccentricity, force ``Omega^2 u``.
     phase : imbalance phase, rad (0).
     freq_factor : forcing and phi_d frequency / Omega, 1 (physical) or 2 pi (listings).
     clearance : air gap used by the verdict, m (2e-3).
@@ -246,10 +249,11 @@ class JeffcottPlant(AbstractPlant):
         return jnp.concatenate([jnp.stack([vx, vy, ax, ay]), jnp.stack([dFx, dFy], axis=1).reshape(-1)])
 
     def forcing(self, t):
-        """Imbalance acceleration, Eq. 5.5 divided by m: ``Omega^2 u (cos, sin)(w_s t + phase)``
+        """Imbalance acceleration, m/s^2: the force ``Omega^2 u`` (u in kg m; Eq. 5.5 with its
+        eccentricity ``u / m``) divided by ``m``, ``Omega^2 u / m (cos, sin)(w_s t + phase)``
         (zero on the Maxwell arms' states)."""
         arg = self.synchronous_frequency * t + self.phase
-        amp = self.omega**2 * self.u
+        amp = self.omega**2 * self.u / self.m
         zero = jnp.zeros_like(arg)
         f = jnp.stack([zero, zero, amp * jnp.cos(arg), amp * jnp.sin(arg)])
         if self.n_states == 4:
@@ -258,15 +262,17 @@ class JeffcottPlant(AbstractPlant):
 
     def imbalance_forcing(self, angle, speed, acceleration):
         """Imbalance acceleration at the rotor angle ``angle`` (rad), speed ``speed`` (rad/s) and
-        angular acceleration ``acceleration`` (rad/s^2): Eq. 5.5 / m with the tangential term,
-        ``u (speed^2 cos + acceleration sin, speed^2 sin - acceleration cos)(angle + phase)``,
+        angular acceleration ``acceleration`` (rad/s^2), m/s^2: the force of the imbalance ``u``
+        (kg m) with its tangential term, divided by ``m``,
+        ``u / m (speed^2 cos + acceleration sin, speed^2 sin - acceleration cos)(angle + phase)``,
         shape (n_states,) (zero on the Maxwell arms' states). :meth:`forcing` is this at
         ``(w_s t, omega, 0)``."""
         arg = angle + self.phase
         c, s = jnp.cos(arg), jnp.sin(arg)
         w2 = speed**2
+        e = self.u / self.m  # eccentricity, m
         zero = jnp.zeros_like(arg)
-        f = jnp.stack([zero, zero, self.u * (w2 * c + acceleration * s), self.u * (w2 * s - acceleration * c)])
+        f = jnp.stack([zero, zero, e * (w2 * c + acceleration * s), e * (w2 * s - acceleration * c)])
         if self.n_states == 4:
             return f
         return jnp.concatenate([f, jnp.zeros(self.n_states - 4, dtype=f.dtype)])
