@@ -131,7 +131,7 @@ def test_undocumented_disagreement_is_called_so(report):
     rep = dataclasses.replace(rep, rows=(fake,), onsets=())
     md, page = render_markdown(rep), render_html(rep)
     for text in (md, page):
-        assert "NOT DOCUMENTED for this preset" in text and "recorded for thesis: u = 5 mm eccentricity" in text
+        assert "NOT DOCUMENTED for this preset" in text and "recorded for thesis: u = 0.05 kg m (a 5 mm eccentricity)" in text
     assert "0 of 1 rows agree with the thesis' verdict; 1 do not." in md
     assert "0 of those 1 disagreements are explained by an intervention" in md
     assert "1 are not explained (NOT EXPLAINED): fig6.4 (thesis_code)." in md

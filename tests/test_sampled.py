@@ -21,7 +21,7 @@ from rotorjax.sampled import Sampled, discretise
 T = 0.1  # s: 500 samples at 5 kHz
 
 
-def _jeffcott(preset="thesis_code", u=0.005, omega=50.0):
+def _jeffcott(preset="thesis_code", u=0.05, omega=50.0):
     """The fig6.4 loop (ADR, dG = 5000, dH = 500, Hp from 1 s in the scenario; here from 0) and its
     numbers as plain floats."""
     loop = rotorjax.set_params(scenarios.get("fig6.4").build(preset),
@@ -46,7 +46,7 @@ def _matrices(v):
 
 def _forcing(v, t):
     w = v["freq_factor"] * v["omega"]
-    a = v["omega"] ** 2 * v["u"]
+    a = v["omega"] ** 2 * v["u"] / v["m"]  # force Omega^2 u, u in kg m
     return np.array([0.0, 0.0, a * math.cos(w * t + v["phase"]), a * math.sin(w * t + v["phase"])])
 
 
@@ -68,7 +68,7 @@ def _listing_scheme(v, x0, fs, n, velocity="true", forcing="exact", delay=0, upd
     Gam_f = big[:4, 4:]
     Gam = Gam_f @ B
     w = v["freq_factor"] * v["omega"]
-    a = v["omega"] ** 2 * v["u"]
+    a = v["omega"] ** 2 * v["u"] / v["m"]
     F = np.array([0, 0, a * np.exp(1j * v["phase"]), -1j * a * np.exp(1j * v["phase"])])  # Re(F e^{iwt})
     X = np.linalg.solve(1j * w * np.eye(4) - A, F)
 
@@ -154,7 +154,7 @@ def test_converges_to_the_continuous_loop_at_first_order():
     """As fs doubles (1, 2, 4, 8 kHz) the sampled run approaches the continuous augmented ODE
     (plant + Gp + Hp, typed in numpy, scipy DOP853 at rtol 1e-11): error ratios near 2 (first order:
     zero-order hold and Euler adaptation)."""
-    loop, v = _jeffcott(preset="thesis", u=0.001)
+    loop, v = _jeffcott(preset="thesis", u=0.01)
     x0 = np.array([5e-4, -1.2e-3, 0.0, 0.0])
     A, B = _matrices(v)
 
@@ -630,3 +630,39 @@ def test_shaft_listing_scheme_in_numpy():
     got, _ = _sampled_positions(loop, x0, Sampled.listings(allow_short=True), 0.05)
     assert np.max(np.abs(Hp)) > 0
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+
+
+def test_sizes_beyond_memory_are_refused_before_anything_runs(monkeypatch, capsys):
+    """A saved series of N + 1 samples of the Jeffcott rotor's 2 displacements holds, counted by
+    hand, (N + 1) (2 x 2 x 8 + 8 + 1) bytes (displacements twice: the bins' output and its
+    concatenation; times; validity). On a machine of 1 GiB (the memory patched), 1e8 samples are
+    refused with one line before anything runs (the run itself is patched to fail if reached), as a
+    sweep refuses; the CLI says it in one line, exit 2; a size that fits runs."""
+    import importlib
+
+    from rotorjax.cli import main
+
+    sampled_mod, sweep_mod = (importlib.import_module(f"rotorjax.{m}") for m in ("sampled", "sweep"))
+
+    loop = rotorjax.ClosedLoop(rotorjax.JeffcottPlant())
+    x0 = np.asarray(loop.plant.default_state())
+    n = 500
+    assert sampled_mod.result_bytes(loop, x0, n, True) == (n + 1) * (2 * 2 * 8 + 8 + 1)
+    assert sampled_mod.result_bytes(loop, x0, n, False) == 0
+    small = jax.eval_shape(lambda: Sampled(fs=5000.0).run(loop, x0, T, save_series=True))  # saved as counted
+    saved = sum(math.prod(a.shape) * a.dtype.itemsize for a in (small.displacements, small.ts, small.valid))
+    assert saved == (n + 1) * (2 * 8 + 8 + 1)
+
+    monkeypatch.setattr(sweep_mod, "_physical_memory", lambda: 2**30)
+
+    def ran(*args, **kwargs):
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr(sampled_mod, "_run", ran)
+    with pytest.raises(ValueError, match=r"sampled mode: the results of 100000001 samples .* would take 3\.8 GiB"):
+        Sampled(fs=1e8).run(loop, x0, 1.0, save_series=True)
+    with pytest.raises(AssertionError, match="the run started"):  # metrics only: O(1) memory, not refused
+        Sampled(fs=1e8).run(loop, x0, 1.0, save_series=False)
+    assert main(["simulate", "jeffcott", "--mode", "sampled", "--fs", "1e8", "--t-end", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "would take 3.8 GiB, more than 90% of this machine's 1.0 GiB" in err[0]

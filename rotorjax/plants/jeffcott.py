@@ -2,8 +2,8 @@
 
 Equations of motion (Eq. 5.3-5.7)::
 
-    m x'' + ci x' + Omega ci y = Kx x + Ki icx + m Omega^2 u cos(w_s t + phase)
-    m y'' + ci y' - Omega ci x = Kx y + Ki icy + m Omega^2 u sin(w_s t + phase)
+    m x'' + ci x' + Omega ci y = Kx x + Ki icx + Omega^2 u cos(w_s t + phase)
+    m y'' + ci y' - Omega ci x = Kx y + Ki icy + Omega^2 u sin(w_s t + phase)
     icx = Kp x + Kd x',   icy = Kp y + Kd y'
 
 State ``q = (x, y, x', y')`` (Eq. 5.9, m and m/s). With the PD levitation
@@ -12,12 +12,15 @@ inside, the linear part is Eq. 5.10 and the controller input enters through
 unit rotor mass), exactly as in jeff1_ode.m, where ``b*u`` is added to the
 state derivative.
 
-Imbalance (Eq. 5.5): ``u`` multiplies ``m Omega^2``, so it is an eccentricity in
-metres (Table 5.1 prints "kgm"; the listings add ``w^2 imb`` to the
-acceleration, which is the same reading). The forcing runs at the rotor speed,
+Imbalance: ``u`` is the static imbalance in kg m (mass times eccentricity, as ISO 21940 quotes
+it, and as Table 5.1 prints it: "u 0.05 kgm"), the force ``Omega^2 u``, so the acceleration is
+``Omega^2 u / m``. Eq. 5.5 writes ``m Omega^2 u`` with ``u`` an eccentricity, and the listings add
+``w^2 imb`` to the acceleration (``imb`` an eccentricity, m): that eccentricity is ``u / m``, so the
+captions' and listings' ``0.005`` is ``u = 0.05`` kg m at m = 10 kg, Table 5.1's number
+(:mod:`rotorjax.models.jeffcott`). The forcing runs at the rotor speed,
 ``w_s = Omega`` (``freq_factor = 1``). The listings evaluate
 ``cos(wd*2*pi*dt*k)`` with ``wd`` in rad/s, i.e. ``w_s = 2 pi Omega``, with the
-amplitude still ``Omega^2 u``; that reading is ``freq_factor = 2 pi`` (preset
+acceleration still ``Omega^2 u / m``; that reading is ``freq_factor = 2 pi`` (preset
 ``thesis_code``).
 
 Closed-form onset of instability of this plant (no ADR): with the external
@@ -69,12 +72,15 @@ and the control current ``i``, pulling with Eq. 3.2 per coil (Eq. 5.72-5.75 for 
     F = k ((IB + i)^2 / (d - x)^2 - (IB - i)^2 / (d + x)^2),
 
 whose derivatives at the centre are ``dF/dx = 4 k IB^2 / d^3`` and ``dF/di = 4 k IB / d^2``. The
-pair is the one whose linearisation is the plant's ``Kx``, ``Ki``: ``d = IB Ki / Kx`` (2.0007 mm
+pair is the one whose linearisation is the plant's ``Kx``, ``Ki``: ``d = IB Ki / Kx`` (2.0000 mm
 at the thesis values, the 2 mm gap of Table 5.1) and ``k = Ki d^2 / (4 IB)``. The control current
 is the PD levitation current plus the ADR command's current, ``i = Kp x + Kd x' + m u / Ki``
 (:meth:`JeffcottPlant.control_current`), clipped so that both coil currents ``IB +- i`` stay in
 ``[0, i_max]`` (unipolar coils; ``i_max`` inf: ``|i| <= IB``). The model has no amplifier
-dynamics, so it has no slew limit (the flexible shaft's amplifiers have one).
+dynamics, so it has no slew limit (the flexible shaft's amplifiers have one). The force is
+singular at the pole face ``|x| = d``: the ``clearance`` may not exceed ``d`` (``ValueError``; one
+air gap), and a run pulled onto the face stops there with status ``reached_gap``
+(:mod:`rotorjax.simulate`).
 """
 
 from __future__ import annotations
@@ -87,7 +93,7 @@ import numpy as np
 from jax.core import Tracer
 from jaxtyping import Array, Float
 
-from .._amb_law import pair_force, pair_from_stiffness
+from .._amb_law import check_clearance, pair_force, pair_from_stiffness
 from ..amb import limit_current
 from . import _maxwell
 from ._base import AbstractPlant
@@ -125,7 +131,7 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
     Kp : PD proportional gain, A/m (-1000).
     Kd : PD derivative gain, A s/m (-5).
     omega : rotor speed Omega, rad/s (50).
-    u : static imbalance as eccentricity, m (0).
+    u : static imbalance, kg m (0): mass times eccentricity, force ``Omega^2 u``.
     phase : imbalance phase, rad (0).
     freq_factor : forcing and phi_d frequency / Omega, 1 (physical) or 2 pi (listings).
     clearance : air gap used by the verdict, m (2e-3).
@@ -182,6 +188,8 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
             raise ValueError(f"jeffcott maxwell_elements must be an integer in [1, 50], got {self.maxwell_elements!r}")
         _maxwell.relaxation_times(self.maxwell_elements, self.band)  # checks the band
         self.check_parameters()
+        if self.bearing == "nonlinear" and not any(isinstance(v, Tracer) for v in (self.clearance, self.Kx, self.Ki)):
+            check_clearance("jeffcott", self.clearance, self.coil_pair()[0], "d = IB Ki / Kx")
         if isinstance(self.eta, Tracer):
             return
         eta = float(np.asarray(self.eta))
@@ -275,10 +283,11 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
         return jnp.concatenate([jnp.stack([vx, vy, ax, ay]), jnp.stack([dFx, dFy], axis=1).reshape(-1)])
 
     def forcing(self, t):
-        """Imbalance acceleration, Eq. 5.5 divided by m: ``Omega^2 u (cos, sin)(w_s t + phase)``
+        """Imbalance acceleration, m/s^2: the force ``Omega^2 u`` (u in kg m; Eq. 5.5 with its
+        eccentricity ``u / m``) divided by ``m``, ``Omega^2 u / m (cos, sin)(w_s t + phase)``
         (zero on the Maxwell arms' states)."""
         arg = self.synchronous_frequency * t + self.phase
-        amp = self.omega**2 * self.u
+        amp = self.omega**2 * self.u / self.m
         zero = jnp.zeros_like(arg)
         f = jnp.stack([zero, zero, amp * jnp.cos(arg), amp * jnp.sin(arg)])
         if self.n_states == 4:
@@ -287,15 +296,17 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
 
     def imbalance_forcing(self, angle, speed, acceleration):
         """Imbalance acceleration at the rotor angle ``angle`` (rad), speed ``speed`` (rad/s) and
-        angular acceleration ``acceleration`` (rad/s^2): Eq. 5.5 / m with the tangential term,
-        ``u (speed^2 cos + acceleration sin, speed^2 sin - acceleration cos)(angle + phase)``,
+        angular acceleration ``acceleration`` (rad/s^2), m/s^2: the force of the imbalance ``u``
+        (kg m) with its tangential term, divided by ``m``,
+        ``u / m (speed^2 cos + acceleration sin, speed^2 sin - acceleration cos)(angle + phase)``,
         shape (n_states,) (zero on the Maxwell arms' states). :meth:`forcing` is this at
         ``(w_s t, omega, 0)``."""
         arg = angle + self.phase
         c, s = jnp.cos(arg), jnp.sin(arg)
         w2 = speed**2
+        e = self.u / self.m  # eccentricity, m
         zero = jnp.zeros_like(arg)
-        f = jnp.stack([zero, zero, self.u * (w2 * c + acceleration * s), self.u * (w2 * s - acceleration * c)])
+        f = jnp.stack([zero, zero, e * (w2 * c + acceleration * s), e * (w2 * s - acceleration * c)])
         if self.n_states == 4:
             return f
         return jnp.concatenate([f, jnp.zeros(self.n_states - 4, dtype=f.dtype)])
