@@ -20,6 +20,8 @@ PARAMETERS = (
     ParamSpec("cH", "N s/m", 4.84, "hub internal (rotating) damping (mean of cHX, cHY)", "nonnegative"),
     ParamSpec("dkH", "N/m", 0.0, "hub stiffness anisotropy: kHX = kH + dkH, kHY = kH - dkH (form=anisotropic)"),
     ParamSpec("dcH", "N s/m", 0.0, "hub damping anisotropy: cHX = cH + dcH, cHY = cH - dcH (form=anisotropic)"),
+    ParamSpec("eta", "-", 0.0, "hysteretic loss factor of the hub's rotating stiffness kH (internal_damping="
+              "hysteretic; loss eta kH)", "nonnegative", 0.5),
     ParamSpec("Kx", "N/m", KX, "AMB position stiffness per bearing (Eq. 5.44 sign, Table 5.2)"),
     ParamSpec("Ki", "N/A", KI, "AMB current stiffness per bearing (Table 5.2)", "positive"),
     ParamSpec("Kp", "A/m", -1000.0, "PD levitation proportional gain (Eq. 5.45)"),
@@ -40,9 +42,11 @@ PARAMETERS = (
 defaults (Table 5.2 in the sign convention of Eq. 5.6/5.7) and constraints."""
 
 OPTIONS = {"form": ("isotropic", "anisotropic"), "bearing": ("linear", "nonlinear"),
-           "aniso_frame": ("thesis", "rotating", "fixed")}
+           "aniso_frame": ("thesis", "rotating", "fixed"), "internal_damping": ("viscous", "hysteretic")}
 """The plant's options (:attr:`rotorjax.AbstractPlant.OPTIONS`): ``{field: allowed strings}``, the
 first the default. ``aniso_frame`` (form=anisotropic only) is the frame of the hub's anisotropy:
 ``thesis`` (Eq. 5.22/5.23 as printed: stiffness anisotropy in the fixed frame, damping anisotropy in
 the rotating one), ``rotating`` (both turn with the rotor, a hub made anisotropic by manufacturing)
-or ``fixed`` (both fixed in space, a support's anisotropy)."""
+or ``fixed`` (both fixed in space, a support's anisotropy). ``internal_damping``: ``viscous`` (``cH``
+alone, Eq. 5.23) or ``hysteretic`` (``cH`` and the loss ``eta kH`` of the hub's rotating stiffness;
+isotropic hub)."""

@@ -40,6 +40,33 @@ for shaft and rim (positions and velocities alike, ``z = P(t) x``, ``P = diag(R,
 (:meth:`invariant_frame`). ``thesis`` mixes the frames and is periodic in both (Floquet theory,
 :mod:`rotorjax.floquet`).
 
+Hysteretic hub (``internal_damping="hysteretic"``, loss factor ``eta``; default ``"viscous"``, the
+thesis' model exactly; isotropic hub). The hub's stiffness ``kH`` with its rotating damping ``cH``
+is a real rotating elastic element, so the loss factor belongs to it: beside ``cH`` (set ``cH = 0``
+for a purely hysteretic hub) the hub has the complex stiffness ``kH (1 + i eta sign(w_rel))`` in the
+rotating frame, ``w_rel = w - Omega`` the whirl frequency of the deformation ``d`` relative to the
+rotation; its elastic part is ``kH`` itself, so the element adds the loss ``h = eta kH`` and no
+storage. In ``z = x + i y`` (shaft ``zS``, rim ``zR``, ``d = zR - zS``) a free whirl
+``(zS, zR) e^{lambda t}`` solves, per branch ``s = sign(Im lambda - Omega) = +-1``,
+
+    mS lambda^2 zS + (cb lambda + kb) zS - (cH lambda + kc) d = 0,
+    mR lambda^2 zR + (cH lambda + kc) d = 0,     kc = kH - i Omega cH + i h s,
+
+``kb = -2 (Kx + Ki Kp)``, ``cb = -2 Ki Kd`` (both bearings): a quadratic eigenproblem of size 2
+per branch, of whose 4 roots those whose whirl has that sign relative to the rotation are kept
+(:meth:`FlexHubPlant.exact_eigenvalues`, what ``rotorjax stability`` reports).
+
+In the time domain the element is the causal approximation of :mod:`rotorjax.plants._maxwell`
+(as the Jeffcott rotor's): a relaxed spring ``k0 = eta kH g0 < 0`` and ``maxwell_elements``
+Maxwell arms ``k_j = eta kH g_j`` on ``d``, fitted to the loss ``h`` over ``band`` x ``omega_H`` of
+relative frequency with no storage at ``omega_H``, the lower natural frequency of the undamped hub
+at rest (:attr:`FlexHubPlant.hub_frequency`, 54.35 rad/s at Table 5.2's values: the whirl at rest
+of the mode the hub's internal damping destabilises). The arms' fixed-frame forces obey the
+time-invariant ``F_j' = k_j (d' - i Omega d) - F_j / tau_j + i Omega F_j`` and the rim feels
+``-k0 d - sum_j F_j`` (the shaft the opposite); the states ``(F_jx, F_jy)``, N, follow the 8 of the
+rotor. In the anisotropic forms the arms would not be time-invariant in any one frame with the
+hub's own anisotropy: ``eta != 0`` needs ``form="isotropic"``.
+
 Bearings. Two identical AMBs (rigid shaft, imbalance at midspan), each with
 the linear force law of Eq. 3.1/5.44 in the sign convention of Eq. 5.6/5.7 and
 5.45: force on the shaft ``Kx xS + Ki i`` per bearing (``Kx > 0`` is the
@@ -80,6 +107,7 @@ from jaxtyping import Array, Float
 
 from .._amb_law import pair_force, pair_from_stiffness
 from ..amb import limit_current
+from . import _maxwell
 from ._base import AbstractPlant
 from ._capabilities import HasCoils, HasImbalance, HasLevitationCommand, HasRetainerStations, HasStateGuess
 from ._flexhub_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
@@ -91,10 +119,16 @@ from ._params import ParamSpec
 
 BIAS_CURRENT = 1.0
 """Bias current ib at which Kx, Ki are linearised, A (Table 5.2, the listings)."""
+MAXWELL_ELEMENTS = 6
+"""Maxwell arms of the hysteretic hub's time-domain approximation (default)."""
+MAXWELL_BAND = (0.1, 10.0)
+"""Band of relative (rotating-frame) frequency, in units of ``omega_H``
+(:attr:`FlexHubPlant.hub_frequency`), where the arms hold the loss ``eta kH`` (default)."""
 
 _FORMS = _OPTIONS["form"]
 _BEARINGS = _OPTIONS["bearing"]
 _FRAMES = _OPTIONS["aniso_frame"]
+_DAMPING = _OPTIONS["internal_damping"]
 
 
 class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, HasLevitationCommand,
@@ -128,6 +162,13 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
     aniso_frame : frame of the hub's anisotropy with ``form="anisotropic"`` (module docstring):
         ``"thesis"`` (Eq. 5.22/5.23 as printed, the default), ``"rotating"`` (stiffness and
         damping anisotropy in the hub) or ``"fixed"`` (both in the fixed frame). Static.
+    eta : hysteretic loss factor of the hub's rotating stiffness kH, 1 (0; needs
+        ``internal_damping="hysteretic"`` and, when nonzero, ``form="isotropic"``).
+    internal_damping : ``"viscous"`` (``cH`` alone, Eq. 5.23; 8 states) or ``"hysteretic"`` (``cH``
+        and the loss ``eta kH``: a relaxed spring and Maxwell arms in the time domain,
+        ``8 + 2 maxwell_elements`` states; the complex stiffness for stability). Static.
+    maxwell_elements : number of Maxwell arms (6). Static.
+    band : ``(lo, hi)`` relative frequency band of the fit, units of ``omega_H`` ((0.1, 10)). Static.
     """
 
     mS: Float[Array, ""] = 0.238
@@ -136,6 +177,7 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
     cH: Float[Array, ""] = 4.84
     dkH: Float[Array, ""] = 0.0
     dcH: Float[Array, ""] = 0.0
+    eta: Float[Array, ""] = 0.0
     Kx: Float[Array, ""] = _KX
     Ki: Float[Array, ""] = _KI
     Kp: Float[Array, ""] = -1000.0
@@ -152,9 +194,11 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
     form: str = eqx.field(static=True, default="isotropic")
     bearing: str = eqx.field(static=True, default="linear")
     aniso_frame: str = eqx.field(static=True, default="thesis")
+    internal_damping: str = eqx.field(static=True, default="viscous")
+    maxwell_elements: int = eqx.field(static=True, default=MAXWELL_ELEMENTS)
+    band: tuple[float, float] = eqx.field(static=True, default=MAXWELL_BAND)
 
     PARAMETER_LABEL: ClassVar[str] = "flexhub"
-    n_states: ClassVar[int] = 8
     n_inputs: ClassVar[int] = 2
     displacement_labels: ClassVar[tuple[str, ...]] = _DISPLACEMENT_LABELS
     plot_labels: ClassVar[tuple[str, ...]] = ("shaft X", "rim X")  # Figures 6.8-6.20
@@ -180,6 +224,78 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
                 v = getattr(self, name)
                 if not isinstance(v, Tracer) and float(np.asarray(v)) != 0.0:
                     raise ValueError(f"flexhub parameter {name} != 0 needs form='anisotropic' (Eq. 5.32-5.36)")
+        self._check_internal_damping()
+
+    def _check_internal_damping(self):
+        """The hysteretic hub's options and parameters (module docstring); ValueError naming the problem."""
+        if self.internal_damping not in _DAMPING:
+            raise ValueError(f"flexhub internal_damping must be one of {', '.join(_DAMPING)}, "
+                             f"got {self.internal_damping!r}")
+        if isinstance(self.maxwell_elements, bool) or not isinstance(self.maxwell_elements, int) \
+                or not 1 <= self.maxwell_elements <= 50:
+            raise ValueError(f"flexhub maxwell_elements must be an integer in [1, 50], got {self.maxwell_elements!r}")
+        _maxwell.relaxation_times(self.maxwell_elements, self.band)  # checks the band
+        if isinstance(self.eta, Tracer):
+            return
+        eta = float(np.asarray(self.eta))
+        if self.internal_damping == "viscous":
+            if eta != 0.0:
+                raise ValueError("flexhub parameter eta != 0 needs internal_damping='hysteretic'")
+            return
+        if self.form != "isotropic" and eta != 0.0:
+            raise ValueError("flexhub: internal_damping='hysteretic' with eta != 0 needs form='isotropic' (the "
+                             "Maxwell arms are time-invariant only in the isotropic hub)")
+        _, g0, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
+        if np.any(g < 0.0):
+            raise ValueError(f"flexhub: the Maxwell fit over {self.band} x omega_H with {self.maxwell_elements} "
+                             "arms has negative arms (not passive); use fewer arms or widen the band")
+        vals = [self.kH, self.Kx, self.Ki, self.Kp]
+        if not any(isinstance(v, Tracer) for v in vals):
+            kH, Kx, Ki, Kp = (float(np.asarray(v)) for v in vals)
+            if -2.0 * (Kx + Ki * Kp) <= 0.0:
+                raise ValueError("flexhub: internal_damping='hysteretic' needs levitating bearings, -2 (Kx + Ki Kp) "
+                                 "> 0 (the Maxwell arms are fitted around the hub's natural frequency)")
+            if eta > 0.0 and kH * (1.0 + eta * g0) <= 0.0:
+                raise ValueError(f"flexhub: with eta = {eta:g} the hysteretic hub's relaxed spring "
+                                 f"({eta * kH * g0:.6g} N/m) leaves the hub no static stiffness; lower eta or "
+                                 "narrow the band")
+
+    @property
+    def n_states(self) -> int:
+        """8 (shaft and rim positions and velocities), plus two per Maxwell arm with
+        ``internal_damping="hysteretic"``."""
+        return 8 + (2 * self.maxwell_elements if self.internal_damping == "hysteretic" else 0)
+
+    def _pad(self, v):
+        """``v`` (8,) followed by zeros on the Maxwell arms' states, shape (n_states,)."""
+        if self.n_states == 8:
+            return v
+        return jnp.concatenate([v, jnp.zeros(self.n_states - 8, dtype=v.dtype)])
+
+    @property
+    def hub_frequency(self):
+        """``omega_H``, rad/s: the lower natural frequency of the undamped, non-rotating hub on the
+        levitated shaft, the root of ``mS mR w^4 - (mS kH + mR (kb + kH)) w^2 + kb kH = 0``,
+        ``kb = -2 (Kx + Ki Kp)`` (NaN if the bearings do not levitate): the reference frequency of
+        the hysteretic hub's Maxwell fit (module docstring). Traceable."""
+        kb = self.bearing_stiffness
+        a = (kb + self.kH) / self.mS + self.kH / self.mR
+        b = kb * self.kH / (self.mS * self.mR)
+        return jnp.sqrt(2.0 * b / (a + jnp.sqrt(a * a - 4.0 * b)))
+
+    def maxwell_arms(self):
+        """``(k_j, tau_j)`` of the hysteretic hub's Maxwell arms, N/m and s, shapes
+        (maxwell_elements,): ``eta kH g_j`` and ``tau_hat_j / omega_H`` of
+        :func:`rotorjax.plants._maxwell.fit_weights` (loss ``eta kH`` over ``band`` x ``omega_H``).
+        Traceable."""
+        tau_hat, _, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
+        return self.eta * self.kH * jnp.asarray(g), jnp.asarray(tau_hat) / self.hub_frequency
+
+    @property
+    def relaxed_stiffness(self):
+        """``k0 = eta kH g0``, N/m (negative): the hysteretic hub's relaxed spring, which makes the
+        element's storage zero at the relative frequency ``omega_H`` (:mod:`rotorjax.plants._maxwell`)."""
+        return self.eta * self.kH * _maxwell.fit_weights(self.maxwell_elements, self.band)[1]
 
     # ---- pieces ---------------------------------------------------------------
     def pd_current(self, x):
@@ -210,8 +326,17 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
 
         Isotropic: Eq. 5.39/5.40. Anisotropic, ``aniso_frame="thesis"``: Eq. 5.30/5.31 with Q3, Q4
         of Eq. 5.35/5.36; ``"rotating"``: stiffness ``R^T K R`` as well; ``"fixed"``: damping ``C``
-        without the rotation as well (module docstring).
+        without the rotation as well (module docstring). With ``internal_damping="hysteretic"`` also
+        the relaxed spring's and the Maxwell arms' force ``-(k0 d + sum_j F_j)``.
         """
+        f = self._hub_viscoelastic_force(t, x)
+        if self.internal_damping == "viscous":
+            return f
+        F = x[8:].reshape(self.maxwell_elements, 2)
+        return f - self.relaxed_stiffness * (x[2:4] - x[0:2]) - jnp.sum(F, axis=0)
+
+    def _hub_viscoelastic_force(self, t, x):
+        """The hub's spring and viscous damper force on the rim (Eq. 5.30-5.40), shape (2,), N."""
         d = x[2:4] - x[0:2]
         dv = x[6:8] - x[4:6]
         w = self.omega
@@ -233,8 +358,9 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
 
     # ---- AbstractPlant ----------------------------------------------------------
     def default_state(self):
-        """flexhub10.m: shaft at (1.5e-3, -1.0e-3) m, rim at the origin, at rest, shape (8,)."""
-        return jnp.zeros(8).at[0].set(1.5e-3).at[1].set(-1.0e-3)
+        """flexhub10.m: shaft at (1.5e-3, -1.0e-3) m, rim at the origin, at rest, shape (n_states,)
+        (the Maxwell arms unloaded)."""
+        return jnp.zeros(self.n_states).at[0].set(1.5e-3).at[1].set(-1.0e-3)
 
     def _time_invariant(self) -> bool:
         return self.form == "isotropic" or self.aniso_frame == "fixed"
@@ -254,39 +380,49 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
         return None if self._time_invariant() else jnp.pi / self.omega
 
     def invariant_frame(self):
-        """With ``aniso_frame="rotating"``: ``S = Omega diag(J, J, J, J)`` (8, 8), 1/s, the
-        generator of the rotor's frame ``z = expm(S t) x`` (``R(t)`` on each of the shaft's and
-        rim's position and velocity pairs), where the loop matrix is the constant ``A(0) + S``
-        (module docstring). None in the other forms (``"thesis"`` has no such frame)."""
+        """With ``aniso_frame="rotating"``: ``S = Omega diag(J, ..., J)`` (n_states, n_states), 1/s,
+        the generator of the rotor's frame ``z = expm(S t) x`` (``R(t)`` on each of the shaft's and
+        rim's position and velocity pairs, and on the Maxwell arms' forces), where the loop matrix is
+        the constant ``A(0) + S`` (module docstring). None in the other forms (``"thesis"`` has no
+        such frame)."""
         if self.form == "isotropic" or self.aniso_frame != "rotating":
             return None
         J = jnp.array([[0.0, 1.0], [-1.0, 0.0]])
-        return jnp.kron(jnp.eye(4), J) * self.omega
+        return jnp.kron(jnp.eye(self.n_states // 2), J) * self.omega
 
     def free_dynamics(self, t, x, u):
-        """Eq. 5.37-5.40 (or 5.28-5.36) with Eq. 5.44/5.45 and the input of Eq. 5.49."""
+        """Eq. 5.37-5.40 (or 5.28-5.36) with Eq. 5.44/5.45 and the input of Eq. 5.49; with
+        hysteretic damping also the Maxwell arms' forces and their rates (module docstring)."""
         fR = self.hub_force_on_rim(t, x)
         aS = (self.bearing_force(x, u) - fR) / self.mS
         aR = fR / self.mR
-        return jnp.concatenate([x[4:8], aS, aR])
+        rotor = jnp.concatenate([x[4:8], aS, aR])
+        if self.internal_damping == "viscous":
+            return rotor
+        k, tau = self.maxwell_arms()
+        F = x[8:].reshape(self.maxwell_elements, 2)
+        d, dv, w = x[2:4] - x[0:2], x[6:8] - x[4:6], self.omega
+        dFx = k * (dv[0] + w * d[1]) - F[:, 0] / tau - w * F[:, 1]
+        dFy = k * (dv[1] - w * d[0]) - F[:, 1] / tau + w * F[:, 0]
+        return jnp.concatenate([rotor, jnp.stack([dFx, dFy], axis=1).reshape(-1)])
 
     def forcing(self, t):
         """Imbalance acceleration of the shaft, Eq. 5.41/5.42 divided by mS, and of the rim's own
-        imbalance ``uR`` divided by mR, shape (8,), m/s^2."""
+        imbalance ``uR`` divided by mR, shape (n_states,) (zero on the Maxwell arms' states), m/s^2."""
         arg = self.synchronous_frequency * t + self.phase
         amp = self.u_scale * self.u * self.omega**2 / self.mS
         argR = self.synchronous_frequency * t + self.phaseR
         ampR = self.uR * self.omega**2 / self.mR
         z = jnp.zeros_like(arg)
-        return jnp.stack([z, z, z, z, amp * jnp.cos(arg), amp * jnp.sin(arg), ampR * jnp.cos(argR),
-                          ampR * jnp.sin(argR)])
+        return self._pad(jnp.stack([z, z, z, z, amp * jnp.cos(arg), amp * jnp.sin(arg), ampR * jnp.cos(argR),
+                                    ampR * jnp.sin(argR)]))
 
     def imbalance_forcing(self, angle, speed, acceleration):
         """Imbalance acceleration of the shaft at the rotor angle ``angle`` (rad), speed ``speed``
         (rad/s) and angular acceleration ``acceleration`` (rad/s^2): Eq. 5.41/5.42 / mS with the
         tangential term, ``u_scale u / mS (speed^2 cos + acceleration sin, speed^2 sin -
         acceleration cos)(angle + phase)``, and the rim's ``uR / mR (...)(angle + phaseR)`` likewise,
-        shape (8,). :meth:`forcing` is this at ``(w_s t, omega, 0)``."""
+        shape (n_states,) (zero on the Maxwell arms' states). :meth:`forcing` is this at ``(w_s t, omega, 0)``."""
         arg = angle + self.phase
         c, s = jnp.cos(arg), jnp.sin(arg)
         cR, sR = jnp.cos(angle + self.phaseR), jnp.sin(angle + self.phaseR)
@@ -294,8 +430,8 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
         k = self.u_scale * self.u / self.mS
         kR = self.uR / self.mR
         z = jnp.zeros_like(arg)
-        return jnp.stack([z, z, z, z, k * (w2 * c + acceleration * s), k * (w2 * s - acceleration * c),
-                          kR * (w2 * cR + acceleration * sR), kR * (w2 * sR - acceleration * cR)])
+        return self._pad(jnp.stack([z, z, z, z, k * (w2 * c + acceleration * s), k * (w2 * s - acceleration * c),
+                                    kR * (w2 * cR + acceleration * sR), kR * (w2 * sR - acceleration * cR)]))
 
     def kinematic_pairs(self):
         """Positions ``(xS, yS, xR, yR)`` = state 0..3; their velocities = state 4..7."""
@@ -311,10 +447,10 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
         return ((0, 1),)
 
     def station_force_matrix(self):
-        """``G`` (8, 4): a force (N) on the shaft adds ``f / mS`` to ``(xS'', yS'')``, on the rim
-        ``f / mR`` to ``(xR'', yR'')`` (Eq. 5.37-5.40 divided by the masses)."""
+        """``G`` (n_states, 4): a force (N) on the shaft adds ``f / mS`` to ``(xS'', yS'')``, on the rim
+        ``f / mR`` to ``(xR'', yR'')`` (Eq. 5.37-5.40 divided by the masses); zero on the Maxwell arms' states."""
         dtype = jnp.result_type(self.mS, self.mR, float)
-        G = jnp.zeros((8, 4), dtype=dtype)
+        G = jnp.zeros((self.n_states, 4), dtype=dtype)
         G = G.at[4, 0].set(1.0 / self.mS).at[5, 1].set(1.0 / self.mS)
         return G.at[6, 2].set(1.0 / self.mR).at[7, 3].set(1.0 / self.mR)
 
@@ -329,7 +465,8 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
     # ---- outputs used by the observer and the ADR ---------------------------------
     @staticmethod
     def measured_output_matrix():
-        """``C`` of Eq. 5.50: shaft positions and velocities, shape (4, 8)."""
+        """``C`` of Eq. 5.50: shaft positions and velocities, shape (4, 8) (the rotor's 8 states; the
+        hysteretic hub's Maxwell arms' states follow them)."""
         C = np.zeros((4, 8))
         C[0, 0] = C[1, 1] = C[2, 4] = C[3, 5] = 1.0
         return C
@@ -353,8 +490,9 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
         return jnp.asarray(BIAS_CURRENT)
 
     def state_guess(self, y):
-        """State with the rim at the shaft's position and velocity, from ``y = (xS, yS, xS', yS')``, (8,)."""
-        return jnp.concatenate([y[0:2], y[0:2], y[2:4], y[2:4]])
+        """State with the rim at the shaft's position and velocity, from ``y = (xS, yS, xS', yS')``,
+        shape (n_states,) (the Maxwell arms unloaded)."""
+        return self._pad(jnp.concatenate([y[0:2], y[0:2], y[2:4], y[2:4]]))
 
     # ---- closed forms used by tests and docs -------------------------------------
     @property
@@ -366,3 +504,42 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
     def bearing_damping(self):
         """Levitation damping of both bearings, ``-2 Ki Kd``, N s/m."""
         return -2.0 * self.Ki * self.Kd
+
+    def complex_stiffness_eigenvalues(self) -> np.ndarray:
+        """Eigenvalues (1/s) of the complex-stiffness hub: the isotropic rotor with ``cH`` and the loss
+        ``i eta kH sign(w - Omega)`` (rotating frame), without Maxwell states (module docstring).
+        Numpy, concrete values.
+
+        Per branch ``s = +-1`` the 4 roots of the quadratic eigenproblem
+        ``(M lambda^2 + C lambda + K_s) (zS, zR) = 0`` in complex coordinates, with
+        ``M = diag(mS, mR)``, ``C = [[cb + cH, -cH], [-cH, cH]]``, ``K_s = [[kb + kc, -kc], [-kc, kc]]``,
+        ``kc = kH - i Omega cH + i eta kH s``; the roots whose whirl has that sign relative to the
+        rotation (``(Im lambda - Omega) s > 0``) are kept, with their conjugates (the modes of the
+        conjugate coordinates). A root with ``Im lambda = Omega`` is kept in either branch. Shape
+        ``(8,)`` except near a root's change of branch, where a root may be missing or doubled."""
+        mS, mR, kH, cH, kb, cb, W, eta = (float(np.asarray(v)) for v in (
+            self.mS, self.mR, self.kH, self.cH, self.bearing_stiffness, self.bearing_damping, self.omega, self.eta))
+        h = eta * kH
+        Minv = np.diag([1.0 / mS, 1.0 / mR])
+        C = np.array([[cb + cH, -cH], [-cH, cH]], dtype=complex)
+        roots = []
+        for s in (1.0, -1.0):
+            kc = kH - 1j * W * cH + 1j * h * s
+            K = np.array([[kb + kc, -kc], [-kc, kc]])
+            A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ K, -Minv @ C]])
+            for lam in np.linalg.eigvals(A):
+                rel = lam.imag - W
+                if rel * s > 0 or rel == 0 or h == 0.0:
+                    roots.append(lam)
+            if h == 0.0:  # no sign dependence: one branch holds every root
+                break
+        roots = np.asarray(roots, dtype=complex)
+        return np.concatenate([roots, roots.conj()])
+
+    def exact_eigenvalues(self):
+        """With hysteretic damping in the isotropic hub: :meth:`complex_stiffness_eigenvalues`, the
+        model the time-domain form (the Maxwell arms) approximates; None otherwise (viscous damping:
+        the linear part is exact; the anisotropic forms, where ``eta = 0``)."""
+        if self.internal_damping == "viscous" or self.form != "isotropic":
+            return None
+        return self.complex_stiffness_eigenvalues()
