@@ -177,7 +177,9 @@ def _check_guess(p):
     """The hub's guess has the measured shaft position and velocity (C of Eq. 5.50) it was given."""
     C = rj.FlexHubPlant.measured_output_matrix()
     y = np.array([1e-4, -2e-4, 3e-3, 4e-3])
-    np.testing.assert_allclose(C @ np.asarray(p.state_guess(y)), y)
+    guess = np.asarray(p.state_guess(y))
+    assert guess.shape == (p.n_states,)
+    np.testing.assert_allclose(C @ guess[:C.shape[1]], y)  # C reads the rotor's 8 states (the arms' follow)
 
 
 def _check_profile(p):
