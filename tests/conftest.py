@@ -125,6 +125,7 @@ LONG_CHECKS = (
     "tests/test_floquet.py::test_magnus_integrator_is_sixth_order",
     "tests/test_floquet.py::test_onsets_and_map_dispatch_to_floquet",
     "tests/test_hysteretic.py::test_simulate_vs_rotating_frame_reference",
+    "tests/test_hub_hysteretic.py::test_simulate_and_growth_vs_rotating_frame_reference",
     "tests/test_metrics.py::test_decaying_transient_on_a_synchronous_orbit[False]",
     "tests/test_metrics.py::test_status_precedence",
     "tests/test_models_registry.py::test_import_starts_no_jax_backend",
