@@ -92,11 +92,16 @@ def model_names() -> tuple[str, ...]:
 
 
 def get_model(name: str) -> ModelSpec:
-    """The registered model called ``name`` (ValueError naming the known ones otherwise)."""
+    """The registered model called ``name`` (ValueError naming the closest registered name, by
+    :func:`difflib.get_close_matches`, and the known ones otherwise)."""
     if name not in _MODELS:
         _load_plugins()
     if name not in _MODELS:
-        raise ValueError(f"unknown model {name!r}; known: {', '.join(_MODELS)}")
+        import difflib
+
+        close = difflib.get_close_matches(str(name), list(_MODELS), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown model {name!r}{hint} (known: {', '.join(_MODELS)})")
     return _MODELS[name]
 
 
