@@ -93,6 +93,7 @@ LONG_CHECKS = (
     "tests/test_system.py::test_levitation_designed_at_design_omega",
     "tests/test_system.py::test_cli_runs_a_system_and_reproduces_it_from_the_saved_file",
     "tests/test_cli.py::test_simulate_scenario_json_and_plot",
+    "tests/test_plotting.py::test_time_plot_of_a_real_adr_run",
     "tests/test_cli.py::test_simulate_short_horizon_undetermined_unless_allowed",
     "tests/test_cli.py::test_sweep_save_series_checks_the_output_first",
     "tests/test_etd.py::test_activation_at_step_boundary_keeps_fourth_order",

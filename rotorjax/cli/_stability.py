@@ -262,5 +262,6 @@ def _run_map(args, spec, preset, loop, omegas, sampled=None) -> int:
         from ..plotting import plot_stability_map
 
         title = f"{spec.name} ({preset})" + (": Floquet exponent ln max|mu| / T, 1/s" if periodic else "")
-        plot_stability_map(omegas, values, mr, onsets, name, title, args.plot)
+        unit = next((p.unit for p in loop.plant.PARAMETERS if p.name == name), "")
+        plot_stability_map(omegas, values, mr, onsets, name, title, args.plot, unit)
     return 0

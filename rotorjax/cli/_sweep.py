@@ -322,9 +322,7 @@ def _plot(args, spec, loop, grid, grid_cli, arrays, preset) -> None:
             onset = onset_speeds(ClosedLoop(loop.plant), omegas).speeds
     except ValueError:
         onset = None
-    # verdict map: 1 unstable, 0 stable, blank (NaN) undetermined
-    determined = np.asarray(arrays["determined"]).astype(bool)
-    shown_arrays = {**arrays, "unstable": np.where(determined, np.asarray(arrays["unstable"], float), np.nan)}
+    shown_arrays = {**arrays, "verdict": _verdicts(arrays)}  # the verdicts as the command prints them
     units = {"u": next((p.unit for p in loop.plant.PARAMETERS if p.name == "u"), "")}
     units.update({n: f"x {spec.adr_scale(n):g}" for n in ("dG", "dH") if spec.adr_scale(n) != 1})
     plot_sweep(grid_cli, shown_arrays, onset, f"{spec.name} ({preset})", args.plot, units)
