@@ -209,6 +209,8 @@ def run(args) -> int:
                      f"peak current {shown(a.peak_current, 1.0, 'A', '.3g')} -> {shown(b.peak_current, 1.0, 'A', '.3g')}")
     lines.extend(f"  note: {n}" for n in status_notes([r.status for pair in checks for r in pair],
                                                       [r.dt_suggested for pair in checks for r in pair]))
+    payload["bias_current"] = float(bias_current(base.plant))  # A
+    lines.extend(f"  note: {n}" for n in _bias_notes(points, checks, payload["bias_current"]))
     if OBSERVER_POLES in names:
         poles = ",".join(f"{p:.10g}" for p in tuned[OBSERVER_POLES])
         lines.append(f"  (feed back with: rotorjax simulate ... --observer-poles={poles})")
@@ -219,3 +221,19 @@ def run(args) -> int:
         plot_loss_history(res.history, f"rotorjax tune {spec.name}: loss J per Adam step, tuning " + ", ".join(names),
                           args.plot)
     return 0
+
+
+def _bias_notes(points, checks, bias: float) -> list[str]:
+    """One note per forward check whose peak control current (A) exceeds the plant's bias
+    current ``bias`` (A): there a coil current ``IB - i`` of a differential pair would change
+    sign, and the linearisation the model's Kx, Ki hold (Eq. 3.4-3.9) no longer does."""
+    notes = []
+    for (w, u), pair in zip(points, checks):
+        over = [(which, r.peak_current) for which, r in zip(("initial", "tuned"), pair)
+                if np.isfinite(r.peak_current) and r.peak_current > bias]
+        if over:
+            where = f"omega {w:g}" + ("" if u is None else f", imbalance {u:g}")
+            peaks = ", ".join(f"{which} {p:.3g} A" for which, p in over)
+            notes.append(f"{where}: peak control current ({peaks}) exceeds the bias current {bias:.3g} A; "
+                         "a coil current IB - i changes sign there and the linearised bearing (Kx, Ki) no longer holds")
+    return notes
