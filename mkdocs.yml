@@ -6,6 +6,7 @@ strict: true
 exclude_docs: |
   hooks.py
   griffe_lazy.py
+  javascripts/vendor/README.md
 hooks:
   - docs/hooks.py
 
@@ -29,9 +30,9 @@ markdown_extensions:
   - pymdownx.arithmatex:
       generic: true
 
-extra_javascript:
+extra_javascript:  # MathJax vendored (docs/javascripts/vendor/README.md): the math renders offline
   - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - javascripts/vendor/mathjax-3.2.2-tex-svg-full.js
 
 plugins:
   - search

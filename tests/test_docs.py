@@ -64,7 +64,8 @@ def test_reproduce_page_has_the_generated_table_markers():
 
 @pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None, reason="mkdocs not installed (extra 'docs')")
 def test_mkdocs_build_strict(tmp_path):
-    """`mkdocs build --strict` (mkdocs.yml sets strict as well) succeeds with no warning."""
+    """`mkdocs build --strict` (mkdocs.yml sets strict as well) succeeds with no warning, and the
+    pages with mathematics load MathJax from the built site, not from a network."""
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
     proc = subprocess.run(
         [sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet", "-f", str(ROOT / "mkdocs.yml"),
@@ -76,6 +77,15 @@ def test_mkdocs_build_strict(tmp_path):
     assert (tmp_path / "site" / "api" / "simulate" / "index.html").exists()
     api_index = (tmp_path / "site" / "api" / "index.html").read_text(encoding="utf-8")
     assert "JeffcottPlant" in api_index and "to_statespace" in api_index
+    # the math renders offline: the page with equations loads every script from the site itself,
+    # MathJax among them (vendored, docs/javascripts/vendor/README.md)
+    page = tmp_path / "site" / "thesis_models" / "index.html"
+    html = page.read_text(encoding="utf-8")
+    assert 'class="arithmatex"' in html
+    scripts = re.findall(r'<script[^>]*\ssrc="([^"]+)"', html)
+    assert scripts and not [s for s in scripts if re.match(r"[a-z]+:", s) or s.startswith("//")], scripts
+    mathjax = [s for s in scripts if "mathjax" in s and "tex-svg" in s]
+    assert mathjax and (page.parent / mathjax[0]).resolve().stat().st_size > 1_000_000
 
 
 @pytest.mark.skipif(importlib.util.find_spec("nbclient") is None or importlib.util.find_spec("ipykernel") is None,
