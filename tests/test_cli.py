@@ -57,6 +57,7 @@ def test_stability_json_matches_closed_form(capsys):
     (["simulate", "jeffcott", "--set", "zz=1"], "unknown parameter 'zz'"),
     (["simulate", "jeffcott", "--scenario", "fig0"], "unknown scenario"),
     (["simulate", "nomodel"], "unknown model"),
+    (["simulate", "jefcott"], "unknown model 'jefcott'; did you mean 'jeffcott'?"),
     (["stability", "jeffcott", "--omega", "100:0:5"], "reversed"),
     (["stability", "jeffcott", "--omega", "0:100:0"], "empty"),
     (["stability", "jeffcott", "--omega", "abc"], "START:STOP:N"),
@@ -321,3 +322,19 @@ def test_list_grid_runs_and_plot_is_named(capsys, tmp_path):
     code, out, err = run(capsys, "stability", "jeffcott", "--omega", "0,100,200", "--json", "--plot", str(png))
     assert code == 0 and json.loads(out)["omega"] == [0.0, 100.0, 200.0]
     assert err.strip() == f"rotorjax stability: wrote {png}" and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_tune_notes_currents_above_the_bias():
+    """A forward check whose peak control current exceeds the bias current (here 1 A) gets a note
+    naming the point and the current; one at or below the bias gets none."""
+    from types import SimpleNamespace
+
+    from rotorjax.cli._tune import _bias_notes
+
+    checks = [(SimpleNamespace(peak_current=0.4), SimpleNamespace(peak_current=1.0)),
+              (SimpleNamespace(peak_current=2.5), SimpleNamespace(peak_current=0.9)),
+              (SimpleNamespace(peak_current=float("nan")), SimpleNamespace(peak_current=1.2))]
+    notes = _bias_notes([(50.0, None), (60.0, 0.005), (70.0, None)], checks, 1.0)
+    assert len(notes) == 2
+    assert notes[0].startswith("omega 60, imbalance 0.005: peak control current (initial 2.5 A) exceeds the bias")
+    assert notes[1].startswith("omega 70: peak control current (tuned 1.2 A)")
