@@ -465,7 +465,7 @@ def plot_campbell(cd, title: str, path: str):
         fig.colorbar(sc, ax=ax, label="log decrement (negative: unstable)")
     elif finite.size:
         handles.append(Line2D([], [], ls="none", label=f"log decrement {finite[0]:.3g} throughout"))
-    ax.legend(handles=handles, fontsize=8, loc="upper left")
+    ax.legend(handles=handles, fontsize=8, loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
