@@ -214,12 +214,11 @@ def plot_time_series(result, title: str, path: str, clearance: float | None = No
 
     if pairs:
         ox = fig.add_subplot(grid[:, 1])
-        keep = valid.copy()
         t_valid = ts[valid]
         t_late = t_valid[0] + 0.8 * (t_valid[-1] - t_valid[0]) if t_valid.size else ts[0]
         r_peak = r_late_peak = 0.0
         for n, (i, j) in enumerate(pairs):
-            x, y = disp_m[keep, i], disp_m[keep, j]
+            x, y = disp_m[valid, i], disp_m[valid, j]
             if after is not None:
                 x, y = np.append(x, disp_m[after, i]), np.append(y, disp_m[after, j])
             tt = np.append(t_valid, t_stop) if after is not None else t_valid
