@@ -37,6 +37,24 @@ SAMPLES = 200
 """Frequencies of the least-squares fit (log-spaced over the band)."""
 
 
+def branch_roots(roots_of, omega: float, h: float) -> np.ndarray:
+    """The eigenvalues (1/s, complex) of a rotor with the loss ``i h sign(w_rel)`` of a rotating
+    element, ``w_rel = Im(lambda) - omega`` its whirl relative to the rotation (``omega``, rad/s):
+    ``roots_of(s)`` gives the eigenvalues of the branch ``sign(w_rel) = s`` (s = +-1, the loss
+    ``i h s`` in place), and a root is kept where its relative whirl has the branch's sign (or is
+    zero), with the conjugates (the modes of ``z-bar``). ``h = 0``: one branch holds every root."""
+    roots = []
+    for s in (1.0, -1.0):
+        for lam in roots_of(s):
+            rel = lam.imag - omega
+            if rel * s > 0 or rel == 0 or h == 0.0:
+                roots.append(lam)
+        if h == 0.0:
+            break
+    roots = np.asarray(roots, dtype=complex)
+    return np.concatenate([roots, roots.conj()])
+
+
 def relaxation_times(n: int, band: tuple[float, float]) -> np.ndarray:
     """``tau_j`` (n,), in units of 1/(reference frequency): ``1/tau`` log-spaced over ``[lo/2, 2 hi]``."""
     lo, hi = (float(b) for b in band)

@@ -540,19 +540,13 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
         h = eta * kH
         Minv = np.diag([1.0 / mS, 1.0 / mR])
         C = np.array([[cb + cH, -cH], [-cH, cH]], dtype=complex)
-        roots = []
-        for s in (1.0, -1.0):
+
+        def branch(s):
             kc = kH - 1j * W * cH + 1j * h * s
             K = np.array([[kb + kc, -kc], [-kc, kc]])
-            A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ K, -Minv @ C]])
-            for lam in np.linalg.eigvals(A):
-                rel = lam.imag - W
-                if rel * s > 0 or rel == 0 or h == 0.0:
-                    roots.append(lam)
-            if h == 0.0:  # no sign dependence: one branch holds every root
-                break
-        roots = np.asarray(roots, dtype=complex)
-        return np.concatenate([roots, roots.conj()])
+            return np.linalg.eigvals(np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ K, -Minv @ C]]))
+
+        return _maxwell.branch_roots(branch, W, h)
 
     def exact_eigenvalues(self):
         """With hysteretic damping in the isotropic hub: :meth:`complex_stiffness_eigenvalues`, the

@@ -407,16 +407,7 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
         m, ce, ci, k = (float(np.asarray(v)) for v in (self.m, self.external_damping, self.ci,
                                                           -(self.Kx + self.Ki * self.Kp)))
         W, h = float(np.asarray(self.omega)), float(np.asarray(self.eta * self.kr))
-        roots = []
-        for s in (1.0, -1.0):
-            for lam in np.roots([m, ce + ci, k - 1j * W * ci + 1j * h * s]):
-                rel = lam.imag - W
-                if rel * s > 0 or rel == 0 or h == 0.0:
-                    roots.append(lam)
-            if h == 0.0:  # no sign dependence: one branch holds every root
-                break
-        roots = np.asarray(roots, dtype=complex)
-        return np.concatenate([roots, roots.conj()])
+        return _maxwell.branch_roots(lambda s: np.roots([m, ce + ci, k - 1j * W * ci + 1j * h * s]), W, h)
 
     def exact_eigenvalues(self):
         """With hysteretic damping: :meth:`complex_stiffness_eigenvalues`, the model the time-domain

@@ -26,7 +26,7 @@ class _Outcome:
     ``ts`` (N,) s; ``displacements`` (N, k) m, named by ``labels``; ``valid`` (N,) samples inside
     the run; ``metrics`` the run's :class:`rotorjax.Metrics` (numpy scalars); ``values`` the same
     metrics as Python scalars (:func:`_metrics_dict`); ``stopped``: the run reached the air gap;
-    ``finite``: no NaN or inf where it matters.
+    ``finite``: no NaN or inf where it matters; ``controller_states`` None (not kept).
     """
 
     metrics: Metrics
@@ -37,6 +37,8 @@ class _Outcome:
     labels: tuple
     stopped: bool
     solver: str | None = None
+    controller_states: object = None
+    """The controller's saved states: not kept by the study (its figures show the displacements)."""
 
 
 @dataclass
