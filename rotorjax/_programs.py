@@ -107,12 +107,27 @@ def _describe(h, obj, values: bool) -> None:
     feed(h, obj, values, admit=_own)
 
 
+def _version(name: str) -> str | None:
+    """The version of the installed package ``name``: its ``__version__`` where it is imported,
+    else its distribution's (a stored program is found without importing diffrax, and its key
+    still holds diffrax's version); None where it is not installed."""
+    module = sys.modules.get(name)
+    if module is not None:
+        return getattr(module, "__version__", None)
+    from importlib import metadata
+
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
+
+
 def _environment(h) -> None:
     """Feed ``h`` the versions, devices, flags and options a trace depends on."""
     import jaxlib
 
     devices = jax.devices()
-    versions = tuple((name, getattr(sys.modules.get(name), "__version__", None)) for name in _LIBRARIES)
+    versions = tuple((name, _version(name)) for name in _LIBRARIES)
     h.update(repr((FORMAT, sys.version_info[:2], versions, jaxlib.__version__, source_digest(),
                    jax.default_backend(), tuple(d.device_kind for d in devices), len(devices),
                    jax.local_device_count(), os.environ.get("XLA_FLAGS", ""),

@@ -13,6 +13,8 @@ tolerance must sit far below a micrometre; at these settings the Jeffcott
 results agree with the matrix exponential to ~1e-9 relative (tests). Stiff
 plants (the flexible shaft with its amplifier poles near -1.8e4 1/s) need a
 different stepping scheme; :class:`SolverSettings` takes any diffrax solver.
+diffrax and optimistix are imported where a run is traced, not with this module: a
+program stored by an earlier process (:mod:`rotorjax._programs`) runs without them.
 
 Runs that reach the clearance are stopped by a ``diffrax.Event`` (their
 verdict is known); samples after the stop are marked invalid, never NaN. The
@@ -35,11 +37,9 @@ the stop state is not finite (e.g. a NaN parameter set through
 
 from __future__ import annotations
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from . import _programs
 from ._solution import AbstractIntegrator, Solution, no_value
@@ -54,18 +54,19 @@ class SolverSettings(AbstractIntegrator):
 
     Parameters
     ----------
-    solver : a diffrax solver (default Tsit5).
+    solver : a diffrax solver; ``None`` (the default) is ``diffrax.Tsit5()``.
     rtol, atol : step-size controller tolerances (atol in the state's SI units).
     pcoeff, icoeff : PID step-size coefficients.
     max_steps : upper bound on solver steps.
     sample_rate : samples per second of the saved time series (Hz); metrics use them.
     stop_at_clearance : stop a run once a displacement reaches the clearance.
-    adjoint : diffrax adjoint for gradients (default ``RecursiveCheckpointAdjoint``).
+    adjoint : diffrax adjoint for gradients; ``None`` (the default) is
+        ``diffrax.RecursiveCheckpointAdjoint()``.
     allow_short : accept runs shorter than the metrics' final second (t_end < 1 s):
         status ``ok`` with ``short`` instead of ``too_short`` (:mod:`rotorjax.metrics`).
     """
 
-    solver: diffrax.AbstractSolver = diffrax.Tsit5()
+    solver: object = None  # diffrax.AbstractSolver; None: Tsit5 (diffrax is imported where a run is traced)
     rtol: float = eqx.field(static=True, default=1e-8)
     atol: float = eqx.field(static=True, default=1e-12)
     pcoeff: float = eqx.field(static=True, default=0.4)
@@ -73,7 +74,7 @@ class SolverSettings(AbstractIntegrator):
     max_steps: int = eqx.field(static=True, default=500_000)
     sample_rate: float = eqx.field(static=True, default=2000.0)
     stop_at_clearance: bool = eqx.field(static=True, default=True)
-    adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint()
+    adjoint: object = None  # diffrax.AbstractAdjoint; None: RecursiveCheckpointAdjoint
     allow_short: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
@@ -88,7 +89,8 @@ class SolverSettings(AbstractIntegrator):
 
     def describe(self) -> str:
         """``"diffrax <solver>, rtol ..., atol ..."``."""
-        return (f"diffrax {type(self.solver).__name__}, adaptive steps (PID {self.pcoeff:g}/{self.icoeff:g}), "
+        solver = "Tsit5" if self.solver is None else type(self.solver).__name__
+        return (f"diffrax {solver}, adaptive steps (PID {self.pcoeff:g}/{self.icoeff:g}), "
                 f"rtol {self.rtol:g}, atol {self.atol:g} m")
 
 
@@ -175,6 +177,9 @@ def simulate_compiled(loop: ClosedLoop, x0, t_end: float, settings: AbstractInte
 
 def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float) -> Solution:
     """The adaptive diffrax run of :class:`SolverSettings` (see :func:`simulate`)."""
+    import diffrax
+    import optimistix as optx
+
     _check_run(loop, x0, t_end)
     t_end = float(t_end)
     n = int(round(t_end * settings.sample_rate))
@@ -198,7 +203,7 @@ def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float)
 
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(loop.vector_field),
-        settings.solver,
+        diffrax.Tsit5() if settings.solver is None else settings.solver,
         t0=0.0,
         t1=t_end,
         dt0=None,
@@ -209,7 +214,7 @@ def _run_diffrax(settings: "SolverSettings", loop: ClosedLoop, x0, t_end: float)
         ),
         event=event,
         max_steps=settings.max_steps,
-        adjoint=settings.adjoint,
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if settings.adjoint is None else settings.adjoint,
         throw=False,
     )
     (xs, cs), (x_end, c_end) = sol.ys

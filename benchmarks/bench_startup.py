@@ -1,0 +1,57 @@
+"""Start-up of a warm command: ``python -m rotorjax simulate jeffcott --scenario fig6.3 --json``
+against a bare ``python -c "import jax; jax.devices()"``.
+
+Warm: the command's stored program (``<cache>/programs``) and XLA's persistent compilation cache
+are on disk from one untimed run first, in a cache folder of this benchmark's own
+(``ROTORJAX_CACHE_DIR``, a temporary folder unless ``--cache-dir`` names one). The two commands
+run interleaved (the machine's load then weighs on both alike); the table gives each one's
+median wall time of the whole process and the ratio of the medians.
+
+Usage: python benchmarks/bench_startup.py [--repeats 7] [--cache-dir DIR]
+"""
+
+import argparse
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BASELINE = [sys.executable, "-c", "import jax; jax.devices()"]
+COMMAND = [sys.executable, "-m", "rotorjax", "simulate", "jeffcott", "--scenario", "fig6.3", "--json"]
+
+
+def wall(argv, env) -> float:
+    """Wall time of one process running ``argv`` from the repository root, s."""
+    t = time.perf_counter()
+    subprocess.run(argv, cwd=ROOT, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--cache-dir", help="cache folder (default: a new temporary one)")
+    args = parser.parse_args()
+    cache = args.cache_dir or tempfile.mkdtemp(prefix="rotorjax-startup-")
+    env = {k: v for k, v in os.environ.items() if k != "ROTORJAX_NO_CACHE"}
+    env["ROTORJAX_CACHE_DIR"] = cache
+    print(f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} CPUs, "
+          f"load {os.getloadavg()[0]:.1f}; cache {cache}")
+    wall(COMMAND, env)  # stores the program and its compilation
+    times = {"baseline": [], "command": []}
+    for _ in range(args.repeats):
+        times["baseline"].append(wall(BASELINE, env))
+        times["command"].append(wall(COMMAND, env))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"{'':10} {'median s':>9}  runs")
+    for k, v in times.items():
+        print(f"{k:10} {med[k]:9.3f}  " + " ".join(f"{t:.2f}" for t in v))
+    print(f"ratio command/baseline: {med['command'] / med['baseline']:.2f}  (load {os.getloadavg()[0]:.1f})")
+
+
+if __name__ == "__main__":
+    main()
