@@ -37,7 +37,8 @@ def main() -> None:
     parser.add_argument("--cache-dir", help="cache folder (default: a new temporary one)")
     args = parser.parse_args()
     cache = args.cache_dir or tempfile.mkdtemp(prefix="rotorjax-startup-")
-    env = {k: v for k, v in os.environ.items() if k != "ROTORJAX_NO_CACHE"}
+    # as a user's run: the cache on, bytecode written (an installed package has it)
+    env = {k: v for k, v in os.environ.items() if k not in ("ROTORJAX_NO_CACHE", "PYTHONDONTWRITEBYTECODE")}
     env["ROTORJAX_CACHE_DIR"] = cache
     print(f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} CPUs, "
           f"load {os.getloadavg()[0]:.1f}; cache {cache}")

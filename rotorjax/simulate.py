@@ -157,8 +157,9 @@ _SIMULATE = jax.jit(simulate, static_argnums=(2, 3))
 
 
 def _traced_numbers(tree):
-    """``tree`` with its Python numbers as JAX scalars (as ``jax.jit`` traces them)."""
-    return jax.tree.map(lambda v: jnp.asarray(v) if isinstance(v, (bool, int, float)) else v, tree)
+    """``tree`` with its Python numbers as JAX scalars (as ``jax.jit`` traces them: weakly typed;
+    ``jax.device_put`` makes the same arrays as ``jnp.asarray`` without compiling a conversion)."""
+    return jax.tree.map(lambda v: jax.device_put(v) if isinstance(v, (bool, int, float)) else v, tree)
 
 
 def simulate_compiled(loop: ClosedLoop, x0, t_end: float, settings: AbstractIntegrator) -> Solution:

@@ -20,6 +20,7 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_startup.py::test_a_stored_simulate_program_runs_without_diffrax",
     "tests/test_capabilities.py::test_every_wrapper_does_what_its_capabilities_say",
     "tests/test_etd.py::test_batched_step_suggestion_equals_the_single_runs",
     "tests/test_etd.py::test_etd_sweep_point_equals_single_run",

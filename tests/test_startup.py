@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -186,3 +187,36 @@ def test_model_spec_with_an_import_path():
         wrong.plant_cls
     with pytest.raises(ValueError, match="displacement_labels differ"):
         ModelSpec("x", rotorjax.JeffcottPlant, displacement_labels=("a", "b"), **common)
+
+
+_CLI_MODULES = """
+import contextlib, io, json, sys
+from rotorjax.cli import main
+buf = io.StringIO()
+with contextlib.redirect_stdout(buf):
+    code = main(sys.argv[1:])
+print(json.dumps({"code": code, "payload": json.loads(buf.getvalue()),
+                  "solvers": sorted(m for m in sys.modules if m.split(".")[0] in ("diffrax", "optimistix", "lineax"))}))
+"""
+
+
+def test_a_stored_simulate_program_runs_without_diffrax(tmp_path):
+    """``rotorjax simulate`` run twice with the cache on (as a user's runs): the first traces the
+    adaptive run (diffrax) and stores its program; the second calls the stored program and
+    imports neither diffrax nor optimistix nor lineax, and prints what the first printed."""
+    env = {k: v for k, v in os.environ.items() if k not in ("ROTORJAX_NO_CACHE", "EQX_ON_ERROR")}
+    env["ROTORJAX_CACHE_DIR"] = str(tmp_path)
+    argv = ["simulate", "jeffcott", "--scenario", "fig6.3", "--t-end", "0.3", "--allow-short", "--json"]
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    runs = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", _CLI_MODULES, *argv], capture_output=True, text=True, env=env,
+                             cwd=root, timeout=600)
+        assert out.returncode == 0, out.stderr[-2000:]
+        runs.append(json.loads(out.stdout))
+    first, second = runs
+    assert first["code"] == second["code"] == 0
+    assert "diffrax" in first["solvers"]  # traced: the check below would see diffrax
+    assert len(list((tmp_path / "programs").glob("*.rjp"))) == 1
+    assert second["solvers"] == []
+    assert second["payload"] == first["payload"]

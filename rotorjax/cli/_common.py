@@ -332,8 +332,6 @@ def add_mode(sp, both: bool = False) -> None:
 def sampled_settings(args, stop_at_clearance: bool, allow_short: bool):
     """The :class:`rotorjax.Sampled` of ``--mode sampled`` and its options, or None for the
     continuous mode; ``ValueError`` for a sampled option given without ``--mode sampled``."""
-    from ..sampled import Sampled
-
     names = ("fs", "velocity", "forcing", "controller_step", "update_first", "listings", "delay", "sensor_bits",
              "noise", "seed", "current_limit")
     given = [n for n in names if getattr(args, n, None) is not None]
@@ -341,6 +339,8 @@ def sampled_settings(args, stop_at_clearance: bool, allow_short: bool):
         if given:
             raise ValueError(f"--{given[0].replace('_', '-')} applies to --mode sampled only")
         return None
+    from ..sampled import Sampled
+
     opts = {"velocity": "difference", "imbalance": "held", "controller_step": "euler",
             "update_first": True} if getattr(args, "listings", None) else {}
     given_opts = {"fs": args.fs, "velocity": args.velocity, "imbalance": args.forcing,
