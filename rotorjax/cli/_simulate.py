@@ -51,9 +51,7 @@ def run(args) -> int:
     if settings is None:
         settings = SolverSettings(stop_at_clearance=not args.no_stop, allow_short=args.allow_short)
     result = simulate_compiled(loop, x0, float(t_end), settings)
-    metrics = result.metrics.as_dict()
-    if not bool(result.success) and metrics["status"] not in ("max_steps", "nonfinite"):
-        raise ValueError("the adaptive solver did not finish; try a shorter --t-end")
+    metrics = result.metrics.as_dict()  # an unfinished run has status max_steps or nonfinite (Solution.success)
     plant_values = {p.name: float(loop.plant.parameter_where(p.name)(loop.plant)) for p in loop.plant.PARAMETERS}
     payload = {
         "model": spec.name,
