@@ -99,11 +99,68 @@ def test_params_lists_the_plant_classes_tables(cli_runs, name):
         "observers": list(spec.observer_names),
     }
     assert json.loads(cli_runs[f"params {name} --json"]["stdout"]) == expected
-    for p in cls.PARAMETERS:  # the plant's own field defaults are the table's
-        field_default = cls.__dataclass_fields__[p.name].default
-        assert float(field_default) == p.default, p.name
     for option, values in cls.OPTIONS.items():  # the first choice listed is the plant's own default
         assert cls.__dataclass_fields__[option].default == values[0], option
+
+
+_CHANGED_ROWS = """
+import contextlib, dataclasses, importlib, io, json, sys
+rows = {rows!r}
+for name, pname in rows.items():  # one row of each table changed before any plant module is imported
+    table = importlib.import_module(f"rotorjax.plants._{{name}}_table")
+    table.PARAMETERS = tuple(dataclasses.replace(p, default=p.default * 1.5 + 1.0, meaning="changed row")
+                             if p.name == pname else p for p in table.PARAMETERS)
+assert not any(m.startswith(("rotorjax.models", "rotorjax.cli")) for m in sys.modules)
+import rotorjax
+from rotorjax.cli import main
+out = {{}}
+for name, pname in rows.items():
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        main(["params", name, "--json"])
+    row = next(r for r in json.loads(buf.getvalue())["parameters"] if r["name"] == pname)
+    spec = rotorjax.get_model(name)
+    cls = spec.plant_cls
+    out[name] = {{"cli": row["default"], "meaning": row["meaning"], "field": cls.__dataclass_fields__[pname].default,
+                 "built": float(getattr(spec.make_plant(), pname)), "doc": cls.__doc__}}
+print(json.dumps(out))
+"""
+
+
+def test_one_table_gives_defaults_params_and_docs():
+    """Each plant parameter is written once, in its model's table: a changed row (in a fresh
+    process, before the plant modules are imported) changes the plant class's field default, the
+    built plant, ``rotorjax params MODEL --json`` and the class docstring alike."""
+    rows = {}
+    for name in MODELS:  # a row the default preset leaves at the table's default
+        spec = rotorjax.get_model(name)
+        overrides = spec.presets[spec.default_preset].overrides
+        rows[name] = next(p.name for p in spec.parameters if p.name not in overrides and math.isfinite(p.default))
+    out = subprocess.run([sys.executable, "-c", _CHANGED_ROWS.format(rows=rows)], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    for name, got in json.loads(out.stdout).items():
+        row = next(p for p in rotorjax.get_model(name).parameters if p.name == rows[name])
+        changed = row.default * 1.5 + 1.0
+        assert got["cli"] == got["field"] == got["built"] == changed, (name, got)
+        assert got["meaning"] == "changed row" and f"{row.name} : changed row [{row.unit}]" in got["doc"], name
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_plant_docstrings_list_the_table_once(name):
+    """The class docstring's source lists no parameter of the table (no second copy); the
+    docstring ``help()`` shows lists every row once, with its unit and meaning."""
+    import ast
+    import inspect
+
+    cls = rotorjax.get_model(name).plant_cls
+    tree = ast.parse(inspect.getsource(sys.modules[cls.__module__]))
+    node = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls.__name__)
+    literal = ast.get_docstring(node).splitlines()
+    for p in cls.PARAMETERS:
+        assert not any(line.startswith(f"{p.name} :") for line in literal), p.name
+        shown = [line for line in cls.__doc__.splitlines() if line.strip().startswith(f"{p.name} :")]
+        assert len(shown) == 1 and f"{p.meaning} [{p.unit}]" in shown[0], (p.name, shown)
 
 
 def test_params_text_is_the_same_without_and_with_jax(cli_runs, capsys):

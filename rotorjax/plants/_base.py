@@ -29,6 +29,8 @@ import numpy as np
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ._params import ParamSpec
+
 
 class AbstractPlant(eqx.Module):
     """Abstract rotor/AMB plant: a pure function of (t, state, input) and its own fields.
@@ -52,6 +54,13 @@ class AbstractPlant(eqx.Module):
     """Prefix of parameter names in error messages (``"jeffcott parameter m must be > 0"``)."""
     plot_labels: ClassVar[tuple[str, ...] | None] = None
     """Signals the thesis' figures show (default: all ``displacement_labels``)."""
+    PARAMETERS: ClassVar[tuple[ParamSpec, ...]] = ()
+    """The plant's scalar parameters, one :class:`rotorjax.ParamSpec` row each (name, unit,
+    default, meaning, constraint, maximum), kept in the model's JAX-free table module
+    (``rotorjax/plants/_<model>_table.py``): the one place a parameter is written. The fields'
+    defaults (``_params.defaults``), :meth:`check_parameters`, ``--set`` and
+    :func:`rotorjax.set_params`, ``rotorjax params MODEL`` and the class docstring's parameter list
+    (``_params.with_parameters``) all read it. A wrapper's are its plant's and its own. Default: none."""
     OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {}
     """Static structural choices ``{field: allowed strings}`` (the hub's ``form``, the Jeffcott
     rotor's ``internal_damping``): set by name like a parameter when the plant is built

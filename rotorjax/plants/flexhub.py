@@ -114,10 +114,10 @@ from ._capabilities import (HasCoils, HasImbalance, HasLevitationCommand, HasLev
                             HasStateGuess)
 from ._flexhub_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._flexhub_table import OPTIONS as _OPTIONS
-from ._flexhub_table import KI as _KI
-from ._flexhub_table import KX as _KX
 from ._flexhub_table import PARAMETERS as _PARAMETERS
-from ._params import ParamSpec
+from ._params import ParamSpec, defaults, with_parameters
+
+_DEFAULTS = defaults(_PARAMETERS)
 
 BIAS_CURRENT = 1.0
 """Bias current ib at which Kx, Ki are linearised, A (Table 5.2, the listings)."""
@@ -139,24 +139,14 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
 
     All numeric fields are floats or 0-d arrays (vmappable), SI units.
 
+    The scalar fields are the rows of ``PARAMETERS`` (``rotorjax params flexhub``; the parameter
+    tables of the API page): each default is written there once. ``uR`` (not in the thesis) puts the
+    force ``uR Omega^2 (cos, sin)(w_s t + phaseR)`` on the rim. ``dkH``, ``dcH`` need
+    ``form="anisotropic"``; ``eta`` needs ``internal_damping="hysteretic"`` and, when nonzero,
+    ``form="isotropic"``; ``i_max`` ``bearing="nonlinear"``.
+
     Parameters
     ----------
-    mS : shaft mass, kg (Table 5.2: 0.238).
-    mR : rim mass, kg (0.567).
-    kH : hub stiffness, N/m (2000). dkH : half-difference kHX - kH, N/m (0).
-    cH : hub (internal, rotating) damping, N s/m (4.84). dcH : half-difference cHX - cH, N s/m (0).
-    Kx : AMB position stiffness per bearing, N/m (5508.1; Eq. 5.44 sign).
-    Ki : AMB current stiffness per bearing, N/A (11.02).
-    Kp : PD gain, A/m (-1000). Kd : PD gain, A s/m (-5) (Eq. 5.45).
-    omega : rotor speed Omega, rad/s (80).
-    u : static imbalance, kg m (0; Eq. 5.41).
-    u_scale : imbalance force multiplier, 1 (Eq. 5.41) or 2 (flexhub10.m).
-    phase : imbalance phase, rad (0).
-    freq_factor : imbalance and phi_d frequency / Omega: 1 (Eq. 5.41) or 2 pi (listings).
-    uR : static imbalance of the rim, kg m (0; not in the thesis): force ``uR Omega^2 (cos, sin)(w_s t
-        + phaseR)`` on the rim. phaseR : its phase, rad (0).
-    clearance : air gap for the verdict, m (2e-3).
-    i_max : largest coil current, A (inf; only with ``bearing="nonlinear"``).
     bearing : ``"linear"`` (Eq. 5.44, the thesis) or ``"nonlinear"`` (coil pairs with bias
         currents and current limits, module docstring). Static.
     form : ``"isotropic"`` (Eq. 5.37-5.40; requires dkH = dcH = 0) or
@@ -164,35 +154,34 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
     aniso_frame : frame of the hub's anisotropy with ``form="anisotropic"`` (module docstring):
         ``"thesis"`` (Eq. 5.22/5.23 as printed, the default), ``"rotating"`` (stiffness and
         damping anisotropy in the hub) or ``"fixed"`` (both in the fixed frame). Static.
-    eta : hysteretic loss factor of the hub's rotating stiffness kH, 1 (0; needs
-        ``internal_damping="hysteretic"`` and, when nonzero, ``form="isotropic"``).
     internal_damping : ``"viscous"`` (``cH`` alone, Eq. 5.23; 8 states) or ``"hysteretic"`` (``cH``
         and the loss ``eta kH``: a relaxed spring and Maxwell arms in the time domain,
         ``8 + 2 maxwell_elements`` states; the complex stiffness for stability). Static.
     maxwell_elements : number of Maxwell arms (6). Static.
     band : ``(lo, hi)`` relative frequency band of the fit, units of ``omega_H`` ((0.1, 10)). Static.
     """
+    __doc__ = with_parameters(__doc__, _PARAMETERS)
 
-    mS: Float[Array, ""] = 0.238
-    mR: Float[Array, ""] = 0.567
-    kH: Float[Array, ""] = 2000.0
-    cH: Float[Array, ""] = 4.84
-    dkH: Float[Array, ""] = 0.0
-    dcH: Float[Array, ""] = 0.0
-    eta: Float[Array, ""] = 0.0
-    Kx: Float[Array, ""] = _KX
-    Ki: Float[Array, ""] = _KI
-    Kp: Float[Array, ""] = -1000.0
-    Kd: Float[Array, ""] = -5.0
-    omega: Float[Array, ""] = 80.0
-    u: Float[Array, ""] = 0.0
-    u_scale: Float[Array, ""] = 1.0
-    phase: Float[Array, ""] = 0.0
-    freq_factor: Float[Array, ""] = 1.0
-    uR: Float[Array, ""] = 0.0
-    phaseR: Float[Array, ""] = 0.0
-    clearance: Float[Array, ""] = 2.0e-3
-    i_max: Float[Array, ""] = float("inf")
+    mS: Float[Array, ""] = _DEFAULTS["mS"]
+    mR: Float[Array, ""] = _DEFAULTS["mR"]
+    kH: Float[Array, ""] = _DEFAULTS["kH"]
+    cH: Float[Array, ""] = _DEFAULTS["cH"]
+    dkH: Float[Array, ""] = _DEFAULTS["dkH"]
+    dcH: Float[Array, ""] = _DEFAULTS["dcH"]
+    eta: Float[Array, ""] = _DEFAULTS["eta"]
+    Kx: Float[Array, ""] = _DEFAULTS["Kx"]
+    Ki: Float[Array, ""] = _DEFAULTS["Ki"]
+    Kp: Float[Array, ""] = _DEFAULTS["Kp"]
+    Kd: Float[Array, ""] = _DEFAULTS["Kd"]
+    omega: Float[Array, ""] = _DEFAULTS["omega"]
+    u: Float[Array, ""] = _DEFAULTS["u"]
+    u_scale: Float[Array, ""] = _DEFAULTS["u_scale"]
+    phase: Float[Array, ""] = _DEFAULTS["phase"]
+    freq_factor: Float[Array, ""] = _DEFAULTS["freq_factor"]
+    uR: Float[Array, ""] = _DEFAULTS["uR"]
+    phaseR: Float[Array, ""] = _DEFAULTS["phaseR"]
+    clearance: Float[Array, ""] = _DEFAULTS["clearance"]
+    i_max: Float[Array, ""] = _DEFAULTS["i_max"]
     form: str = eqx.field(static=True, default="isotropic")
     bearing: str = eqx.field(static=True, default="linear")
     aniso_frame: str = eqx.field(static=True, default="thesis")

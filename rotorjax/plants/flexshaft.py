@@ -92,8 +92,9 @@ from ._flexshaft_table import OPTIONS as _OPTIONS
 from ._flexshaft_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._flexshaft_table import PARAMETERS as _PARAMETERS
 from ._flexshaft_table import AG_LISTING, GAP, H1, H2, IB_LISTING, KA, N_TURNS, TAU_LISTING, TAU_TABLE  # noqa: F401
-from ._params import ParamSpec
+from ._params import ParamSpec, defaults, with_parameters
 
+_DEFAULTS = defaults(_PARAMETERS)
 
 _SIGN_PARAMETERS = ("imbalance_sense",)  # must be +1 or -1
 _UNIT_PARAMETERS = ("amb_flexible", "levitation")  # must lie in [0, 1]
@@ -138,8 +139,11 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     :func:`rotorjax.models.get_model("flexshaft").make_plant`; the constructor
     takes the modal data directly.
 
-    Array fields (modal data, ``nm`` modes)
-    ---------------------------------------
+    The scalar fields are the rows of ``PARAMETERS`` (``rotorjax params flexshaft``; the parameter
+    tables of the API page; defaults are the ``fe`` preset's): each default is written there once.
+
+    Parameters
+    ----------
     frequencies : (nm,) natural frequencies omega_i, rad/s (rigid modes 0; Table 5.3 / FE).
     gamma : (nm, nm) modal gyroscopic matrix ``psi^T Ip psi``, kg m^2 per modal unit^2.
     phi_bearing : (2, nm) displacement shapes at the bearing nodes (nb1, nb2), m per modal unit.
@@ -150,18 +154,11 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     modal_damping : (nm, nm) passive (bearing) damping ``shapes^T C shapes``, 1/s (0 free-free).
     KF : (4, 4 nm + 4) levitation state feedback (A per state unit), see :func:`levitation_gain`.
     n_rigid : int (static), number of leading rigid-body modes (2 free-free).
-    i_max : largest coil current, A (inf: no limit; ``bearing="nonlinear"`` only).
-    slew : largest ``|di/dt|`` of a coil current, A/s, the amplifier's voltage over the coil
-        inductance (inf: no limit; ``bearing="nonlinear"`` only).
     bearing : static, ``"linear"`` (Eq. 5.85, the thesis) or ``"nonlinear"`` (Eq. 5.72-5.75 with
         bias currents and the amplifier limits; see :meth:`free_dynamics`; its ``clearance`` may
         not exceed the air gap ``d``, where the force is singular).
-
-    Scalar fields (``PARAMETERS``; defaults are the ``fe`` preset's)
-    ---------------------------------------------------------------
-    omega (rad/s), zeta (-), u (kg m), phase (rad), freq_factor, imbalance_sense,
-    Ag (m^2), N (turns), d (m), IB (A), tau (s), amb_flexible, levitation, clearance (m).
     """
+    __doc__ = with_parameters(__doc__, _PARAMETERS)
 
     frequencies: Float[Array, " nm"] = eqx.field(kw_only=True)
     gamma: Float[Array, "nm nm"] = eqx.field(kw_only=True)
@@ -172,22 +169,22 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     imbalance_phase: Float[Array, " k"] = eqx.field(kw_only=True)
     modal_damping: Float[Array, "nm nm"] = eqx.field(kw_only=True)
     KF: Float[Array, "4 n"] = eqx.field(kw_only=True)
-    omega: Float[Array, ""] = 150.0
-    zeta: Float[Array, ""] = 0.0
-    u: Float[Array, ""] = 0.0
-    phase: Float[Array, ""] = 0.0
-    freq_factor: Float[Array, ""] = 1.0
-    imbalance_sense: Float[Array, ""] = 1.0
-    Ag: Float[Array, ""] = AG_LISTING
-    N: Float[Array, ""] = N_TURNS
-    d: Float[Array, ""] = GAP
-    IB: Float[Array, ""] = IB_LISTING
-    tau: Float[Array, ""] = TAU_TABLE
-    amb_flexible: Float[Array, ""] = 1.0
-    levitation: Float[Array, ""] = 1.0
-    clearance: Float[Array, ""] = GAP
-    i_max: Float[Array, ""] = float("inf")
-    slew: Float[Array, ""] = float("inf")
+    omega: Float[Array, ""] = _DEFAULTS["omega"]
+    zeta: Float[Array, ""] = _DEFAULTS["zeta"]
+    u: Float[Array, ""] = _DEFAULTS["u"]
+    phase: Float[Array, ""] = _DEFAULTS["phase"]
+    freq_factor: Float[Array, ""] = _DEFAULTS["freq_factor"]
+    imbalance_sense: Float[Array, ""] = _DEFAULTS["imbalance_sense"]
+    Ag: Float[Array, ""] = _DEFAULTS["Ag"]
+    N: Float[Array, ""] = _DEFAULTS["N"]
+    d: Float[Array, ""] = _DEFAULTS["d"]
+    IB: Float[Array, ""] = _DEFAULTS["IB"]
+    tau: Float[Array, ""] = _DEFAULTS["tau"]
+    amb_flexible: Float[Array, ""] = _DEFAULTS["amb_flexible"]
+    levitation: Float[Array, ""] = _DEFAULTS["levitation"]
+    clearance: Float[Array, ""] = _DEFAULTS["clearance"]
+    i_max: Float[Array, ""] = _DEFAULTS["i_max"]
+    slew: Float[Array, ""] = _DEFAULTS["slew"]
     n_rigid: int = eqx.field(static=True, default=2)
     bearing: str = eqx.field(static=True, default="linear")
 

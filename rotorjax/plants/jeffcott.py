@@ -99,12 +99,11 @@ from . import _maxwell
 from ._base import AbstractPlant
 from ._capabilities import HasCoils, HasImbalance, HasLevitationLoop, HasRetainerStations
 from ._jeffcott_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
-from ._jeffcott_table import KI as _KI
-from ._jeffcott_table import KR as _KR
-from ._jeffcott_table import KX as _KX
 from ._jeffcott_table import OPTIONS as _OPTIONS
 from ._jeffcott_table import PARAMETERS as _PARAMETERS
-from ._params import ParamSpec
+from ._params import ParamSpec, defaults, with_parameters
+
+_DEFAULTS = defaults(_PARAMETERS)
 
 BIAS_CURRENT = 1.0
 """Bias current ib at which Kx, Ki are linearised, A (Table 5.2, the listings)."""
@@ -122,24 +121,14 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
 
     All fields are floats (or 0-d arrays, so a grid can be vmapped over any of them).
 
+    The scalar fields are the rows of ``PARAMETERS`` (``rotorjax params jeffcott``; the parameter
+    tables of the API page): each default is written there once. ``kr`` is the model's restoring
+    stiffness ``m omega_n^2`` at the thesis values read as the rotor's elasticity (module docstring);
+    it does not follow Kx, Kp. ``eta`` needs ``internal_damping="hysteretic"``, ``i_max``
+    ``bearing="nonlinear"``.
+
     Parameters
     ----------
-    m : rotor mass, kg (Table 5.1: 10).
-    ci : internal (rotating) damping, N s/m (60).
-    Kx : AMB position stiffness, N/m (5508.1, :func:`rotorjax.linearise` of the thesis coil).
-    Ki : AMB current stiffness, N/A (11.02).
-    Kp : PD proportional gain, A/m (-1000).
-    Kd : PD derivative gain, A s/m (-5).
-    omega : rotor speed Omega, rad/s (50).
-    u : static imbalance, kg m (0): mass times eccentricity, force ``Omega^2 u``.
-    phase : imbalance phase, rad (0).
-    freq_factor : forcing and phi_d frequency / Omega, 1 (physical) or 2 pi (listings).
-    clearance : air gap used by the verdict, m (2e-3).
-    eta : hysteretic loss factor of the rotating structure, 1 (0; needs ``internal_damping="hysteretic"``).
-    kr : elastic stiffness of the rotating element ``eta`` belongs to, N/m (5508.1 = ``m omega_n^2`` at
-        the thesis values: the model's restoring stiffness read as the rotor's elasticity, module
-        docstring; it does not follow Kx, Kp).
-    i_max : largest coil current, A (inf; only with ``bearing="nonlinear"``).
     bearing : ``"linear"`` (Eq. 5.6/5.7, the thesis) or ``"nonlinear"`` (the coil pairs' force law
         with bias currents and current limits, module docstring). Static.
     internal_damping : ``"viscous"`` (``ci`` alone, Eq. 5.3/5.4; 4 states) or ``"hysteretic"``
@@ -148,21 +137,22 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
     maxwell_elements : number of Maxwell arms (6). Static.
     band : ``(lo, hi)`` relative frequency band of the fit, units of ``omega_n`` ((0.1, 10)). Static.
     """
+    __doc__ = with_parameters(__doc__, _PARAMETERS)
 
-    m: Float[Array, ""] = 10.0
-    ci: Float[Array, ""] = 60.0
-    Kx: Float[Array, ""] = _KX
-    Ki: Float[Array, ""] = _KI
-    Kp: Float[Array, ""] = -1000.0
-    Kd: Float[Array, ""] = -5.0
-    omega: Float[Array, ""] = 50.0
-    u: Float[Array, ""] = 0.0
-    phase: Float[Array, ""] = 0.0
-    freq_factor: Float[Array, ""] = 1.0
-    clearance: Float[Array, ""] = 2.0e-3
-    eta: Float[Array, ""] = 0.0
-    kr: Float[Array, ""] = _KR
-    i_max: Float[Array, ""] = float("inf")
+    m: Float[Array, ""] = _DEFAULTS["m"]
+    ci: Float[Array, ""] = _DEFAULTS["ci"]
+    Kx: Float[Array, ""] = _DEFAULTS["Kx"]
+    Ki: Float[Array, ""] = _DEFAULTS["Ki"]
+    Kp: Float[Array, ""] = _DEFAULTS["Kp"]
+    Kd: Float[Array, ""] = _DEFAULTS["Kd"]
+    omega: Float[Array, ""] = _DEFAULTS["omega"]
+    u: Float[Array, ""] = _DEFAULTS["u"]
+    phase: Float[Array, ""] = _DEFAULTS["phase"]
+    freq_factor: Float[Array, ""] = _DEFAULTS["freq_factor"]
+    clearance: Float[Array, ""] = _DEFAULTS["clearance"]
+    eta: Float[Array, ""] = _DEFAULTS["eta"]
+    kr: Float[Array, ""] = _DEFAULTS["kr"]
+    i_max: Float[Array, ""] = _DEFAULTS["i_max"]
     bearing: str = eqx.field(static=True, default="linear")
     internal_damping: str = eqx.field(static=True, default="viscous")
     maxwell_elements: int = eqx.field(static=True, default=MAXWELL_ELEMENTS)
