@@ -4,6 +4,9 @@
   public name of ``rotorjax`` with a cross-reference to the module page that documents it
   (found statically with griffe, resolved by mkdocs-autorefs: a name without a page fails the
   strict build).
+- ``api/plants.md`` holds the marker ``<!-- parameter-tables -->``; it is replaced by each registered
+  model's parameter table (:class:`rotorjax.ParamSpec` rows, read without JAX as ``rotorjax params``
+  reads them): the plant classes' docstrings list only what the tables do not hold.
 - Docstrings use Sphinx roles (``:func:`simulate```); Markdown renders them as
   ``:func:<code>simulate</code>``. The role prefix is dropped from the HTML.
 """
@@ -17,6 +20,7 @@ import sys
 import griffe
 
 sys.path.insert(0, os.path.dirname(__file__))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # this checkout's rotorjax
 from griffe_lazy import LazyExports  # noqa: E402
 
 MARKER = "<!-- api-index -->"
@@ -72,9 +76,31 @@ def _api_index() -> str:
     return "\n".join(rows)
 
 
+PARAMETERS_MARKER = "<!-- parameter-tables -->"
+
+
+def _parameter_tables() -> str:
+    from rotorjax.models import get_model, model_names
+
+    out = []
+    for name in model_names():
+        spec = get_model(name)
+        out += [f"### `{name}`", "",
+                f"`rotorjax params {name}` lists them with the `{spec.default_preset}` preset's values.", "",
+                "| name | unit | default | constraint | maximum | meaning |", "|---|---|---|---|---|---|"]
+        for p in spec.parameters:
+            top = "" if p.maximum is None else f"{p.maximum:g}"
+            meaning = p.meaning.replace("|", "\\|")
+            out.append(f"| `{p.name}` | {p.unit} | {p.default:.6g} | {p.constraint} | {top} | {meaning} |")
+        out.append("")
+    return "\n".join(out)
+
+
 def on_page_markdown(markdown, page, config, files):
     if page.file.src_uri == "api/index.md" and MARKER in markdown:
         return markdown.replace(MARKER, _api_index())
+    if page.file.src_uri == "api/plants.md" and PARAMETERS_MARKER in markdown:
+        return markdown.replace(PARAMETERS_MARKER, _parameter_tables())
     return markdown
 
 

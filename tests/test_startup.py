@@ -163,6 +163,32 @@ def test_plant_docstrings_list_the_table_once(name):
         assert len(shown) == 1 and f"{p.meaning} [{p.unit}]" in shown[0], (p.name, shown)
 
 
+def test_api_page_renders_the_tables(monkeypatch):
+    """The API page's parameter tables (docs/hooks.py) are the registered models' tables: every
+    row is rendered, and a changed row changes the page."""
+    import dataclasses
+    import importlib.util
+    import pathlib
+    import types
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    assert "<!-- parameter-tables -->" in (root / "docs" / "api" / "plants.md").read_text(encoding="utf-8")
+    pytest.importorskip("griffe")
+    loader = importlib.util.spec_from_file_location("docs_hooks", root / "docs" / "hooks.py")
+    hooks = importlib.util.module_from_spec(loader)
+    loader.loader.exec_module(hooks)
+    page = hooks._parameter_tables()
+    for name in MODELS:
+        for p in rotorjax.get_model(name).parameters:
+            assert f"| `{p.name}` | {p.unit} |" in page and p.meaning.replace("|", "\\|") in page, (name, p.name)
+    spec = rotorjax.get_model(MODELS[0])
+    row = dataclasses.replace(spec.parameters[0], meaning="changed row")
+    changed = types.SimpleNamespace(default_preset=spec.default_preset, parameters=(row,) + spec.parameters[1:])
+    monkeypatch.setattr("rotorjax.models.get_model", lambda name: changed if name == spec.name else
+                        rotorjax.get_model(name))
+    assert f"| `{row.name}` | {row.unit} |" in hooks._parameter_tables() and "changed row" in hooks._parameter_tables()
+
+
 def test_params_text_is_the_same_without_and_with_jax(cli_runs, capsys):
     """The text of ``params``/``scenarios`` in the fresh process equals this process', where the
     plant classes are imported."""
