@@ -122,7 +122,8 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
     All fields are floats (or 0-d arrays, so a grid can be vmapped over any of them).
 
     The scalar fields are the rows of ``PARAMETERS`` (``rotorjax params jeffcott``; the parameter
-    tables of the API page): each default is written there once. ``kr`` is the model's restoring
+    tables of the API page): each default is written there once (m, ci: Table 5.1; Kx, Ki:
+    :func:`rotorjax.linearise` of the thesis coil). ``kr`` is the model's restoring
     stiffness ``m omega_n^2`` at the thesis values read as the rotor's elasticity (module docstring);
     it does not follow Kx, Kp. ``eta`` needs ``internal_damping="hysteretic"``, ``i_max``
     ``bearing="nonlinear"``.
