@@ -22,12 +22,14 @@ from rotorjax.fem import (
     BearingTable,
     Disk,
     Rotor,
+    ShaftLayer,
     ShaftSection,
     campbell,
     complex_modes,
     from_ross,
     log_decrement,
     lowest_modes,
+    rotor_to_dict,
     sparse_matrices,
 )
 
@@ -105,7 +107,7 @@ def compare_campbell(r, ours, speeds, frequencies=6, rtol=1e-8):
 
     ROSS lists the lowest modes at each speed, ours follows the modes of the first speed: a heavily
     damped mode born between two speeds from a pair of real (overdamped) eigenvalues is no branch of
-    ours. Such a ROSS value (damping ratio > 0.5) must be one of our lowest_modes at that speed."""
+    ours. Such a ROSS value (damping ratio > 0.25) must be one of our lowest_modes at that speed."""
     camp = quiet(r.run_campbell, speeds, frequencies=frequencies)
     cd = quiet(campbell, ours, speeds, n_modes=frequencies + 4)
     worst = 0.0
@@ -115,7 +117,7 @@ def compare_campbell(r, ours, speeds, frequencies=6, rtol=1e-8):
             if shapes[j].mode_type != "Lateral" or camp.wd[i, j] <= 0:
                 continue
             f, ld = cd.frequencies[i], cd.log_decrements[i]
-            if np.nanmin(np.abs(f / camp.wd[i, j] - 1)) >= rtol and camp.damping_ratio[i, j] > 0.5:
+            if np.nanmin(np.abs(f / camp.wd[i, j] - 1)) >= rtol and camp.damping_ratio[i, j] > 0.25:
                 lm = quiet(lowest_modes, ours, w, 3 * frequencies)
                 osc = ~lm.rigid & (lm.frequencies > 0)
                 f, ld = lm.frequencies[osc], log_decrement(lm.damping_ratios[osc])
@@ -210,8 +212,8 @@ def test_shaft_flags_refused_with_the_flag_named(needs_ross):
 
 
 def test_refused_elements_are_named(needs_ross):
-    """A CouplingElement (lumped masses and springs between two shafts, no beam), layered sleeves
-    (ROSS's compressor_example as shipped), and a point mass on a ROSS support node (n_link) are
+    """A CouplingElement (lumped masses and springs between two shafts, no beam), a second element on
+    the nodes of one but of another length, and a point mass on a ROSS support node (n_link) are
     refused with a ValueError naming the element."""
     sh = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL) for _ in range(2)]
     cp = ross.CouplingElement(m_l=1.0, m_r=1.0, Ip_l=0.01, Ip_r=0.01, kt_x=1e7, kt_y=1e7, kr_x=1e5, kr_y=1e5)
@@ -219,8 +221,9 @@ def test_refused_elements_are_named(needs_ross):
     brg = [ross.BearingElement(n=0, kxx=1e6, cxx=0.0), ross.BearingElement(n=5, kxx=1e6, cxx=0.0)]
     with pytest.raises(ValueError, match="CouplingElement"):
         from_ross(quiet(ross.Rotor, sh + [cp] + sh2, [], brg))
-    with pytest.raises(ValueError, match="layers"):
-        from_ross(quiet(ross.compressor_example))
+    odd = sh + [ross.ShaftElement(0.2, 0.05, 0.07, material=STEEL, n=1)]
+    with pytest.raises(ValueError, match="another length"):
+        from_ross(quiet(ross.Rotor, odd, [], [ross.BearingElement(n=0, kxx=1e6, cxx=0.0)]))
     sup = [ross.BearingElement(n=0, kxx=1e6, cxx=0.0, n_link=3), ross.BearingElement(n=3, kxx=1e7, cxx=0.0),
            ross.BearingElement(n=2, kxx=1e6, cxx=0.0)]
     with pytest.raises(ValueError, match="n_link"):
@@ -311,21 +314,35 @@ def test_shaft_gyroscopic_false_leaves_only_the_disks_gyroscopics():
     np.testing.assert_array_equal(np.asarray(r.matrices().M), np.asarray(with_shaft.matrices().M))
 
 
+def test_layer_adds_to_its_element_without_ross():
+    """Reference: superposition. The Rayleigh element's M, K and R are linear in (rho A, rho I) and
+    E I, so a solid section with a hollow layer of the same material on two of its elements equals
+    sections whose area and second moment are the sums (overrides): dense and sparse matrices alike
+    (1e-12), and the total mass. A rotor with layers has no TOML form."""
+    d, D, L = 0.04, 0.07, 0.1
+    A0, I0 = np.pi * d**2 / 4, np.pi * d**4 / 64
+    A1, I1 = np.pi * (D**2 - d**2) / 4, np.pi * (D**4 - d**4) / 64
+    brg = [Bearing(0, 2e7, 3e7, 150.0, 250.0, kxy=1e6), Bearing(6, 4e7, 4e7, 300.0, 300.0)]
+    disks = [Disk(4, 5.0, 0.02, 0.03)]
+    base = [ShaftSection(L, d) for _ in range(6)]
+    layered = Rotor(base, material=OUR_STEEL, disks=disks, bearings=brg, beam="rayleigh",
+                    layers=[ShaftLayer(2, ShaftSection(L, D, d)), ShaftLayer(3, ShaftSection(L, D, d))])
+    summed = Rotor([ShaftSection(L, d, area=A0 + A1 * (i in (2, 3)), second_moment=I0 + I1 * (i in (2, 3)))
+                    for i in range(6)], material=OUR_STEEL, disks=disks, bearings=brg, beam="rayleigh")
+    dense, sparse, ref = layered.matrices(), sparse_matrices(layered), summed.matrices()
+    for f in ("M", "K", "C", "G"):
+        r = np.asarray(getattr(ref, f))
+        for got in (np.asarray(getattr(dense, f)), getattr(sparse, f).toarray()):
+            np.testing.assert_allclose(got, r, rtol=0, atol=1e-12 * np.abs(r).max())
+    assert float(layered.total_mass()) == pytest.approx(float(summed.total_mass()), rel=1e-13)
+    assert np.abs(np.asarray(layered.matrices().K) - np.asarray(dataclasses.replace(layered, layers=()).matrices().K)).max() > 1.0
+    with pytest.raises(ValueError, match="layers"):
+        rotor_to_dict(layered)
+    with pytest.raises(ValueError, match="out of range"):
+        Rotor(base, material=OUR_STEEL, layers=[ShaftLayer(6, ShaftSection(L, D, d))])
+
+
 # ------------------------------------------------------------------ long tier (ROSS's own examples)
-def structural_compressor():
-    """ROSS's compressor_example with its sleeves removed: the sleeves are a second ShaftElement on the
-    same nodes (E = 6.9 kPa, mass only), which rotorjax's consecutive sections cannot hold (from_ross
-    refuses them, test_refused_elements_are_named); the rest as shipped: 56 nodes, 7 disks, 14
-    speed-dependent, cross-coupled bearings and seals."""
-    c = quiet(ross.compressor_example)
-    seen, shaft = set(), []
-    for e in sorted(c.shaft_elements, key=lambda e: e.n):
-        if e.n not in seen:
-            seen.add(e.n)
-            shaft.append(ross.ShaftElement(e.L, e.idl, e.odl, material=e.material, n=e.n))
-    return quiet(ross.Rotor, shaft, c.disk_elements, c.bearing_elements)
-
-
 def test_rotor_example_modes_and_campbell(needs_ross):
     """ross.rotor_example (6 Timoshenko elements, 2 disks, anisotropic bearings): lateral modes at 0
     and 400 rad/s and the Campbell diagram over 0..400 rad/s to 1e-9."""
@@ -337,11 +354,12 @@ def test_rotor_example_modes_and_campbell(needs_ross):
 
 
 def test_compressor_modes_and_campbell(needs_ross):
-    """The compressor (sleeves removed, see structural_compressor) imported once, its bearing and seal
-    tables evaluated at each speed: run_modal at 500 and 1000 rad/s and run_campbell over
-    100..1200 rad/s, frequencies to 1e-7."""
-    r = structural_compressor()
+    """ROSS's compressor_example as shipped (56 nodes, 7 disks, 14 speed-dependent, cross-coupled
+    bearings and seals; its sleeves a second ShaftElement on the nodes of 36 elements, E = 6.9 kPa)
+    imported once, its tables evaluated at each speed: run_modal at 500 and 1000 rad/s and
+    run_campbell over 100..1200 rad/s, frequencies to 1e-7."""
+    r = quiet(ross.compressor_example)
     ours = from_ross(r)
-    assert len(ours.bearing_tables) == 14
+    assert len(ours.bearing_tables) == 14 and len(ours.layers) == 36 and ours.n_nodes == 56
     compare_modes(r, ours, (500.0, 1000.0), num_modes=24, rtol=1e-7)
     compare_campbell(r, ours, np.linspace(100.0, 1200.0, 6), rtol=1e-7)

@@ -26,7 +26,7 @@ from ._modal import (
 )
 from ._ross import from_ross
 from ._sparse import lowest_modes, sparse_matrices, sparse_planar_matrices
-from ._rotor import DOF_NAMES, STEEL, Bearing, BearingTable, Disk, Material, Rotor, RotorMatrices, ShaftSection
+from ._rotor import DOF_NAMES, STEEL, Bearing, BearingTable, Disk, Material, Rotor, RotorMatrices, ShaftLayer, ShaftSection
 from ._thesis_shaft import (
     THESIS_NODES,
     THESIS_TABLE_5_3_FLEXIBLE,
@@ -49,6 +49,7 @@ __all__ = [
     "Rotor",
     "RotorMatrices",
     "STEEL",
+    "ShaftLayer",
     "ShaftSection",
     "THESIS_NODES",
     "THESIS_TABLE_5_3_FLEXIBLE",

@@ -11,6 +11,9 @@ What maps exactly
   (rotary inertia only) or ``"euler-bernoulli"`` (neither), all elements alike; the flag
   ``gyroscopic`` (all elements alike) gives ``Rotor.shaft_gyroscopic``; without rotary
   inertia it must be ``False`` (our Euler-Bernoulli element has no shaft gyroscopics).
+* Further ``ShaftElement`` s on the nodes of one (ROSS' layered sleeves, as in
+  ``compressor_example``) -> :class:`ShaftLayer` entries: their matrices add to the element's
+  at the same nodes, as ROSS assembles them. The first element on a pair of nodes is the section.
 * ``DiskElement`` -> :class:`Disk` (``m``, ``Id``, ``Ip``); ``PointMass`` on a shaft node
   -> :class:`Disk` with mass only.
 * ``BearingElement`` and its subclasses (``SealElement``, ``MagneticBearingElement``,
@@ -23,7 +26,7 @@ What maps exactly
 What is refused (``ValueError`` naming the element and the attribute)
 ---------------------------------------------------------------------
 Elements of other classes (``CouplingElement``, ``GearElement``, ...), tapered shaft
-elements, several elements on the same pair of nodes (ROSS' layered sleeves), shaft damping
+elements, elements on the same pair of nodes of different lengths, shaft damping
 ``alpha, beta``, axial force or torque, ``shear_effects`` or ``gyroscopic=True`` without
 ``rotary_inertia``, mixed beam theories or ``gyroscopic`` flags, bearings linked to an extra
 node (``n_link``: ROSS' support nodes, and the point masses on them) or with added mass
@@ -39,7 +42,7 @@ from typing import Optional
 
 import numpy as np
 
-from ._rotor import TABLE_COEFFICIENTS, Bearing, BearingTable, Disk, Material, Rotor, ShaftSection
+from ._rotor import TABLE_COEFFICIENTS, Bearing, BearingTable, Disk, Material, Rotor, ShaftLayer, ShaftSection
 
 __all__ = ["from_ross"]
 
@@ -170,14 +173,18 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
             raise ValueError(f"{_label(e)} on node {getattr(e, 'n', '?')}: not a ROSS BearingElement")
     if not shaft:
         raise ValueError("the ROSS rotor has no shaft elements")
-    shaft.sort(key=lambda e: int(e.n))
+    shaft.sort(key=lambda e: int(e.n))  # stable: the first element on a pair of nodes is the base
     beams, gyros = set(), set()
-    sections = []
+    sections, layers = [], []
     for i, e in enumerate(shaft):
         w = f"shaft element {i} ({_label(e)}, n={e.n})"
-        if int(e.n) != i:
-            raise ValueError(f"{w}: several shaft elements on the same nodes (layers) or a gap in the node "
-                             "numbering; rotorjax sections are consecutive single elements")
+        layer = bool(sections) and int(e.n) == len(sections) - 1
+        if not layer and int(e.n) != len(sections):
+            raise ValueError(f"{w}: a gap in the node numbering (node {len(sections)} has no element to its "
+                             "right); rotorjax sections are consecutive")
+        if layer and not math.isclose(float(e.L), float(sections[-1].length), rel_tol=1e-12):
+            raise ValueError(f"{w} shares its nodes with an element of another length ({e.L} != "
+                             f"{sections[-1].length}); a layer spans its element")
         if e.idl != e.idr or e.odl != e.odr:
             raise ValueError(f"{w} is tapered (idl/idr, odl/odr differ); only uniform elements are imported")
         if e.alpha != 0 or e.beta != 0:
@@ -195,14 +202,18 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
         gyros.add(gyro)
         mat = e.material
         kappa = float(e.kappa) if shear else None
-        sections.append(ShaftSection(
+        sec = ShaftSection(
             length=float(e.L), outer_diameter=float(e.odl), inner_diameter=float(e.idl), n_elements=1,
-            material=Material(E=float(mat.E), G=float(mat.G_s), rho=float(mat.rho)), shear_coefficient=kappa))
+            material=Material(E=float(mat.E), G=float(mat.G_s), rho=float(mat.rho)), shear_coefficient=kappa)
+        if layer:
+            layers.append(ShaftLayer(element=len(sections) - 1, section=sec))
+        else:
+            sections.append(sec)
     if len(beams) != 1:
         raise ValueError(f"the shaft elements mix beam theories {sorted(beams)}; rotorjax uses one per rotor")
     if len(gyros) != 1:
         raise ValueError("the shaft elements mix gyroscopic=True and gyroscopic=False; rotorjax uses one per rotor")
-    n_nodes = len(shaft) + 1
+    n_nodes = len(sections) + 1
     out_disks = []
     for i, d in enumerate(disks):
         if not 0 <= int(d.n) < n_nodes:
@@ -224,5 +235,5 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
     beam = beams.pop()
     rotor_out = Rotor(sections=sections, disks=out_disks, bearings=constant, beam=beam,
                       name=name or str(getattr(rotor, "tag", None) or "ross rotor"), bearing_tables=tables,
-                      shaft_gyroscopic=gyros.pop() or beam == "euler-bernoulli")
+                      shaft_gyroscopic=gyros.pop() or beam == "euler-bernoulli", layers=layers)
     return rotor_out if speed is None else rotor_out.at_speed(speed)

@@ -53,6 +53,7 @@ __all__ = [
     "Material",
     "Rotor",
     "RotorMatrices",
+    "ShaftLayer",
     "ShaftSection",
     "DOF_NAMES",
 ]
@@ -220,6 +221,33 @@ class ShaftSection(eqx.Module):
             )
         return A, I, kappa
 
+
+
+class ShaftLayer(eqx.Module):
+    """A second beam element on the nodes of one shaft element (a sleeve, a shrunk-on layer).
+
+    Its element matrices (mass, stiffness, rotary inertia of its own section, length and
+    material) add to those of the shaft element ``element`` at the same nodes, as ROSS adds
+    shaft elements that share their nodes; node positions come from the sections alone.
+
+    Parameters
+    ----------
+    element : int
+        0-based index of the shaft element it lies on (nodes ``element`` and ``element + 1``), static.
+    section : ShaftSection
+        The layer's section, of one element (``n_elements == 1``); its length, m, should be
+        the element's (its matrices use its own).
+    """
+
+    element: int = eqx.field(static=True)
+    section: ShaftSection
+
+    def __check_init__(self):
+        _check_int("element", self.element, 0)
+        if not isinstance(self.section, ShaftSection):
+            raise ValueError(f"section must be a ShaftSection, got {self.section!r}")
+        if self.section.n_elements != 1:
+            raise ValueError(f"a layer's section has one element, got n_elements={self.section.n_elements}")
 
 class Disk(eqx.Module):
     """A rigid disk or point mass lumped at a node.
@@ -429,6 +457,9 @@ class Rotor(eqx.Module):
         ``False`` leaves the shaft's distributed gyroscopic matrix (``rho I_p`` of the Rayleigh
         and Timoshenko elements) out of ``R`` and ``G``, keeping its rotary inertia in ``M``
         (ROSS' ``gyroscopic=False``); the disks keep theirs (static).
+    layers : sequence of ShaftLayer
+        Further beam elements on the nodes of shaft elements (sleeves); their matrices add to
+        the element's. They take the rotor's default material when theirs is ``None``.
     """
 
     sections: tuple = eqx.field(converter=tuple)
@@ -444,6 +475,7 @@ class Rotor(eqx.Module):
     )
     bearing_tables: tuple = eqx.field(default=(), converter=tuple)
     shaft_gyroscopic: bool = eqx.field(default=True, static=True, converter=bool)
+    layers: tuple = eqx.field(default=(), converter=tuple)
 
     def __check_init__(self):
         if len(self.sections) == 0:
@@ -457,6 +489,13 @@ class Rotor(eqx.Module):
                 raise ValueError(
                     f"shaft[{i}] has no material and the rotor has no default material"
                 )
+        for i, lay in enumerate(self.layers):
+            if not isinstance(lay, ShaftLayer):
+                raise ValueError(f"layers[{i}] must be a ShaftLayer, got {lay!r}")
+            if lay.element >= self.n_elements:
+                raise ValueError(f"layers[{i}].element = {lay.element} is out of range 0..{self.n_elements - 1}")
+            if lay.section.material is None and self.material is None:
+                raise ValueError(f"layers[{i}] has no material and the rotor has no default material")
         n = self.n_nodes
         for kind, items, cls in (("disk", self.disks, Disk), ("bearing", self.bearings, Bearing),
                                  ("bearing_tables", self.bearing_tables, BearingTable)):
@@ -558,6 +597,9 @@ class Rotor(eqx.Module):
         for s in self.sections:
             A, _, _ = s.section_properties(self._section_material(s))
             m = m + self._section_material(s).rho * A * s.length
+        for lay in self.layers:
+            A, _, _ = lay.section.section_properties(self._section_material(lay.section))
+            m = m + self._section_material(lay.section).rho * A * lay.section.length
         for d in self.disks:
             m = m + d.mass
         return m
@@ -566,7 +608,7 @@ class Rotor(eqx.Module):
     def _assembly_inputs(self):
         """Per-section and lumped parameters (pytrees of scalars) for assembly."""
         cols = [[] for _ in range(7)]
-        for s in self.sections:
+        for s in self.sections + tuple(lay.section for lay in self.layers):
             mat = self._section_material(s)
             A, I, kappa = s.section_properties(mat)
             vals = (s.length / s.n_elements, mat.E, mat.G, mat.rho, A, I, kappa)
@@ -575,8 +617,9 @@ class Rotor(eqx.Module):
         sec = tuple(tuple(c) for c in cols)
         disks = tuple((d.mass, d.Id, d.Ip) for d in self.disks)
         static = dict(
-            repeats=tuple(s.n_elements for s in self.sections),
+            repeats=tuple(s.n_elements for s in self.sections) + (1,) * len(self.layers),
             beam=self.beam,
+            element_nodes=tuple(range(self.n_elements)) + tuple(lay.element for lay in self.layers),
             disk_nodes=tuple(d.node for d in self.disks),
             shaft_gyroscopic=self.shaft_gyroscopic,
         )
@@ -649,6 +692,10 @@ class Rotor(eqx.Module):
                     has_w[e] = has_w[e + 1] = True
                     has_t[e] = has_t[e + 1] = True
                 e += 1
+        for lay in self.layers:
+            if not _is_zero(self._section_material(lay.section).rho):
+                has_w[lay.element] = has_w[lay.element + 1] = True
+                has_t[lay.element] = has_t[lay.element + 1] = True
         for d in self.disks:
             if not _is_zero(d.mass):
                 has_w[d.node] = True
@@ -672,13 +719,14 @@ class Rotor(eqx.Module):
 
 
 @functools.partial(
-    jax.jit, static_argnames=("repeats", "beam", "disk_nodes", "bearing_nodes", "shaft_gyroscopic")
+    jax.jit, static_argnames=("repeats", "beam", "disk_nodes", "bearing_nodes", "shaft_gyroscopic",
+                              "element_nodes")
 )
-def _assemble_planar(sec, disks, kc, *, repeats, beam, disk_nodes, bearing_nodes, shaft_gyroscopic=True):
-    n_el = sum(repeats)
-    n = n_el + 1
+def _assemble_planar(sec, disks, kc, *, repeats, beam, disk_nodes, bearing_nodes, shaft_gyroscopic=True,
+                     element_nodes):
+    n = max(element_nodes) + 2
     Ke, Me, Re = _element_arrays(sec, repeats, beam)
-    idx = 2 * np.arange(n_el)[:, None] + np.arange(4)[None, :]
+    idx = 2 * np.asarray(element_nodes)[:, None] + np.arange(4)[None, :]
     rows, cols = idx[:, :, None], idx[:, None, :]
     z = jnp.zeros((2 * n, 2 * n))
     K = z.at[rows, cols].add(Ke)

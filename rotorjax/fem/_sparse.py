@@ -79,8 +79,8 @@ def sparse_planar_matrices(rotor: Rotor, plane: str = "x", supports: bool = True
     sec, disks, static = _concrete_parameters(rotor)
     Ke, Me, Re = (np.asarray(a) for a in _element_matrices(sec, static["repeats"], static["beam"]))
     n_el = Ke.shape[0]
-    N = 2 * (n_el + 1)
-    idx = 2 * np.arange(n_el)[:, None] + np.arange(4)[None, :]
+    N = 2 * rotor.n_nodes
+    idx = 2 * np.asarray(static["element_nodes"])[:, None] + np.arange(4)[None, :]
     rows = np.broadcast_to(idx[:, :, None], (n_el, 4, 4)).ravel()
     cols = np.broadcast_to(idx[:, None, :], (n_el, 4, 4)).ravel()
     dn = np.asarray(static["disk_nodes"], dtype=int)
