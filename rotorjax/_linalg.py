@@ -1,6 +1,18 @@
 """Small linear-algebra helpers shared by the integrators and controllers."""
 
+import jax
 import jax.numpy as jnp
+import numpy as np
+
+
+def as_array(x, dtype=None):
+    """``jnp.asarray(x, dtype)`` without compiling: a concrete value (a number, a numpy array) is put
+    on the device as it is (``jnp.asarray`` compiles a small conversion program for each new shape
+    and dtype, which a command that starts from stored programs would pay at every start); a traced
+    value goes through ``jnp.asarray``. Same array, same dtype."""
+    if isinstance(x, jax.core.Tracer):
+        return jnp.asarray(x, dtype=dtype)
+    return jax.device_put(np.asarray(x, dtype=dtype))
 
 
 def mv(M, v):

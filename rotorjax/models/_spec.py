@@ -236,16 +236,15 @@ class ModelSpec:
         times (s), ``nd`` phi_d terms (None: :attr:`adr_nd`) and an optional ``guard``
         (:class:`rotorjax.controllers.SigmaModification`, ...). Models whose ADR needs more (an
         observer) override this method."""
-        import jax.numpy as jnp
-
+        from .._linalg import as_array
         from ..controllers import ADR
 
         CG, CH = self.adr_outputs(preset, plant)
         return ADR(
-            CG=jnp.asarray(CG),
-            CH=jnp.asarray(CH),
-            dG=jnp.asarray(dG, dtype=float),
-            dH=jnp.asarray(dH, dtype=float),
+            CG=as_array(CG),
+            CH=as_array(CH),
+            dG=as_array(dG, dtype=float),
+            dH=as_array(dH, dtype=float),
             nd=self.adr_nd if nd is None else nd,
             t_on_G=float(t_on_G),
             t_on_H=float(t_on_H),

@@ -29,6 +29,8 @@ import numpy as np
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._linalg import as_array
+
 from ._params import ParamSpec
 
 
@@ -165,7 +167,7 @@ class AbstractPlant(eqx.Module):
         CLI use it when no ``x0`` is given."""
         x0 = np.zeros(self.n_states)
         x0[:2] = (0.5e-3, -1.2e-3)
-        return jnp.asarray(x0)
+        return as_array(x0)
 
     @property
     def is_linear(self) -> bool:
