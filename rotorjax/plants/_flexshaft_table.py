@@ -49,10 +49,17 @@ PARAMETERS = (
               "no limit)", "positive_or_inf"),
     ParamSpec("slew", "A/s", float("inf"), "largest |di/dt| of a coil current, the amplifier's voltage over the "
               "coil inductance (bearing=nonlinear; inf: no limit)", "positive_or_inf"),
+    ParamSpec("eta", "-", 0.0, "hysteretic loss factor of the shaft's modal bending stiffness omega_i^2 "
+              "(internal_damping=hysteretic; loss eta omega_i^2 per flexible mode)", "nonnegative", 0.5),
 )
 """The plant's scalar parameters with their units, defaults (the ``fe`` preset's) and
 constraints; the modal data are array fields of :class:`rotorjax.FlexShaftPlant`."""
 
-OPTIONS = {"bearing": BEARINGS}
+INTERNAL_DAMPING = ("viscous", "hysteretic")
+"""Choices of the static option ``internal_damping``: the thesis' viscous ``CI = zeta diag(omega_i)``
+(Eq. 5.82) alone, or with the hysteretic loss ``eta omega_i^2`` of each flexible mode's bending
+stiffness (Maxwell arms per mode in the time domain; the complex stiffness for stability)."""
+
+OPTIONS = {"bearing": BEARINGS, "internal_damping": INTERNAL_DAMPING}
 """The plant's options (:attr:`rotorjax.AbstractPlant.OPTIONS`): ``{field: allowed strings}``, the
 first the default."""

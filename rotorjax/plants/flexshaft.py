@@ -85,9 +85,11 @@ from jaxtyping import Array, Float
 from .._validate import check_finite, check_positive
 from .._amb_law import MU0, check_clearance, pair_force
 from ..amb import limit_current
+from . import _maxwell
 from ._base import AbstractPlant
 from ._capabilities import HasCoils, HasImbalance, HasLevitationLoop, HasRetainerStations
 from ._flexshaft_table import BEARINGS as _BEARINGS
+from ._flexshaft_table import INTERNAL_DAMPING as _DAMPING
 from ._flexshaft_table import OPTIONS as _OPTIONS
 from ._flexshaft_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._flexshaft_table import PARAMETERS as _PARAMETERS
@@ -97,6 +99,11 @@ from ._params import ParamSpec
 
 _SIGN_PARAMETERS = ("imbalance_sense",)  # must be +1 or -1
 _UNIT_PARAMETERS = ("amb_flexible", "levitation")  # must lie in [0, 1]
+MAXWELL_ELEMENTS = 6
+"""Maxwell arms per flexible mode of the hysteretic shaft's time-domain approximation (default)."""
+MAXWELL_BAND = (0.1, 10.0)
+"""Band of relative (rotating-frame) frequency, in units of each mode's ``omega_i``, where that
+mode's arms hold the loss ``eta omega_i^2`` (default)."""
 
 
 def amb_stiffness(Ag, N, d, IB):
@@ -190,6 +197,10 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     slew: Float[Array, ""] = float("inf")
     n_rigid: int = eqx.field(static=True, default=2)
     bearing: str = eqx.field(static=True, default="linear")
+    eta: Float[Array, ""] = 0.0
+    internal_damping: str = eqx.field(static=True, default="viscous")
+    maxwell_elements: int = eqx.field(static=True, default=MAXWELL_ELEMENTS)
+    band: tuple[float, float] = eqx.field(static=True, default=MAXWELL_BAND)
 
     PARAMETER_LABEL: ClassVar[str] = "flexshaft"
     n_inputs: ClassVar[int] = 4
@@ -249,6 +260,38 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
                     f"(Ag = {float(amb[0]):.4g} m^2, N = {float(amb[1]):.4g}, d = {float(amb[2]):.4g} m, "
                     f"IB = {float(amb[3]):.4g} A)"
                 )
+        self._check_internal_damping()
+
+    def _check_internal_damping(self):
+        """The hysteretic shaft's options and parameters (``hysteretic_note``); ValueError naming the problem."""
+        if self.internal_damping not in _DAMPING:
+            raise ValueError(f"flexshaft internal_damping must be one of {', '.join(_DAMPING)}, "
+                             f"got {self.internal_damping!r}")
+        if isinstance(self.maxwell_elements, bool) or not isinstance(self.maxwell_elements, int) \
+                or not 1 <= self.maxwell_elements <= 50:
+            raise ValueError(f"flexshaft maxwell_elements must be an integer in [1, 50], "
+                             f"got {self.maxwell_elements!r}")
+        _maxwell.relaxation_times(self.maxwell_elements, self.band)  # checks the band
+        if isinstance(self.eta, jax.core.Tracer):
+            return
+        eta = float(np.asarray(self.eta))
+        if self.internal_damping == "viscous":
+            if eta != 0.0:
+                raise ValueError("flexshaft parameter eta != 0 needs internal_damping='hysteretic'")
+            return
+        _, g0, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
+        if np.any(g < 0.0):
+            raise ValueError(f"flexshaft: the Maxwell fit over {self.band} x omega_i with {self.maxwell_elements} "
+                             "arms has negative arms (not passive); use fewer arms or widen the band")
+        if not isinstance(self.frequencies, jax.core.Tracer):
+            flex = np.asarray(self.frequencies)[self.n_rigid:]
+            if np.any(flex <= 0.0):
+                raise ValueError("flexshaft: internal_damping='hysteretic' needs positive frequencies of the "
+                                 "flexible modes (each mode's Maxwell arms are fitted around its omega_i)")
+        if eta > 0.0 and 1.0 + eta * g0 <= 0.0:
+            raise ValueError(f"flexshaft: with eta = {eta:g} the hysteretic shaft's relaxed springs "
+                             f"(eta g0 omega_i^2, eta g0 = {eta * g0:.6g}) leave the flexible modes no static "
+                             "stiffness; lower eta or narrow the band")
 
     # ---- sizes ------------------------------------------------------------------
     @property
@@ -258,8 +301,55 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
 
     @property
     def n_states(self) -> int:
-        """``4 nm + 4`` (Eq. 5.85): positions, velocities (x, y), four current states."""
+        """``4 nm + 4`` (Eq. 5.85): positions, velocities (x, y), four current states; with
+        ``internal_damping="hysteretic"`` followed by ``2 maxwell_elements`` per flexible mode
+        (the Maxwell arms' forces, ``hysteretic_note``)."""
+        return self._n_rotor + self._n_arm_states
+
+    @property
+    def _n_rotor(self) -> int:
         return 4 * self.n_modes + 4
+
+    @property
+    def _n_arm_states(self) -> int:
+        if self.internal_damping != "hysteretic":
+            return 0
+        return 2 * self.maxwell_elements * (self.n_modes - self.n_rigid)
+
+    def _pad(self, v):
+        """``v`` (4 nm + 4,) followed by zeros on the Maxwell arms' states, shape (n_states,)."""
+        if self._n_arm_states == 0:
+            return v
+        return jnp.concatenate([v, jnp.zeros(self._n_arm_states, dtype=v.dtype)])
+
+    def _pad_columns(self, M):
+        """``M`` (r, 4 nm + 4) with zero columns for the Maxwell arms' states, (r, n_states)."""
+        if self._n_arm_states == 0:
+            return M
+        return jnp.concatenate([M, jnp.zeros((M.shape[0], self._n_arm_states), dtype=M.dtype)], axis=1)
+
+    # ---- hysteretic internal damping -------------------------------------------------
+    def hysteretic_loss(self):
+        """``h_i = eta omega_i^2`` (nm,), 1/s^2: the hysteretic loss of each mode's bending stiffness
+        (zero on the rigid modes; ``hysteretic_note``). Traceable."""
+        flex = jnp.arange(self.n_modes) >= self.n_rigid
+        return jnp.where(flex, self.eta * self.frequencies**2, 0.0)
+
+    def maxwell_arms(self):
+        """``(k_ij, rate_ij)`` of the hysteretic shaft's Maxwell arms on the flexible modes, shapes
+        (nm - n_rigid, maxwell_elements): the stiffness ``eta omega_i^2 g_j`` (1/s^2, per modal unit)
+        and the relaxation rate ``1 / tau_ij = omega_i / tau_hat_j`` (1/s), from
+        :func:`rotorjax.plants._maxwell.fit_weights` with mode i's ``omega_i`` as the reference
+        frequency. Traceable."""
+        tau_hat, _, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
+        w = self.frequencies[self.n_rigid:]
+        return self.eta * (w**2)[:, None] * jnp.asarray(g)[None, :], w[:, None] / jnp.asarray(tau_hat)[None, :]
+
+    def relaxed_stiffness(self):
+        """``k0_i = eta g0 omega_i^2`` (nm - n_rigid,), 1/s^2 (negative): the relaxed spring of each
+        flexible mode's element, which makes its storage zero at the relative frequency ``omega_i``."""
+        g0 = _maxwell.fit_weights(self.maxwell_elements, self.band)[1]
+        return self.eta * g0 * self.frequencies[self.n_rigid:] ** 2
 
     # ---- derived constants ----------------------------------------------------------
     @property
@@ -277,8 +367,9 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         mask = jnp.where(jnp.arange(self.n_modes) < self.n_rigid, 1.0, self.amb_flexible)
         return self.phi_bearing * mask[None, :]
 
-    def internal_damping(self):
-        """``CI = zeta diag(omega_i)`` (Eq. 5.82), (nm, nm), 1/s."""
+    def internal_damping_matrix(self):
+        """``CI = zeta diag(omega_i)`` (Eq. 5.82), (nm, nm), 1/s (the viscous internal damping; the
+        field ``internal_damping`` names the law)."""
         return jnp.diag(self.zeta * self.frequencies)
 
     def default_state(self):
@@ -296,8 +387,8 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         amplifier's target (the command ``u - KF x``, clipped so that both coil currents
         ``IB +- delta`` stay in ``[0, i_max]``) and whether the target was clipped."""
         nm = self.n_modes
-        delta = x[4 * nm:] / (2.0 * self.IB)
-        clipped, limited = limit_current(u - self.levitation * (self.KF @ x), self.IB, self.i_max)
+        delta = x[4 * nm:4 * nm + 4] / (2.0 * self.IB)
+        clipped, limited = limit_current(u - self.levitation * (self.KF @ x[:4 * nm + 4]), self.IB, self.i_max)
         return delta, clipped, limited
 
     def coil_currents(self, x, u):
@@ -325,7 +416,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         nm = self.n_modes
         qx, qy = x[:nm], x[nm:2 * nm]
         vx, vy = x[2 * nm:3 * nm], x[3 * nm:4 * nm]
-        z = x[4 * nm:]
+        z = x[4 * nm:4 * nm + 4]
         lam = self.frequencies**2
         ci = self.zeta * self.frequencies
         W = self.amb_shapes()  # (2, nm)
@@ -334,7 +425,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         if self.bearing == "linear":
             fx = Kx * (W @ qx) + Ki * jnp.stack([z[0], z[2]])
             fy = Kx * (W @ qy) + Ki * jnp.stack([z[1], z[3]])
-            u_total = u - self.levitation * (self.KF @ x)
+            u_total = u - self.levitation * (self.KF @ x[:4 * nm + 4])
             dz = (2.0 * self.IB * u_total - z) / self.tau
         else:
             delta, target, _ = self._amplifier(x, u)
@@ -345,7 +436,19 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         D = self.modal_damping
         ax = (-lam * qx - ci * vx + self.omega * ci * qy + self.omega * (self.gamma @ vy) - D @ vx + W.T @ fx)
         ay = (-lam * qy - ci * vy - self.omega * ci * qx - self.omega * (self.gamma @ vx) - D @ vy + W.T @ fy)
-        return jnp.concatenate([vx, vy, ax, ay, dz])
+        if self.internal_damping == "viscous":
+            return jnp.concatenate([vx, vy, ax, ay, dz])
+        # Maxwell arms on each flexible mode (hysteretic_note): F' = k (q' + i Omega q) - F / tau - i Omega F
+        r, w = self.n_rigid, self.omega
+        k, rate = self.maxwell_arms()
+        F = x[4 * nm + 4:].reshape(nm - r, self.maxwell_elements, 2)
+        Fx, Fy = F[..., 0], F[..., 1]
+        k0 = self.relaxed_stiffness()
+        ax = ax.at[r:].add(-k0 * qx[r:] - jnp.sum(Fx, axis=1))
+        ay = ay.at[r:].add(-k0 * qy[r:] - jnp.sum(Fy, axis=1))
+        dFx = k * (vx[r:, None] - w * qy[r:, None]) - rate * Fx + w * Fy
+        dFy = k * (vy[r:, None] + w * qx[r:, None]) - rate * Fy - w * Fx
+        return jnp.concatenate([vx, vy, ax, ay, dz, jnp.stack([dFx, dFy], axis=-1).reshape(-1)])
 
     def imbalance_magnitudes(self):
         """(k,) imbalance magnitudes, kg m (entry 0 is ``u``)."""
@@ -363,7 +466,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         fx = self.phi_imbalance.T @ (amp * jnp.cos(arg))
         fy = self.phi_imbalance.T @ (amp * jnp.sin(arg)) * self.imbalance_sense
         zero = jnp.zeros(2 * nm, dtype=fx.dtype)
-        return jnp.concatenate([zero, fx, fy, jnp.zeros(4, dtype=fx.dtype)])
+        return self._pad(jnp.concatenate([zero, fx, fy, jnp.zeros(4, dtype=fx.dtype)]))
 
     def imbalance_forcing(self, angle, speed, acceleration):
         """Modal imbalance forces at the rotor angle ``angle`` (rad), speed ``speed`` (rad/s) and
@@ -379,7 +482,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         fx = self.phi_imbalance.T @ (m * (w2 * c + acceleration * s))
         fy = self.phi_imbalance.T @ (m * (w2 * s - acceleration * c)) * self.imbalance_sense
         zero = jnp.zeros(2 * nm, dtype=fx.dtype)
-        return jnp.concatenate([zero, fx, fy, jnp.zeros(4, dtype=fx.dtype)])
+        return self._pad(jnp.concatenate([zero, fx, fy, jnp.zeros(4, dtype=fx.dtype)]))
 
     def sensor_matrix(self):
         """``C`` with the sensor positions ``(x_p1, y_p1, x_p2, y_p2)`` (Model.m ``cprox``), (4, n)."""
@@ -405,7 +508,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         ``A_P`` is the linear part without it (:meth:`bare_matrices`,
         :meth:`rotorjax.HasLevitationLoop.levitation_loop`)."""
         A, B = self.linearise(t)
-        K = self.levitation * jnp.asarray(self.KF, dtype=jnp.result_type(A))
+        K = self._pad_columns(self.levitation * jnp.asarray(self.KF, dtype=jnp.result_type(A)))
         return A + B @ K, B, K, ("x_b1", "y_b1", "x_b2", "y_b2")
 
     def kinematic_pairs(self):
@@ -498,13 +601,63 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         pos = jnp.concatenate([jnp.outer(S1[:, 0], flex), jnp.outer(S1[:, 1], flex)], axis=1)
         vel = jnp.concatenate([jnp.outer(S2[:, 0], flex), jnp.outer(S2[:, 1], flex)], axis=1)
         cur = current_weight * jnp.eye(4)
-        return self.zeta * jnp.concatenate([self.omega * pos, vel, cur], axis=1)
+        return self._pad_columns(self.zeta * jnp.concatenate([self.omega * pos, vel, cur], axis=1))
 
     def CH(self):
         """Output of Hp (Eq. 5.103, Flex_Damp.m ``cvprox``): sensor positions plus velocities, (4, n)."""
         nm = self.n_modes
         C = self.sensor_matrix()
         return C.at[:, 2 * nm:4 * nm].set(C[:, :2 * nm])
+
+    # ---- the exact spectrum of the hysteretic shaft -----------------------------------
+    def _viscous(self) -> "FlexShaftPlant":
+        """This plant with ``internal_damping="viscous"`` and ``eta = 0``: the rotor's ``4 nm + 4``
+        states without the hysteretic loss (``zeta`` kept)."""
+        import dataclasses
+
+        return dataclasses.replace(self, internal_damping="viscous", eta=0.0)
+
+    def complex_stiffness_eigenvalues(self) -> np.ndarray:
+        """Eigenvalues (1/s, numpy, concrete values) of the shaft with the hysteretic loss
+        ``i eta omega_i^2 sign(w_rel)`` of each flexible mode's bending stiffness beside ``CI``
+        (``hysteretic_note``), without Maxwell states.
+
+        In ``z = qx + i qy`` (and the current states ``z_x + i z_y`` of each bearing) the linear
+        model (levitation included) is ``z' = (P + i Q) z`` with ``P``, ``Q`` the x-x and y-x
+        blocks of the real matrix of the ``4 nm + 4`` rotor states; per branch ``s = +-1`` the loss
+        adds ``-i s h_i q_i`` to mode i's acceleration. Eq. 5.76/5.77 spin from +y to +x, i.e. at
+        ``-Omega`` in ``z``, so the relative whirl of a root is ``Im lambda + Omega`` and a root of
+        branch s is kept where ``s (Im lambda + Omega) > 0``
+        (:func:`rotorjax.plants._maxwell.branch_roots`), with the conjugates. Shape
+        ``(4 nm + 4,)`` except near a root's change of branch, where a root may be missing or
+        doubled. ``ValueError`` if the loop is not isotropic (a levitation gain that couples x and
+        y otherwise than a rotation)."""
+        nm = self.n_modes
+        A = np.asarray(self._viscous().linearise()[0], dtype=float)
+        X = np.r_[0:nm, 2 * nm:3 * nm, [4 * nm, 4 * nm + 2]]
+        Y = np.r_[nm:2 * nm, 3 * nm:4 * nm, [4 * nm + 1, 4 * nm + 3]]
+        P, Q = A[np.ix_(X, X)], A[np.ix_(Y, X)]
+        scale = max(np.max(np.abs(A)), 1.0)
+        if not (np.allclose(A[np.ix_(Y, Y)], P, rtol=0, atol=1e-9 * scale)
+                and np.allclose(A[np.ix_(X, Y)], -Q, rtol=0, atol=1e-9 * scale)):
+            raise ValueError("flexshaft: the hysteretic shaft's exact spectrum needs an isotropic loop (the same "
+                             "x-x and y-y blocks, opposite x-y and y-x blocks)")
+        Ac = P + 1j * Q
+        h = np.asarray(self.hysteretic_loss(), dtype=float)
+
+        def branch(s):
+            M = Ac.copy()
+            M[nm + np.arange(nm), np.arange(nm)] -= 1j * s * h  # velocity rows, position columns
+            return np.linalg.eigvals(M)
+
+        return _maxwell.branch_roots(branch, -float(np.asarray(self.omega)), float(np.max(h, initial=0.0)))
+
+    def exact_eigenvalues(self):
+        """With ``internal_damping="hysteretic"``: :meth:`complex_stiffness_eigenvalues`, the model the
+        Maxwell arms approximate; None with viscous damping (the linear part is exact)."""
+        if self.internal_damping == "viscous":
+            return None
+        return self.complex_stiffness_eigenvalues()
 
     # ---- construction ---------------------------------------------------------------------
     @classmethod
@@ -597,12 +750,15 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     def bare_matrices(self, zeta=None):
         """``(A, B)`` of the plant without levitation feedback (Eq. 5.97/5.98; 5.99/5.100), numpy.
 
-        ``zeta = 0`` gives Model.m's ``a1`` (no internal damping), ``zeta = self.zeta``
-        (default) its ``ac``.
+        ``zeta = 0`` gives Model.m's ``a1`` (no internal damping: with hysteretic damping the
+        viscous rotor of ``4 nm + 4`` states, without the loss and the arms), ``zeta = self.zeta``
+        (default) its ``ac`` (all ``n_states``).
         """
         p = eqx.tree_at(lambda q: q.levitation, self, 0.0)
         if zeta is not None:
             p = eqx.tree_at(lambda q: q.zeta, p, float(zeta))
+            if float(zeta) == 0.0 and self.internal_damping != "viscous":
+                p = p._viscous()
         A, B = p.linearise()
         return np.asarray(A), np.asarray(B)
 
