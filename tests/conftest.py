@@ -20,6 +20,7 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_shaft_hysteretic.py::test_time_domain_roots_follow_the_fit_residual",
     "tests/test_capabilities.py::test_every_wrapper_does_what_its_capabilities_say",
     "tests/test_response.py::test_phasor_equals_the_time_run_at_steady_state",
     "tests/test_margins.py::test_flexshaft_per_bearing_axis_vs_python_control",

@@ -42,6 +42,23 @@ nodes with shapes ``phi_j``, phases ``p_j``, give the modal forces
 ``sum_j phi_j u_j Omega^2 (cos, s sin)(w_s t + p_j)``, with ``w_s =
 freq_factor Omega`` and ``s = imbalance_sense``.
 
+Hysteretic internal damping (``internal_damping="hysteretic"``, loss factor ``eta``; default
+``"viscous"``, the thesis' model exactly). The shaft's rotating elastic element is its bending
+stiffness, in the free-free mass-normalised modes ``Lambda = diag(omega_i^2)`` (zero on the rigid
+modes, the AMBs not in it). Beside ``CI`` each flexible mode has the loss ``i h_i sign(w_rel)``,
+``h_i = eta omega_i^2``, of the rotating frame, no added storage; Eq. 5.76/5.77 spin at ``-Omega``
+in ``z = qx + i qy`` (``CI (z' + i Omega z)``), so ``w_rel = w + Omega`` for a whirl ``e^{i w t}``.
+Stability (:meth:`FlexShaftPlant.exact_eigenvalues`): per branch ``s = +-1`` the coupled
+complex-coordinate eigenproblem with ``-i s h_i q_i`` on mode i, a root kept where its relative
+whirl has the sign s (one whirl of the whole shaft: the branch per root is exact). Time domain: per
+flexible mode a relaxed spring ``k0_i = eta g0 omega_i^2`` and ``maxwell_elements`` Maxwell arms
+``k_ij = eta omega_i^2 g_j``, ``tau_ij = tau_hat_j / omega_i`` (:mod:`rotorjax.plants._maxwell`'s
+fit over ``band`` x ``omega_i``, no storage at ``omega_i``), whose fixed-frame forces obey
+``F' = k (q' + i Omega q) - F / tau - i Omega F`` (real: ``Fx' = k (qx' - Omega qy) - Fx / tau +
+Omega Fy``, ``Fy' = k (qy' + Omega qx) - Fy / tau - Omega Fx``); the mode feels
+``-k0 q - sum_j F_j``. The states ``(F_x, F_y)`` of mode ``n_rigid + m``, arm j, follow the
+``4 nm + 4`` of the rotor at ``4 nm + 4 + 2 (m maxwell_elements + j)``.
+
 Decisions where the thesis disagrees with itself (docs/flexshaft_notes.md)
 -------------------------------------------------------------------------
 * Sign conventions. Eq. 5.76/5.77 (and Model.m's ``damp``, ``stiffcc``) are
@@ -263,7 +280,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         self._check_internal_damping()
 
     def _check_internal_damping(self):
-        """The hysteretic shaft's options and parameters (``hysteretic_note``); ValueError naming the problem."""
+        """The hysteretic shaft's options and parameters (module docstring, "Hysteretic internal damping"); ValueError naming the problem."""
         if self.internal_damping not in _DAMPING:
             raise ValueError(f"flexshaft internal_damping must be one of {', '.join(_DAMPING)}, "
                              f"got {self.internal_damping!r}")
@@ -303,7 +320,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     def n_states(self) -> int:
         """``4 nm + 4`` (Eq. 5.85): positions, velocities (x, y), four current states; with
         ``internal_damping="hysteretic"`` followed by ``2 maxwell_elements`` per flexible mode
-        (the Maxwell arms' forces, ``hysteretic_note``)."""
+        (the Maxwell arms' forces, module docstring, "Hysteretic internal damping")."""
         return self._n_rotor + self._n_arm_states
 
     @property
@@ -331,7 +348,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     # ---- hysteretic internal damping -------------------------------------------------
     def hysteretic_loss(self):
         """``h_i = eta omega_i^2`` (nm,), 1/s^2: the hysteretic loss of each mode's bending stiffness
-        (zero on the rigid modes; ``hysteretic_note``). Traceable."""
+        (zero on the rigid modes; module docstring, "Hysteretic internal damping"). Traceable."""
         flex = jnp.arange(self.n_modes) >= self.n_rigid
         return jnp.where(flex, self.eta * self.frequencies**2, 0.0)
 
@@ -438,7 +455,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         ay = (-lam * qy - ci * vy - self.omega * ci * qx - self.omega * (self.gamma @ vx) - D @ vy + W.T @ fy)
         if self.internal_damping == "viscous":
             return jnp.concatenate([vx, vy, ax, ay, dz])
-        # Maxwell arms on each flexible mode (hysteretic_note): F' = k (q' + i Omega q) - F / tau - i Omega F
+        # Maxwell arms on each flexible mode (module docstring): F' = k (q' + i Omega q) - F / tau - i Omega F
         r, w = self.n_rigid, self.omega
         k, rate = self.maxwell_arms()
         F = x[4 * nm + 4:].reshape(nm - r, self.maxwell_elements, 2)
@@ -620,7 +637,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     def complex_stiffness_eigenvalues(self) -> np.ndarray:
         """Eigenvalues (1/s, numpy, concrete values) of the shaft with the hysteretic loss
         ``i eta omega_i^2 sign(w_rel)`` of each flexible mode's bending stiffness beside ``CI``
-        (``hysteretic_note``), without Maxwell states.
+        (module docstring, "Hysteretic internal damping"), without Maxwell states.
 
         In ``z = qx + i qy`` (and the current states ``z_x + i z_y`` of each bearing) the linear
         model (levitation included) is ``z' = (P + i Q) z`` with ``P``, ``Q`` the x-x and y-x
