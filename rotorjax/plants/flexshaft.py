@@ -767,15 +767,15 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     def bare_matrices(self, zeta=None):
         """``(A, B)`` of the plant without levitation feedback (Eq. 5.97/5.98; 5.99/5.100), numpy.
 
-        ``zeta = 0`` gives Model.m's ``a1`` (no internal damping: with hysteretic damping the
-        viscous rotor of ``4 nm + 4`` states, without the loss and the arms), ``zeta = self.zeta``
-        (default) its ``ac`` (all ``n_states``).
+        ``zeta = 0`` gives Model.m's ``a1`` (no internal damping: with hysteretic damping also
+        ``eta = 0``, the arms unloaded), ``zeta = self.zeta`` (default) its ``ac``; both of
+        ``n_states``.
         """
         p = eqx.tree_at(lambda q: q.levitation, self, 0.0)
         if zeta is not None:
             p = eqx.tree_at(lambda q: q.zeta, p, float(zeta))
-            if float(zeta) == 0.0 and self.internal_damping != "viscous":
-                p = p._viscous()
+            if float(zeta) == 0.0:
+                p = eqx.tree_at(lambda q: q.eta, p, 0.0)
         A, B = p.linearise()
         return np.asarray(A), np.asarray(B)
 
@@ -791,11 +791,12 @@ def levitation_gain(plant: FlexShaftPlant, zero_currents: bool = True) -> np.nda
     follows the rounding of the linear algebra: 5.7 % apart between two BLAS kernels of one CPU.
     ``KF`` here places the same poles with the unique minimum-energy gain
     (:func:`rotorjax.controllers.min_energy_mirror_design`), then zeroes the current columns
-    as the listing does. Designed at ``plant.omega``.
+    as the listing does. Designed at ``plant.omega``, on the rotor's ``4 nm + 4`` states (with
+    hysteretic damping without the loss and the arms: ``KF`` acts on the rotor's states).
     """
     from ..controllers import min_energy_mirror_design
 
-    A, B = plant.bare_matrices(zeta=0.0)
+    A, B = plant._viscous().bare_matrices(zeta=0.0)  # the rotor's 4 nm + 4 states
     K = min_energy_mirror_design(A, B)
     if zero_currents:
         K[:, 4 * plant.n_modes:] = 0.0
