@@ -430,13 +430,15 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
     def levitation_loop(self, t=0.0):
         """The PD loop of Eq. 5.45 split at the controller: the PD current ``ic`` per axis ``(x, y)``
         (A, the same in both bearings) enters ``(xS'', yS'')`` as ``2 Ki ic / mS`` (Eq. 5.44), and
-        ``ic = Kp xS + Kd xS'`` is ``-K_P q`` with ``K_P = -[Kp I, 0, Kd I, 0]``; ``A_P`` is the
+        ``ic = Kp xS + Kd xS'`` is ``-K_P q`` with ``K_P = -[Kp I, 0, Kd I, 0]`` (zero on the Maxwell arms'
+        states); ``A_P`` is the
         linear part with ``Kp = Kd = 0`` (:meth:`rotorjax.HasLevitationLoop.levitation_loop`)."""
+        n = self.n_states
         A, _ = self.linearise(t)
         dtype = jnp.result_type(A)
         b = 2.0 * self.Ki / self.mS
-        B = jnp.zeros((8, 2), dtype=dtype).at[4, 0].set(b).at[5, 1].set(b)
-        K = jnp.zeros((2, 8), dtype=dtype).at[0, 0].set(-self.Kp).at[1, 1].set(-self.Kp)
+        B = jnp.zeros((n, 2), dtype=dtype).at[4, 0].set(b).at[5, 1].set(b)
+        K = jnp.zeros((2, n), dtype=dtype).at[0, 0].set(-self.Kp).at[1, 1].set(-self.Kp)
         K = K.at[0, 4].set(-self.Kd).at[1, 5].set(-self.Kd)
         return A + B @ K, B, K, ("x", "y")
 
