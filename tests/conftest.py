@@ -20,6 +20,10 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_programs.py::test_stored_sweep_equals_the_traced_sweep_without_tracing",
+    "tests/test_runup.py::test_runup_vs_scipy_reference_diffrax",
+    "tests/test_sampled.py::test_converges_to_the_continuous_loop_at_first_order",
+    "tests/test_amb_limits.py::test_linearisation_at_the_bias_point",
     "tests/test_hysteretic.py::test_adr_runs_on_the_hysteretic_plant_and_matches_the_viscous_limit",
     "tests/test_aniso_frames.py::test_onset_sensitivity_in_the_rotating_frame_vs_finite_difference",
     "tests/test_startup.py::test_a_stored_simulate_program_runs_without_diffrax",
