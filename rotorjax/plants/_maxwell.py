@@ -21,7 +21,7 @@ the complex modulus ``i eta kr sign(w)`` no causal element can have. Below the b
 falls to zero (``K_add(0) = eta kr g0``, real): at zero relative frequency a causal element
 has no loss.
 
-Measured fit error (2026-12-24, 2-core CPU, :func:`fit_error`), 6 arms over ``[0.1, 10]``:
+Fit error (:func:`fit_error`), 6 arms over ``[0.1, 10]``:
 loss within 0.49 % of ``eta kr`` over the band; storage ``|Re K_add| <= 0.067 eta kr`` over
 ``[0.9, 1.1]``, ``0.44 eta kr`` over ``[0.5, 2]``, ``1.5 eta kr`` over the whole band (the
 Kramers-Kronig rise); ``g0 = -2.69``; all ``g_j > 0`` (passive).
@@ -53,6 +53,24 @@ def branch_roots(roots_of, omega: float, h: float) -> np.ndarray:
             break
     roots = np.asarray(roots, dtype=complex)
     return np.concatenate([roots, roots.conj()])
+
+
+def check_arms(model: str, n, band) -> None:
+    """ValueError (naming ``model``) unless ``n`` is an integer number of arms in [1, 50] and
+    ``band`` a valid band (:func:`relaxation_times`)."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 50:
+        raise ValueError(f"{model} maxwell_elements must be an integer in [1, 50], got {n!r}")
+    relaxation_times(n, band)
+
+
+def passive_relaxed_weight(model: str, n: int, band, reference: str) -> float:
+    """``g0`` of :func:`fit_weights` after checking that every arm's weight is >= 0 (a passive fit);
+    ValueError naming ``model`` and the fit's ``reference`` frequency otherwise."""
+    _, g0, g = fit_weights(n, band)
+    if np.any(g < 0.0):
+        raise ValueError(f"{model}: the Maxwell fit over {band} x {reference} with {n} "
+                         "arms has negative arms (not passive); use fewer arms or widen the band")
+    return g0
 
 
 def relaxation_times(n: int, band: tuple[float, float]) -> np.ndarray:

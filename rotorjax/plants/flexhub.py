@@ -225,10 +225,7 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
         if self.internal_damping not in _DAMPING:
             raise ValueError(f"flexhub internal_damping must be one of {', '.join(_DAMPING)}, "
                              f"got {self.internal_damping!r}")
-        if isinstance(self.maxwell_elements, bool) or not isinstance(self.maxwell_elements, int) \
-                or not 1 <= self.maxwell_elements <= 50:
-            raise ValueError(f"flexhub maxwell_elements must be an integer in [1, 50], got {self.maxwell_elements!r}")
-        _maxwell.relaxation_times(self.maxwell_elements, self.band)  # checks the band
+        _maxwell.check_arms("flexhub", self.maxwell_elements, self.band)
         if isinstance(self.eta, Tracer):
             return
         eta = float(np.asarray(self.eta))
@@ -239,10 +236,7 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
         if self.form != "isotropic" and eta != 0.0:
             raise ValueError("flexhub: internal_damping='hysteretic' with eta != 0 needs form='isotropic' (the "
                              "Maxwell arms are time-invariant only in the isotropic hub)")
-        _, g0, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
-        if np.any(g < 0.0):
-            raise ValueError(f"flexhub: the Maxwell fit over {self.band} x omega_H with {self.maxwell_elements} "
-                             "arms has negative arms (not passive); use fewer arms or widen the band")
+        g0 = _maxwell.passive_relaxed_weight("flexhub", self.maxwell_elements, self.band, "omega_H")
         vals = [self.kH, self.Kx, self.Ki, self.Kp]
         if not any(isinstance(v, Tracer) for v in vals):
             kH, Kx, Ki, Kp = (float(np.asarray(v)) for v in vals)

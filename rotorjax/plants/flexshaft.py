@@ -281,11 +281,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
         if self.internal_damping not in _DAMPING:
             raise ValueError(f"flexshaft internal_damping must be one of {', '.join(_DAMPING)}, "
                              f"got {self.internal_damping!r}")
-        if isinstance(self.maxwell_elements, bool) or not isinstance(self.maxwell_elements, int) \
-                or not 1 <= self.maxwell_elements <= 50:
-            raise ValueError(f"flexshaft maxwell_elements must be an integer in [1, 50], "
-                             f"got {self.maxwell_elements!r}")
-        _maxwell.relaxation_times(self.maxwell_elements, self.band)  # checks the band
+        _maxwell.check_arms("flexshaft", self.maxwell_elements, self.band)
         if isinstance(self.eta, jax.core.Tracer):
             return
         eta = float(np.asarray(self.eta))
@@ -293,10 +289,7 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
             if eta != 0.0:
                 raise ValueError("flexshaft parameter eta != 0 needs internal_damping='hysteretic'")
             return
-        _, g0, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
-        if np.any(g < 0.0):
-            raise ValueError(f"flexshaft: the Maxwell fit over {self.band} x omega_i with {self.maxwell_elements} "
-                             "arms has negative arms (not passive); use fewer arms or widen the band")
+        g0 = _maxwell.passive_relaxed_weight("flexshaft", self.maxwell_elements, self.band, "omega_i")
         if not isinstance(self.frequencies, jax.core.Tracer):
             flex = np.asarray(self.frequencies)[self.n_rigid:]
             if np.any(flex <= 0.0):

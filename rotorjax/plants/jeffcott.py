@@ -174,10 +174,7 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
         if self.internal_damping not in _DAMPING:
             raise ValueError(f"jeffcott internal_damping must be one of {', '.join(_DAMPING)}, "
                              f"got {self.internal_damping!r}")
-        if isinstance(self.maxwell_elements, bool) or not isinstance(self.maxwell_elements, int) \
-                or not 1 <= self.maxwell_elements <= 50:
-            raise ValueError(f"jeffcott maxwell_elements must be an integer in [1, 50], got {self.maxwell_elements!r}")
-        _maxwell.relaxation_times(self.maxwell_elements, self.band)  # checks the band
+        _maxwell.check_arms("jeffcott", self.maxwell_elements, self.band)
         self.check_parameters()
         if self.bearing == "nonlinear" and not any(isinstance(v, Tracer) for v in (self.clearance, self.Kx, self.Ki)):
             check_clearance("jeffcott", self.clearance, self.coil_pair()[0], "d = IB Ki / Kx")
@@ -187,10 +184,7 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
         if self.internal_damping == "viscous" and eta != 0.0:
             raise ValueError("jeffcott parameter eta != 0 needs internal_damping='hysteretic'")
         if self.internal_damping == "hysteretic":
-            _, g0, g = _maxwell.fit_weights(self.maxwell_elements, self.band)
-            if np.any(g < 0.0):
-                raise ValueError(f"jeffcott: the Maxwell fit over {self.band} x omega_n with {self.maxwell_elements} "
-                                 "arms has negative arms (not passive); use fewer arms or widen the band")
+            g0 = _maxwell.passive_relaxed_weight("jeffcott", self.maxwell_elements, self.band, "omega_n")
             vals = [self.kr, self.Kx, self.Ki, self.Kp]
             if eta > 0.0 and not any(isinstance(v, Tracer) for v in vals):
                 kr, Kx, Ki, Kp = (float(np.asarray(v)) for v in vals)
