@@ -144,7 +144,7 @@ class FlexHubSpec(ModelSpec):
         flexhub_fixed.m uses MATLAB's ``place`` (KNV). With the hub's two inputs many gains place
         a pole set, and the design model has near-axis poles (under ``thesis`` no unstable one at
         all), so KNV's gain follows the rounding of the linear algebra: its largest entry is 20.2
-        or 14.1 on two BLAS kernels of one CPU (measured 2026-12-22). The minimum-energy gain is
+        or 14.1 on two BLAS kernels of one CPU. The minimum-energy gain is
         unique; under ``thesis`` it is zero (nothing to mirror).
         """
         from ..controllers import min_energy_mirror_design
