@@ -16,6 +16,7 @@ _EXPORTS = {
     "amb": ("MU0", "AMBCoil", "amb_force", "linear_force", "linearise"),
     "analysis": ("OnsetResult", "SPRReport", "closed_loop_matrices", "eigenvalues", "max_real_part", "onset_speeds",
                  "spr_check", "transmission_zeros"),
+    "campbell": ("CAMPBELL_CASES", "closed_loop_campbell", "frozen_gain_feedback"),
     "floquet": ("floquet_exponents", "floquet_growth_rate", "floquet_multipliers", "monodromy_matrices"),
     "controllers": ("ADR", "ADRState", "AbstractController", "AbstractGuard", "NoControl", "ObservedADR", "Parallel",
                     "Projection", "ReducedOrderObserver", "SigmaModification", "StateFeedback",

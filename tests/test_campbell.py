@@ -238,3 +238,188 @@ def test_cli_campbell_critical_speeds(capsys, tmp_path):
     assert "critical speeds" in capsys.readouterr().out
     assert main(["campbell", "--speed", "0:100:3", "--harmonics", "-1"]) == 2
     assert "--harmonics" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ closed loop (rotorjax.campbell)
+JEFF = {"m": 10.0, "ci": 60.0, "Kx": 5508.1229836124485, "Ki": 11.016245967224897, "Kp": -1000.0, "Kd": -5.0}
+
+
+def jeffcott_loop_matrix(omega, m, ci, Kx, Ki, Kp, Kd, Gp=0.0):
+    """Eq. 5.3-5.7 with the PD law inside (Eq. 5.10), state (x, y, x', y'), plus ADR frozen at
+    ``Gp`` (times identity): ``u = Gp eyG``, ``eyG = x + x'`` per axis (Eq. 5.12, 5.15), entering as
+    an acceleration through ``B = [0; I]`` (Eq. 5.11)."""
+    kn, cn = Kx + Ki * Kp, Ki * Kd - ci
+    A = np.zeros((4, 4))
+    A[0, 2] = A[1, 3] = 1.0
+    A[2, 0] = A[3, 1] = kn / m
+    A[2, 2] = A[3, 3] = cn / m
+    A[2, 1] = -omega * ci / m
+    A[3, 0] = omega * ci / m
+    A[2:, :2] += Gp * np.eye(2)
+    A[2:, 2:] += Gp * np.eye(2)
+    return A
+
+
+def jeffcott_loop(**values):
+    from rotorjax.loop import ClosedLoop
+    from rotorjax.models import get_model
+
+    return ClosedLoop(get_model("jeffcott").make_plant(None, values))
+
+
+@pytest.mark.parametrize("Gp", [0.0, -2.0])
+def test_closed_loop_jeffcott_eigenvalues_and_whirl_vs_thesis_equations(Gp):
+    """Reference: numpy eigenvalues of the loop matrix written from Eq. 5.3-5.11 (ADR frozen at Gp:
+    u = Gp (x + x')); whirl: in z = x + i y the loop is m z'' + (ce + ci - m Gp) z' + (k - m Gp -
+    i Omega ci) z = 0, whose root with Im > 0 is the forward whirl and the conjugate of the other
+    the backward one (np.roots)."""
+    from rotorjax.campbell import closed_loop_campbell
+
+    loop = jeffcott_loop()
+    speeds = np.array([0.0, 15.0, 40.0, 90.0])
+    feedback = -Gp * np.hstack([np.eye(2), np.eye(2)]) if Gp else None
+    cd = closed_loop_campbell(loop, speeds, n_modes=4, harmonics=(), feedback=feedback)
+    assert cd.frequencies.shape == (4, 2)
+    m, ci, k, ce = JEFF["m"], JEFF["ci"], -(JEFF["Kx"] + JEFF["Ki"] * JEFF["Kp"]), -JEFF["Ki"] * JEFF["Kd"]
+    for i, om in enumerate(speeds):
+        s = np.linalg.eigvals(jeffcott_loop_matrix(om, **JEFF, Gp=Gp))
+        s = s[s.imag > 0]
+        got = cd.eigenvalues[i]
+        for g in got:
+            assert np.min(np.abs(s - g)) < 1e-10 * abs(g)
+        np.testing.assert_allclose(np.sort(cd.frequencies[i]), np.sort(s.imag), rtol=1e-10)
+        np.testing.assert_allclose(cd.damping_ratios[i], -got.real / np.abs(got), rtol=1e-12)
+        roots = np.roots([m, ce + ci - m * Gp, k - m * Gp - 1j * om * ci])
+        fwd, bwd = roots[roots.imag > 0][0], np.conj(roots[roots.imag < 0][0])
+        if om > 0:
+            assert got[cd.whirl[i] == "forward"][0] == pytest.approx(fwd, rel=1e-10)
+            assert got[cd.whirl[i] == "backward"][0] == pytest.approx(bwd, rel=1e-10)
+        else:  # at rest the pair coincides; the basis is turned into the two circular whirls
+            assert sorted(cd.whirl[i]) == ["backward", "forward"]
+
+
+def test_closed_loop_critical_speed_spring_like_bearings_closed_form():
+    """Reference: an isotropic Jeffcott rotor without internal damping on its PD bearings is a mass on
+    springs k = -(Kx + Ki Kp) with dampers ce = -Ki Kd: its whirl frequency sqrt(k/m - (ce/2m)^2)
+    is the same at every speed, so the forward branch meets 1x there (sqrt(k/m) to 2e-4)."""
+    from rotorjax.campbell import closed_loop_campbell
+
+    vals = {**JEFF, "ci": 0.0, "Kd": -0.5}
+    cd = closed_loop_campbell(jeffcott_loop(ci=0.0, Kd=-0.5), np.linspace(0.0, 60.0, 7), n_modes=2)
+    m, k, ce = vals["m"], -(vals["Kx"] + vals["Ki"] * vals["Kp"]), -vals["Ki"] * vals["Kd"]
+    wd = math.sqrt(k / m - (ce / (2 * m)) ** 2)
+    assert len(cd.critical_speeds) == 1
+    c = cd.critical_speeds[0]
+    assert c.whirl == "forward" and c.speed == pytest.approx(wd, rel=1e-10)
+    assert c.frequency == pytest.approx(c.speed, rel=1e-10)
+    assert c.speed == pytest.approx(math.sqrt(k / m), rel=2e-4)
+    assert c.damping_ratio == pytest.approx(ce / (2 * math.sqrt(k * m)), rel=1e-9)
+
+
+def test_closed_loop_gyroscopic_whirl_flexible_shaft():
+    """Reference: gyroscopic stiffening (Friswell et al. sec. 3.5): on the thesis' flexible shaft
+    (disks with polar inertia, Gamma of Eq. 5.82) the mode whose frequency rises with speed whirls
+    forward and its partner, falling, backward; at rest the two nearly coincide."""
+    from rotorjax.campbell import closed_loop_campbell
+    from rotorjax.loop import ClosedLoop
+    from rotorjax.models import get_model
+
+    loop = ClosedLoop(get_model("flexshaft").make_plant(None, {}))
+    cd = closed_loop_campbell(loop, np.linspace(0.0, 2000.0, 5), n_modes=2, harmonics=())
+    assert cd.frequencies.shape == (5, 2) and np.min(cd.mac) > 0.99
+    up = int(np.argmax(cd.frequencies[-1]))
+    down = 1 - up
+    assert np.all(np.diff(cd.frequencies[:, up]) > 0) and np.all(np.diff(cd.frequencies[:, down]) < 0)
+    assert np.all(cd.whirl[1:, up] == "forward") and np.all(cd.whirl[1:, down] == "backward")
+    assert cd.frequencies[0, up] == pytest.approx(cd.frequencies[0, down], rel=1e-3)
+
+
+def test_frozen_gain_feedback_is_minus_gp_cg():
+    """Reference: ADR frozen at Gp is u = Gp CG x (Eq. 5.12), K = -Gp CG with CG = [I, I] (Eq. 5.15)."""
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from rotorjax.campbell import frozen_gain_feedback
+    from rotorjax.models import get_model
+
+    spec = get_model("jeffcott")
+    plant = spec.make_plant(None, {})
+    adr = spec.make_adr(None, plant, 0.0, 0.0, 0.0, 0.0)
+    Gp = np.array([[-3.0, 0.5], [0.25, -2.0]])
+    state = eqx.tree_at(lambda s: s.Gp, adr.init_state(plant), jnp.asarray(Gp))
+    np.testing.assert_allclose(frozen_gain_feedback(adr, plant, state), -Gp @ np.hstack([np.eye(2), np.eye(2)]),
+                               rtol=1e-14)
+    live = spec.make_adr(None, plant, 0.0, 1.0, 0.0, 0.0)  # Hp's law, linear in x
+    with pytest.raises(ValueError, match="cannot be frozen"):
+        frozen_gain_feedback(live, plant, state)
+
+
+def _title_of(monkeypatch):
+    import rotorjax.plotting as plotting
+
+    seen = {}
+
+    def fake(cd, title, path):
+        seen.update(title=title, whirl=set(np.unique(cd.whirl)))
+        open(path, "wb").write(b"\x89PNG")
+
+    monkeypatch.setattr(plotting, "plot_campbell", fake)
+    return seen
+
+
+def test_cli_campbell_cases_json_and_titles(capsys, tmp_path, monkeypatch):
+    """Reference: the closed form of the spring-like Jeffcott rotor's critical speed (above); each case
+    named in the JSON, the text and the plot's title; forward and backward whirl both drawn."""
+    seen = _title_of(monkeypatch)
+    png = tmp_path / "c.png"
+    assert main(["campbell", "jeffcott", "--omega", "0:60:7", "--set", "ci=0", "--set", "Kd=-0.5", "--json",
+                 "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    m, k, ce = JEFF["m"], -(JEFF["Kx"] + JEFF["Ki"] * JEFF["Kp"]), JEFF["Ki"] * 0.5
+    assert out["case"] == "closed" and "closed loop" in out["title"] and "closed loop" in seen["title"]
+    assert seen["whirl"] == {"forward", "backward"}
+    assert out["omega"] == list(np.linspace(0, 60, 7))
+    assert [c["whirl"] for c in out["critical_speeds"]] == ["forward"]
+    assert out["critical_speeds"][0]["speed_rad_s"] == pytest.approx(math.sqrt(k / m - (ce / (2 * m)) ** 2),
+                                                                     rel=1e-10)
+    assert np.shape(out["frequencies_rad_s"]) == (7, 2) and np.shape(out["damping_ratios"]) == (7, 2)
+    assert main(["campbell", "jeffcott", "--omega", "0:60:7", "--gp", "-2"]) == 0
+    assert "closed loop (levitation + ADR frozen at Gp = -2)" in capsys.readouterr().out
+
+    path = tmp_path / "r.toml"
+    rotorjax.fem.save_rotor(overhung(), path)
+    for loop, words in ((None, "bearings as springs"), ("springs", "bearings as springs"), ("free", "free-free")):
+        argv = ["campbell", "--rotor", str(path), "--speed", "0:3000:3", "--n", "4", "--json", "--plot", str(png)]
+        assert main(argv + ([] if loop is None else ["--loop", loop])) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["case"] == (loop or "springs") and words in out["title"] and words in seen["title"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["jeffcott", "--omega", "0:10:3", "--loop", "open"], "--loop must be one of closed, springs, free"),
+    (["jeffcott", "--omega", ""], "--speed must be"),
+    (["jeffcott", "--omega", "5:1:3"], "--speed"),
+    (["jeffcott", "--omega", "0:10:3", "--loop", "free"], "needs an FE rotor"),
+    (["--omega", "0:10:3", "--loop", "closed"], "--loop closed needs MODEL or --system"),
+    (["jeffcott", "--omega", "0:10:3", "--gp", "1,2,3"], "--gp takes one value or 2"),
+    (["jeffcott", "--omega", "0:10:3", "--controller", "pid"], "--controller must be one of"),
+    (["--omega", "0:10:3", "--gp", "1"], "applies to the closed loop"),
+])
+def test_cli_campbell_bad_input_one_line(capsys, argv, needle):
+    assert main(["campbell", *argv]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and needle in err, err
+
+
+def test_closed_loop_campbell_bad_input():
+    from rotorjax.campbell import closed_loop_campbell
+
+    loop = jeffcott_loop()
+    with pytest.raises(ValueError, match="empty"):
+        closed_loop_campbell(loop, [])
+    with pytest.raises(ValueError, match="ascending"):
+        closed_loop_campbell(loop, [10.0, 5.0])
+    with pytest.raises(ValueError, match="feedback"):
+        closed_loop_campbell(loop, [0.0, 1.0], feedback=np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="n_modes"):
+        closed_loop_campbell(loop, [0.0, 1.0], n_modes=0)

@@ -291,11 +291,14 @@ def campbell(
             mac_i = {t: 1.0 for t in pick}
         else:
             live = [t for t in range(n_modes) if vecs[t] is not None]
-            U = np.stack([vecs[t] for t in live], axis=1)
-            Mab = _mac(U, V[:, cand])
-            r, c = linear_sum_assignment(-Mab)
-            pick = {live[a]: cand[b] for a, b in zip(r, c)}
-            mac_i = {live[a]: float(Mab[a, b]) for a, b in zip(r, c)}
+            if live and cand:
+                U = np.stack([vecs[t] for t in live], axis=1)
+                Mab = _mac(U, V[:, cand])
+                r, c = linear_sum_assignment(-Mab)
+                pick = {live[a]: cand[b] for a, b in zip(r, c)}
+                mac_i = {live[a]: float(Mab[a, b]) for a, b in zip(r, c)}
+            else:  # no mode left to follow (e.g. a free-free rigid rotor: rigid-body modes only)
+                pick, mac_i = {}, {}
         D = problem.damping(om)
         for t, j in pick.items():
             sp_, xp = problem.polish(om, s[j], x[:, j], D)
