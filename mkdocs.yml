@@ -83,6 +83,7 @@ nav:
       - rotorjax: api/index.md
       - rotorjax.amb: api/amb.md
       - rotorjax.analysis: api/analysis.md
+      - rotorjax.campbell: api/campbell.md
       - rotorjax.floquet: api/floquet.md
       - rotorjax.controllers: api/controllers.md
       - rotorjax.etd: api/etd.md
