@@ -53,6 +53,7 @@ LONG_CHECKS = (
     "tests/test_flexhub.py::test_imbalance_bias_check_vs_run",
     "tests/test_campbell.py::test_lowest_modes_free_free_beam_closed_form",
     "tests/test_campbell.py::test_closed_loop_gyroscopic_whirl_flexible_shaft",
+    "tests/test_campbell.py::test_cli_campbell_system_closed_loop",
     "tests/test_fuzz.py::test_sweep",
     "tests/test_adr.py::test_matrix_weight_vs_scipy",
     "tests/test_etd.py::test_streaming_metrics_equal_sample_metrics",

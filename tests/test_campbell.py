@@ -423,3 +423,28 @@ def test_closed_loop_campbell_bad_input():
         closed_loop_campbell(loop, [0.0, 1.0], feedback=np.zeros((2, 3)))
     with pytest.raises(ValueError, match="n_modes"):
         closed_loop_campbell(loop, [0.0, 1.0], n_modes=0)
+
+
+def test_cli_campbell_system_closed_loop(capsys):
+    """Reference: numpy eigenvalues of the system file's loop matrix A - B K at each speed (the
+    closed loop the file describes); the case in the JSON and the title; free-free by default for
+    its rotor without bearing elements."""
+    from pathlib import Path
+
+    from rotorjax.models import load_system
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "two_disk_system.toml"
+    assert main(["campbell", "--system", str(example), "--speed", "0,400,800", "--n", "4", "--loop", "closed",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["case"] == "closed" and "closed loop" in out["title"] and out["controller"] == "adr"
+    loop = load_system(example).loop()
+    import equinox as eqx
+
+    for om, row in zip(out["omega"], out["frequencies_rad_s"]):
+        M = np.asarray(eqx.tree_at(lambda l: l.plant.omega, loop, om).linear_matrix())
+        s = np.linalg.eigvals(M)
+        for f in row:
+            assert np.min(np.abs(s.imag - f)) < 1e-8 * f
+    assert main(["campbell", "--system", str(example), "--speed", "0,400", "--n", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["case"] == "free"
