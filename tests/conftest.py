@@ -80,6 +80,8 @@ LONG_CHECKS = (
     "tests/test_campbell.py::test_lowest_modes_vs_dense[2000.0]",
     "tests/test_ross.py::test_rotor_example_modes_and_campbell",
     "tests/test_ross.py::test_compressor_modes_and_campbell",
+    "tests/test_ross.py::test_support_node_modes_and_campbell",
+    "tests/test_ross.py::test_support_node_against_hand_assembly_without_ross",
     "tests/test_docs.py::test_readme_tour_runs",
     "tests/test_docs.py::test_tour_notebook_executes",
     "tests/test_sampled.py::test_shaft_sensors_quantise_the_sensor_stations",

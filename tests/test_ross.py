@@ -24,6 +24,7 @@ from rotorjax.fem import (
     Rotor,
     ShaftLayer,
     ShaftSection,
+    SupportNode,
     campbell,
     complex_modes,
     from_ross,
@@ -213,8 +214,9 @@ def test_shaft_flags_refused_with_the_flag_named(needs_ross):
 
 def test_refused_elements_are_named(needs_ross):
     """A CouplingElement (lumped masses and springs between two shafts, no beam), a second element on
-    the nodes of one but of another length, and a point mass on a ROSS support node (n_link) are
-    refused with a ValueError naming the element."""
+    the nodes of one but of another length, a point mass with mx != my on a ROSS support node, a
+    linked bearing with added mass and a support node that lost its point mass are refused with a
+    ValueError naming the element or the attribute."""
     sh = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL) for _ in range(2)]
     cp = ross.CouplingElement(m_l=1.0, m_r=1.0, Ip_l=0.01, Ip_r=0.01, kt_x=1e7, kt_y=1e7, kr_x=1e5, kr_y=1e5)
     sh2 = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL) for _ in range(2)]
@@ -226,8 +228,55 @@ def test_refused_elements_are_named(needs_ross):
         from_ross(quiet(ross.Rotor, odd, [], [ross.BearingElement(n=0, kxx=1e6, cxx=0.0)]))
     sup = [ross.BearingElement(n=0, kxx=1e6, cxx=0.0, n_link=3), ross.BearingElement(n=3, kxx=1e7, cxx=0.0),
            ross.BearingElement(n=2, kxx=1e6, cxx=0.0)]
-    with pytest.raises(ValueError, match="n_link"):
-        from_ross(ross.Rotor(sh, [], sup, point_mass_elements=[ross.PointMass(n=3, m=2.0)]))
+    with pytest.raises(ValueError, match="mx=2.0 != my=3.0"):
+        from_ross(ross.Rotor(sh, [], sup, point_mass_elements=[ross.PointMass(n=3, mx=2.0, my=3.0)]))
+    heavy = [ross.BearingElement(n=0, kxx=1e6, cxx=0.0, mxx=0.5, n_link=3)] + sup[1:]
+    with pytest.raises(ValueError, match="added mass mxx"):
+        from_ross(ross.Rotor(sh, [], heavy, point_mass_elements=[ross.PointMass(n=3, m=2.0)]))
+    lost = ross.Rotor(sh, [], sup, point_mass_elements=[ross.PointMass(n=3, m=2.0)])
+    lost.point_mass_elements, lost.elements = [], [e for e in lost.elements if type(e).__name__ != "PointMass"]
+    with pytest.raises(ValueError, match="links to node 3 .n_link., neither a shaft node nor a support node"):
+        from_ross(lost)
+
+
+# ------------------------------------------------------------------ support nodes (ROSS' n_link)
+def support_rotor():
+    """small_rotor's shaft and disks; the left bearing (anisotropic, cross-coupled) ties node 0 to the
+    support node 7 (a 12 kg pedestal, n_link) which stands on an anisotropic bearing to the ground; the
+    right bearing is grounded."""
+    shaft = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL) for _ in range(6)]
+    disks = [ross.DiskElement.from_geometry(n=2, material=STEEL, width=0.07, i_d=0.05, o_d=0.28),
+             ross.DiskElement.from_geometry(n=4, material=STEEL, width=0.07, i_d=0.05, o_d=0.28)]
+    brg = [ross.BearingElement(n=0, n_link=7, kxx=2.0e6, kyy=1.5e6, kxy=3.0e5, kyx=-3.0e5, cxx=600.0, cyy=700.0),
+           ross.BearingElement(n=6, kxx=1.0e6, kyy=1.2e6, cxx=300.0),
+           ross.BearingElement(n=7, kxx=5.0e6, kyy=4.0e6, cxx=2000.0, cyy=1500.0)]
+    return ross.Rotor(shaft, disks, brg, point_mass_elements=[ross.PointMass(n=7, m=12.0)])
+
+
+def test_support_node_modes_and_campbell(needs_ross):
+    """A bearing linked to a ROSS support node (n_link) with a point mass, standing on a second bearing:
+    one SupportNode and a linked Bearing; ROSS's run_modal wd, wn and log decrements at 0, 300 and
+    900 rad/s to 1e-8 (lowest_modes; the dense complex_modes at 900 rad/s), its run_campbell over 0..900 rad/s
+    likewise. Without the pedestal's mass and bearing (the left bearing grounded) the frequencies are off."""
+    r = support_rotor()
+    ours = from_ross(r)
+    assert ours.n_nodes == 7 and ours.support_nodes == (SupportNode(12.0, name=ours.support_nodes[0].name),)
+    assert [(b.node, b.link) for b in ours.bearings] == [(0, 7), (6, None), (7, None)]
+    assert ours.n_dof == 4 * 7 + 2 and np.asarray(ours.matrices().M).shape == (30, 30)
+    compare_modes(r, ours, (0.0, 300.0, 900.0))
+    for speed in (900.0,):  # the dense analysis too
+        wd, _, ld = ross_lateral(quiet(r.run_modal, speed=speed, num_modes=24))
+        cm = complex_modes(ours, speed)
+        osc = ~cm.rigid & (cm.frequencies > 0)
+        f = cm.frequencies[osc][:8]
+        np.testing.assert_allclose(f, wd[:8], rtol=1e-8)
+        np.testing.assert_allclose(log_decrement(cm.damping_ratios[osc][:8]), ld[:8], rtol=0, atol=1e-6)
+        assert cm.X.shape[0] == ours.n_nodes
+    compare_campbell(r, ours, np.linspace(0.0, 900.0, 3))
+    grounded = Rotor(ours.sections, disks=ours.disks, beam=ours.beam,
+                     bearings=[dataclasses.replace(ours.bearings[0], link=None), ours.bearings[1]])
+    with pytest.raises(AssertionError):
+        compare_modes(r, grounded, (0.0,))
 
 
 # ------------------------------------------------------------------ bearing tables without ROSS
@@ -340,6 +389,83 @@ def test_layer_adds_to_its_element_without_ross():
         rotor_to_dict(layered)
     with pytest.raises(ValueError, match="out of range"):
         Rotor(base, material=OUR_STEEL, layers=[ShaftLayer(6, ShaftSection(L, D, d))])
+
+
+def pedestal_rotor(table=False):
+    """The overhung rotor with its right bearing (cross-coupled) tied to a 15 kg pedestal (support
+    node 12) on a bearing to the ground; the left bearing constant or a table."""
+    r = table_rotor() if table else overhung([])
+    right = Bearing(8, 5e7, 4e7, 200.0, 250.0, kxy=2e6, kyx=-1e6, cxy=5.0, link=12)
+    left = [] if table else [Bearing(0, 6e7, 5e7, 300.0, 350.0)]
+    return dataclasses.replace(r, bearings=left + [right, Bearing(12, 2e8, 1.5e8, 4e3, 3e3, kxy=1e6)],
+                               support_nodes=[SupportNode(15.0, "pedestal")])
+
+
+def hand_matrices(rotor, speed):
+    """M, K, C + Omega G of a rotor with one support node, assembled by hand: the free-free shaft
+    (matrices(supports=False)) with the pedestal's x, y appended, and each bearing's law
+    f_a = -B (u_a - u_b) (b: its link, or the ground) written into the rows of its two nodes."""
+    free = rotor.matrices(supports=False)
+    n4 = 4 * rotor.n_nodes
+    N = n4 + 2
+    M, K, D = (np.zeros((N, N)) for _ in range(3))
+    M[:n4, :n4] = np.asarray(free.M)
+    K[:n4, :n4] = np.asarray(free.K)
+    D[:n4, :n4] = np.asarray(free.C) + speed * np.asarray(free.G)
+    M[n4, n4] = M[n4 + 1, n4 + 1] = rotor.support_nodes[0].mass
+    for b in rotor.at_speed(speed, warn=False).bearings:
+        kb = np.array([[b.kxx, b.kxy], [b.kyx, b.kyy]])
+        cb = np.array([[b.cxx, b.cxy], [b.cyx, b.cyy]])
+        ends = [(4 * b.node if b.node < rotor.n_nodes else n4, 1.0)]
+        if b.link is not None:
+            ends.append((n4, -1.0))
+        for ia, sa in ends:
+            for ib, sb in ends:
+                K[ia:ia + 2, ib:ib + 2] += sa * sb * kb
+                D[ia:ia + 2, ib:ib + 2] += sa * sb * cb
+    return M, K, D
+
+
+def test_support_node_against_hand_assembly_without_ross():
+    """Reference: scipy QZ of the pencil of hand_matrices (a constant rotor at 1500 rad/s, a table
+    rotor at 0 and 3000 rad/s). Dense and sparse matrices equal it (1e-12), and lowest_modes, complex_modes and the tracked
+    Campbell modes are its eigenvalues (rtol 1e-8). Free-free the pedestal is left out; the AMB plant,
+    the TOML form and a support node tied to no bearing are refused."""
+    from rotorjax.plants.flexshaft import FlexShaftPlant
+
+    for table in (False, True):
+        r = pedestal_rotor(table)
+        speeds = np.array([0.0, 3000.0]) if table else np.array([1500.0])
+        cd = campbell(r, speeds, n_modes=6, harmonics=())
+        for i, om in enumerate(speeds):
+            M, K, D = hand_matrices(r, om)
+            if not table:
+                dense, sparse = r.matrices(), sparse_matrices(r)
+                for got, ref in ((dense.M, M), (dense.K, K), (np.asarray(dense.C) + om * np.asarray(dense.G), D),
+                                 (sparse.M.toarray(), M), (sparse.K.toarray(), K),
+                                 (sparse.C.toarray() + om * sparse.G.toarray(), D)):
+                    np.testing.assert_allclose(np.asarray(got), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+            N = M.shape[0]
+            A = np.block([[np.zeros((N, N)), np.eye(N)], [-K, -D]])
+            B = np.block([[np.eye(N), np.zeros((N, N))], [np.zeros((N, N)), M]])
+            ref = scipy.linalg.eig(A, B, right=False)
+            ref = ref[np.isfinite(ref)]
+            cm = complex_modes(r, om)
+            got = np.concatenate([cd.eigenvalues[i], lowest_modes(r, om, 6).eigenvalues,
+                                  cm.eigenvalues[np.argsort(np.abs(cm.eigenvalues))][:12]])
+            for s_got in got:
+                assert np.min(np.abs(ref - s_got)) < 1e-8 * max(abs(s_got), 1.0), (table, om, s_got)
+    r = pedestal_rotor()
+    assert np.asarray(r.planar_matrices("x", supports=False)[0]).shape == (2 * r.n_nodes,) * 2
+    assert lowest_modes(r, 0.0, 4, supports=False).rigid.sum() == 4
+    with pytest.raises(ValueError, match="support nodes"):
+        FlexShaftPlant.from_rotor(r, (0, 8), (1, 9))
+    with pytest.raises(ValueError, match="support_nodes"):
+        rotor_to_dict(r)
+    with pytest.raises(ValueError, match="tied to no bearing"):
+        dataclasses.replace(r, support_nodes=r.support_nodes * 2)
+    with pytest.raises(ValueError, match="own node"):
+        Bearing(3, 1e6, 1e6, link=3)
 
 
 # ------------------------------------------------------------------ long tier (ROSS's own examples)

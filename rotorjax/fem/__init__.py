@@ -26,7 +26,8 @@ from ._modal import (
 )
 from ._ross import from_ross
 from ._sparse import lowest_modes, sparse_matrices, sparse_planar_matrices
-from ._rotor import DOF_NAMES, STEEL, Bearing, BearingTable, Disk, Material, Rotor, RotorMatrices, ShaftLayer, ShaftSection
+from ._rotor import (DOF_NAMES, STEEL, Bearing, BearingTable, Disk, Material, Rotor, RotorMatrices, ShaftLayer,
+                     ShaftSection, SupportNode)
 from ._thesis_shaft import (
     THESIS_NODES,
     THESIS_TABLE_5_3_FLEXIBLE,
@@ -51,6 +52,7 @@ __all__ = [
     "STEEL",
     "ShaftLayer",
     "ShaftSection",
+    "SupportNode",
     "THESIS_NODES",
     "THESIS_TABLE_5_3_FLEXIBLE",
     "ansys_node_index",

@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.linalg import solve_triangular
 
-from ._rotor import Rotor, _is_zero, _plane_maps
+from ._rotor import Rotor, _is_zero, _plane_maps, cross_entries
 
 __all__ = [
     "ComplexModes",
@@ -156,9 +156,10 @@ class PlanarModes(eqx.Module):
         Rotation mode shapes ``psi[node, mode]`` (cross-section rotation in the
         sense of the slope ``dw/dz``, equal to it without shear; ANSYS ``ROTZ``
         for the thesis shaft), rad per modal unit.
-    shapes : (2 n_nodes, nm) array
-        Full planar vectors ``[w_0, theta_0, w_1, ...]``; ``shapes.T @ M @
-        shapes = I``.
+    shapes : (2 n_nodes + ns, nm) array
+        Full planar vectors ``[w_0, theta_0, w_1, ...]``, then ``w`` of the ``ns`` support
+        nodes (:attr:`Rotor.support_nodes`, only with ``supports``); ``shapes.T @ M @
+        shapes = I``. ``phi`` and ``psi`` hold the shaft nodes only.
     gamma : (nm, nm) array
         Modal gyroscopic matrix ``shapes.T @ R @ shapes`` (kg m^2 per modal
         unit^2; for lumped inertias ``psi.T @ diag(Ip) @ psi``). In modal
@@ -218,6 +219,8 @@ class PlanarModes(eqx.Module):
 def _plane_is_free(rotor: Rotor, plane: str, supports: bool) -> bool:
     if not supports:
         return True
+    if rotor.support_nodes:  # rigid-body modes found numerically
+        return False
     key = "kxx" if plane == "x" else "kyy"
     return all(_is_zero(getattr(b, key)) for b in rotor.bearings)
 
@@ -252,7 +255,7 @@ def planar_modes(
     """
     M, K, C, R = rotor.planar_matrices(plane, supports)
     free = _plane_is_free(rotor, plane, supports)
-    massless = tuple(int(i) for i in rotor.massless_dofs())
+    massless = tuple(int(i) for i in rotor.massless_dofs(supports))
     lam, omega, V, gamma, ok = _planar_core(M, K, R, rotor.node_positions(), massless, free)
     if not isinstance(ok, jax.core.Tracer) and not bool(ok):
         raise ValueError(
@@ -272,11 +275,12 @@ def planar_modes(
         lam, V, omega = lam[:n_modes], V[:, :n_modes], omega[:n_modes]
         n_rigid = min(n_rigid, int(n_modes))
         gamma = gamma[:n_modes, :n_modes]
+    n = rotor.n_nodes
     return PlanarModes(
         omega=omega,
         omega_squared=lam,
-        phi=V[0::2],
-        psi=V[1::2],
+        phi=V[0:2 * n:2],
+        psi=V[1:2 * n:2],
         shapes=V,
         gamma=gamma,
         n_rigid=n_rigid,
@@ -299,8 +303,8 @@ def _planar_core(M, K, R, z, massless, free):
         r = r / jnp.sqrt(r @ M @ r)
         lam = lam.at[:2].set(0.0)
         V = V.at[:, 0].set(t).at[:, 1].set(r)
-    # sign: largest-magnitude displacement positive (canonical rigid modes kept)
-    w = V[0::2]
+    # sign: largest-magnitude shaft displacement positive (canonical rigid modes kept)
+    w = V[0:2 * n:2]
     pick = jnp.argmax(jnp.abs(w), axis=0)
     sgn = jnp.sign(w[pick, jnp.arange(w.shape[1])])
     sgn = jnp.where(sgn == 0, 1.0, sgn)
@@ -361,8 +365,9 @@ class ComplexModes:
     rigid : (k,) bool
         ``|s| < 1e-6 max |s|`` (rigid-body modes, listed but flagged).
     X, Y : (n_nodes, k) complex
-        Complex amplitudes of the ``x`` and ``y`` node orbits at frequency
-        ``|Im s|`` (largest magnitude 1).
+        Complex amplitudes of the ``x`` and ``y`` orbits of the shaft nodes at frequency
+        ``|Im s|`` (largest magnitude 1); support nodes are not reported (their motion is
+        in the eigenvectors only, and the whirl is that of the shaft).
     """
 
     speed: float
@@ -385,6 +390,7 @@ def _basis(rotor, plane, supports, n_reduce):
 
 
 def _check_gyro_massless(rotor: Rotor):
+    """Refuse gyroscopic or damping terms on massless DOF (static condensation would be wrong)."""
     for i, d in enumerate(rotor.disks):
         if _is_zero(d.Id) and not _is_zero(d.Ip):
             sl = rotor.massless_dofs()
@@ -395,11 +401,12 @@ def _check_gyro_massless(rotor: Rotor):
                 )
     sl = set(rotor.massless_dofs().tolist())
     for i, b in enumerate(rotor.bearings):
-        if 2 * b.node in sl and not (_is_zero(b.cxx) and _is_zero(b.cyy)):
-            raise ValueError(
-                f"bearing[{i}] has damping at node {b.node}, which has no mass; "
-                "add a point mass there"
-            )
+        for node in (b.node,) if b.link is None else (b.node, b.link):
+            if rotor.planar_index(node) in sl and not (_is_zero(b.cxx) and _is_zero(b.cyy)):
+                raise ValueError(
+                    f"bearing[{i}] has damping at node {node}, which has no mass; "
+                    "add a point mass there"
+                )
 
 
 def complex_modes(
@@ -428,7 +435,8 @@ def complex_modes(
     Returns
     -------
     ComplexModes
-        ``2 * n`` modes for a basis of ``n`` real modes per plane.
+        ``2 * n`` modes for a basis of ``n`` real modes per plane (the support nodes'
+        DOF included; ``X, Y`` at the shaft nodes).
     """
     speed = float(speed)
     if supports:
@@ -442,16 +450,18 @@ def complex_modes(
         D = V.T @ (Cx - 1j * speed * R) @ V
         A = np.block([[np.zeros((m, m)), np.eye(m)], [-np.diag(lam), -D]])
         s, E = np.linalg.eig(A)
-        P = (V @ E[:m])[0::2]  # complex node displacement x + i y
+        P = (V @ E[:m])[0:2 * n:2]  # complex shaft node displacement x + i y
         fwd = s.imag >= 0
         X = np.where(fwd[None, :], P, np.conj(P))
         Y = np.where(fwd[None, :], -1j * P, 1j * np.conj(P))
     else:
         lx, Vx = _basis(rotor, "x", supports, n_reduce)
         ly, Vy = _basis(rotor, "y", supports, n_reduce)
-        ix, iy, sy = (np.asarray(a) for a in _plane_maps(n))
+        ns = rotor.n_support_nodes
+        ix, iy, sy = (np.asarray(a) for a in _plane_maps(n, ns))
         mx, my = lx.size, ly.size
-        Phi = np.zeros((4 * n, mx + my))
+        N = 4 * n + 2 * ns
+        Phi = np.zeros((N, mx + my))
         Phi[ix, :mx] = Vx
         Phi[iy, mx:] = sy[:, None] * Vy
         lam = np.concatenate([lx, ly])
@@ -461,17 +471,17 @@ def complex_modes(
         D = Phi.T @ Cl @ Phi
         Km = np.diag(lam)
         if supports and any(b.is_cross_coupled() for b in rotor.bearings):
-            Kc = np.zeros((4 * n, 4 * n))
-            for b in rotor.bearings:
-                Kc[4 * b.node, 4 * b.node + 1] += float(b.kxy)
-                Kc[4 * b.node + 1, 4 * b.node] += float(b.kyx)
+            Kc = np.zeros((N, N))
+            for f, (p, r) in (("kxy", (0, 1)), ("kyx", (1, 0))):
+                rows, cols, sgn, owner = cross_entries(rotor, rotor.bearings, p, r)
+                np.add.at(Kc, (rows, cols), sgn * np.asarray([float(getattr(rotor.bearings[o], f)) for o in owner]))
             Km = Km + Phi.T @ Kc @ Phi
         A = np.block([[np.zeros((m, m)), np.eye(m)], [-Km, -D]])
         s, E = np.linalg.eig(A)
         keep = np.argsort(-s.imag, kind="stable")[:m]
         s, E = s[keep], E[:, keep]
         q = Phi @ E[:m]
-        X, Y = q[0::4], q[1::4]
+        X, Y = q[0:4 * n:4], q[1:4 * n:4]
     mag = np.abs(s)
     rigid = mag < rigid_tol * mag.max() if mag.max() > 0 else np.ones(s.shape, bool)
     return _sorted_modes(speed, s, X, Y, rigid)[0]

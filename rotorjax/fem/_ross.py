@@ -22,15 +22,22 @@ What maps exactly
   :class:`BearingTable` holding ROSS' own interpolants as B-splines, so that every analysis
   at a spin speed uses ROSS' coefficients at that speed (ROSS' ``run_modal(speed)`` and
   ``run_campbell`` evaluate them at the spin speed too) and warns outside the table.
+* ROSS' support nodes: a bearing with ``n_link`` beyond the shaft's nodes ties its node to
+  that support node, which carries a ``PointMass`` and further bearings (to the ground or to
+  other nodes) -> a :class:`SupportNode` of the point mass's ``mx`` (``x, y`` only; ROSS gives
+  it ``x, y, z``, the axial one uncoupled) and :class:`Bearing` / :class:`BearingTable` entries
+  with ``link``. ROSS numbers support nodes after the last shaft node and appends their DOF
+  after the shaft's, as rotorjax does (node ``n_nodes + j`` is support node ``j``). A bearing
+  whose ``n_link`` is a shaft node links the two shaft nodes.
 
 What is refused (``ValueError`` naming the element and the attribute)
 ---------------------------------------------------------------------
 Elements of other classes (``CouplingElement``, ``GearElement``, ...), tapered shaft
 elements, elements on the same pair of nodes of different lengths, shaft damping
 ``alpha, beta``, axial force or torque, ``shear_effects`` or ``gyroscopic=True`` without
-``rotary_inertia``, mixed beam theories or ``gyroscopic`` flags, bearings linked to an extra
-node (``n_link``: ROSS' support nodes, and the point masses on them) or with added mass
-``mxx ...``, point masses with ``mx != my``. ROSS models 6 DOF per
+``rotary_inertia``, mixed beam theories or ``gyroscopic`` flags, bearings with added mass
+``mxx ...``, point masses with ``mx != my``, support nodes without a point mass, numbered
+with a gap after the shaft's nodes, or with more than one point mass. ROSS models 6 DOF per
 node (axial and torsion too); only the lateral DOF are imported, which are uncoupled from
 the others in these elements.
 """
@@ -42,7 +49,8 @@ from typing import Optional
 
 import numpy as np
 
-from ._rotor import TABLE_COEFFICIENTS, Bearing, BearingTable, Disk, Material, Rotor, ShaftLayer, ShaftSection
+from ._rotor import (TABLE_COEFFICIENTS, Bearing, BearingTable, Disk, Material, Rotor, ShaftLayer, ShaftSection,
+                     SupportNode)
 
 __all__ = ["from_ross"]
 
@@ -85,16 +93,18 @@ def _spline(f, x, where: str):
     return t, c, k
 
 
-def _bearing(b, i: int, n_nodes: int):
+def _bearing(b, i: int, n_all: int):
     w = f"bearing {i} ({_label(b)} on node {b.n})"
-    if getattr(b, "n_link", None) is not None:
-        raise ValueError(f"{w} links to node {b.n_link} (n_link, a ROSS support node); rotorjax supports act "
-                         "between a shaft node and the ground")
+    link = getattr(b, "n_link", None)
+    link = None if link is None else int(link)
     for m in ("mxx", "mxy", "myx", "myy"):
         if np.any(np.asarray(getattr(b, m, 0.0), dtype=float) != 0):
             raise ValueError(f"{w} has added mass {m}; not modelled here")
-    if not 0 <= int(b.n) < n_nodes:
-        raise ValueError(f"{w} sits on node {b.n}, not a shaft node")
+    if not 0 <= int(b.n) < n_all:
+        raise ValueError(f"{w} sits on node {b.n}, neither a shaft node nor a support node with a point mass")
+    if link is not None and not (0 <= link < n_all and link != int(b.n)):
+        raise ValueError(f"{w} links to node {link} (n_link), neither a shaft node nor a support node with a "
+                         "point mass")
     raw = {c: np.asarray(getattr(b, c), dtype=float).ravel() for c in TABLE_COEFFICIENTS}
     for c, v in raw.items():
         if not np.all(np.isfinite(v)):
@@ -104,7 +114,7 @@ def _bearing(b, i: int, n_nodes: int):
     if freq is None or all(v.size == 1 for v in raw.values()):
         if any(v.size != 1 for v in raw.values()):
             raise ValueError(f"{w} has coefficient arrays but no frequency table")
-        return Bearing(node=int(b.n), name=name, **{c: float(v[0]) for c, v in raw.items()})
+        return Bearing(node=int(b.n), name=name, link=link, **{c: float(v[0]) for c, v in raw.items()})
     x = np.asarray(freq, dtype=float).ravel()
     if np.any(np.diff(x) <= 0):
         raise ValueError(f"{w}: its frequency table is not increasing")
@@ -114,7 +124,7 @@ def _bearing(b, i: int, n_nodes: int):
         if f is None:
             raise ValueError(f"{w}.{c}: ROSS has no interpolant for its frequency table")
         splines.append(_spline(f, x, f"{w}.{c}"))
-    return BearingTable(node=int(b.n), speeds=tuple(x), splines=tuple(splines), name=name)
+    return BearingTable(node=int(b.n), speeds=tuple(x), splines=tuple(splines), name=name, link=link)
 
 
 def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) -> Rotor:
@@ -136,7 +146,8 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
     Returns
     -------
     Rotor
-        One section per ROSS shaft element (node ``i`` of ROSS is node ``i`` here),
+        One section per ROSS shaft element (node ``i`` of ROSS is node ``i`` here, its
+        support nodes too: :attr:`Rotor.support_nodes` in the order of their numbers),
         SI units as in ROSS.
 
     Raises
@@ -220,20 +231,31 @@ def from_ross(rotor, speed: Optional[float] = None, name: Optional[str] = None) 
             raise ValueError(f"disk {i} ({_label(d)}) sits on node {d.n}, not a shaft node")
         out_disks.append(Disk(node=int(d.n), mass=float(d.m), Ip=float(d.Ip), Id=float(d.Id),
                               name=str(getattr(d, "tag", "") or "")))
+    support = {}  # support node number -> SupportNode (ROSS: the point masses off the shaft)
     for i, p in enumerate(points):
-        if not 0 <= int(p.n) < n_nodes:
-            raise ValueError(f"point mass {i} ({_label(p)}) sits on node {p.n}, a ROSS support node off the "
-                             "shaft (a bearing's n_link); rotorjax has no support nodes")
         mx, my = float(p.mx), float(p.my)
         if mx != my:
             raise ValueError(f"point mass {i} ({_label(p)}) has mx={mx} != my={my}; not modelled here")
-        out_disks.append(Disk(node=int(p.n), mass=mx, name=str(getattr(p, "tag", "") or "")))
+        if int(p.n) < 0:
+            raise ValueError(f"point mass {i} ({_label(p)}) sits on node {p.n}")
+        if int(p.n) < n_nodes:
+            out_disks.append(Disk(node=int(p.n), mass=mx, name=str(getattr(p, "tag", "") or "")))
+            continue
+        if int(p.n) in support:
+            raise ValueError(f"point mass {i} ({_label(p)}) is a second point mass on support node {p.n}; "
+                             "ROSS gives each support node the DOF of one")
+        support[int(p.n)] = SupportNode(mass=mx, name=str(getattr(p, "tag", "") or ""))
+    if support and sorted(support) != list(range(n_nodes, n_nodes + len(support))):
+        raise ValueError(f"the support nodes {sorted(support)} are not numbered {n_nodes}, {n_nodes + 1}, ... "
+                         "after the shaft's nodes, as ROSS numbers their DOF")
+    n_all = n_nodes + len(support)
     constant, tables = [], []
     for i, b in enumerate(bearings):
-        out = _bearing(b, i, n_nodes)
+        out = _bearing(b, i, n_all)
         (tables if isinstance(out, BearingTable) else constant).append(out)
     beam = beams.pop()
     rotor_out = Rotor(sections=sections, disks=out_disks, bearings=constant, beam=beam,
                       name=name or str(getattr(rotor, "tag", None) or "ross rotor"), bearing_tables=tables,
-                      shaft_gyroscopic=gyros.pop() or beam == "euler-bernoulli", layers=layers)
+                      shaft_gyroscopic=gyros.pop() or beam == "euler-bernoulli", layers=layers,
+                      support_nodes=[support[k] for k in sorted(support)])
     return rotor_out if speed is None else rotor_out.at_speed(speed)

@@ -24,6 +24,13 @@ skew-symmetric. For a disk of polar inertia ``Ip`` at node ``i`` the
 gyroscopic rows read ``Id rx'' + Omega Ip ry' = Mx`` and
 ``Id ry'' - Omega Ip rx' = My``.
 
+Support nodes (:class:`SupportNode`, e.g. a bearing housing on its own spring: ROSS'
+``n_link`` nodes) are nodes off the shaft with the translations ``x, y`` only. Support node
+``j`` is node ``n_nodes + j``; its DOF follow those of the shaft nodes,
+``q[4 n + 2 j : 4 n + 2 j + 2] = [x, y]`` (``n = n_nodes``), and in the planar matrices
+``w`` at ``2 n + j``. A :class:`Bearing` with a ``link`` acts between two nodes instead of
+between a node and the ground.
+
 Planar (one-plane) matrices use 2 DOF per node, ``[w_i, theta_i]`` with
 ``theta`` the section rotation in the sense of ``dw/dz``: the ``x``-plane is
 ``(w, theta) = (x, ry)``, the ``y``-plane is ``(w, theta) = (y, -rx)``. Both planes share the same mass and
@@ -55,6 +62,7 @@ __all__ = [
     "RotorMatrices",
     "ShaftLayer",
     "ShaftSection",
+    "SupportNode",
     "DOF_NAMES",
 ]
 
@@ -305,6 +313,11 @@ class Bearing(eqx.Module):
         (:meth:`Rotor.planar_matrices`, :func:`planar_modes`) leave them out.
     cxy, cyx : float, default 0
         Cross-coupled damping, N s/m.
+    link : int or None, default None
+        ``None``: the bearing acts between ``node`` and the ground. Otherwise the index of a
+        second node (a shaft node or a :class:`SupportNode`, numbered after the shaft nodes)
+        and the bearing acts on the relative motion, ``f_node = -k (u_node - u_link) - c
+        (u_node' - u_link')``, ``f_link = -f_node`` (ROSS' ``n_link``); static.
     """
 
     node: int = eqx.field(static=True)
@@ -317,9 +330,11 @@ class Bearing(eqx.Module):
     kyx: Scalar = 0.0
     cxy: Scalar = 0.0
     cyx: Scalar = 0.0
+    link: Optional[int] = eqx.field(default=None, static=True)
 
     def __check_init__(self):
         _check_int("node", self.node, 0)
+        _check_link(self.node, self.link)
         for f in ("kxx", "kyy", "kxy", "kyx"):
             _check(f, getattr(self, f), bound=MAX_BEARING_STIFFNESS)
         for f in ("cxx", "cyy", "cxy", "cyx"):
@@ -328,6 +343,39 @@ class Bearing(eqx.Module):
     def is_cross_coupled(self) -> bool:
         """True unless ``kxy, kyx, cxy, cyx`` are all (concretely) zero."""
         return not all(_is_zero(getattr(self, f)) for f in ("kxy", "kyx", "cxy", "cyx"))
+
+
+def _check_link(node, link):
+    if link is None:
+        return
+    _check_int("link", link, 0)
+    if link == node:
+        raise ValueError(f"link = {link} is the bearing's own node")
+
+
+class SupportNode(eqx.Module):
+    """A node off the shaft with the translations ``x, y`` only, e.g. a bearing housing or pedestal.
+
+    It carries a point mass and is tied to the shaft and the ground by bearings with a
+    ``link`` (ROSS' support nodes, the ``n_link`` of its bearings, with a ``PointMass`` on
+    them). Support node ``j`` of :attr:`Rotor.support_nodes` is node ``rotor.n_nodes + j`` for
+    :attr:`Bearing.node` and :attr:`Bearing.link`; its DOF follow the shaft's (see the
+    module docstring).
+
+    Parameters
+    ----------
+    mass : float
+        kg (>= 0), acts on ``x`` and ``y``. A massless support node is condensed statically
+        (then no bearing damping may act on it).
+    name : str
+        Optional label (static).
+    """
+
+    mass: Scalar
+    name: str = eqx.field(default="", static=True)
+
+    def __check_init__(self):
+        _check("mass", self.mass, nonneg=True)
 
 
 #: Coefficients of a :class:`BearingTable`, in the order of its ``splines``.
@@ -360,6 +408,8 @@ class BearingTable(eqx.Module):
         ``Omega`` (rad/s), in that order (:data:`TABLE_COEFFICIENTS`).
     name : str
         Optional label (static).
+    link : int or None, default None
+        Second node of the bearing, as :attr:`Bearing.link` (static).
     """
 
     node: int = eqx.field(static=True)
@@ -367,9 +417,11 @@ class BearingTable(eqx.Module):
     splines: tuple = eqx.field(static=True, converter=lambda v: tuple(
         (tuple(float(x) for x in t), tuple(float(x) for x in c), int(k)) for t, c, k in v))
     name: str = eqx.field(default="", static=True)
+    link: Optional[int] = eqx.field(default=None, static=True)
 
     def __check_init__(self):
         _check_int("node", self.node, 0)
+        _check_link(self.node, self.link)
         sp = np.asarray(self.speeds)
         if sp.size < 2 or not np.all(np.isfinite(sp)) or not np.all(np.diff(sp) > 0):
             raise ValueError(f"bearing table {self.name!r}: speeds must be >= 2 finite increasing values")
@@ -391,7 +443,7 @@ class BearingTable(eqx.Module):
             raise ValueError(f"speed must be finite, got {speed!r}")
         vals = {f: float(splev(speed, (np.asarray(t), np.asarray(c), k), ext=0))
                 for f, (t, c, k) in zip(TABLE_COEFFICIENTS, self.splines)}
-        return Bearing(node=self.node, name=self.name, **vals)
+        return Bearing(node=self.node, name=self.name, link=self.link, **vals)
 
     def is_isotropic(self) -> bool:
         """True when ``kxx, kyy`` and ``cxx, cyy`` share one spline and the cross-coupled ones are 0
@@ -460,6 +512,11 @@ class Rotor(eqx.Module):
     layers : sequence of ShaftLayer
         Further beam elements on the nodes of shaft elements (sleeves); their matrices add to
         the element's. They take the rotor's default material when theirs is ``None``.
+    support_nodes : sequence of SupportNode
+        Nodes off the shaft (``x, y`` only), numbered ``n_nodes, n_nodes + 1, ...`` for the
+        bearings' ``node`` and ``link``; each must be tied to some bearing. Their DOF follow the
+        shaft's in every matrix; with ``supports=False`` (free-free) they are left out with the
+        bearings.
     """
 
     sections: tuple = eqx.field(converter=tuple)
@@ -476,6 +533,7 @@ class Rotor(eqx.Module):
     bearing_tables: tuple = eqx.field(default=(), converter=tuple)
     shaft_gyroscopic: bool = eqx.field(default=True, static=True, converter=bool)
     layers: tuple = eqx.field(default=(), converter=tuple)
+    support_nodes: tuple = eqx.field(default=(), converter=tuple)
 
     def __check_init__(self):
         if len(self.sections) == 0:
@@ -497,15 +555,27 @@ class Rotor(eqx.Module):
             if lay.section.material is None and self.material is None:
                 raise ValueError(f"layers[{i}] has no material and the rotor has no default material")
         n = self.n_nodes
+        for i, sn in enumerate(self.support_nodes):
+            if not isinstance(sn, SupportNode):
+                raise ValueError(f"support_nodes[{i}] must be a SupportNode, got {sn!r}")
+        n_all = n + len(self.support_nodes)
         for kind, items, cls in (("disk", self.disks, Disk), ("bearing", self.bearings, Bearing),
                                  ("bearing_tables", self.bearing_tables, BearingTable)):
+            top = n if cls is Disk else n_all
             for i, d in enumerate(items):
                 if not isinstance(d, cls):
                     raise ValueError(f"{kind}[{i}] must be a {cls.__name__}, got {d!r}")
-                if d.node >= n:
+                if d.node >= top:
                     raise ValueError(
-                        f"{kind}[{i}].node = {d.node} is out of range 0..{n - 1}"
+                        f"{kind}[{i}].node = {d.node} is out of range 0..{top - 1}"
                     )
+                if cls is not Disk and d.link is not None and d.link >= n_all:
+                    raise ValueError(f"{kind}[{i}].link = {d.link} is out of range 0..{n_all - 1}")
+        if self.support_nodes:
+            tied = {k for b in self.bearings + self.bearing_tables for k in (b.node, b.link) if k is not None}
+            for j in range(len(self.support_nodes)):
+                if n + j not in tied:
+                    raise ValueError(f"support_nodes[{j}] (node {n + j}) is tied to no bearing")
         if self.node_names is not None:
             if len(self.node_names) != n:
                 raise ValueError(
@@ -526,9 +596,26 @@ class Rotor(eqx.Module):
         return self.n_elements + 1
 
     @property
+    def n_support_nodes(self) -> int:
+        """Number of support nodes (:attr:`support_nodes`)."""
+        return len(self.support_nodes)
+
+    @property
     def n_dof(self) -> int:
-        """Number of lateral DOF, ``4 * n_nodes``."""
-        return 4 * self.n_nodes
+        """Number of lateral DOF, ``4 * n_nodes + 2 * n_support_nodes``."""
+        return 4 * self.n_nodes + 2 * len(self.support_nodes)
+
+    def planar_index(self, node: int) -> int:
+        """Index of the displacement ``w`` of a node (shaft or support) in the planar matrices:
+        ``2 node`` on the shaft, ``2 n_nodes + j`` for support node ``j`` (node ``n_nodes + j``)."""
+        n = self.n_nodes
+        return 2 * node if node < n else 2 * n + (node - n)
+
+    def lateral_index(self, node: int) -> int:
+        """Index of ``x`` of a node (shaft or support) in the lateral matrices (``y`` follows):
+        ``4 node`` on the shaft, ``4 n_nodes + 2 j`` for support node ``j``."""
+        n = self.n_nodes
+        return 4 * node if node < n else 4 * n + 2 * (node - n)
 
     def names(self) -> tuple:
         """Node labels (``node_names`` or ``"0", "1", ...``)."""
@@ -592,7 +679,7 @@ class Rotor(eqx.Module):
         return s.material if s.material is not None else self.material
 
     def total_mass(self):
-        """Total mass (shaft plus disks), kg."""
+        """Total mass (shaft plus disks), kg; the support nodes' masses are not the rotor's."""
         m = 0.0
         for s in self.sections:
             A, _, _ = s.section_properties(self._section_material(s))
@@ -625,6 +712,16 @@ class Rotor(eqx.Module):
         )
         return sec, disks, static
 
+    def _support_inputs(self, supports: bool, plane: str):
+        """Planar DOF of the bearings (``-1`` link: the ground), their ``(k, c)`` in ``plane`` and
+        the support nodes' masses; no support nodes and no bearings without ``supports``."""
+        brg = self.bearings if supports else ()
+        kc = tuple((b.kxx, b.cxx) if plane == "x" else (b.kyy, b.cyy) for b in brg)
+        dofs = tuple(self.planar_index(b.node) for b in brg)
+        links = tuple(-1 if b.link is None else self.planar_index(b.link) for b in brg)
+        masses = tuple(sn.mass for sn in self.support_nodes) if supports else ()
+        return kc, dofs, links, masses
+
     def planar_matrices(self, plane: str = "x", supports: bool = True):
         """Planar matrices, DOF ``[w_i, theta_i]`` per node (``theta`` ~ ``dw/dz``).
 
@@ -638,8 +735,9 @@ class Rotor(eqx.Module):
 
         Returns
         -------
-        M, K, C, R : (2 n, 2 n) arrays
-            Mass, stiffness, damping and polar rotary-inertia matrix. ``R``
+        M, K, C, R : (2 n + ns, 2 n + ns) arrays
+            Mass, stiffness, damping and polar rotary-inertia matrix (``ns`` support
+            nodes' ``w`` after the shaft's, none without ``supports``). ``R``
             holds ``Ip`` of the disks and ``rho Ip`` of the shaft; the lateral
             gyroscopic matrix is ``G = Px^T R Py - Py^T R Px`` where ``Px q =
             [x, ry]`` and ``Py q = [y, -rx]`` per node.
@@ -648,38 +746,52 @@ class Rotor(eqx.Module):
             raise ValueError(f"plane must be 'x' or 'y', got {plane!r}")
         self._require_constant_bearings(supports)
         sec, disks, static = self._assembly_inputs()
-        brg = self.bearings if supports else ()
-        kc = tuple((b.kxx, b.cxx) if plane == "x" else (b.kyy, b.cyy) for b in brg)
-        return _assemble_planar(
-            sec, disks, kc, bearing_nodes=tuple(b.node for b in brg), **static
-        )
+        kc, dofs, links, masses = self._support_inputs(supports, plane)
+        if not masses and all(k < 0 for k in links):  # shaft and grounded bearings only
+            return _assemble_planar(sec, disks, kc, bearing_nodes=tuple(d // 2 for d in dofs), **static)
+        return _assemble_planar(sec, disks, kc, bearing_nodes=(), support_masses=masses, bearing_dofs=dofs,
+                                bearing_links=links, **static)
 
     def matrices(self, supports: bool = True) -> RotorMatrices:
-        """Global lateral matrices ``M, K, C, G``, each ``(4 n, 4 n)``.
+        """Global lateral matrices ``M, K, C, G``, each ``(4 n + 2 ns, 4 n + 2 ns)``.
 
-        DOF order ``[x, y, rx, ry]`` per node, see the module docstring.
+        DOF order ``[x, y, rx, ry]`` per shaft node, then ``[x, y]`` per support node (none
+        without ``supports``), see the module docstring.
         """
         Mx, Kx, Cx, R = self.planar_matrices("x", supports)
         _, Ky, Cy, _ = self.planar_matrices("y", supports)
-        M, K, C, G = _lateral(Mx, Kx, Ky, Cx, Cy, R)
+        ns = self.n_support_nodes if supports else 0
+        M, K, C, G = _lateral(Mx, Kx, Ky, Cx, Cy, R) if ns == 0 else _lateral(Mx, Kx, Ky, Cx, Cy, R, ns)
         cross = [b for b in self.bearings if b.is_cross_coupled()] if supports else []
         if cross:
-            ix = np.asarray([4 * b.node for b in cross])
-            kxy, kyx, cxy, cyx = (
-                jnp.stack([jnp.asarray(getattr(b, f), dtype=float) for b in cross])
-                for f in ("kxy", "kyx", "cxy", "cyx")
-            )
-            K = K.at[ix, ix + 1].add(kxy).at[ix + 1, ix].add(kyx)
-            C = C.at[ix, ix + 1].add(cxy).at[ix + 1, ix].add(cyx)
+            if all(b.link is None for b in cross):
+                ix = np.asarray([4 * b.node for b in cross])
+                kxy, kyx, cxy, cyx = (
+                    jnp.stack([jnp.asarray(getattr(b, f), dtype=float) for b in cross])
+                    for f in ("kxy", "kyx", "cxy", "cyx")
+                )
+                K = K.at[ix, ix + 1].add(kxy).at[ix + 1, ix].add(kyx)
+                C = C.at[ix, ix + 1].add(cxy).at[ix + 1, ix].add(cyx)
+            else:
+                for f, (p, q), A in (("kxy", (0, 1), "K"), ("kyx", (1, 0), "K"), ("cxy", (0, 1), "C"),
+                                     ("cyx", (1, 0), "C")):
+                    r, c, sgn, owner = cross_entries(self, cross, p, q)
+                    v = jnp.asarray(sgn) * jnp.stack([jnp.asarray(getattr(cross[o], f), dtype=float) for o in owner])
+                    if A == "K":
+                        K = K.at[r, c].add(v)
+                    else:
+                        C = C.at[r, c].add(v)
         return RotorMatrices(M=M, K=K, C=C, G=G)
 
-    def massless_dofs(self) -> np.ndarray:
+    def massless_dofs(self, supports: bool = True) -> np.ndarray:
         """Planar DOF indices (``[w_i, theta_i]`` numbering) that carry no mass.
 
         Decided from the description (a traced density counts as nonzero): a
         translation is massless when no adjacent element has density and no
         disk at the node has mass; a rotation additionally needs no disk ``Id``
         and (unless Euler-Bernoulli with zero density) no adjacent shaft mass.
+        With ``supports`` the support nodes of zero mass follow (index ``2 n + j``);
+        without, the support nodes are not in the planar matrices.
         """
         n = self.n_nodes
         has_w = np.zeros(n, bool)
@@ -702,6 +814,8 @@ class Rotor(eqx.Module):
             if not _is_zero(d.Id):
                 has_t[d.node] = True
         flags = np.stack([~has_w, ~has_t], axis=1).ravel()
+        if supports and self.support_nodes:
+            flags = np.concatenate([flags, [_is_zero(sn.mass) for sn in self.support_nodes]])
         return np.nonzero(flags)[0]
 
     def is_isotropic(self) -> bool:
@@ -718,17 +832,40 @@ class Rotor(eqx.Module):
         return True
 
 
+def cross_entries(rotor, bearings, p: int, q: int):
+    """Lateral entries of the ``(p, q)`` coefficient (0: ``x``, 1: ``y``; e.g. ``kxy`` is ``(0, 1)``)
+    of ``bearings``: rows, columns, signs and the index of the bearing in ``bearings`` of each; a
+    linked bearing acts on the relative motion of its two nodes."""
+    rows, cols, sgn, owner = [], [], [], []
+    for o, b in enumerate(bearings):
+        a = rotor.lateral_index(b.node)
+        pairs = [(a, a, 1.0)]
+        if b.link is not None:
+            lk = rotor.lateral_index(b.link)
+            pairs += [(lk, lk, 1.0), (a, lk, -1.0), (lk, a, -1.0)]
+        for i, j, s in pairs:
+            rows.append(i + p)
+            cols.append(j + q)
+            sgn.append(s)
+            owner.append(o)
+    return np.asarray(rows, dtype=int), np.asarray(cols, dtype=int), np.asarray(sgn), owner
+
+
 @functools.partial(
     jax.jit, static_argnames=("repeats", "beam", "disk_nodes", "bearing_nodes", "shaft_gyroscopic",
-                              "element_nodes")
+                              "element_nodes", "bearing_dofs", "bearing_links")
 )
 def _assemble_planar(sec, disks, kc, *, repeats, beam, disk_nodes, bearing_nodes, shaft_gyroscopic=True,
-                     element_nodes):
+                     element_nodes, support_masses=(), bearing_dofs=(), bearing_links=()):
+    """Planar ``M, K, C, R``: shaft elements, disks, and bearings either grounded at the nodes
+    ``bearing_nodes`` or (``bearing_dofs``, ``bearing_links``: planar DOF, ``-1`` the ground) with
+    support nodes of masses ``support_masses`` after the shaft DOF."""
     n = max(element_nodes) + 2
     Ke, Me, Re = _element_arrays(sec, repeats, beam)
     idx = 2 * np.asarray(element_nodes)[:, None] + np.arange(4)[None, :]
     rows, cols = idx[:, :, None], idx[:, None, :]
-    z = jnp.zeros((2 * n, 2 * n))
+    N = 2 * n + len(support_masses)
+    z = jnp.zeros((N, N))
     K = z.at[rows, cols].add(Ke)
     M = z.at[rows, cols].add(Me)
     R = z.at[rows, cols].add(Re) if shaft_gyroscopic else z
@@ -743,6 +880,20 @@ def _assemble_planar(sec, disks, kc, *, repeats, beam, disk_nodes, bearing_nodes
         b = jnp.stack([jnp.stack([jnp.asarray(v, dtype=float) for v in row]) for row in kc])
         K = K.at[2 * bn, 2 * bn].add(b[:, 0])
         C = C.at[2 * bn, 2 * bn].add(b[:, 1])
+    if support_masses:
+        sn = 2 * n + np.arange(len(support_masses))
+        M = M.at[sn, sn].add(jnp.stack([jnp.asarray(v, dtype=float) for v in support_masses]))
+    if bearing_dofs:
+        b = jnp.stack([jnp.stack([jnp.asarray(v, dtype=float) for v in row]) for row in kc])
+        a, lk = np.asarray(bearing_dofs), np.asarray(bearing_links)
+        K = K.at[a, a].add(b[:, 0])
+        C = C.at[a, a].add(b[:, 1])
+        on = lk >= 0
+        if on.any():
+            a, lk, b = a[on], lk[on], b[np.nonzero(on)[0]]
+            for i, j, s in ((lk, lk, 1.0), (a, lk, -1.0), (lk, a, -1.0)):
+                K = K.at[i, j].add(s * b[:, 0])
+                C = C.at[i, j].add(s * b[:, 1])
     return M, K, C, R
 
 
@@ -771,12 +922,13 @@ def _positions(lengths, repeats):
     return jnp.concatenate([jnp.zeros(1), jnp.cumsum(le)])
 
 
-@jax.jit
-def _lateral(Mx, Kx, Ky, Cx, Cy, R):
-    n = Mx.shape[0] // 2
-    ix, iy, sy = _plane_maps(n)
+@functools.partial(jax.jit, static_argnums=6)
+def _lateral(Mx, Kx, Ky, Cx, Cy, R, n_support=0):
+    n = (Mx.shape[0] - n_support) // 2
+    ix, iy, sy = _plane_maps(n, n_support)
     S = sy[:, None] * sy[None, :]
-    z = jnp.zeros((4 * n, 4 * n))
+    N = 4 * n + 2 * n_support
+    z = jnp.zeros((N, N))
 
     def place(A, B):
         return z.at[ix[:, None], ix[None, :]].set(A).at[iy[:, None], iy[None, :]].set(B * S)
@@ -785,14 +937,19 @@ def _lateral(Mx, Kx, Ky, Cx, Cy, R):
     return place(Mx, Mx), place(Kx, Ky), place(Cx, Cy), Gxy - Gxy.T
 
 
-def _plane_maps(n: int):
-    """Index maps planar -> lateral: x-plane ``[x, ry]``, y-plane ``[y, rx]``.
+def _plane_maps(n: int, n_support: int = 0):
+    """Index maps planar -> lateral: x-plane ``[x, ry]``, y-plane ``[y, rx]`` per shaft node, then
+    ``x``, ``y`` of each of ``n_support`` support nodes.
 
-    Returns ``ix, iy`` (length ``2 n`` lateral indices) and the sign vector
-    ``sy`` with ``theta_y = sy * rx`` (i.e. ``[1, -1, 1, -1, ...]``).
+    Returns ``ix, iy`` (length ``2 n + n_support`` lateral indices) and the sign vector
+    ``sy`` with ``theta_y = sy * rx`` (i.e. ``[1, -1, 1, -1, ..., 1, 1, ...]``).
     """
     base = 4 * np.arange(n)
     ix = np.stack([base + 0, base + 3], axis=1).ravel()
     iy = np.stack([base + 1, base + 2], axis=1).ravel()
     sy = np.tile(np.array([1.0, -1.0]), n)
+    if n_support:
+        sup = 4 * n + 2 * np.arange(n_support)
+        ix, iy = np.concatenate([ix, sup]), np.concatenate([iy, sup + 1])
+        sy = np.concatenate([sy, np.ones(n_support)])
     return ix, iy, sy

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from ._modal import RIGID_TOL, ComplexModes, _check_gyro_massless, _sorted_modes
-from ._rotor import Rotor, RotorMatrices, _element_matrices, _plane_maps
+from ._rotor import Rotor, RotorMatrices, _element_matrices, _plane_maps, cross_entries
 
 __all__ = ["lowest_modes", "sparse_matrices", "sparse_planar_matrices"]
 
@@ -68,9 +68,10 @@ def sparse_planar_matrices(rotor: Rotor, plane: str = "x", supports: bool = True
 
     Returns
     -------
-    M, K, C, R : (2 n, 2 n) sparse matrices
+    M, K, C, R : (2 n + ns, 2 n + ns) sparse matrices
         Mass (kg, kg m^2), stiffness, damping and polar rotary inertia, see
-        :meth:`Rotor.planar_matrices`.
+        :meth:`Rotor.planar_matrices` (the ``ns`` support nodes' ``w`` last, only with
+        ``supports``).
     """
     if plane not in ("x", "y"):
         raise ValueError(f"plane must be 'x' or 'y', got {plane!r}")
@@ -79,15 +80,24 @@ def sparse_planar_matrices(rotor: Rotor, plane: str = "x", supports: bool = True
     sec, disks, static = _concrete_parameters(rotor)
     Ke, Me, Re = (np.asarray(a) for a in _element_matrices(sec, static["repeats"], static["beam"]))
     n_el = Ke.shape[0]
-    N = 2 * rotor.n_nodes
+    kc_, dofs, links, masses = rotor._support_inputs(supports, plane)
+    N = 2 * rotor.n_nodes + len(masses)
     idx = 2 * np.asarray(static["element_nodes"])[:, None] + np.arange(4)[None, :]
     rows = np.broadcast_to(idx[:, :, None], (n_el, 4, 4)).ravel()
     cols = np.broadcast_to(idx[:, None, :], (n_el, 4, 4)).ravel()
     dn = np.asarray(static["disk_nodes"], dtype=int)
     d = np.asarray(disks, dtype=float).reshape(-1, 3)  # mass, Id, Ip
-    brg = rotor.bearings if supports else ()
-    bn = np.asarray([b.node for b in brg], dtype=int)
-    kc = np.asarray([(b.kxx, b.cxx) if plane == "x" else (b.kyy, b.cyy) for b in brg], dtype=float).reshape(-1, 2)
+    bn = np.asarray(dofs, dtype=int)  # planar DOF of the bearings' nodes
+    lk = np.asarray(links, dtype=int)  # and of their links (-1: the ground)
+    kc = np.asarray(kc_, dtype=float).reshape(-1, 2)
+    sn = 2 * rotor.n_nodes + np.arange(len(masses))
+    ms = np.asarray(masses, dtype=float)
+    on = lk >= 0
+    # a linked bearing: +k at both nodes, -k between them
+    lr = np.concatenate([lk[on], bn[on], lk[on]])
+    lc = np.concatenate([lk[on], lk[on], bn[on]])
+    ls = np.concatenate([np.ones(on.sum()), -np.ones(on.sum()), -np.ones(on.sum())])
+    lv = np.tile(kc[on], (3, 1)) * ls[:, None]
 
     def build(vals, diag_rows, diag_vals):
         """Element matrices plus lumped diagonal entries (disks, bearings)."""
@@ -97,9 +107,14 @@ def sparse_planar_matrices(rotor: Rotor, plane: str = "x", supports: bool = True
         return sp.csr_matrix((v, (r, c)), shape=(N, N))
 
     M = build(Me, (2 * dn, 2 * dn + 1), (d[:, 0], d[:, 1]))
+    if sn.size:
+        M = M + sp.csr_matrix((ms, (sn, sn)), shape=(N, N))
     R = build(Re if static["shaft_gyroscopic"] else np.zeros_like(Re), (2 * dn + 1,), (d[:, 2],))
-    K = build(Ke, (2 * bn,), (kc[:, 0],))
-    C = sp.csr_matrix((kc[:, 1], (2 * bn, 2 * bn)), shape=(N, N))
+    K = build(Ke, (bn,), (kc[:, 0],))
+    C = sp.csr_matrix((kc[:, 1], (bn, bn)), shape=(N, N))
+    if on.any():
+        K = K + sp.csr_matrix((lv[:, 0], (lr, lc)), shape=(N, N))
+        C = C + sp.csr_matrix((lv[:, 1], (lr, lc)), shape=(N, N))
     return M, K, C, R
 
 
@@ -107,14 +122,16 @@ def sparse_matrices(rotor: Rotor, supports: bool = True) -> RotorMatrices:
     """Sparse global lateral matrices ``M, K, C, G``, DOF ``[x, y, rx, ry]`` per node.
 
     The same matrices as :meth:`Rotor.matrices` (cross-coupled bearing terms
-    included), as :class:`scipy.sparse.csr_matrix` of shape ``(4 n, 4 n)``.
+    included, support nodes' ``[x, y]`` last), as :class:`scipy.sparse.csr_matrix` of shape
+    ``(4 n + 2 ns, 4 n + 2 ns)``.
     """
     sp, _ = _scipy_sparse()
     Mx, Kx, Cx, R = (a.tocoo() for a in sparse_planar_matrices(rotor, "x", supports))
     _, Ky, Cy, _ = (a.tocoo() for a in sparse_planar_matrices(rotor, "y", supports))
     n = rotor.n_nodes
-    ix, iy, sy = _plane_maps(n)
-    N = 4 * n
+    ns = rotor.n_support_nodes if supports else 0
+    ix, iy, sy = _plane_maps(n, ns)
+    N = 4 * n + 2 * ns
 
     def place(A, B):
         return sp.csr_matrix(
@@ -128,7 +145,7 @@ def sparse_matrices(rotor: Rotor, supports: bool = True) -> RotorMatrices:
     Gxy = sp.csr_matrix((R.data * sy[R.col], (ix[R.row], iy[R.col])), shape=(N, N))
     M, K, C = place(Mx, Mx), place(Kx, Ky), place(Cx, Cy)
     cross = [b for b in rotor.bearings if b.is_cross_coupled()] if supports else []
-    if cross:
+    if cross and all(b.link is None for b in cross):
         i = np.asarray([4 * b.node for b in cross])
         r = np.concatenate([i, i + 1])
         c = np.concatenate([i + 1, i])
@@ -136,6 +153,14 @@ def sparse_matrices(rotor: Rotor, supports: bool = True) -> RotorMatrices:
                               shape=(N, N))
         C = C + sp.csr_matrix((np.asarray([float(b.cxy) for b in cross] + [float(b.cyx) for b in cross]), (r, c)),
                               shape=(N, N))
+    elif cross:
+        for f, (p, q), name in (("kxy", (0, 1), "K"), ("kyx", (1, 0), "K"), ("cxy", (0, 1), "C"), ("cyx", (1, 0), "C")):
+            r, c, sgn, owner = cross_entries(rotor, cross, p, q)
+            A = sp.csr_matrix((sgn * np.asarray([float(getattr(cross[o], f)) for o in owner]), (r, c)), shape=(N, N))
+            if name == "K":
+                K = K + A
+            else:
+                C = C + A
     return RotorMatrices(M=M, K=K, C=C, G=(Gxy - Gxy.T).tocsr())
 
 
@@ -188,11 +213,12 @@ class _ShiftInvert:
         sp, spla = _scipy_sparse()
         _check_gyro_massless(rotor)
         self.n_nodes = rotor.n_nodes
+        n_support = rotor.n_support_nodes if supports else 0
         self.sigma = float(sigma)
         # complex_form=False forces the real lateral form (a rotor isotropic at one speed only)
         self.complex_form = (not supports or rotor.is_isotropic()) if complex_form is None else (
             bool(complex_form) and (not supports or rotor.is_isotropic()))
-        self._massless = rotor.massless_dofs()
+        self._massless = rotor.massless_dofs(supports)
         Mx, Kx, Cx, R = sparse_planar_matrices(rotor, "x", supports)
         self._planes = [(Kx, Mx)]
         if self.complex_form:
@@ -212,7 +238,7 @@ class _ShiftInvert:
         self._omega_lower = math.sqrt(lb)
         self._omega_max = None
         self.size = 2 * self.K.shape[0]
-        ix, iy, sy = _plane_maps(self.n_nodes)
+        ix, iy, sy = _plane_maps(self.n_nodes, n_support)
         self._maps = (ix, iy, sy)
 
     def rigid(self, s, rigid_tol: float) -> np.ndarray:
@@ -237,9 +263,9 @@ class _ShiftInvert:
     def solve(self, speed: float, k: int):
         """The ``k`` eigenvalues nearest ``sigma`` at ``speed`` (rad/s).
 
-        Returns ``s`` (m,), node orbits ``X, Y`` (n_nodes, m) and the planar orbit
-        vectors ``V`` (4 n, m) = ``[x-plane (w, theta); y-plane (w, theta)]`` used for
-        mode tracking; one eigenvalue per mode (``Im s >= 0`` in the real form).
+        Returns ``s`` (m,), shaft node orbits ``X, Y`` (n_nodes, m) and the planar orbit
+        vectors ``V`` (4 n + 2 ns, m) = ``[x-plane (w, theta, support w); y-plane (...)]`` used
+        for mode tracking; one eigenvalue per mode (``Im s >= 0`` in the real form).
         """
         sp, spla = _scipy_sparse()
         N = self.K.shape[0]
@@ -276,13 +302,15 @@ class _ShiftInvert:
             fwd = s.imag >= 0
             qx = np.where(fwd[None, :], q, np.conj(q))
             qy = np.where(fwd[None, :], -1j * q, 1j * np.conj(q))
-            X, Y = qx[0::2], qy[0::2]
+            n2 = 2 * self.n_nodes
+            X, Y = qx[0:n2:2], qy[0:n2:2]
         else:
             keep = s.imag >= -1e-9 * np.maximum(np.abs(s), 1.0)
             s, q = s[keep], q[:, keep]
             ix, iy, sy = self._maps
             qx, qy = q[ix], sy[:, None] * q[iy]
-            X, Y = q[0::4], q[1::4]
+            n4 = 4 * self.n_nodes
+            X, Y = q[0:n4:4], q[1:n4:4]
         V = np.concatenate([qx, qy], axis=0)
         V = V / np.maximum(np.linalg.norm(V, axis=0), 1e-300)
         return s, X, Y, V

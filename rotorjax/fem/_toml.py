@@ -257,6 +257,8 @@ def rotor_to_dict(rotor: Rotor) -> dict:
         raise ValueError("a rotor without the shaft's gyroscopic matrix (shaft_gyroscopic=False) has no TOML form")
     if rotor.layers:
         raise ValueError("a rotor with shaft layers (layers, e.g. sleeves) has no TOML form")
+    if rotor.support_nodes or any(b.link is not None for b in rotor.bearings + rotor.bearing_tables):
+        raise ValueError("a rotor with support nodes (support_nodes) or linked bearings (link) has no TOML form")
     if rotor.bearing_tables:
         raise ValueError("a rotor with speed-dependent bearings (bearing_tables) has no TOML form; save "
                          "rotor.at_speed(speed)")

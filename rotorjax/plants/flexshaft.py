@@ -703,6 +703,9 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
             raise ValueError(f"n_modes must be a positive integer, got {n_modes!r}")
         if len(bearing_nodes) != 2 or len(sensor_nodes) != 2:
             raise ValueError("bearing_nodes and sensor_nodes must each name exactly two nodes")
+        if rotor.support_nodes or any(b.link is not None for b in rotor.bearings + rotor.bearing_tables):
+            raise ValueError("the flexible-shaft plant has no support nodes or linked bearings (support_nodes, link); "
+                             "their modes and Campbell diagram are in rotorjax.fem")
         if not rotor.is_isotropic():
             raise ValueError("the flexible-shaft plant needs an isotropic rotor (kxx == kyy, cxx == cyy)")
         idx_b = [rotor.node_index(n) for n in bearing_nodes]
