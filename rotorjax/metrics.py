@@ -567,3 +567,69 @@ class MetricsAccumulator(eqx.Module):
         rhs = jnp.sum(jnp.where(exists[:, None, None], acc.bin_rhs, 0.0), axis=0)
         return _assemble(acc.r_max, e1, e2, normal, rhs, acc.sync_freq, clearance, T, acc.last_exceed, acc.band,
                          allow_short=allow_short, nonfinite=nonfinite, step_unstable=step_unstable, touched=touched)
+
+
+SYNC_SAMPLES_PER_REVOLUTION = 8
+"""Fewest samples per revolution :func:`synchronous_amplitude` fits over."""
+
+
+def synchronous_amplitude(ts, signals, valid, sync_freq, t_final):
+    """Amplitude of the synchronous Fourier component of sampled signals over the last whole
+    revolutions, in the signals' units (the largest over the signals), or None.
+
+    The window is the ``n`` whole revolutions of period ``P = 2 pi / sync_freq`` that end at
+    ``t_final`` and fit in the final second (``n = floor(2 W / P)``, at least 1 where the run holds
+    one revolution); over it each signal is fitted by least squares with
+    ``a cos(w t) + b sin(w t) + c`` (exact for a synchronous signal with an offset, whatever the
+    samples' phase) and its amplitude is ``hypot(a, b)``. None where the frequency is not > 0,
+    the run holds less than one revolution, or the window has fewer than
+    :data:`SYNC_SAMPLES_PER_REVOLUTION` valid samples per revolution or a non-finite one.
+
+    Parameters
+    ----------
+    ts : (N,) sample times, s. signals : (N, k) samples (e.g. currents, A).
+    valid : (N,) bool, samples inside the run. sync_freq : rad/s. t_final : the run's end, s.
+    """
+    ts = np.asarray(ts, dtype=float)
+    sig = np.asarray(signals, dtype=float).reshape(ts.shape[0], -1)
+    valid = np.asarray(valid, dtype=bool)
+    w, T = float(np.asarray(sync_freq)), float(np.asarray(t_final))
+    if not (np.isfinite(w) and w > 0 and np.isfinite(T)):
+        return None
+    period = 2.0 * np.pi / w
+    n = max(1, int(np.floor(2 * WINDOW / period * (1 + 1e-12))))
+    start = T - n * period
+    if start < -1e-12 * period:
+        return None
+    take = valid & (ts > start + 1e-9 * period) & (ts <= T + 1e-12 * max(T, 1.0))
+    if np.sum(take) < SYNC_SAMPLES_PER_REVOLUTION * n or not np.all(np.isfinite(sig[take])):
+        return None
+    t = ts[take]
+    basis = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t)], axis=1)
+    coef = np.linalg.lstsq(basis, sig[take], rcond=None)[0]
+    return float(np.max(np.hypot(coef[0], coef[1])))
+
+
+def sync_current(loop, solution):
+    """``sync_current`` of one adaptive run, A, or None: the amplitude
+    (:func:`synchronous_amplitude`) of the total control current per bearing axis, the levitation
+    current plus the controller's (:func:`rotorjax.controllers._synchronous.total_control_current`),
+    over the last whole revolutions.
+
+    None where the run stopped early or is undetermined (status other than ``ok``), where the
+    solution has no saved states (a fixed-step run: use its ``outputs``), or where the plant has
+    no levitation loop (:class:`rotorjax.HasLevitationLoop`) to define its control current."""
+    from .controllers._synchronous import total_control_current
+    from .plants._capabilities import HasLevitationLoop
+
+    plant = loop.plant
+    if (solution.states is None or solution.controller_states is None or not isinstance(plant, HasLevitationLoop)
+            or int(np.asarray(solution.metrics.status)) != OK):
+        return None
+
+    def current(t, x, c):
+        return total_control_current(plant, x, loop.controller.output(t, c, x, plant))
+
+    currents = jax.vmap(current)(solution.ts, solution.states, solution.controller_states)
+    return synchronous_amplitude(solution.ts, currents, solution.valid, plant.synchronous_frequency,
+                                 solution.metrics.t_final)

@@ -28,6 +28,7 @@ EXIT_USAGE = 2
 
 _COMMANDS = (_params, _simulate, _sweep, _stability, _tune, _sensitivity, _campbell, _spr, _modes, _scenarios,
              _reproduce, _response, _margins)
+_COMMANDS += (__import__(f"{__name__}._compare", fromlist=["run"]),)  # rotorjax compare (docs/baselines.md)
 
 # OSErrors about a path: a file the user named is missing, is a folder, cannot be written, ...
 _PATH_ERRORS = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError)

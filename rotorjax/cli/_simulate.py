@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ._common import (RETAINER_HELP, RUNUP_HELP, add_allow_short, add_mode, build_loop, initial_state, sampled_settings,
                       save_system_of, shown, speed_text, status_notes, t_end_or_default)
+from ._compare import CONTROLLER_HELP, CONTROLLERS, add_baseline_options, build_any_loop
 from ._output import emit
 from ._parsing import OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list
 
@@ -23,7 +24,8 @@ def add_parser(sub) -> None:
     sp.add_argument("--imbalance", type=finite_float, help="static imbalance u (the model's parameter u; `rotorjax params MODEL` gives its unit)")
     sp.add_argument("--t-end", dest="t_end", type=finite_float, help="end time, s (default 5)")
     sp.add_argument("--x0", help=X0_HELP)
-    sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
+    sp.add_argument("--controller", choices=CONTROLLERS, help=CONTROLLER_HELP)
+    add_baseline_options(sp)
     sp.add_argument("--no-stop", action="store_true", help="keep integrating after the air gap is reached")
     add_allow_short(sp)
     add_mode(sp)
@@ -37,10 +39,11 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     """Simulate the loop, print its metrics (and the thesis' verdict for a scenario); ``--plot`` a PNG."""
+    from ..metrics import sync_current
     from ..simulate import SolverSettings, simulate_compiled
     from ..tuning import set_tunable
 
-    spec, scenario, loop, ctrl_info, system = build_loop(args)
+    spec, scenario, loop, ctrl_info, system = build_any_loop(args, build_loop, prepare=True)
     if args.observer_poles is not None:  # e.g. from `rotorjax tune ... --param observer_poles --json`
         poles = parse_list(args.observer_poles, "--observer-poles")
         loop = set_tunable(loop, {"observer_poles": poles})
@@ -66,6 +69,8 @@ def run(args) -> int:
         "solver": settings.describe(),
         "solver_steps": int(result.steps),
         **metrics,
+        # A, the synchronous control current over the last whole revolutions; null where undefined
+        "sync_current": sync_current(loop, result),
     }
     if scenario is not None:
         payload["thesis_statement"] = scenario.statement
@@ -75,10 +80,13 @@ def run(args) -> int:
                                          if metrics["determined"] else None)
     lines = [f"{spec.name} ({payload['preset']})" + (f", scenario {scenario.name}" if scenario else "")]
     u_unit = next((p.unit for p in loop.plant.PARAMETERS if p.name == "u"), "")
+    gains = (f"g = {ctrl_info['sync_gain']:g} 1/s ({ctrl_info['learning']})" if "sync_gain" in ctrl_info
+             else f"dG = {ctrl_info['dG']:g}, dH = {ctrl_info['dH']:g}")
     lines.append(f"  {speed_text(loop.plant)}, u = {plant_values.get('u', 0):g} {u_unit}, "
-                 f"dG = {ctrl_info['dG']:g}, dH = {ctrl_info['dH']:g}, controller = {ctrl_info['controller']}")
+                 f"{gains}, controller = {ctrl_info['controller']}")
     for key in ("max_displacement", "final_amplitude", "sync_amplitude"):
         lines.append(f"  {key:<18} {shown(metrics[key], 1e3, 'mm')}")
+    lines.append(f"  {'sync_current':<18} {shown(payload['sync_current'], 1.0, 'A')}")
     lines.append(f"  {'growth_rate':<18} {shown(metrics['growth_rate'], 1.0, '1/s')}")
     lines.append(f"  {'settling_time':<18} {shown(metrics['settling_time'], 1.0, 's')}")
     status = metrics["status"]
@@ -126,8 +134,9 @@ def plot_title(spec, scenario, loop, ctrl_info, preset) -> str:
     """The figure title of a run: model, speed, imbalance and ADR weights with their units."""
     units = {p.name: p.unit for p in loop.plant.PARAMETERS}
     u = float(loop.plant.parameter_where("u")(loop.plant)) if "u" in units else 0.0
-    weights = ", ".join(f"{n} = {ctrl_info[n]:g}" + ("" if spec.adr_scale(n) == 1 else f" x {spec.adr_scale(n):g}")
-                        for n in ("dG", "dH"))
+    weights = (f"g = {ctrl_info['sync_gain']:g} 1/s" if "sync_gain" in ctrl_info else
+               ", ".join(f"{n} = {ctrl_info[n]:g}" + ("" if spec.adr_scale(n) == 1 else f" x {spec.adr_scale(n):g}")
+                         for n in ("dG", "dH")))
     return ((f"{scenario.name}: " if scenario else "")
             + f"{spec.name} ({preset}), {speed_text(loop.plant)}, u = {u:g} {units.get('u', '')}, "
             + f"{weights} ({ctrl_info['controller']})")

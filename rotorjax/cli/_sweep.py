@@ -15,6 +15,7 @@ from .. import __version__
 from ._common import (MAX_STEPS, RETAINER_HELP, RUNUP_HELP, add_allow_short, add_mode, build_loop, initial_state,
                       refuse_set_and_option, sampled_settings, save_system_of, shown, status_notes, step_text,
                       t_end_or_default)
+from ._compare import CONTROLLER_HELP, CONTROLLERS, add_baseline_options, build_any_loop
 from ._output import Progress, emit
 from ._parsing import X0_HELP, add_common, finite_float, parse_range, parse_sets
 
@@ -35,7 +36,8 @@ def add_parser(sub) -> None:
                     help=RETAINER_HELP + "; a point whose rotor touched it reads touchdown")
     sp.add_argument("--t-on-G", dest="t_on_G", type=finite_float, help="Gp activation time, s")
     sp.add_argument("--t-on-H", dest="t_on_H", type=finite_float, help="Hp activation time, s")
-    sp.add_argument("--controller", choices=["adr", "fixed", "none"], help="controller (default: the scenario's, or adr)")
+    sp.add_argument("--controller", choices=CONTROLLERS, help=CONTROLLER_HELP)
+    add_baseline_options(sp)
     sp.add_argument("--t-end", dest="t_end", type=finite_float, help="end time, s (default 5)")
     sp.add_argument("--x0", help=X0_HELP)
     sp.add_argument("--dt", type=finite_float, default=5e-4, help="ETDRK4 step = sample interval, s (default 5e-4)")
@@ -230,9 +232,9 @@ def run(args) -> int:
         raise ValueError("--resume needs --out FILE.npz (the sweep to continue)")
     if args.distributed:
         _init_distributed(args)
-    spec, scenario, loop, ctrl_info, system = build_loop(
-        argparse.Namespace(**{**vars(args), "omega": None, "imbalance": None, "dG": None, "dH": None})
-    )
+    spec, scenario, loop, ctrl_info, system = build_any_loop(
+        argparse.Namespace(**{**vars(args), "omega": None, "imbalance": None, "dG": None, "dH": None}), build_loop,
+        prepare=False)  # each point's learning direction from its own plant
     grid = _grid(args, spec, loop, ctrl_info)
     t_end = t_end_or_default(args, scenario, system)
     settings = sampled_settings(args, not args.no_stop, args.allow_short)

@@ -1,12 +1,20 @@
-"""Controllers acting on a plant: ADR, fixed-gain state feedback, combinators."""
+"""Controllers acting on a plant: ADR, fixed-gain state feedback, synchronous baselines, combinators."""
 
 from ._base import AbstractController, NoControl, Parallel
 from .adr import ADR, AbstractGuard, ADRState, Projection, SigmaModification, phi_d
 from .observer import ObservedADR, ObservedADRState, ReducedOrderObserver, printed_observer
+from ._synchronous import (AbstractSynchronousRejection, CurrentNotch, SynchronousState, UnbalanceCompensation,
+                           UnbalanceForceRejection, make_baseline)
 from .fixed_gain import StateFeedback, min_energy_mirror_design, mirror_design, mirror_unstable_poles, place_poles
 
 __all__ = [
     "ADR",
+    "AbstractSynchronousRejection",
+    "CurrentNotch",
+    "SynchronousState",
+    "UnbalanceCompensation",
+    "UnbalanceForceRejection",
+    "make_baseline",
     "AbstractGuard",
     "ObservedADR",
     "ObservedADRState",

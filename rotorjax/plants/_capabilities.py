@@ -117,6 +117,17 @@ class HasLevitationLoop(eqx.Module):
         satisfy ``A_P - B_P K_P == linearise(t)[0]``. Breaking the loop there gives
         ``L(s) = K_P (s I - A_P)^-1 B_P`` and the sensitivity ``(I + L)^-1``."""
 
+    def negative_stiffness_current(self) -> Float[Array, "m n_states"]:
+        """``N`` (m, n_states), A per state unit: the bearing force on each axis of the levitation
+        loop is ``Ki (i + N x)`` with ``i`` that axis' total control current (the levitation
+        current ``-K_P x`` plus the controller's ``control_current(u)``), so ``i = -N x`` is the
+        current that cancels the magnets' negative (position) stiffness and leaves the rotor free
+        of bearing force (unbalance force rejection, :class:`rotorjax.UnbalanceForceRejection`).
+
+        Default: ``ValueError`` (a plant that does not state its bearing's force law)."""
+        raise ValueError(f"{type(self).__name__} does not state its bearing's negative stiffness "
+                         "(negative_stiffness_current), which force-free control needs")
+
 
 class HasSpeedProfile(eqx.Module):
     """A rotor speed that follows a profile ``Omega(t)`` instead of the constant ``omega``

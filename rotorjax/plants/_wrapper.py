@@ -68,6 +68,9 @@ class _ForwardLevitationLoop(HasLevitationLoop):
     def levitation_loop(self, t=0.0):
         return self.plant.levitation_loop(t)
 
+    def negative_stiffness_current(self):
+        return self.plant.negative_stiffness_current()
+
 
 class _ForwardSpeedProfile(HasSpeedProfile):
     @property

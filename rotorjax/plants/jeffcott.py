@@ -309,6 +309,15 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
         K = K.at[0, 2].set(-self.Kd).at[1, 3].set(-self.Kd)
         return A + B @ K, B, K, ("x", "y")
 
+    def negative_stiffness_current(self):
+        """``N`` (2, n_states), A/m: the bearing force ``Kx x + Ki i`` (Eq. 5.3/5.4) is
+        ``Ki (i + N q)`` with ``N = (Kx / Ki) [I, 0]`` (zero on the velocities and the Maxwell arms'
+        states); ``i = -(Kx / Ki) x`` cancels the negative stiffness ``Kx``
+        (:meth:`rotorjax.HasLevitationLoop.negative_stiffness_current`)."""
+        k = self.Kx / self.Ki
+        N = jnp.zeros((2, self.n_states), dtype=jnp.result_type(k, float))
+        return N.at[0, 0].set(k).at[1, 1].set(k)
+
     def kinematic_pairs(self):
         """Positions ``(x, y)`` = state 0, 1; their velocities = state 2, 3."""
         return (0, 1), (2, 3)
