@@ -20,6 +20,13 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_baselines.py::test_steady_state_vs_closed_form[ufrc]",
+    "tests/test_baselines.py::test_steady_state_vs_closed_form[notch]",
+    "tests/test_baselines.py::test_steady_state_vs_closed_form[compensate]",
+    "tests/test_baselines.py::test_low_speed_instability_and_its_fix[ufrc]",
+    "tests/test_baselines.py::test_low_speed_instability_and_its_fix[notch]",
+    "tests/test_baselines.py::test_cli_simulate_sync_current_and_refusals",
+    "tests/test_baselines.py::test_cli_compare_grid_and_unknown_controller",
     "tests/test_programs.py::test_stored_sweep_equals_the_traced_sweep_without_tracing",
     "tests/test_runup.py::test_runup_vs_scipy_reference_diffrax",
     "tests/test_sampled.py::test_converges_to_the_continuous_loop_at_first_order",

@@ -201,7 +201,10 @@ class AbstractSynchronousRejection(AbstractController):
         if not float(np.asarray(w)) > 0:
             raise ValueError(f"{name} needs a rotating rotor (synchronous frequency > 0), got {float(np.asarray(w)):g} "
                              "rad/s")
-        T = np.asarray(self.synchronous_transfer(plant))
+        T = self.synchronous_transfer(plant)
+        if isinstance(T, Tracer):  # inside a jit: no values to check
+            return
+        T = np.asarray(T)
         if not np.all(np.isfinite(T)) or np.linalg.cond(T) > 1e12:
             raise ValueError(f"{name}: the synchronous signal does not respond to the command at "
                              f"{float(np.asarray(w)):g} rad/s (T(i w) singular)")
