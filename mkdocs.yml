@@ -64,6 +64,7 @@ nav:
       - The command line: cli.md
       - Sweeps and stability maps: sweeps.md
       - Unbalance response and ISO 14839-3 margins: response.md
+      - Synchronous baselines beside ADR: baselines.md
       - Sampled-data mode: sampled.md
       - Speed run-up: runup.md
       - Touchdown on the retainer bearing: touchdown.md
