@@ -27,6 +27,8 @@ from ._modal import (
 from ._ross import from_ross
 from ._sparse import lowest_modes, sparse_matrices, sparse_planar_matrices
 from ._rotor import DOF_NAMES, STEEL, Bearing, BearingTable, Disk, Material, Rotor, RotorMatrices, ShaftLayer, ShaftSection
+from ._ucs import BearingLine, UCSIntersection, UCSMap, support_nodes, ucs_critical_speeds, ucs_map
+from ._level1 import Level1, api_cross_coupling, level1
 from ._thesis_shaft import (
     THESIS_NODES,
     THESIS_TABLE_5_3_FLEXIBLE,
@@ -36,6 +38,15 @@ from ._thesis_shaft import (
 from ._toml import check_rotor_file, load_rotor, rotor_from_dict, rotor_to_dict, rotor_to_toml, save_rotor
 
 __all__ = [
+    "BearingLine",
+    "Level1",
+    "UCSIntersection",
+    "UCSMap",
+    "api_cross_coupling",
+    "level1",
+    "support_nodes",
+    "ucs_critical_speeds",
+    "ucs_map",
     "BEAM_THEORIES",
     "Bearing",
     "BearingTable",
