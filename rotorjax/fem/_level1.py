@@ -15,8 +15,9 @@ compressor stage (Wachel's formula) is
     ``Q_A = B_c T / (D_c H_c) * (rho_d / rho_s)``,  ``T = P / Omega``                  (L1.3)
 
 (``P`` the stage power, ``B_c = 3``, ``D_c`` the impeller diameter, ``H_c`` the smaller of the
-diffuser and the impeller discharge width; in API's units ``Q_A = P B_c C rho_d / (D_c H_c N
-rho_s)`` with ``C = 9.55`` (kW, mm, rpm) or ``63`` (hp, in, rpm, klbf/in)). The level-1 screening
+diffuser and the impeller discharge width; SI base units here. API writes it
+``Q_A = P B_c C rho_d / (D_c H_c N rho_s)`` with ``C = 63`` for hp, in, rpm and klbf/in, ``63 HP/N``
+being the torque in klbf in). The level-1 screening
 asks for a level-2 analysis when ``Q0 / Q_A < 2`` or ``delta(Q_A) < 0.1`` (API 617 7th ed.
 2.6.5.6.2 a and b); its third criterion (``2 <= Q0/Q_A < 10`` with the critical speed ratio in
 region B of the CSR-density chart) needs the gas density and is not evaluated here.
