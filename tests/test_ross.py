@@ -363,3 +363,47 @@ def test_compressor_modes_and_campbell(needs_ross):
     assert len(ours.bearing_tables) == 14 and len(ours.layers) == 36 and ours.n_nodes == 56
     compare_modes(r, ours, (500.0, 1000.0), num_modes=24, rtol=1e-7)
     compare_campbell(r, ours, np.linspace(100.0, 1200.0, 6), rtol=1e-7)
+
+
+# ------------------------------------------------------------------ UCS map and level 1 (run_ucs, run_level1)
+def amb_rotor(rated_w=None):
+    """rotor_example's geometry on two MagneticBearingElements (PD gains: frequency-dependent kxx, cxx)."""
+    shaft = [ross.ShaftElement(0.25, 0.0, 0.05, material=STEEL) for _ in range(6)]
+    disks = [ross.DiskElement.from_geometry(n=2, material=STEEL, width=0.07, i_d=0.05, o_d=0.28),
+             ross.DiskElement.from_geometry(n=4, material=STEEL, width=0.07, i_d=0.05, o_d=0.28)]
+    mb = [ross.MagneticBearingElement(n=n, g0=1e-3, i0=1.0, ag=1e-4, nw=200, kp_pid=3e4, kd_pid=30.0, tag=f"amb{n}")
+          for n in (0, 6)]
+    return ross.Rotor(shaft, disks, mb, rated_w=rated_w)
+
+
+def test_ucs_map_is_run_ucs(needs_ross):
+    """rotor_example and the rotor on MagneticBearingElements: run_ucs' critical speeds over 1e6..1e11 N/m
+    (1e4..1e9 N/m for the AMBs) are ucs_map's to 1e-8. ROSS intersects the polylines of its grid with the first bearing's lines; where
+    that line lies on a grid point (rotor_example's kxx = 1e6) its crossing is ours to 1e-8, and on the AMB's
+    table ours solve Omega = omega(k(Omega)) within the polyline's error (5e-2)."""
+    from rotorjax.fem import ucs_map
+
+    for r, (lo, hi) in ((quiet(ross.rotor_example), (6, 11)), (amb_rotor(), (4, 9))):
+        u = quiet(r.run_ucs, stiffness_range=(lo, hi), num=20)
+        m = ucs_map(from_ross(r), np.logspace(lo, hi, 20), 4)
+        np.testing.assert_allclose(m.critical_speeds.T, u.wn, rtol=1e-8)
+        ours = [x for x in m.intersections if x.bearing == 0 and 10.0**lo <= x.stiffness <= 10.0**hi]
+        ys = sorted(u.intersection_points["y"])
+        assert len(ys) == len(ours) > 0
+        for y, x in zip(ys, sorted(ours, key=lambda x: x.speed)):
+            g = (np.log10(x.stiffness) - lo) * 19 / (hi - lo)
+            on_grid = abs(g - round(g)) < 1e-9
+            assert abs(x.speed / y - 1) < (1e-8 if on_grid else 5e-2), (x, y)
+
+
+def test_level1_is_run_level1(needs_ross):
+    """run_level1 at 500 rad/s, Q = 0..2e5 N/m at node 3: rotor_example's geometry on damped bearings and on
+    MagneticBearingElements (their coefficients at the rated speed): log decrements to 1e-7."""
+    from rotorjax.fem import level1
+
+    brg = [ross.BearingElement(n, kxx=1e6, kyy=0.8e6, cxx=500.0) for n in (0, 6)]
+    base = quiet(ross.rotor_example)
+    for r in (ross.Rotor(base.shaft_elements, base.disk_elements, brg, rated_w=500.0), amb_rotor(500.0)):
+        ref = quiet(r.run_level1, n=3, stiffness_range=(0.0, 2e5), num=5)
+        got = quiet(level1, from_ross(r), 500.0, np.linspace(0.0, 2e5, 5), 3)
+        np.testing.assert_allclose(got.log_decrement, ref.log_dec, rtol=0, atol=1e-7)
