@@ -174,6 +174,9 @@ LONG_CHECKS = (
     "tests/test_verdict_status.py::test_printed_observer_first_step_is_unresolved",
     "tests/test_verdict_status.py::test_solver_that_gives_up_is_undetermined",
     "tests/test_verdict_status.py::test_sweep_keeps_status_and_suggested_step",
+    "tests/test_ucs.py::test_cli_ucs_json_and_plot",
+    "tests/test_ucs.py::test_cli_level1_json_and_plot",
+    "tests/test_ucs.py::test_map_is_differentiable",
 )
 """The long tier: tests that each take 5 s or more on a 2-core CPU (mostly XLA compilation of
 their own programs) and that repeat a reference a quicker test of the default tier also checks,

@@ -137,3 +137,127 @@ def test_api_cross_coupling_units():
 def test_bad_input_is_one_line(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+# --- the command line: `rotorjax ucs` and `rotorjax level1` -------------------------------------
+
+_BEARINGS = """
+[[bearing]]
+node = 1
+kxx = 2.0e5
+kyy = 2.0e5
+cxx = 40.0
+cyy = 40.0
+name = "bearing_left"
+
+[[bearing]]
+node = 11
+kxx = 2.0e5
+kyy = 2.0e5
+cxx = 40.0
+cyy = 40.0
+name = "bearing_right"
+"""
+
+
+@pytest.fixture(scope="module")
+def rotor_file(tmp_path_factory):
+    """examples/two_disk_rotor.toml on two damped bearings (at the AMB nodes)."""
+    import pathlib
+
+    src = pathlib.Path(__file__).resolve().parents[1] / "examples" / "two_disk_rotor.toml"
+    path = tmp_path_factory.mktemp("ucs") / "two_disk_on_bearings.toml"
+    path.write_text(src.read_text() + _BEARINGS)
+    return path
+
+
+def test_cli_ucs_json_and_plot(rotor_file, tmp_path, capsys):
+    """`rotorjax ucs --json`: the grid is geometric, the curves, lines and crossings are ucs_map's, and a
+    constant bearing's crossings lie on the curves at its stiffness; --plot writes a PNG."""
+    import json
+
+    from rotorjax.cli import main
+    from rotorjax.fem import load_rotor
+
+    png = tmp_path / "ucs.png"
+    assert main(["ucs", "--rotor", str(rotor_file), "--stiffness", "1e4:1e8:9", "--modes", "3", "--json",
+                 "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["stiffness"], 10.0 ** np.arange(4.0, 8.5, 0.5), rtol=1e-12)
+    m = ucs_map(load_rotor(rotor_file), np.geomspace(1e4, 1e8, 9), 3)
+    np.testing.assert_allclose(np.array(out["critical_speeds"]).T, m.critical_speeds, rtol=1e-12)
+    assert out["nodes"] == [1, 11]
+    assert [ln["name"] for ln in out["bearing_lines"]] == ["bearing_left", "bearing_right"]
+    assert all(np.allclose(ln["stiffness"], 2e5) for ln in out["bearing_lines"])
+    assert [x["mode"] for x in out["crossings"]] == [0, 1, 2]
+    at_kb = ucs_map(load_rotor(rotor_file), [2e5], 3).critical_speeds[0]
+    for x in out["crossings"]:
+        assert x["stiffness"] == 2e5
+        assert x["speed"] == pytest.approx(at_kb[x["mode"]], rel=1e-12)
+        assert x["speed_rpm"] == pytest.approx(x["speed"] * 30 / math.pi, rel=1e-12)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_level1_json_and_plot(rotor_file, tmp_path, capsys):
+    """`rotorjax level1 --json` with machine data: q, log_dec, frequency, Q0, Q_A (L1.3) and the verdict are
+    level1's and api_cross_coupling's; Q0/Q_A is their ratio; --plot writes a PNG."""
+    import json
+
+    from rotorjax.cli import main
+    from rotorjax.fem import load_rotor
+
+    png = tmp_path / "level1.png"
+    assert main(["level1", "--rotor", str(rotor_file), "--speed", "300", "--station", "mid", "--q", "0:6000:7",
+                 "--power", "400", "--impeller-diameter", "0.3", "--discharge-width", "0.02", "--json",
+                 "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    qa = 3.0 * 400 / 300 / (0.3 * 0.02)
+    assert out["qa"] == pytest.approx(qa, rel=1e-12)
+    ref = level1(load_rotor(rotor_file), 300.0, np.linspace(0.0, 6000.0, 7), "mid", qa)
+    assert out["station"] == 6 and out["speed"] == 300.0
+    np.testing.assert_allclose(out["q"], ref.q, rtol=1e-12)
+    np.testing.assert_allclose(out["log_dec"], ref.log_decrement, rtol=1e-9)
+    np.testing.assert_allclose(out["frequency"], ref.frequency, rtol=1e-9)
+    assert out["q0"] == pytest.approx(ref.q0, rel=1e-9)
+    assert out["log_dec_at_qa"] == pytest.approx(ref.log_decrement_at_qa, rel=1e-9)
+    assert out["ratio"] == pytest.approx(out["q0"] / qa, rel=1e-12)
+    # the log decrement crosses zero between the grid points around Q0
+    j = int(np.searchsorted(out["q"], out["q0"]))
+    assert out["log_dec"][j - 1] > 0 > out["log_dec"][j]
+    assert out["verdict"] == ("meets level 1" if out["log_dec_at_qa"] >= 0.1 and out["ratio"] >= 2
+                              else "level 2 required")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # without Q_A: no verdict, null in JSON
+    assert main(["level1", "--rotor", str(rotor_file), "--speed", "300", "--station", "6", "--q", "0,3000",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["qa"] is None and out["verdict"] is None and out["ratio"] is None
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["ucs", "--rotor", "no/such/rotor.toml", "--stiffness", "1e6:1e9:3"], "no/such/rotor.toml"),
+    (["ucs", "--rotor", "{rotor}", "--stiffness", "1e6:1e9:0"], "empty grid"),
+    (["ucs", "--rotor", "{rotor}", "--stiffness", "-1e6:1e9:3"], "> 0"),
+    (["ucs", "--rotor", "{rotor}", "--stiffness", "1e6,-1"], "> 0"),
+    (["ucs", "--rotor", "{rotor}", "--stiffness", "1e6:1e9:3", "--modes", "0"], "--modes"),
+    (["ucs", "--rotor", "{rotor}", "--stiffness", "1e6:1e9:3", "--nodes", "nowhere"], "no node 'nowhere'"),
+    (["ucs", "--rotor", "{plain}", "--stiffness", "1e6:1e9:3"], "no bearings"),
+    (["level1", "--rotor", "no/such/rotor.toml", "--speed", "300", "--station", "mid"], "no/such/rotor.toml"),
+    (["level1", "--rotor", "{rotor}", "--speed", "300", "--station", "nowhere"], "no node 'nowhere'"),
+    (["level1", "--rotor", "{rotor}", "--speed", "300", "--station", "99"], "no node '99'"),
+    (["level1", "--rotor", "{rotor}", "--speed", "300", "--station", "mid", "--q", "0:1:0"], "empty grid"),
+    (["level1", "--rotor", "{rotor}", "--speed", "300", "--station", "mid", "--q", "-1:1:3"], ">= 0"),
+    (["level1", "--rotor", "{rotor}", "--speed", "300", "--station", "mid", "--power", "1e3"], "--impeller-diameter"),
+    (["level1", "--rotor", "{rotor}", "--speed", "300", "--station", "mid", "--qa", "1e3", "--power", "1"], "not both"),
+    (["level1", "--rotor", "{rotor}", "--speed", "300", "--station", "mid", "--qa", "-5"], "qa"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(argv, match, rotor_file, capsys):
+    import pathlib
+
+    from rotorjax.cli import main
+
+    plain = pathlib.Path(__file__).resolve().parents[1] / "examples" / "two_disk_rotor.toml"
+    argv = [a.format(rotor=rotor_file, plain=plain) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rotorjax: error:") and err.count("\n") == 1 and match in err, err
