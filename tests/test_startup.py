@@ -39,7 +39,8 @@ EXPORTED = (
     "reproduce tuning sensitivity tune __version__ UnbalanceResponse critical_speeds unbalance_response "
     "SensitivityMargins sensitivity_margins CAPABILITIES HasCoils HasImbalance HasLevitationCommand HasLevitationLoop "
     "HasRetainerStations HasSpeedProfile HasStateGuess HasTouchdownBearing capabilities "
-    "AbstractSynchronousRejection CurrentNotch UnbalanceCompensation UnbalanceForceRejection synchronous_amplitude"
+    "AbstractSynchronousRejection CurrentNotch UnbalanceCompensation UnbalanceForceRejection synchronous_amplitude "
+    "CAMPBELL_CASES closed_loop_campbell frozen_gain_feedback"
 ).split()
 
 MODELS = ("jeffcott", "flexhub", "flexshaft")
