@@ -1,7 +1,5 @@
 """``python -m rotorjax``: the command line (same as the ``rotorjax`` script)."""
 
-import sys
+from .cli._entry import run
 
-from .cli import main
-
-sys.exit(main())
+run()

@@ -27,6 +27,7 @@ LONG_CHECKS = (
     "tests/test_hysteretic.py::test_adr_runs_on_the_hysteretic_plant_and_matches_the_viscous_limit",
     "tests/test_aniso_frames.py::test_onset_sensitivity_in_the_rotating_frame_vs_finite_difference",
     "tests/test_startup.py::test_a_stored_simulate_program_runs_without_diffrax",
+    "tests/test_startup.py::test_a_simulate_printed_into_a_file_by_the_script",
     "tests/test_shaft_hysteretic.py::test_time_domain_roots_follow_the_fit_residual",
     "tests/test_capabilities.py::test_every_wrapper_does_what_its_capabilities_say",
     "tests/test_response.py::test_phasor_equals_the_time_run_at_steady_state",

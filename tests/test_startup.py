@@ -305,3 +305,66 @@ def test_a_stored_simulate_program_runs_without_diffrax(tmp_path):
     assert len(list((tmp_path / "programs").glob("*.rjp"))) == 1
     assert second["solvers"] == []
     assert second["payload"] == first["payload"]
+
+
+_AS_A_SCRIPT = """
+import atexit, sys
+class Teardown:  # its __del__ runs where Python frees the modules at exit
+    def __del__(self):
+        sys.stderr.write("teardown ran\\n")
+held = Teardown()
+atexit.register(lambda: sys.stderr.write("atexit ran\\n"))
+sys.argv = ["rotorjax", *sys.argv[1:]]
+from rotorjax.cli._entry import run
+run()
+"""
+_AS_BEFORE = "import sys\nfrom rotorjax.cli import main\nsys.argv = ['rotorjax', *sys.argv[1:]]\nsys.exit(main())"
+
+
+def _process(code: str, argv, env=None, **kw):
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    return subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=root, env=env,
+                          timeout=600, **kw)
+
+
+@pytest.mark.parametrize("argv", [["params", "jeffcott", "--json"], ["--version"], ["simulate", "nosuch"],
+                                  ["sweep"], []])
+def test_the_script_exits_with_the_status_and_output_of_main(argv):
+    """The ``rotorjax`` script ends the process without Python's teardown (no ``__del__`` of a
+    module's object runs) after the ``atexit`` handlers; its exit status, stdout and stderr are
+    those of ``sys.exit(main())`` (success, ``--version``'s SystemExit, usage errors)."""
+    fast, before = _process(_AS_A_SCRIPT, argv), _process(_AS_BEFORE, argv)
+    assert fast.returncode == before.returncode
+    assert fast.stdout == before.stdout
+    assert fast.stderr == before.stderr + "atexit ran\n"  # and no "teardown ran"
+
+
+def test_a_simulate_printed_into_a_file_by_the_script(tmp_path):
+    """``python -m rotorjax simulate ... --json > FILE`` (stdout block-buffered into a file) writes
+    the whole JSON, exit status 0, as ``sys.exit(main())`` in a process that traced the run and
+    stored its program; the ``--plot`` PNG is written whole (its last chunk, IEND, in place)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("ROTORJAX_NO_CACHE", "EQX_ON_ERROR")}
+    env["ROTORJAX_CACHE_DIR"] = str(tmp_path / "cache")
+    argv = ["simulate", "jeffcott", "--scenario", "fig6.3", "--t-end", "0.3", "--allow-short", "--json"]
+    before = _process(_AS_BEFORE, argv, env)
+    assert before.returncode == 0, before.stderr[-2000:]
+    png = tmp_path / "run.png"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(tmp_path / "out.json", "w") as out:
+        fast = subprocess.run([sys.executable, "-m", "rotorjax", *argv, "--plot", str(png)], stdout=out,
+                              stderr=subprocess.PIPE, text=True, cwd=root, env=env, timeout=600)
+    assert fast.returncode == 0, fast.stderr[-2000:]
+    assert json.loads((tmp_path / "out.json").read_text()) == json.loads(before.stdout)
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[-12:] == b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+def test_a_profiled_command_keeps_its_profile(tmp_path):
+    """Under ``python -m cProfile -o FILE -m rotorjax ...`` the process exits as usual, so that the
+    profiler writes its file after the command."""
+    prof = tmp_path / "p.prof"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, "-m", "cProfile", "-o", str(prof), "-m", "rotorjax", "--version"],
+                         capture_output=True, text=True, cwd=root, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == f"rotorjax {rotorjax.__version__}"
+    assert prof.stat().st_size > 0

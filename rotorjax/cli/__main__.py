@@ -1,7 +1,5 @@
 """``python -m rotorjax.cli``: the command line (same as the ``rotorjax`` script)."""
 
-import sys
+from ._entry import run
 
-from . import main
-
-sys.exit(main())
+run()
