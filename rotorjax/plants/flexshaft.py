@@ -110,7 +110,8 @@ from ._flexshaft_table import INTERNAL_DAMPING as _DAMPING
 from ._flexshaft_table import OPTIONS as _OPTIONS
 from ._flexshaft_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._flexshaft_table import PARAMETERS as _PARAMETERS
-from ._flexshaft_table import GAP, H1, H2, IB_LISTING, KA, TAU_LISTING, TAU_TABLE  # noqa: F401  (tests/test_flexshaft.py imports them from here)
+# re-exported: tests/test_flexshaft.py imports them from here
+from ._flexshaft_table import GAP, H1, H2, IB_LISTING, KA, TAU_LISTING, TAU_TABLE  # noqa: F401
 from ._params import ParamSpec, defaults, with_parameters
 
 _DEFAULTS = defaults(_PARAMETERS)
