@@ -321,10 +321,10 @@ run()
 _AS_BEFORE = "import sys\nfrom rotorjax.cli import main\nsys.argv = ['rotorjax', *sys.argv[1:]]\nsys.exit(main())"
 
 
-def _process(code: str, argv, env=None, **kw):
+def _process(code: str, argv, env=None):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     return subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=root, env=env,
-                          timeout=600, **kw)
+                          timeout=600)
 
 
 @pytest.mark.parametrize("argv", [["params", "jeffcott", "--json"], ["--version"], ["simulate", "nosuch"],
