@@ -42,6 +42,7 @@ _EXPORTS = {
     "touchdown": ("TouchdownReport", "touchdown_from_solution", "touchdown_report"),
     "response": ("UnbalanceResponse", "critical_speeds", "unbalance_response"),
     "margins": ("SensitivityMargins", "sensitivity_margins"),
+    "identification": ("IdentificationResult", "Records", "identify", "load_records"),
 }
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS, submodules=("scenarios", "reproduce", "tuning"))
 

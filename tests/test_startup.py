@@ -38,7 +38,8 @@ EXPORTED = (
     "simulate AbstractIntegrator Solution ETDRK4 ETDResult Sampled to_statespace grid_points run_points sweep "
     "reproduce tuning sensitivity tune __version__ UnbalanceResponse critical_speeds unbalance_response "
     "SensitivityMargins sensitivity_margins CAPABILITIES HasCoils HasImbalance HasLevitationCommand HasLevitationLoop "
-    "HasRetainerStations HasSpeedProfile HasStateGuess HasTouchdownBearing capabilities"
+    "HasRetainerStations HasSpeedProfile HasStateGuess HasTouchdownBearing capabilities "
+    "IdentificationResult Records identify load_records"
 ).split()
 
 MODELS = ("jeffcott", "flexhub", "flexshaft")

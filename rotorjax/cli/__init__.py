@@ -19,6 +19,7 @@ import time
 from . import (_campbell, _modes, _params, _reproduce, _scenarios, _sensitivity, _simulate, _spr, _stability,
                _sweep, _tune)
 from . import _margins, _response
+from . import _identify
 from .. import __version__
 from .._config import checks_without_callbacks, use_compilation_cache
 from ._output import check_output_file, error, notice
@@ -27,7 +28,7 @@ from ._parsing import _Parser, parse_range, parse_sets
 EXIT_USAGE = 2
 
 _COMMANDS = (_params, _simulate, _sweep, _stability, _tune, _sensitivity, _campbell, _spr, _modes, _scenarios,
-             _reproduce, _response, _margins)
+             _reproduce, _response, _margins, _identify)
 
 # OSErrors about a path: a file the user named is missing, is a folder, cannot be written, ...
 _PATH_ERRORS = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError)
