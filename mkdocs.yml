@@ -68,6 +68,7 @@ nav:
       - Speed run-up: runup.md
       - Touchdown on the retainer bearing: touchdown.md
       - Tuning and sensitivities: tuning.md
+      - Identification from measured records: identify.md
       - Rotor finite elements: fem.md
       - Your own rotor system: system.md
       - Models and presets: models.md

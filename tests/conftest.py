@@ -174,6 +174,11 @@ LONG_CHECKS = (
     "tests/test_verdict_status.py::test_printed_observer_first_step_is_unresolved",
     "tests/test_verdict_status.py::test_solver_that_gives_up_is_undetermined",
     "tests/test_verdict_status.py::test_sweep_keeps_status_and_suggested_step",
+    "tests/test_identify.py::test_estimates_within_three_sigma_and_standard_errors_vs_scipy_gauss_newton",
+    "tests/test_identify.py::test_coverage_of_the_95_percent_intervals_over_seeds",
+    "tests/test_identify.py::test_cli_json_and_residual_plot",
+    "tests/test_identify.py::test_a_parameter_the_records_do_not_feel_is_unidentifiable",
+    "tests/test_identify.py::test_initial_displacements_estimated_with_the_parameters",
 )
 """The long tier: tests that each take 5 s or more on a 2-core CPU (mostly XLA compilation of
 their own programs) and that repeat a reference a quicker test of the default tier also checks,

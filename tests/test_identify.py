@@ -207,3 +207,14 @@ def test_a_parameter_the_records_do_not_feel_is_unidentifiable():
     assert res.std_errors["kr"] is None and res.std_errors["ci"] is not None
     assert abs(res.estimates["ci"] - TRUE["ci"]) < 3 * res.std_errors["ci"]
     assert math.isinf(res.condition_number)
+
+
+def test_initial_displacements_estimated_with_the_parameters():
+    """Without x0 each record's start at rest is fitted too: each of the six displacements lands within
+    4 sigma of X0 (six values at once: 3 sigma would fail one seed in 60)."""
+    res = identify(plant(), records(4), ("ci", "u"), x0=None)
+    assert res.converged and res.rank == 2 + 2 * len(OMEGAS) and res.n_fitted == 8
+    for n in ("ci", "u"):
+        assert abs(res.estimates[n] - TRUE[n]) < 3 * res.std_errors[n]
+    assert np.all(np.abs(res.initial_displacements - np.asarray(X0)) < 4 * res.initial_std_errors)
+    assert np.all(res.initial_std_errors < 2 * NOISE)

@@ -33,8 +33,6 @@ def run(args) -> int:
 
     from ..identification import identify, load_records, plot_residuals
 
-    if args.save_system is not None:
-        raise ValueError("--save-system does not apply to identify")
     spec, plant, system = plant_of(args, parse_sets(args.set))
     names = parse_names(args.param)
     records = load_records(args.records, plant.displacement_labels)
@@ -50,12 +48,12 @@ def run(args) -> int:
                "x0": "given" if x0 is not None else "estimated", **res.as_dict()}
     lines = [f"{spec.name}: {len(names)} parameters from {len(records.ids)} records ({records.n_samples} samples x "
              f"{len(records.labels)} signals), x0 {payload['x0']}, {res.message} after {res.steps} steps"]
-    lines.append(f"  {'name':<12} {'estimate':>14} {'std error':>12} {'95 % interval':>29}  scale")
+    lines.append(f"  {'name':<12} {'estimate':>14} {'std error':>12}   {'95 % interval':<29}  scale")
     for n in names:
         se = res.std_errors[n]
         ci = res.interval(n)
         lines.append(f"  {n:<12} {res.estimates[n]:14.6g} " + (f"{se:12.3g}" if se is not None else f"{'undefined':>12}")
-                     + (f"  [{ci[0]:12.6g}, {ci[1]:12.6g}]" if ci else f"{'':>29}") + f"  {res.scale[n]}"
+                     + (f"  [{ci[0]:.6g}, {ci[1]:.6g}]".ljust(31) if ci else " " * 31) + f"  {res.scale[n]}"
                      + (f"  {units[n]}" if units.get(n) else ""))
     lines.append(f"  residual rms {res.residual_rms * 1e6:.4g} um (noise estimate s = "
                  + (f"{res.noise_std * 1e6:.4g} um" if res.noise_std is not None else "undefined")
@@ -64,12 +62,25 @@ def run(args) -> int:
         pairs = [(a, b, res.correlation[i, j]) for i, a in enumerate(names) for j, b in enumerate(names) if j > i]
         lines.append("  correlation: " + ", ".join(f"{a}-{b} " + (f"{c:.3f}" if c == c else "undefined")
                                                    for a, b, c in pairs))
+    if res.initial_std_errors is not None:
+        lines.append("  initial displacements, estimated (um): " + "; ".join(
+            f"{rid} " + ", ".join(f"{lab} {d * 1e6:.4g} +- {se * 1e6:.2g}" for lab, d, se in zip(res.labels, ds, ses))
+            for rid, ds, ses in zip(res.record_ids, res.initial_displacements, res.initial_std_errors)))
     lines.append(f"  Jacobian rank {res.rank} of {res.n_fitted}, condition number {res.condition_number:.3g}")
     for u in res.unidentifiable:
         direction = " ".join(f"{v:+.3f} {c}" for c, v in u["direction"].items())
         lines.append(f"  unidentifiable direction (relative singular value {u['relative_singular_value']:.2g}): "
                      f"{direction}")
+    if not res.converged:
+        lines.append(f"  note: the optimiser stopped before convergence ({res.message}); the standard errors hold "
+                     "at a minimum only: raise --max-steps or start closer")
     emit(args, payload, "\n".join(lines))
+    if args.save_system is not None and system is not None:  # the file's system with the estimates
+        from ..models import save_system
+        from ._output import notice
+
+        save_system(system.replace(dict(res.estimates)), args.save_system)
+        notice(args, args.save_system, "the system with the estimates")
     if args.plot:
         plot_residuals(res, args.plot, f"rotorjax identify {spec.name}: residuals, simulated - measured")
     return 0

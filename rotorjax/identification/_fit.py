@@ -359,7 +359,7 @@ def identify(
         raise ValueError("identify: the simulation at the estimates did not finish or is not finite (its solver "
                          "gave up); check the parameters' starts and the records")
     converged = bool(result == optx.RESULTS.successful)
-    message = "converged" if converged else f"not converged in {int(steps)} steps ({result})"
+    message = "converged" if converged else f"not converged in {int(steps)} steps: {optx.RESULTS[result]}"
     theta = np.asarray(theta)
     est = np.asarray(problem.values(jnp.asarray(theta)))
     rss = float(np.sum(r**2))
