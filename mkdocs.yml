@@ -88,6 +88,7 @@ nav:
       - rotorjax.controllers: api/controllers.md
       - rotorjax.etd: api/etd.md
       - rotorjax.fem: api/fem.md
+      - rotorjax.identification: api/identification.md
       - rotorjax.interop: api/interop.md
       - rotorjax.loop: api/loop.md
       - rotorjax.margins: api/margins.md

@@ -26,7 +26,7 @@ from griffe_lazy import LazyExports  # noqa: E402
 MARKER = "<!-- api-index -->"
 MODULES = ("simulate", "loop", "metrics", "sweep", "analysis", "floquet", "amb", "controllers", "plants", "models",
            "params", "etd", "sampled", "interop", "scenarios", "tuning", "reproduce", "fem", "sweep_io",
-           "plotting", "_solution", "touchdown", "response", "margins")
+           "plotting", "_solution", "touchdown", "response", "margins", "identification")
 PAGES = {"_solution": "simulate"}  # module -> the API page that documents it, where not its own
 _ROLE = re.compile(r":(?:py:)?(?:func|class|meth|mod|data|attr|exc|obj|const):(?=<code)")
 
