@@ -218,3 +218,17 @@ def test_initial_displacements_estimated_with_the_parameters():
         assert abs(res.estimates[n] - TRUE[n]) < 3 * res.std_errors[n]
     assert np.all(np.abs(res.initial_displacements - np.asarray(X0)) < 4 * res.initial_std_errors)
     assert np.all(res.initial_std_errors < 2 * NOISE)
+
+
+def test_two_parameters_entering_as_one_sum_are_one_direction():
+    """Kx and Kp enter only through the net stiffness Kx + Ki Kp (Eq. 5.6-5.7): in the fitted
+    coordinates (both linear: (Kx - Kx0) / |Kx0|, (Kp - Kp0) / |Kp0|) the unidentifiable direction is
+    (Ki |Kp0|, -|Kx0|), normalised."""
+    res = identify(plant(**TRUE), records(5), ("Kx", "Kp"), x0=x0_state())
+    assert res.rank == 1 and len(res.unidentifiable) == 1
+    assert res.scale == {"Kx": "linear", "Kp": "linear"}
+    d = res.unidentifiable[0]["direction"]
+    expected = np.array([KI * abs(KP), -abs(KX)]) / np.hypot(KI * KP, KX)
+    got = np.array([d["Kx"], d["Kp"]]) * np.sign(d["Kx"])
+    np.testing.assert_allclose(got, expected, atol=1e-6)
+    assert res.std_errors == {"Kx": None, "Kp": None}

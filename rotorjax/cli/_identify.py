@@ -47,12 +47,14 @@ def run(args) -> int:
                                                                                          for n in names},
                "x0": "given" if x0 is not None else "estimated", **res.as_dict()}
     lines = [f"{spec.name}: {len(names)} parameters from {len(records.ids)} records ({records.n_samples} samples x "
-             f"{len(records.labels)} signals), x0 {payload['x0']}, {res.message} after {res.steps} steps"]
+             f"{len(records.labels)} signals), x0 {payload['x0']}, "
+             f"{'converged' if res.converged else 'not converged'} after {res.steps} optimiser steps"]
     lines.append(f"  {'name':<12} {'estimate':>14} {'std error':>12}   {'95 % interval':<29}  scale")
     for n in names:
         se = res.std_errors[n]
         ci = res.interval(n)
-        lines.append(f"  {n:<12} {res.estimates[n]:14.6g} " + (f"{se:12.3g}" if se is not None else f"{'undefined':>12}")
+        shown_se = f"{se:12.3g}" if se is not None else f"{'undefined':>12}"
+        lines.append(f"  {n:<12} {res.estimates[n]:14.6g} " + shown_se
                      + (f"  [{ci[0]:.6g}, {ci[1]:.6g}]".ljust(31) if ci else " " * 31) + f"  {res.scale[n]}"
                      + (f"  {units[n]}" if units.get(n) else ""))
     lines.append(f"  residual rms {res.residual_rms * 1e6:.4g} um (noise estimate s = "

@@ -59,7 +59,7 @@ class IdentificationResult:
         displacements are estimated, ``x0[RECORD].SIGNAL``.
     initial_displacements : (R, k) m, the initial displacements used (estimated or given).
     initial_std_errors : (R, k) m, their standard errors where estimated (None where given).
-    converged, steps, message : the optimiser's outcome.
+    converged, steps, message : the optimiser's outcome (message: "converged", or optimistix's reason).
     record_ids, labels, t, residuals : the records' names, the signals' names, the sample times
         (R arrays (N_r,), s) and the residuals, simulated minus measured (R arrays (N_r, k), m).
     """
@@ -122,7 +122,8 @@ class IdentificationResult:
             "initial_displacements": {rid: dict(zip(self.labels, map(float, d)))
                                       for rid, d in zip(self.record_ids, self.initial_displacements)},
             "initial_std_errors": None if self.initial_std_errors is None else
-            {rid: dict(zip(self.labels, (num(v) for v in d))) for rid, d in zip(self.record_ids, self.initial_std_errors)},
+            {rid: dict(zip(self.labels, (num(v) for v in d)))
+             for rid, d in zip(self.record_ids, self.initial_std_errors)},
             "converged": self.converged, "steps": self.steps, "message": self.message,
             "residual_rms_per_record": {rid: float(np.sqrt(np.mean(r**2))) for rid, r in zip(self.record_ids,
                                                                                            self.residuals)},
@@ -142,7 +143,7 @@ def _as_loop(model) -> ClosedLoop:
 def _coordinates(loop, params):
     """``(names, starts, log flags, scales)`` of the named parameters; ValueError for a bad name
     or start."""
-    names = tuple(params)
+    names = (params,) if isinstance(params, str) else tuple(params)
     if not names:
         raise ValueError("identify: give at least one parameter to fit")
     if len(set(names)) != len(names):
@@ -344,7 +345,8 @@ def identify(
     p = p_named + (R * k if estimate_x0 else 0)
     coordinates = names + (tuple(f"x0[{rid}].{lab}" for rid in records.ids for lab in labels) if estimate_x0 else ())
     # the loop's Python numbers as arrays: one compiled program for every start of one structure
-    problem = _Problem(loop=_traced_numbers(loop), names=names, logs=tuple(bool(v) for v in logs), starts=jnp.asarray(starts),
+    problem = _Problem(loop=_traced_numbers(loop), names=names, logs=tuple(bool(v) for v in logs),
+                       starts=jnp.asarray(starts),
                        scales=jnp.asarray(scales), T=jnp.asarray(T), Y=jnp.asarray(Y), M=jnp.asarray(M),
                        W=jnp.asarray(records.omega, dtype=float), y_scale=jnp.asarray(y_scale),
                        d_start=None if not estimate_x0 else jnp.asarray(d_start),
@@ -359,7 +361,7 @@ def identify(
         raise ValueError("identify: the simulation at the estimates did not finish or is not finite (its solver "
                          "gave up); check the parameters' starts and the records")
     converged = bool(result == optx.RESULTS.successful)
-    message = "converged" if converged else f"not converged in {int(steps)} steps: {optx.RESULTS[result]}"
+    message = "converged" if converged else str(optx.RESULTS[result])
     theta = np.asarray(theta)
     est = np.asarray(problem.values(jnp.asarray(theta)))
     rss = float(np.sum(r**2))

@@ -150,4 +150,5 @@ def write_records_csv(path: str, records: Records) -> None:
         fh.write(",".join((*RESERVED, *records.labels)) + "\n")
         for rid, w, t, d in zip(records.ids, records.omega, records.t, records.signals):
             for k in range(t.size):
-                fh.write(",".join([str(rid), repr(float(t[k])), repr(float(w))] + [repr(float(v)) for v in d[k]]) + "\n")
+                row = [str(rid), repr(float(t[k])), repr(float(w))] + [repr(float(v)) for v in d[k]]
+                fh.write(",".join(row) + "\n")
