@@ -180,6 +180,7 @@ LONG_CHECKS = (
     "tests/test_identify.py::test_a_parameter_the_records_do_not_feel_is_unidentifiable",
     "tests/test_identify.py::test_initial_displacements_estimated_with_the_parameters",
     "tests/test_identify.py::test_two_parameters_entering_as_one_sum_are_one_direction",
+    "tests/test_identify.py::test_records_of_unequal_length_and_gauss_newton",
 )
 """The long tier: tests that each take 5 s or more on a 2-core CPU (mostly XLA compilation of
 their own programs) and that repeat a reference a quicker test of the default tier also checks,

@@ -232,3 +232,24 @@ def test_two_parameters_entering_as_one_sum_are_one_direction():
     got = np.array([d["Kx"], d["Kp"]]) * np.sign(d["Kx"])
     np.testing.assert_allclose(got, expected, atol=1e-6)
     assert res.std_errors == {"Kx": None, "Kp": None}
+
+
+def test_records_of_unequal_length_and_gauss_newton():
+    """A shorter record is padded in the vmapped run and counts with its own samples only; Gauss-Newton
+    reaches the Levenberg-Marquardt minimum of the same residual."""
+    import optimistix as optx
+
+    full = records(6)
+    short = Records(full.ids, full.omega, (TS, TS[:25], TS), (full.signals[0], full.signals[1][:25], full.signals[2]),
+                    full.labels)
+    res = identify(plant(), short, ("ci", "u"), x0=x0_state())
+    assert res.n_residuals == 2 * (2 * TS.size + 25) and [r.shape for r in res.residuals] == [(41, 2), (25, 2), (41, 2)]
+    for n in ("ci", "u"):
+        assert abs(res.estimates[n] - TRUE[n]) < 3 * res.std_errors[n]
+    assert res.residual_rms == pytest.approx(NOISE, rel=0.2)
+    gn = identify(plant(), full, ("ci", "u"), x0=x0_state(), solver=optx.GaussNewton(rtol=1e-8, atol=1e-8))
+    lm = fit(6)
+    assert gn.converged
+    for n in ("ci", "u"):
+        assert gn.estimates[n] == pytest.approx(lm.estimates[n], abs=1e-3 * lm.std_errors[n])
+        assert gn.std_errors[n] == pytest.approx(lm.std_errors[n], rel=1e-4)
