@@ -69,6 +69,7 @@ nav:
       - Speed run-up: runup.md
       - Touchdown on the retainer bearing: touchdown.md
       - Tuning and sensitivities: tuning.md
+      - Identification from measured records: identify.md
       - Rotor finite elements: fem.md
       - Your own rotor system: system.md
       - Models and presets: models.md
@@ -89,6 +90,7 @@ nav:
       - rotorjax.controllers: api/controllers.md
       - rotorjax.etd: api/etd.md
       - rotorjax.fem: api/fem.md
+      - rotorjax.identification: api/identification.md
       - rotorjax.interop: api/interop.md
       - rotorjax.loop: api/loop.md
       - rotorjax.margins: api/margins.md

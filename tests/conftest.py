@@ -189,6 +189,13 @@ LONG_CHECKS = (
     "tests/test_ucs.py::test_cli_ucs_json_and_plot",
     "tests/test_ucs.py::test_cli_level1_json_and_plot",
     "tests/test_ucs.py::test_map_is_differentiable",
+    "tests/test_identify.py::test_estimates_within_three_sigma_and_standard_errors_vs_scipy_gauss_newton",
+    "tests/test_identify.py::test_coverage_of_the_95_percent_intervals_over_seeds",
+    "tests/test_identify.py::test_cli_json_and_residual_plot",
+    "tests/test_identify.py::test_a_parameter_the_records_do_not_feel_is_unidentifiable",
+    "tests/test_identify.py::test_initial_displacements_estimated_with_the_parameters",
+    "tests/test_identify.py::test_two_parameters_entering_as_one_sum_are_one_direction",
+    "tests/test_identify.py::test_records_of_unequal_length_and_gauss_newton",
 )
 """The long tier: tests that each take 5 s or more on a 2-core CPU (mostly XLA compilation of
 their own programs) and that repeat a reference a quicker test of the default tier also checks,

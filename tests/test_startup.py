@@ -40,7 +40,7 @@ EXPORTED = (
     "SensitivityMargins sensitivity_margins CAPABILITIES HasCoils HasImbalance HasLevitationCommand HasLevitationLoop "
     "HasRetainerStations HasSpeedProfile HasStateGuess HasTouchdownBearing capabilities "
     "AbstractSynchronousRejection CurrentNotch UnbalanceCompensation UnbalanceForceRejection synchronous_amplitude "
-    "CAMPBELL_CASES closed_loop_campbell frozen_gain_feedback"
+    "CAMPBELL_CASES closed_loop_campbell frozen_gain_feedback IdentificationResult Records identify load_records"
 ).split()
 
 MODELS = ("jeffcott", "flexhub", "flexshaft")
