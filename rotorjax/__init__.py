@@ -40,7 +40,7 @@ _EXPORTS = {
     "plants._retainer": ("Retainer",),
     "plants._harmonic": ("HarmonicForce",),
     "plants._capabilities": ("CAPABILITIES", "HasCoils", "HasImbalance", "HasLevitationCommand", "HasRetainerStations",
-                             "HasLevitationLoop", "HasSpeedProfile", "HasStateGuess", "HasTouchdownBearing", "capabilities"),
+                             "HasLevitationLoop", "HasNegativeStiffness", "HasSpeedProfile", "HasStateGuess", "HasTouchdownBearing", "capabilities"),
     "touchdown": ("TouchdownReport", "touchdown_from_solution", "touchdown_report"),
     "response": ("UnbalanceResponse", "critical_speeds", "unbalance_response"),
     "margins": ("SensitivityMargins", "sensitivity_margins"),

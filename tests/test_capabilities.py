@@ -19,10 +19,10 @@ from rotorjax.plants._wrapper import AbstractPlantWrapper
 
 IMB, STATIONS, COILS = rj.HasImbalance, rj.HasRetainerStations, rj.HasCoils
 LEV, GUESS, PROFILE, TOUCH = rj.HasLevitationCommand, rj.HasStateGuess, rj.HasSpeedProfile, rj.HasTouchdownBearing
-LOOP = rj.HasLevitationLoop
+LOOP, NEG = rj.HasLevitationLoop, rj.HasNegativeStiffness
 
 DECLARED = {  # what each built-in plant implements (its methods, read from its module)
-    "JeffcottPlant": {IMB, STATIONS, COILS, LOOP},
+    "JeffcottPlant": {IMB, STATIONS, COILS, LOOP, NEG},
     "FlexHubPlant": {IMB, STATIONS, COILS, LEV, GUESS, LOOP},
     "FlexShaftPlant": {IMB, STATIONS, COILS, LOOP},
 }
@@ -220,7 +220,20 @@ def _check_loop(p):
     assert len(labels) == np.asarray(K_P).shape[0] == np.asarray(B_P).shape[1]
 
 
-CHECKS = {LOOP: _check_loop, IMB: _check_imbalance, STATIONS: _check_stations, COILS: _check_coils, LEV: _check_levitation,
+def _check_negative_stiffness(p):
+    """``i = -N x`` cancels the magnets' position stiffness: in the levitation loop's open-loop part
+    ``A_P`` (built from the force law, Eq. 5.3/5.4), the direct stiffness of each bearing axis
+    (the row its current drives, the column of its position) is ``B_P N`` there."""
+    A_P, B_P = (np.asarray(a) for a in p.levitation_loop()[:2])
+    N = np.asarray(p.negative_stiffness_current())
+    assert N.shape == (B_P.shape[1], A_P.shape[0])
+    for r in range(N.shape[0]):
+        row, col = int(np.argmax(np.abs(B_P[:, r]))), int(np.argmax(np.abs(N[r])))
+        assert abs(A_P[row, col]) > 0.0
+        np.testing.assert_allclose((B_P @ N)[row, col], A_P[row, col], rtol=1e-12)
+
+
+CHECKS = {LOOP: _check_loop, NEG: _check_negative_stiffness, IMB: _check_imbalance, STATIONS: _check_stations, COILS: _check_coils, LEV: _check_levitation,
           GUESS: _check_guess, PROFILE: _check_profile, TOUCH: _check_touchdown}
 
 

@@ -38,7 +38,7 @@ EXPORTED = (
     "simulate AbstractIntegrator Solution ETDRK4 ETDResult Sampled to_statespace grid_points run_points sweep "
     "reproduce tuning sensitivity tune __version__ UnbalanceResponse critical_speeds unbalance_response "
     "SensitivityMargins sensitivity_margins CAPABILITIES HasCoils HasImbalance HasLevitationCommand HasLevitationLoop "
-    "HasRetainerStations HasSpeedProfile HasStateGuess HasTouchdownBearing capabilities "
+    "HasNegativeStiffness HasRetainerStations HasSpeedProfile HasStateGuess HasTouchdownBearing capabilities "
     "AbstractSynchronousRejection CurrentNotch UnbalanceCompensation UnbalanceForceRejection synchronous_amplitude "
     "CAMPBELL_CASES closed_loop_campbell frozen_gain_feedback IdentificationResult Records identify load_records"
 ).split()

@@ -27,7 +27,7 @@ Which is which (``s`` and the steady state at speed ``w``, rigid rotor of mass `
 imbalance ``u``, eccentricity ``e = u / m``, the bearing force ``Kx x + Ki i``):
 
 - :class:`UnbalanceForceRejection` (force-free rotation, ``"ufrc"``): ``s = i + N x``, the bearing
-  force over ``Ki`` (:meth:`rotorjax.HasLevitationLoop.negative_stiffness_current`). The synchronous
+  force over ``Ki`` (:meth:`rotorjax.HasNegativeStiffness.negative_stiffness_current`). The synchronous
   bearing force goes to zero: the rotor spins about its mass centre (synchronous displacement
   ``e``) and the synchronous current is the one that cancels the negative stiffness,
   ``Kx e / Ki``.
@@ -242,12 +242,17 @@ class UnbalanceForceRejection(AbstractSynchronousRejection):
     """Unbalance force rejection (force-free rotation): ``s = i + N x``, the bearing force over
     ``Ki`` (module docstring). Steady state: no synchronous bearing force; the rotor spins about
     its mass centre, and the synchronous current cancels the negative stiffness. Needs
-    :meth:`rotorjax.HasLevitationLoop.negative_stiffness_current`."""
+    :meth:`rotorjax.HasNegativeStiffness.negative_stiffness_current`."""
 
     NAME = "ufrc"
 
     def signal(self, x, u, plant):
         """``i + N x`` (A): the total control current plus the negative stiffness' current."""
+        from ..plants._capabilities import HasNegativeStiffness
+
+        if not isinstance(plant, HasNegativeStiffness):
+            raise ValueError(f"{type(plant).__name__} does not state its bearings' negative stiffness "
+                             "(HasNegativeStiffness), which force-free control (ufrc) needs")
         i = total_control_current(plant, x, u)
         return i + mv(plant.negative_stiffness_current(), x)
 

@@ -10,7 +10,7 @@ from .._lazy import attach
 __getattr__, __dir__, __all__ = attach(__name__, {
     "_base": ("AbstractPlant",),
     "_capabilities": ("CAPABILITIES", "HasCoils", "HasImbalance", "HasLevitationCommand", "HasRetainerStations",
-                      "HasLevitationLoop", "HasSpeedProfile", "HasStateGuess", "HasTouchdownBearing", "capabilities"),
+                      "HasLevitationLoop", "HasNegativeStiffness", "HasSpeedProfile", "HasStateGuess", "HasTouchdownBearing", "capabilities"),
     "_harmonic": ("HarmonicForce",),
     "_params": ("ParamSpec",),
     "_retainer": ("Retainer",),

@@ -117,16 +117,19 @@ class HasLevitationLoop(eqx.Module):
         satisfy ``A_P - B_P K_P == linearise(t)[0]``. Breaking the loop there gives
         ``L(s) = K_P (s I - A_P)^-1 B_P`` and the sensitivity ``(I + L)^-1``."""
 
+
+class HasNegativeStiffness(eqx.Module):
+    """A bearing force law that states the magnets' negative (position) stiffness as a current:
+    what force-free control (unbalance force rejection, :class:`rotorjax.UnbalanceForceRejection`)
+    drives to zero."""
+
+    @abc.abstractmethod
     def negative_stiffness_current(self) -> Float[Array, "m n_states"]:
         """``N`` (m, n_states), A per state unit: the bearing force on each axis of the levitation
-        loop is ``Ki (i + N x)`` with ``i`` that axis' total control current (the levitation
-        current ``-K_P x`` plus the controller's ``control_current(u)``), so ``i = -N x`` is the
-        current that cancels the magnets' negative (position) stiffness and leaves the rotor free
-        of bearing force (unbalance force rejection, :class:`rotorjax.UnbalanceForceRejection`).
-
-        Default: ``ValueError`` (a plant that does not state its bearing's force law)."""
-        raise ValueError(f"{type(self).__name__} does not state its bearing's negative stiffness "
-                         "(negative_stiffness_current), which force-free control needs")
+        loop (:class:`HasLevitationLoop`) is ``Ki (i + N x)`` with ``i`` that axis' total control
+        current (the levitation current ``-K_P x`` plus the controller's ``control_current(u)``), so
+        ``i = -N x`` is the current that cancels the magnets' negative stiffness and leaves the
+        rotor free of bearing force."""
 
 
 class HasSpeedProfile(eqx.Module):
@@ -158,7 +161,7 @@ class HasTouchdownBearing(eqx.Module):
 
 
 CAPABILITIES = (HasImbalance, HasRetainerStations, HasCoils, HasLevitationCommand, HasStateGuess,
-                HasLevitationLoop, HasSpeedProfile, HasTouchdownBearing)
+                HasLevitationLoop, HasNegativeStiffness, HasSpeedProfile, HasTouchdownBearing)
 """Every capability, in the order :func:`capabilities` lists them."""
 
 

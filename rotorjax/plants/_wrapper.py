@@ -28,6 +28,7 @@ import equinox as eqx
 
 from ._base import AbstractPlant
 from ._capabilities import (CAPABILITIES, HasCoils, HasImbalance, HasLevitationCommand, HasLevitationLoop,
+                            HasNegativeStiffness,
                             HasRetainerStations, HasSpeedProfile, HasStateGuess, HasTouchdownBearing)
 from ._params import ParamSpec
 
@@ -68,6 +69,8 @@ class _ForwardLevitationLoop(HasLevitationLoop):
     def levitation_loop(self, t=0.0):
         return self.plant.levitation_loop(t)
 
+
+class _ForwardNegativeStiffness(HasNegativeStiffness):
     def negative_stiffness_current(self):
         return self.plant.negative_stiffness_current()
 
@@ -93,6 +96,7 @@ class _ForwardTouchdownBearing(HasTouchdownBearing):
 FORWARDS = {HasImbalance: _ForwardImbalance, HasRetainerStations: _ForwardRetainerStations,
             HasCoils: _ForwardCoils, HasLevitationCommand: _ForwardLevitationCommand,
             HasStateGuess: _ForwardStateGuess, HasLevitationLoop: _ForwardLevitationLoop,
+            HasNegativeStiffness: _ForwardNegativeStiffness,
             HasSpeedProfile: _ForwardSpeedProfile,
             HasTouchdownBearing: _ForwardTouchdownBearing}
 """Per capability, the class that passes its methods through to the wrapped ``plant``."""

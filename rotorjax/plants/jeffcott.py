@@ -97,7 +97,7 @@ from .._amb_law import check_clearance, pair_force, pair_from_stiffness
 from ..amb import limit_current
 from . import _maxwell
 from ._base import AbstractPlant
-from ._capabilities import HasCoils, HasImbalance, HasLevitationLoop, HasRetainerStations
+from ._capabilities import HasCoils, HasImbalance, HasLevitationLoop, HasNegativeStiffness, HasRetainerStations
 from ._jeffcott_table import DISPLACEMENT_LABELS as _DISPLACEMENT_LABELS
 from ._jeffcott_table import OPTIONS as _OPTIONS
 from ._jeffcott_table import PARAMETERS as _PARAMETERS
@@ -116,7 +116,8 @@ _DAMPING = _OPTIONS["internal_damping"]
 _BEARINGS = _OPTIONS["bearing"]
 
 
-class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, HasLevitationLoop):
+class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, HasLevitationLoop,
+                    HasNegativeStiffness):
     """Jeffcott rotor with internal damping on a PD-levitated linear AMB (Eq. 5.3-5.11).
 
     All fields are floats (or 0-d arrays, so a grid can be vmapped over any of them).
@@ -313,7 +314,7 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
         """``N`` (2, n_states), A/m: the bearing force ``Kx x + Ki i`` (Eq. 5.3/5.4) is
         ``Ki (i + N q)`` with ``N = (Kx / Ki) [I, 0]`` (zero on the velocities and the Maxwell arms'
         states); ``i = -(Kx / Ki) x`` cancels the negative stiffness ``Kx``
-        (:meth:`rotorjax.HasLevitationLoop.negative_stiffness_current`)."""
+        (:meth:`rotorjax.HasNegativeStiffness.negative_stiffness_current`)."""
         k = self.Kx / self.Ki
         N = jnp.zeros((2, self.n_states), dtype=jnp.result_type(k, float))
         return N.at[0, 0].set(k).at[1, 1].set(k)
