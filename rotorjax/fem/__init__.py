@@ -28,6 +28,8 @@ from ._ross import from_ross
 from ._sparse import lowest_modes, sparse_matrices, sparse_planar_matrices
 from ._rotor import (DOF_NAMES, STEEL, Bearing, BearingTable, Disk, Material, Rotor, RotorMatrices, ShaftLayer,
                      ShaftSection, SupportNode)
+from ._unbalance import rotor_unbalance_phasors, rotor_unbalance_response, speed_matrices
+from ._amb_sensitivity import AMBLaw, ross_amb_laws, rotor_amb_sensitivity, rotor_sensitivity_margins
 from ._ucs import BearingLine, UCSIntersection, UCSMap, bearing_nodes, ucs_critical_speeds, ucs_map
 from ._level1 import Level1, api_cross_coupling, level1
 from ._thesis_shaft import (
@@ -90,4 +92,11 @@ __all__ = [
     "sparse_planar_matrices",
     "thesis_shaft",
     "whirl_ratio",
+    "rotor_unbalance_phasors",
+    "rotor_unbalance_response",
+    "speed_matrices",
+    "AMBLaw",
+    "ross_amb_laws",
+    "rotor_amb_sensitivity",
+    "rotor_sensitivity_margins",
 ]
