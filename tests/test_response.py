@@ -205,3 +205,89 @@ def test_cli_json_nulls_where_unstable_and_plot(capsys, tmp_path):
 def test_cli_errors_are_one_line(capsys, argv, needle):
     code, _, err = _cli(capsys, *argv)
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+# ------------------------------------------------------------------ FE rotor on its bearings (rotorjax.fem)
+def _fe_jeffcott(E=2.0e11, kb=2.0e5, cb=40.0):
+    """A 10 kg disk (with Id, Ip) at the middle of a massless Euler-Bernoulli shaft (d = 20 mm, L = 0.6 m)
+    on two equal isotropic springs kb with dampers cb."""
+    from rotorjax.fem import Bearing, Disk, Material, Rotor, ShaftSection
+
+    mat = Material(E=E, G=E / 2.6, rho=0.0)
+    return Rotor([ShaftSection(0.6, 0.02, n_elements=4)], material=mat, beam="euler-bernoulli",
+                 disks=[Disk(2, 10.0, Ip=0.05, Id=0.03)],
+                 bearings=[Bearing(0, kb, kb, cb, cb), Bearing(4, kb, kb, cb, cb)])
+
+
+def _fe_jeffcott_closed_form(E, kb, cb, u, phi, W):
+    """x phasor at the disk: the shaft's midspan stiffness ks = 48 E I / L^3 in series with the two
+    supports 2 (kb + i W cb), k(W) = 1 / (1/ks + 1 / (2 (kb + i W cb))), X = u W^2 e^{i phi} / (k - m W^2)
+    (the disk's tilt is uncoupled from its translation by symmetry, so Ip, Id do not enter). For a
+    rigid shaft (ks -> inf) |X| = u W^2 / sqrt((k - m W^2)^2 + (c W)^2) with k = 2 kb, c = 2 cb."""
+    ks = 48.0 * E * (np.pi * 0.02**4 / 64) / 0.6**3
+    k = 1.0 / (1.0 / ks + 1.0 / (2.0 * (kb + 1j * W * cb)))
+    return u * W**2 * np.exp(1j * phi) / (k - 10.0 * W**2)
+
+
+def test_fe_unbalance_response_vs_jeffcott_closed_form():
+    """Reference: the closed form above. Amplitude and phase of x and y (y = -i x, forward whirl) at the
+    disk over 5..400 rad/s (through the resonance at ~141 rad/s) to 1e-10; with a nearly rigid shaft
+    (E = 2e17 Pa: ks / 2 kb ~ 1e6) the textbook |x| = u W^2 / sqrt((k - m W^2)^2 + (c W)^2) to 1e-4 (the
+    shaft's compliance, amplified at the resonance); the response is
+    linear in u and two unbalances add; the critical speed read by critical_speeds is the closed form's
+    peak to the grid's resolution."""
+    from rotorjax.fem import rotor_unbalance_response
+
+    W = np.linspace(5.0, 400.0, 80)
+    u, phi = 2.0e-4, 0.7
+    r = _fe_jeffcott()
+    resp = rotor_unbalance_response(r, W, [(2, u, phi)], probes=[(2, "x"), (2, "y")])
+    X = _fe_jeffcott_closed_form(2.0e11, 2.0e5, 40.0, u, phi, W)
+    np.testing.assert_allclose(resp.phasors[:, 0], X, rtol=1e-10)
+    np.testing.assert_allclose(resp.phasors[:, 1], -1j * X, rtol=1e-10)
+    np.testing.assert_allclose(resp.amplitude[:, 0], np.abs(X), rtol=1e-10)
+    assert np.max(np.abs(np.angle(resp.phasors[:, 0] / X))) < 1e-10
+    assert resp.stable.all() and np.all(resp.max_real < 0)
+    rigid = rotor_unbalance_response(_fe_jeffcott(E=2.0e17), W, [(2, u, phi)], probes=[(2, "x")],
+                                     check_stability=False)
+    text = u * W**2 / np.sqrt((4.0e5 - 10.0 * W**2) ** 2 + (80.0 * W) ** 2)
+    np.testing.assert_allclose(rigid.amplitude[:, 0], text, rtol=1e-4)
+    two = rotor_unbalance_response(r, W, [(2, u, phi), (2, 3 * u, phi)], probes=[(2, "x")], check_stability=False)
+    np.testing.assert_allclose(two.phasors[:, 0], 4 * X, rtol=1e-10)
+    dense = np.linspace(5.0, 400.0, 400001)
+    peak = dense[np.argmax(np.abs(_fe_jeffcott_closed_form(2.0e11, 2.0e5, 40.0, u, phi, dense)))]
+    (c,) = [c for c in critical_speeds(resp) if c.signal == "2.x"]
+    assert abs(c.speed - peak) < W[1] - W[0]
+
+
+def test_fe_unbalance_gradient_vs_finite_difference_of_the_closed_form():
+    """jax.grad of |x| at the disk with respect to the bearing damping cb (through rotor_unbalance_phasors)
+    equals a central difference of the closed form (1e-6)."""
+    from rotorjax.fem import rotor_unbalance_phasors
+
+    W0, u = 150.0, 2.0e-4
+
+    def amp(cb):
+        q = rotor_unbalance_phasors(_fe_jeffcott(cb=cb), jnp.array([W0]), [(2, u, 0.0)])
+        return jnp.abs(q[0, 8])
+
+    g = float(jax.grad(amp)(40.0))
+    h = 1e-3
+    fd = (abs(_fe_jeffcott_closed_form(2e11, 2e5, 40.0 + h, u, 0.0, W0))
+          - abs(_fe_jeffcott_closed_form(2e11, 2e5, 40.0 - h, u, 0.0, W0))) / (2 * h)
+    assert g == pytest.approx(fd, rel=1e-6)
+
+
+def test_fe_unbalance_bad_inputs_are_refused():
+    """Non-positive speeds, a bad node, a negative magnitude and a bad probe are ValueErrors naming them."""
+    from rotorjax.fem import rotor_unbalance_response
+
+    r = _fe_jeffcott()
+    for speeds, unb, probes, match in (([0.0, 10.0], [(2, 1e-4, 0.0)], None, "> 0"),
+                                       ([10.0], [(9, 1e-4, 0.0)], None, "out of range"),
+                                       ([10.0], [(2, -1e-4, 0.0)], None, "magnitude"),
+                                       ([10.0], [(2, 1e-4, float("nan"))], None, "phase"),
+                                       ([10.0], [], None, "at least one"),
+                                       ([10.0], [(2, 1e-4, 0.0)], [(2, "z")], "which")):
+        with pytest.raises(ValueError, match=match):
+            rotor_unbalance_response(r, speeds, unb, probes=probes)
