@@ -90,6 +90,8 @@ LONG_CHECKS = (
     "tests/test_campbell.py::test_lowest_modes_vs_dense[2000.0]",
     "tests/test_ross.py::test_rotor_example_modes_and_campbell",
     "tests/test_ross.py::test_compressor_modes_and_campbell",
+    "tests/test_ross.py::test_unbalance_response_is_run_unbalance_response",
+    "tests/test_ross.py::test_amb_sensitivity_vs_run_amb_sensitivity",
     "tests/test_ross.py::test_support_node_modes_and_campbell",
     "tests/test_ross.py::test_support_node_against_hand_assembly_without_ross",
     "tests/test_docs.py::test_readme_tour_runs",

@@ -533,3 +533,49 @@ def test_level1_is_run_level1(needs_ross):
         ref = quiet(r.run_level1, n=3, stiffness_range=(0.0, 2e5), num=5)
         got = quiet(level1, from_ross(r), 500.0, np.linspace(0.0, 2e5, 5), 3)
         np.testing.assert_allclose(got.log_decrement, ref.log_dec, rtol=0, atol=1e-7)
+
+
+# ------------------------------------------------------------------ unbalance response and AMB sensitivity
+def test_unbalance_response_is_run_unbalance_response(needs_ross):
+    """run_unbalance_response of two unbalances (node 3: 1e-3 kg m at 0 rad, node 2: 5e-4 kg m at 1 rad)
+    over 10..900 rad/s (60 speeds): rotor_example, the table rotor (speed-dependent, cross-coupled bearing)
+    and the rotor on MagneticBearingElements; the complex responses at x, y of nodes 0, 2, 3, 6 to 1e-8
+    relative (amplitude and phase)."""
+    from rotorjax.fem import rotor_unbalance_response
+
+    w = np.linspace(10.0, 900.0, 60)
+    nodes = (0, 2, 3, 6)
+    for r in (quiet(ross.rotor_example), small_rotor(), amb_rotor()):
+        ref = quiet(r.run_unbalance_response, [3, 2], [1e-3, 5e-4], [0.0, 1.0], frequency=w)
+        got = quiet(rotor_unbalance_response, from_ross(r), w, [(3, 1e-3, 0.0), (2, 5e-4, 1.0)],
+                    probes=[(n, c) for n in nodes for c in ("x", "y")], check_stability=False)
+        R = np.stack([ref.forced_resp[6 * n + k] for n in nodes for k in (0, 1)], axis=1)
+        np.testing.assert_allclose(got.amplitude, np.abs(R), rtol=1e-8)
+        assert np.max(np.abs(np.angle(got.phasors / R))) < 1e-8
+
+
+def test_amb_sensitivity_vs_run_amb_sensitivity(needs_ross):
+    """run_amb_sensitivity of amb_rotor at 300 rad/s (the chirp 1..150 Hz over 2 s, dt = 1e-4 s, one AMB)
+    against rotor_amb_sensitivity of the loop ROSS integrates (AMBLaw.from_ross(as_simulated=True)). ROSS
+    estimates S from one FFT of one fast sweep of a lightly damped loop (no averaging, leakage, the sweep's
+    transient; longer sweeps stop in its Newmark solver), so its curve is noisy (median difference of |S|
+    over 2..120 Hz about 26 %, docs/response.md): the peak's frequency is ours within the FFT's resolution
+    (0.5 Hz) and its height within 10 %. The exact S of ROSS' frequency-domain element (its ks with the
+    other sign) peaks elsewhere (8.0 Hz, 27 % higher)."""
+    from rotorjax.fem import ross_amb_laws, rotor_amb_sensitivity, rotor_sensitivity_margins
+
+    r = amb_rotor()
+    res = quiet(r.run_amb_sensitivity, speed=300.0, t_max=2.0, dt=1e-4, disturbance_amplitude=1e-5,
+                disturbance_min_frequency=1.0, disturbance_max_frequency=150.0, amb_tags=["amb0"], verbose=0)
+    f = np.asarray(res.sensitivities_frequencies)
+    band = (f >= 2.0) & (f <= 120.0)
+    rot, laws = ross_amb_laws(r, as_simulated=True)
+    S = np.asarray(rotor_amb_sensitivity(rot, laws, [300.0], 2 * np.pi * f[band]))[0]
+    for j, axis in ((0, "x"), (1, "y")):
+        ref = np.asarray(res.sensitivities["amb0"][axis])[band]
+        k, kr = np.argmax(np.abs(S[:, j])), np.argmax(np.abs(ref))
+        assert abs(f[band][k] - f[band][kr]) <= 0.5 + 1e-9
+        assert abs(np.abs(S[k, j]) / np.abs(ref[kr]) - 1) < 0.10
+    m = rotor_sensitivity_margins(rot, laws, [300.0], 2 * np.pi * f[band])
+    assert m.stable.all() and m.labels == ("amb0.v", "amb0.w", "amb6.v", "amb6.w")
+    np.testing.assert_allclose(m.peak_db[0, 0], 20 * np.log10(np.abs(S[:, 0]).max()), rtol=1e-12)
