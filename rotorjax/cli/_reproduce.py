@@ -22,6 +22,10 @@ def add_parser(sub) -> None:
                     help="scenarios: exact name (fig6.3), glob (fig6.1*) or substring (6.2); repeatable or comma list")
     sp.add_argument("--solver", choices=["etdrk4", "diffrax"], default="etdrk4",
                     help="etdrk4: batched fixed-step runs (default); diffrax: adaptive reference, one run at a time")
+    sp.add_argument("--readings", action="store_true",
+                    help="also run, for every row that disagrees with the thesis, the other readings of the source "
+                         "its model declares (imbalance unit, forcing frequency, air gap stop, ...); "
+                         "verdicts.json['readings'], a readings table in index.html")
     sp.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     add_mode(sp, both=True)
     sp.set_defaults(func=run)
@@ -40,7 +44,8 @@ def run(args) -> int:
     continuous = ETDRK4() if args.solver == "etdrk4" else SolverSettings()
     settings = sampled if args.mode == "sampled" else continuous
     with Progress("reproduce", "runs") as progress:
-        report = reproduce(args.out, presets=args.preset, only=args.only, settings=settings, progress=progress)
+        report = reproduce(args.out, presets=args.preset, only=args.only, settings=settings, progress=progress,
+                           readings=args.readings)
     files = {k: os.path.join(args.out, k) for k in ("index.html", "index.md", "verdicts.json")}
     modes = None
     if args.mode == "both":
@@ -68,6 +73,16 @@ def run(args) -> int:
         ours = r.verdict + (f" (gap at {r.gap_time:.4g} s)" if getattr(r, "gap_time", None) is not None else "")
         lines.append(f"{r.scenario:<8} {r.preset:<24} {r.thesis_verdict:<20} {ours:<34} {'yes' if r.agree else 'NO'}")
     lines.append(f"{report.n_agree} of {report.n_total} rows agree with the thesis; run time {report.run_time_s:.0f} s")
+    figs, done = report.figures(), report.figures_reproduced()
+    payload["figures_reproduced"] = done
+    if report.readings is not None:
+        payload["readings"] = {"runs": len(report.readings), "agree": sum(e["agree"] for e in report.readings),
+                               "figures_by_readings_only": report.figures_by_readings_only()}
+        lines.append(f"readings: {len(report.readings)} runs for the disagreeing rows, "
+                     f"{payload['readings']['agree']} give the thesis' verdict")
+    lines.append(f"{len(done)} of {len(figs)} figures come out as the thesis reports under at least one reading"
+                 + (f" (by an alternative reading only: {', '.join(report.figures_by_readings_only())})"
+                    if report.readings and report.figures_by_readings_only() else ""))
     if modes is not None:
         changed = [c for c in modes if c["changes"]]
         payload["modes"] = {"sampled_solver": other.solver, "agree_sampled": other.n_agree,

@@ -114,6 +114,9 @@ class ModelSpec:
     options : the plant class's ``OPTIONS`` (``{field: allowed strings}``, the first the
         default; ``rotorjax params`` lists them); None (default): read from ``plant_cls`` (with
         an import path, when the class is imported: :meth:`plant_options`).
+    readings : the model's alternative readings of its source (:class:`rotorjax.models._readings.ReadingSet`:
+        reading axes, each with the values the source supports and how a value changes a
+        scenario), run by ``rotorjax reproduce --readings`` for rows that disagree; None: none.
     """
 
     name: str
@@ -132,6 +135,7 @@ class ModelSpec:
     parameters: tuple | None = None
     displacement_labels: tuple | None = None
     options: dict | None = None
+    readings: object = None
 
     def plant_options(self) -> dict:
         """``{field: allowed strings}`` of the plant's static options, the first the default

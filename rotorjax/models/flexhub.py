@@ -68,6 +68,7 @@ import numpy as np
 
 from ..plants import _flexhub_table
 from ._causes import GapBeforeControl, IllConditionedObserver, ImbalanceBiasedObserver, OnsetMovedByParameters, Subcritical
+from ._readings import ReadingAxis, ReadingChange, ReadingSet, clearance_axis, frequency_axis
 from ._scenario import Disagreement, Intervention, OnsetDisagreement, OnsetScenario, Scenario
 from ._spec import ModelSpec, Preset
 
@@ -481,6 +482,93 @@ SOURCE_DISCREPANCIES = (
 """(topic, what the thesis' text and listings say, what rotorjax does) for the hub."""
 
 
+def _preset_value(s, preset, name: str) -> float:
+    return float(FLEXHUB.preset_values(preset, s.params).get(name, dict(
+        (p.name, p.default) for p in _flexhub_table.PARAMETERS)[name]))
+
+
+def _imbalance_unit_axis() -> ReadingAxis:
+    """The captions' u = 0.005 in kg m (Eq. 5.41 has no mass; every preset) against an
+    eccentricity of the shaft, on which Eq. 5.41's force acts (Eq. 5.5 multiplies by m): the
+    plant's u = mS x 0.005 kg m."""
+
+    def current(s, preset):
+        return "kg m" if s.params.get("u", 0.0) > 0.0 else None
+
+    def apply(s, preset, value):
+        return ReadingChange(params={"u": s.params["u"] * _preset_value(s, preset, "mS")})
+
+    return ReadingAxis("imbalance_unit", ("kg m", "eccentricity"),
+                       ("Eq. 5.41: force u Omega^2, no mass; flexhub10.m adds w^2 imb to the force",
+                        "Eq. 5.5 multiplies the eccentricity by the mass (here the shaft's mS)"),
+                       current=current, apply=apply)
+
+
+def _bearing_axis() -> ReadingAxis:
+    """The AMB constants: Table 5.2 in the Eq. 5.6/5.7 convention (Kx = 5508.1 N/m, Kd = -5) or
+    flexhub10.m's twice-assigned Kd (position stiffness 10 N/m, PD derivative gain 10)."""
+
+    def current(s, preset):
+        return "flexhub10.m" if _preset_value(s, preset, "Kx") == _CODE["Kx"] else "Table 5.2"
+
+    def apply(s, preset, value):
+        if value == "flexhub10.m":
+            return ReadingChange(params={"Kx": _CODE["Kx"], "Kd": _CODE["Kd"]})
+        table = {p.name: p.default for p in _flexhub_table.PARAMETERS}
+        return ReadingChange(params={"Kx": table["Kx"], "Kd": table["Kd"]})
+
+    return ReadingAxis("bearing_constants", ("Table 5.2", "flexhub10.m"),
+                       ("Table 5.2 and Eq. 5.6/5.7: Kx = 5508.1 N/m, Kp = -1000, Kd = -5",
+                        "flexhub10.m assigns Kd twice: position stiffness 10 N/m, Kd = 10"),
+                       current=current, apply=apply)
+
+
+def _observer_axis(name: str, field_name: str, values: tuple, sources: tuple) -> ReadingAxis:
+    """A field of the ADR's observer (:class:`ObserverOptions`); bears on ADR scenarios."""
+
+    def current(s, preset):
+        if s.controller != "adr":
+            return None
+        return getattr(OBSERVERS[_PRESET_OBSERVER[preset]], field_name)
+
+    def apply(s, preset, value):
+        return ReadingChange(observer={field_name: value})
+
+    return ReadingAxis(name, values, sources, current=current, apply=apply)
+
+
+def _reading_observer(preset: str, fields: dict) -> ObserverOptions:
+    """The preset's observer with ``fields`` of :class:`ObserverOptions` replaced."""
+    from dataclasses import replace
+
+    base = _PRESET_OBSERVER[preset]
+    said = ", ".join(f"{k} = {v}" for k, v in fields.items())
+    return replace(OBSERVERS[base], **fields, description=f"{base} with {said}")
+
+
+READINGS = ReadingSet(
+    axes=(
+        _imbalance_unit_axis(),
+        frequency_axis(lambda s, p: _preset_value(s, p, "freq_factor")),
+        clearance_axis(),
+        _bearing_axis(),
+        _observer_axis("observer_start", "z0", ("zero", "shaft"),
+                       ("flexhub10.m starts the observer at z = 0",
+                        "a start consistent with the measured shaft (rim guessed at the shaft)")),
+        _observer_axis("observer_feed", "feed", ("adr", "total"),
+                       ("Eq. 5.57: the observer is fed the ADR command",
+                        "flexhub10.m feeds it the total coil current, PD part included")),
+    ),
+    observer=_reading_observer,
+    max_product=12,
+    note="flexhub: imbalance_unit, frequency, clearance, bearing_constants, observer_start, observer_feed; "
+         "the full product where a row has at most 12 readings (no row: 24 without ADR, 96 with an imbalance and "
+         "ADR), else each axis alone, the others at the preset's reading. Not combined: the hub's 2 u Omega^2 "
+         "(u_scale) and phase pi of flexhub10.m (the thesis_code preset's), the observer poles",
+)
+"""The hub's reading axes (``rotorjax reproduce --readings``)."""
+
+
 FLEXHUB = FlexHubSpec(
     name="flexhub",
     plant_cls="rotorjax.plants.flexhub:FlexHubPlant",
@@ -519,4 +607,5 @@ FLEXHUB = FlexHubSpec(
     tune_scenario="fig6.16",
     title_parameters=("omega", "u", "cH"),
     preset_observer=dict(_PRESET_OBSERVER),
+    readings=READINGS,
 )

@@ -73,6 +73,7 @@ import numpy as np
 from ..plants import _flexshaft_table
 from ..plants._flexshaft_table import TAU_LISTING, TAU_TABLE
 from ._causes import AdaptationTooSlow, GapBeforeControl
+from ._readings import ReadingAxis, ReadingChange, ReadingSet, clearance_axis, frequency_axis
 from ._scenario import Disagreement, Intervention, Scenario
 from ._spec import ModelSpec, Preset
 from .fe_rotor import levitated_plant
@@ -396,6 +397,74 @@ SOURCE_DISCREPANCIES = (
 """(topic, what the thesis' text and listings say, what rotorjax does) for the flexible shaft."""
 
 
+LISTING_IMBALANCE_NODE = "37"
+"""Flex_Damp.m's imbalance node (``iml(1) = 37``); the text and FixedGain1.m put it at node 44."""
+
+
+@functools.lru_cache(maxsize=4)
+def _imbalance_shape(node: str, frequencies) -> np.ndarray:
+    """``phi_imbalance`` (1, nm) of the thesis shaft's modes at ``node`` (the same FE and modes
+    as :func:`_base_plant`)."""
+    from ..fem import thesis_shaft
+    from ..plants.flexshaft import FlexShaftPlant
+
+    p = FlexShaftPlant.from_rotor(thesis_shaft(), (THESIS_NODES["nb1"], THESIS_NODES["nb2"]),
+                                  (THESIS_NODES["np1"], THESIS_NODES["np2"]), imbalances=((node, 0.0, 0.0),),
+                                  n_modes=4, frequencies=frequencies, design=False)
+    return np.asarray(p.phi_imbalance)
+
+
+def _preset_value(s, preset, name: str) -> float:
+    table = {p.name: p.default for p in _flexshaft_table.PARAMETERS}
+    return float(FLEXSHAFT.preset_values(preset, s.params).get(name, table[name]))
+
+
+def _node_axis() -> ReadingAxis:
+    """The imbalance at node 44 (the text, FixedGain1.m; every preset) or node 37 (Flex_Damp.m):
+    the plant's ``phi_imbalance`` replaced by the mode shapes at node 37 (same structure)."""
+
+    def current(s, preset):
+        return IMBALANCE_NODE if s.params.get("u", 0.0) > 0.0 else None
+
+    def apply(s, preset, value):
+        import equinox as eqx
+        import jax.numpy as jnp
+
+        shape = _imbalance_shape(value, _STRUCTURE[preset]["frequencies"])
+        return ReadingChange(wrap=lambda loop: eqx.tree_at(lambda lp: lp.plant.phi_imbalance, loop,
+                                                           jnp.asarray(shape)))
+
+    return ReadingAxis("imbalance_node", (IMBALANCE_NODE, LISTING_IMBALANCE_NODE),
+                       ("Section 5.3 and Fig. 6.26 ff., FixedGain1.m: node 44", "Flex_Damp.m: iml(1) = 37"),
+                       current=current, apply=apply)
+
+
+def _amb_modes_axis() -> ReadingAxis:
+    """AMB forces on all modes (Eq. 5.66) or on the rigid-body modes only (Model.m)."""
+
+    def current(s, preset):
+        return "all modes" if _preset_value(s, preset, "amb_flexible") == 1.0 else "rigid-body modes"
+
+    def apply(s, preset, value):
+        return ReadingChange(params={"amb_flexible": 1.0 if value == "all modes" else 0.0})
+
+    return ReadingAxis("amb_on_modes", ("all modes", "rigid-body modes"),
+                       ("Eq. 5.66: the AMB forces act on every mode", "Model.m adds them to the rigid-body modes only"),
+                       current=current, apply=apply)
+
+
+READINGS = ReadingSet(
+    axes=(_node_axis(), frequency_axis(lambda s, p: _preset_value(s, p, "freq_factor")), _amb_modes_axis(),
+          clearance_axis()),
+    max_product=12,
+    note="flexshaft: imbalance_node, frequency, amb_on_modes, clearance; the full product where a row has at "
+         "most 12 readings (rows without imbalance), else each axis alone. Not run: the imbalance as an "
+         "eccentricity (Eq. 5.68 has no mass, and the shaft's mass at the node is not one number), the modal "
+         "frequencies (the presets' fe / thesis_table), tau and CG (the presets')",
+)
+"""The flexible shaft's reading axes (``rotorjax reproduce --readings``)."""
+
+
 FLEXSHAFT = FlexShaftModelSpec(
     name="flexshaft",
     plant_cls="rotorjax.plants.flexshaft:FlexShaftPlant",
@@ -417,6 +486,7 @@ FLEXSHAFT = FlexShaftModelSpec(
     source_discrepancies=SOURCE_DISCREPANCIES,
     tune_scenario="fig6.30",
     title_parameters=("omega", "u", "zeta"),
+    readings=READINGS,
 )
 
 

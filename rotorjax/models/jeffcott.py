@@ -37,6 +37,7 @@ import numpy as np
 
 from ..plants import _jeffcott_table
 from ._causes import GapBeforeControl
+from ._readings import ReadingAxis, ReadingChange, ReadingSet, clearance_axis, frequency_axis
 from ._scenario import Disagreement, Intervention, Scenario
 from ._spec import ModelSpec, Preset
 
@@ -137,6 +138,34 @@ SOURCE_DISCREPANCIES = (
 """(topic, what the thesis' text and listings say, what rotorjax does) for every model of the
 thesis: SEED_NOTES.md and the README's "Where the thesis disagrees" table, summarised."""
 
+def _imbalance_unit_axis() -> ReadingAxis:
+    """The captions' u = 0.005 as an eccentricity (every preset: u = m x 0.005 kg m, jeff1.m's
+    ``w^2 imb`` acceleration and Eq. 5.5's m) against kg m (Table 5.1 prints "u 0.05 kgm" and
+    jeff1.m's comment says "static imbalance [kgm]": the plant's u = 0.005 kg m)."""
+
+    def current(s, preset):
+        return "eccentricity" if s.params.get("u", 0.0) > 0.0 else None
+
+    def apply(s, preset, value):
+        return ReadingChange(params={"u": s.params["u"] / _M})
+
+    return ReadingAxis("imbalance_unit", ("eccentricity", "kg m"),
+                       ("Eq. 5.5 multiplies by m; jeff1.m adds w^2 imb to the acceleration",
+                        "Table 5.1 prints u 0.05 kgm; jeff1.m's comment says static imbalance [kgm]"),
+                       current=current, apply=apply)
+
+
+def _freq_factor(s, preset) -> float:
+    return float(JEFFCOTT.preset_values(preset, s.params).get("freq_factor", 1.0))
+
+
+READINGS = ReadingSet(
+    axes=(_imbalance_unit_axis(), frequency_axis(_freq_factor), clearance_axis()),
+    max_product=12,
+    note="jeffcott: imbalance_unit x frequency x clearance, the full product (at most 12 readings a row)",
+)
+"""The Jeffcott rotor's reading axes (``rotorjax reproduce --readings``)."""
+
 _C_JEFF = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]])
 
 JEFFCOTT = ModelSpec(
@@ -171,4 +200,5 @@ JEFFCOTT = ModelSpec(
     source_discrepancies=SOURCE_DISCREPANCIES,
     tune_scenario="fig6.4",
     title_parameters=("omega", "u", "ci"),
+    readings=READINGS,
 )

@@ -65,17 +65,31 @@ Outputs (:func:`write_report`)
 ------------------------------
 ``DIR/figures/<scenario>_<preset>.png`` (thesis style: mm over time, the
 thesis' legend signals, +- air gap as the axis limits), ``DIR/verdicts.json``,
-``DIR/index.md`` and ``DIR/index.html`` (self-contained: figures embedded as
-base64 PNG). Figures of an earlier run into the same ``DIR`` that this run did not
+``DIR/index.md`` and ``DIR/index.html`` (the figures linked, not embedded). Figures of an earlier run into the same ``DIR`` that this run did not
 produce are removed (only files named ``<scenario>_<preset>.png``), so the folder
 always shows one run.
+
+Readings (``readings=True``, ``rotorjax reproduce --readings``)
+--------------------------------------------------------------
+Where the thesis' text and listings support more than one value of a quantity (the imbalance as
+kg m or an eccentricity, the forcing and phi_d at Omega or 2 pi Omega, a stop at the air gap or
+none or a retainer bearing, the hub's bearing constants and observer start and feed, the shaft's
+imbalance node, ...), each model declares that quantity as a reading axis
+(:attr:`rotorjax.ModelSpec.readings`). For every scenario row that disagrees with the thesis the
+study reruns the scenario under the axes' other values (the full product of the row's axes where
+it is small, else each axis alone: ``readings_note``), batched as the rows are (parameter values
+stacked and vmapped; structural readings in batches of their own). ``verdicts.json["readings"]``
+lists ``{scenario, preset, reading: {axis: value}, verdict, agree, ...}``;
+``summary.figures_reproduced`` the figures whose thesis verdict comes out under at least one
+reading (a preset's or an alternative); ``index.html`` a table of the readings that reproduce
+each figure. The rows' own verdicts do not change.
 
 Layout
 ------
 ``_select`` (which rows run), ``_run`` (jobs, batching by loop structure, ETDRK4 or
 diffrax), ``_claims`` (verdicts, claims, cause checks, the onset rows), ``_report`` (the row and
 report types, ``verdicts.json`` read back), ``_render`` (Markdown, HTML, figures, files),
-``_study`` (:func:`reproduce`, which ties them together).
+``_readings`` (the alternative readings' runs), ``_study`` (:func:`reproduce`, which ties them together).
 """
 
 from __future__ import annotations
@@ -86,8 +100,10 @@ from ._render import (CAUSE_FAILS, TABLE_COLUMNS, VERDICT_NOTE, render_html, ren
 from ._report import OnsetRow, Report, Row, load_report, seed_discrepancies, versions
 from ._select import onset_scenarios, select
 from ._modes import compare_modes, render_modes_markdown, write_modes
+from ._readings import run_readings
 from ._study import reproduce
 
 __all__ = ["CAUSE_FAILS", "OnsetRow", "Report", "Row", "load_report", "onset_scenarios", "reproduce", "select",
            "verdict_table_md", "render_markdown", "render_html", "write_report", "versions", "PERSISTENT_FRACTION",
-           "seed_discrepancies", "TABLE_COLUMNS", "VERDICT_NOTE", "compare_modes", "render_modes_markdown", "write_modes"]
+           "seed_discrepancies", "TABLE_COLUMNS", "VERDICT_NOTE", "compare_modes", "render_modes_markdown", "write_modes",
+           "run_readings"]

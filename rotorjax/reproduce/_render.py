@@ -1,9 +1,8 @@
-"""The report's text and files: table cells, ``index.md``, ``index.html`` (figures embedded),
+"""The report's text and files: table cells, ``index.md``, ``index.html`` (figures linked),
 ``verdicts.json``, the figure of each run, and removal of figures an earlier run left behind."""
 
 from __future__ import annotations
 
-import base64
 import html
 import json
 import os
@@ -164,6 +163,26 @@ def _why(r) -> str:
     return ""
 
 
+def _why_short(r) -> str:
+    """The 'why it differs' cell of the HTML table in a few words (the full text goes into a
+    ``<details>`` element): whether a recorded change brings the thesis' verdict back, and which."""
+    c = r.cause_check
+    if r.agree:
+        return "documented disagreement not seen" if r.disagreement else ""
+    if not r.disagreement:
+        return "cause not documented for this preset"
+    if c is None or c.get("intervention") is None:
+        return "cause recorded; no change that brings the thesis' verdict back"
+    changes = ", ".join(f"{k} = {v}" for k, v in _short_changes(c["intervention"]).items())
+    return (f"{'explained' if c['holds'] else CAUSE_FAILS}: with {changes}, {c['verdict_after']}")
+
+
+def _short_changes(iv: dict) -> dict:
+    from ..models._scenario import _fmt_value
+
+    return {k: _fmt_value(v) for k, v in iv.items()}
+
+
 def _table_cells(r) -> list[str]:
     if isinstance(r, OnsetRow):
         why = "" if r.agree else _onset_why(r)
@@ -200,28 +219,86 @@ def verdict_table_md(report: Report) -> str:
 
 
 def _summary_lines(report: Report) -> list[str]:
-    """The report's headline: how many rows agree with the thesis, how many of the others an
-    intervention explains (the thesis' verdict comes back when the scenario is rerun with the
-    change its cause names), and which are not explained."""
+    """The report's headline, in words: how many of the thesis' figures come out as the thesis
+    reports them, what was tried for the runs that differ and what that gave, and (with
+    ``--readings``) what the source's other readings add."""
     bad = [r for r in _ordered(report) if not r.agree]
     explained = [r for r in bad if r.cause_check is not None and not r.cause_fails]
     unexplained = [r for r in bad if r not in explained]
     not_seen = [r for r in _ordered(report) if r.agree and r.cause_check is not None]
+    figs = report.figures()
+    by_rows = [f for f in figs if any(r.agree for r in _ordered(report) if r.scenario == f)]
 
     def names(rows):
         return ", ".join(f"{r.scenario} ({r.preset})" for r in rows)
 
     lines = [
-        f"{report.n_agree} of {report.n_total} rows agree with the thesis' verdict; {len(bad)} do not.",
-        f"{len(explained)} of those {len(bad)} disagreements are explained by an intervention: rerun with the one "
-        "change their cause names (a parameter, a reading, an initial state, an adaptation rate or start, the "
-        "observer), the scenario gives the thesis' verdict again. "
-        + (f"{len(unexplained)} are not explained ({CAUSE_FAILS}): {names(unexplained)}." if unexplained else
-           "None is left unexplained."),
+        f"{len(by_rows)} of the {len(figs)} figures rerun here come out as the thesis reports them under at least "
+        f"one of the presets (each preset one reading of the thesis' text or listings); counted per figure and "
+        f"preset, {report.n_agree} of {report.n_total} runs agree with the thesis' verdict and {len(bad)} do not.",
     ]
+    if bad:
+        lines.append(
+            f"For each of the {len(bad)} runs that differ, the cause written down for it was tested by changing "
+            f"that one thing (a parameter, the observer, the initial state, the adaptation rate) and rerunning: "
+            f"the thesis' verdict came back in {len(explained)} of them"
+            + (f"; it did not in {len(unexplained)}: {names(unexplained)}." if unexplained else "."))
+    if report.readings is not None:
+        agreeing = {(e["scenario"], e["preset"]) for e in report.readings if e["agree"]}
+        rows_back = [r for r in bad if (r.scenario, r.preset) in agreeing]
+        added = report.figures_by_readings_only()
+        missing = [f for f in figs if f not in report.figures_reproduced()]
+        lines.append(
+            f"Rerun under the source's other readings ({len(report.readings)} runs: imbalance unit, forcing "
+            f"frequency, stop at the air gap and the others of the table 'Readings'), {len(rows_back)} of the "
+            f"{len(bad)} differing runs give the thesis' verdict under at least one reading"
+            + (f"; that adds the figures {', '.join(added)}" if added else "; that adds no figure")
+            + f". {len(report.figures_reproduced())} of {len(figs)} figures are reproduced under some reading"
+            + (f"; not under any: {', '.join(missing)}." if missing else "."))
     if not_seen:
         lines.append(f"A disagreement is recorded but the run agrees with the thesis for: {names(not_seen)}.")
     return lines
+
+
+def _reading_text(e: dict) -> str:
+    """``preset: axis = value, ...`` of one reading entry (only the axes it changes)."""
+    changed = ", ".join(f"{k} = {e['reading'][k]}" for k in e["changed"])
+    return f"{e['preset']}: {changed}"
+
+
+def readings_table_md(report: Report) -> str:
+    """The readings table (Markdown): per figure with a row that differs, the readings run and those
+    that give the thesis' verdict ('' without readings)."""
+    if report.readings is None:
+        return ""
+    lines = ["| figure | thesis says | differing runs (presets) | readings run | readings that give the thesis' "
+             "verdict |", "|---|---|---|---|---|"]
+    for f, thesis, presets, runs, good in _readings_by_figure(report):
+        lines.append(f"| {f} | {thesis} | {', '.join(presets)} | {runs} | "
+                     + _md_escape("; ".join(_reading_text(e) for e in good) or "none") + " |")
+    return "\n".join(lines)
+
+
+def _readings_by_figure(report: Report) -> list:
+    """``[(figure, thesis verdict, differing presets, readings run, agreeing entries)]`` in report order."""
+    out = []
+    for f in report.figures():
+        bad = [r for r in report.rows if r.scenario == f and not r.agree]
+        if not bad:
+            continue
+        entries = [e for e in report.readings if e["scenario"] == f]
+        out.append((f, bad[0].thesis_verdict, [r.preset for r in bad], len(entries), [e for e in entries if e["agree"]]))
+    return out
+
+
+def _readings_note_lines(report: Report) -> list[str]:
+    """Per model: its reading axes with their values and how they were combined."""
+    out = []
+    for model, n in (report.readings_note or {}).items():
+        axes = "; ".join(f"{a}: {' / '.join(v)}" for a, v in n["axes"].items())
+        out.append(f"{model}: axes {axes}. {n['note']}. Full product: {len(n['combined'])} rows; each axis alone: "
+                   f"{len(n['each_axis_alone'])} rows.")
+    return out
 
 
 def _md_escape(text: str) -> str:
@@ -253,6 +330,11 @@ def render_markdown(report: Report, figures=True) -> str:
                        f"Why: {r.disagreement or _undocumented(r)}."
                        + (f" {'Explained' if not r.cause_fails else CAUSE_FAILS}: {_cause_text(r)}."
                           if r.cause_check is not None else ""))
+    if report.readings is not None:
+        out += ["", "## Readings", "", "For each run that differs from the thesis, the same scenario and preset under "
+                "the source's other readings (the model's reading axes); the last column lists those that give the "
+                "thesis' verdict.", "", readings_table_md(report), ""]
+        out += [f"- {line}" for line in _readings_note_lines(report)]
     out += ["", "## Presets used", "", "| model/preset | what it reads the thesis as |", "|---|---|"]
     out += [f"| {k} | {_md_escape(v)} |" for k, v in report.presets.items()]
     out += ["", "## Where the thesis disagrees with itself (seed notes), and what each preset does", "",
@@ -276,9 +358,31 @@ img{max-width:700px;border:1px solid #ddd}
 .figs{display:flex;flex-wrap:wrap;gap:10px}.fig{width:710px}.fig p{margin:2px;font-size:12px}"""
 
 
+def _readings_html(report: Report) -> list[str]:
+    """The readings table: per figure with a run that differs, the readings run and those that
+    give the thesis' verdict (figure links to the rows' figures)."""
+    e = html.escape
+    figure_of = {r.scenario: r.figure for r in report.rows if r.figure}
+    h = ["<h2 id='readings'>Readings</h2>",
+         "<p>For each run that differs from the thesis, the same scenario and preset under the source's other "
+         "readings (the model's reading axes: each axis a quantity the text and the listings read in more than "
+         "one way). The last column lists the readings that give the thesis' verdict.</p>",
+         "<ul>" + "".join(f"<li>{e(line)}</li>" for line in _readings_note_lines(report)) + "</ul>",
+         "<table id='readings-table'><thead><tr><th>figure</th><th>thesis says</th><th>differing runs (presets)</th>"
+         "<th>readings run</th><th>readings that give the thesis' verdict</th></tr></thead><tbody>"]
+    for f, thesis, presets, runs, good in _readings_by_figure(report):
+        link = f"<a href='{e(figure_of[f])}'>{e(f)}</a>" if f in figure_of else e(f)
+        cell = "<br>".join(e(_reading_text(x)) for x in good) or "none"
+        h.append(f"<tr class='{'yes' if good else 'no'}' data-figure='{e(f)}'><td>{link}</td><td>{e(thesis)}</td>"
+                 f"<td>{e(', '.join(presets))}</td><td>{runs}</td><td>{cell}</td></tr>")
+    h.append("</tbody></table>")
+    return h
+
+
 def render_html(report: Report, out_dir: str | None = None) -> str:
-    """``index.html``: the same content as :func:`render_markdown`, self-contained (PNG figures
-    read from ``out_dir`` and embedded as base64 data URIs; none if ``out_dir`` is None)."""
+    """``index.html``: the same content as :func:`render_markdown`; the figures are linked
+    (``figures/<scenario>_<preset>.png`` beside the page), not embedded, so the page stays small.
+    ``out_dir`` is not read (kept for callers that pass it)."""
     e = html.escape
     h = ["<!DOCTYPE html>", "<html lang='en'><head><meta charset='utf-8'>",
          "<title>rotorjax reproduce</title>", f"<style>{_CSS}</style></head><body>",
@@ -298,31 +402,32 @@ def render_html(report: Report, out_dir: str | None = None) -> str:
             if i == 0 and r.figure:
                 h.append(f"<td><a href='#fig-{e(anchor)}'>{e(c)}</a></td>")
             elif i == len(cells) - 1:
-                h.append(f"<td class='{'why cause-fails' if fails else 'why'}'>{e(c)}</td>")
+                short = _why_short(r) if not isinstance(r, OnsetRow) else ("" if r.agree else
+                                                                           "onset outside the thesis' bracket")
+                full = f"<details><summary>numbers</summary>{e(c)}</details>" if c else ""
+                h.append(f"<td class='{'why cause-fails' if fails else 'why'}'>{e(short)}{full}</td>")
             else:
                 h.append(f"<td>{e(c)}</td>")
         h.append("</tr>")
-    h += ["</tbody></table>", "<h2>Presets used</h2><table><tr><th>model/preset</th><th>reading</th></tr>"]
+    h += ["</tbody></table>"]
+    if report.readings is not None:
+        h += _readings_html(report)
+    h += ["<h2>Presets used</h2><table><tr><th>model/preset</th><th>reading</th></tr>"]
     h += [f"<tr><td>{e(k)}</td><td>{e(v)}</td></tr>" for k, v in report.presets.items()]
     h += ["</table>", "<h2>Where the thesis disagrees with itself (seed notes)</h2>",
           "<table><tr><th>topic</th><th>thesis text / listings</th><th>rotorjax</th></tr>"]
     h += [f"<tr><td>{e(t)}</td><td>{e(a)}</td><td>{e(b)}</td></tr>" for t, a, b in seed_discrepancies()]
     h += ["</table>", "<h2>Versions</h2><table>"]
     h += [f"<tr><td>{e(k)}</td><td>{e(str(v))}</td></tr>" for k, v in report.versions.items()]
-    h += ["</table>", f"<p>Run time: {report.run_time_s:.1f} s.</p>", "<h2>Figures</h2><div class='figs'>"]
+    h += ["</table>", f"<p>Run time: {report.run_time_s:.1f} s.</p>", "<h2 id='figures'>Figures</h2><ul class='figs'>"]
     for r in _ordered(report):
-        if not r.figure or out_dir is None:
+        if not r.figure:
             continue
-        path = os.path.join(out_dir, r.figure)
-        if not os.path.isfile(path):
-            continue
-        with open(path, "rb") as fh:
-            data = base64.b64encode(fh.read()).decode("ascii")
         cap = f"{r.scenario} ({r.preset}): thesis {r.thesis_verdict}; ours {_verdict_text(r)}"
-        h.append(f"<div class='fig' id='fig-{e(r.scenario)}_{e(r.preset)}'><img alt='{e(r.scenario)} "
-                 f"{e(r.preset)}' src='data:image/png;base64,{data}'><p>{e(cap)}</p></div>")
-    h += ["</div></body></html>"]
+        h.append(f"<li id='fig-{e(r.scenario)}_{e(r.preset)}'><a href='{e(r.figure)}'>{e(cap)}</a></li>")
+    h += ["</ul></body></html>"]
     return "\n".join(h)
+
 
 
 def _atomic_write(path: str, text: str) -> None:

@@ -129,6 +129,27 @@ class Report:
     run_time_s: float
     started_utc: str
     selection: dict = field(default_factory=dict)
+    readings: tuple | None = None
+    """The alternative readings run for the rows that disagree (``rotorjax reproduce --readings``;
+    :func:`rotorjax.reproduce.run_readings`); None: not run."""
+    readings_note: dict | None = None
+    """Per model, the reading axes and which rows ran their full product or each axis alone."""
+
+    def figures(self) -> list:
+        """Every figure (scenario name) the report has a row of, in report order."""
+        return list(dict.fromkeys(r.scenario for r in self.onsets + self.rows))
+
+    def figures_reproduced(self) -> list:
+        """The figures whose thesis verdict comes out under at least one named reading: a row
+        (a preset's reading) that agrees, or an agreeing entry of :attr:`readings`; report order."""
+        ok = {r.scenario for r in self.onsets + self.rows if r.agree}
+        ok |= {e["scenario"] for e in (self.readings or ()) if e["agree"]}
+        return [f for f in self.figures() if f in ok]
+
+    def figures_by_readings_only(self) -> list:
+        """The figures that no preset reproduces and an alternative reading does."""
+        by_rows = {r.scenario for r in self.onsets + self.rows if r.agree}
+        return [f for f in self.figures_reproduced() if f not in by_rows]
 
     @property
     def n_agree(self) -> int:
@@ -163,10 +184,17 @@ class Report:
                         "scenario_rows": len(self.rows),
                         "matches_documented": sum(r.matches_documented for r in self.rows),
                         "cause_checks": sum(r.cause_check is not None for r in self.rows + self.onsets),
-                        "cause_checks_failing": sum(r.cause_fails for r in self.rows + self.onsets)},
+                        "cause_checks_failing": sum(r.cause_fails for r in self.rows + self.onsets),
+                        "figures": len(self.figures()),
+                        "figures_reproduced": self.figures_reproduced(),
+                        "figures_reproduced_by_readings_only": self.figures_by_readings_only(),
+                        "readings_run": None if self.readings is None else len(self.readings),
+                        "readings_agree": None if self.readings is None else sum(e["agree"] for e in self.readings)},
             "figure_5_5": [dataclasses.asdict(r) for r in self.onsets],
             "scenarios": [dataclasses.asdict(r) for r in self.rows],
             "seed_discrepancies": [{"topic": t, "thesis": a, "rotorjax": b} for t, a, b in seed_discrepancies()],
+            "readings": None if self.readings is None else list(self.readings),
+            "readings_note": self.readings_note,
         }
 
 
@@ -205,5 +233,7 @@ def load_report(path: str) -> Report:
     rows = tuple(Row(**r) for r in d["scenarios"])
     onsets = tuple(OnsetRow(**{**r, "onset_speeds": tuple(r["onset_speeds"])}) for r in d["figure_5_5"])
     return Report(rows=rows, onsets=onsets, presets=d["presets"], versions=d["versions"], solver=d["solver"],
-                  run_time_s=d["run_time_s"], started_utc=d["started_utc"], selection=d.get("selection", {}))
+                  run_time_s=d["run_time_s"], started_utc=d["started_utc"], selection=d.get("selection", {}),
+                  readings=None if d.get("readings") is None else tuple(d["readings"]),
+                  readings_note=d.get("readings_note"))
 

@@ -17,6 +17,7 @@ from ..simulate import SolverSettings
 from ._claims import _onset_row, _plant_parameters, _scenario_row, intervention_keys
 from ._render import _plot_run, write_report
 from ._report import Report, versions
+from ._readings import run_readings
 from ._run import _Job, _run_jobs, _solver_text
 from ._select import _split, onset_scenarios, select
 
@@ -39,6 +40,7 @@ def reproduce(
     only=None,
     settings: etd.ETDRK4 | SolverSettings = etd.ETDRK4(),
     progress: Callable[[int, int, str], None] | None = None,
+    readings: bool = False,
 ) -> Report:
     """Run the onset scenarios (Figure 5.5) and the scenarios (Chapter 6) of every registered
     model; write figures and reports into ``out_dir``.
@@ -51,6 +53,11 @@ def reproduce(
     settings : :class:`rotorjax.ETDRK4` (batched, default) or :class:`rotorjax.SolverSettings`
         (adaptive diffrax, one run at a time).
     progress : ``progress(done, total, message)`` called as runs finish (done, total: runs).
+    readings : also run, for every scenario row whose verdict differs from the thesis', the
+        scenario under the other readings of the source its model declares
+        (:attr:`rotorjax.ModelSpec.readings`; :func:`rotorjax.reproduce.run_readings`); the
+        report's ``readings`` and ``readings_note`` (None without). The rows' own runs and
+        verdicts are the same either way.
 
     Returns
     -------
@@ -102,12 +109,16 @@ def reproduce(
         params = _plant_parameters(s.model, loop.plant)
         figure = _plot_run(o, s, preset, loop, params, fig_dir) if fig_dir is not None else None
         rows.append(_scenario_row(s, preset, loop, o, results, params, figure))
+    found, note = (None, None)
+    if readings:
+        found, note = run_readings(rows, settings, progress, t0)
     used = dict.fromkeys((m, p) for _, m, p in chosen)  # thesis order
     report = Report(
         rows=tuple(rows), onsets=tuple(onsets),
         presets={f"{m}/{p}": get_model(m).presets[p].description for m, p in used},
         versions=versions(), solver=_solver_text(settings), run_time_s=0.0, started_utc=started,
         selection={"presets": _split(presets) or "all", "only": _split(only) or "all"},
+        readings=found, readings_note=note,
     )
     report = dataclasses.replace(report, run_time_s=round(time.perf_counter() - t0, 1))  # all but the write
     if out_dir is not None:
