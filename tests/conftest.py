@@ -143,6 +143,7 @@ LONG_CHECKS = (
     "tests/test_models_registry.py::test_import_starts_no_jax_backend",
     "tests/test_reproduce.py::test_html_renders_in_headless_chromium",
     "tests/test_reproduce.py::test_verdicts_match_diffrax",
+    "tests/test_reproduce.py::test_readings_run_vs_public_api",
     "tests/test_scenarios.py::test_fig64_hp_reduces_synchronous_vibration",
     "tests/test_scenarios.py::test_unforced_linear_verdict_vs_numpy_eigenvalues[fig6.1-thesis]",
     "tests/test_scenarios.py::test_unforced_linear_verdict_vs_numpy_eigenvalues[fig6.5-thesis]",

@@ -97,7 +97,7 @@ def test_json_schema(report):
         f"flexhub/{p}" for p in get_model("flexhub").presets}
 
 
-def test_html_self_contained_lists_every_run(report):
+def test_html_lists_every_run_and_links_its_figures(report):
     out, _, _ = report
     page = _Page()
     page.feed((out / "index.html").read_text())
@@ -106,9 +106,11 @@ def test_html_self_contained_lists_every_run(report):
     agree = {(r["scenario"], r["preset"]): r["agree"] for r in d["scenarios"] + d["figure_5_5"]}
     for s, p, cls in page.rows:
         assert cls == ("yes" if agree[(s, p)] else "no")
-    assert len(page.images) == len(EXPECTED_RUNS | EXPECTED_ONSETS)
-    assert all(src.startswith("data:image/png;base64,") for src in page.images)
-    assert page.external == []  # opens from disk: nothing outside the file
+    assert page.images == []  # figures linked, not embedded
+    figs = sorted(v for v in page.external if v.startswith("figures/"))
+    assert figs == sorted(f"figures/{s}_{p}.png" for s, p in EXPECTED_RUNS | EXPECTED_ONSETS)
+    assert all((out / v).is_file() for v in figs) and set(page.external) == set(figs)  # nothing else outside
+    assert (out / "index.html").stat().st_size < 200_000
     md = (out / "index.md").read_text()
     for s, p in EXPECTED_RUNS | EXPECTED_ONSETS:
         assert f"| {s} | " in md and f"({p})" in md
@@ -132,9 +134,9 @@ def test_undocumented_disagreement_is_called_so(report):
     md, page = render_markdown(rep), render_html(rep)
     for text in (md, page):
         assert "NOT DOCUMENTED for this preset" in text and "recorded for thesis: u = 0.05 kg m (a 5 mm eccentricity)" in text
-    assert "0 of 1 rows agree with the thesis' verdict; 1 do not." in md
-    assert "0 of those 1 disagreements are explained by an intervention" in md
-    assert "1 are not explained (NOT EXPLAINED): fig6.4 (thesis_code)." in md
+    assert "0 of the 1 figures rerun here come out as the thesis reports them" in md
+    assert "0 of 1 runs agree with the thesis' verdict and 1 do not." in md
+    assert "the thesis' verdict came back in 0 of them; it did not in 1: fig6.4 (thesis_code)." in md
 
 
 def test_intervention_rerun_vs_diffrax(report, sim):
@@ -285,7 +287,7 @@ def _chromium():
 
 @pytest.mark.slow
 def test_html_renders_in_headless_chromium(report, tmp_path):
-    """The page as a browser builds it: Chromium's DOM has the table rows and decoded images."""
+    """The page as a browser builds it: Chromium's DOM has the table rows."""
     exe = _chromium()
     if exe is None:
         pytest.skip("no chromium binary on PATH (Debian: apt-get install chromium)")
@@ -317,3 +319,121 @@ def test_rerun_into_the_same_folder_removes_only_its_own_stale_figures(report, t
     write_report(load_report(str(again / "verdicts.json")), str(again))
     names = sorted(p.name for p in (again / "figures").iterdir())
     assert names == sorted([f"{s}_{p}.png" for s, p in EXPECTED_RUNS | EXPECTED_ONSETS] + ["my_notes.png"])
+
+
+# ---- alternative readings (rotorjax reproduce --readings) ------------------------------------
+
+
+def test_reading_axes_per_model():
+    """Each thesis model declares its reading axes; a row runs the full product of its axes where it
+    is small (fig6.4: 2 x 2 x 3 = 12 readings, 11 besides the preset's), else each axis' other
+    values alone (fig6.16: 1 + 1 + 2 + 1 + 1 + 1 = 7), and reading_loop applies the value the
+    source gives (Table 5.1's kg m: the caption's 0.005 as u; a stop-free clearance)."""
+    from rotorjax.models._readings import reading_loop
+
+    for m in ("jeffcott", "flexhub", "flexshaft"):
+        assert get_model(m).readings is not None and get_model(m).readings.axes
+    s = scenarios.get("fig6.4")
+    rs = get_model("jeffcott").readings
+    alts, combined = rs.alternatives(s, "thesis")
+    assert combined and len(alts) == 11 and rs.current(s, "thesis") not in alts
+    loop, _ = reading_loop(s, "thesis", {"imbalance_unit": "kg m"})
+    assert float(loop.plant.u) == pytest.approx(0.005)
+    loop, _ = reading_loop(s, "thesis_code", {"frequency": "Omega", "clearance": "no stop"})
+    assert float(loop.plant.freq_factor) == 1.0 and float(loop.plant.clearance) >= 1.0
+    hub = scenarios.get("fig6.16")
+    alts, combined = get_model("flexhub").readings.alternatives(hub, "thesis")
+    assert not combined and len(alts) == 7 and all(sum(a[k] != v for k, v in
+                                                       get_model("flexhub").readings.current(hub, "thesis").items()) == 1
+                                                   for a in alts)
+    with pytest.raises(ValueError, match="unknown value"):
+        reading_loop(s, "thesis", {"clearance": "maybe"})
+    with pytest.raises(ValueError, match="does not bear on"):
+        reading_loop(scenarios.get("fig6.1"), "thesis", {"imbalance_unit": "kg m"})
+
+
+def _fake_readings(rep):
+    """Two reading entries for the report's disagreeing fig6.4 (thesis) row: one agreeing, one not."""
+    base = {"scenario": "fig6.4", "model": "jeffcott", "preset": "thesis", "changed": ["clearance"],
+            "structural": False, "thesis_verdict": "stable", "gap_time": None, "max_displacement_mm": 1.0,
+            "status": "ok", "solver": None}
+    return ({**base, "reading": {"imbalance_unit": "eccentricity", "frequency": "Omega", "clearance": "no stop"},
+             "verdict": "stable", "agree": True},
+            {**base, "reading": {"imbalance_unit": "eccentricity", "frequency": "Omega", "clearance": "retainer"},
+             "verdict": "unstable", "agree": False})
+
+
+def test_figures_reproduced_and_readings_table(report):
+    """figures_reproduced: the figures with a row or a reading that agrees (counted here from the
+    JSON's own entries); the HTML's readings table names the agreeing reading and links the figure."""
+    import dataclasses
+
+    from rotorjax.reproduce import load_report, render_html
+
+    out, _, _ = report
+    rep = load_report(str(out / "verdicts.json"))
+    assert rep.as_dict()["readings"] is None and rep.as_dict()["summary"]["figures_reproduced"] == [
+        f for f in ("fig5.5", "fig6.1", "fig6.4") if any(r.agree for r in rep.rows + rep.onsets if r.scenario == f)]
+    rep = dataclasses.replace(rep, rows=tuple(r for r in rep.rows if r.preset == "thesis" or r.scenario != "fig6.4"),
+                              readings=_fake_readings(rep), readings_note={})
+    d = json.loads(json.dumps(rep.as_dict()))
+    agreeing = {r["scenario"] for r in d["scenarios"] + d["figure_5_5"] if r["agree"]} | {
+        e["scenario"] for e in d["readings"] if e["agree"]}
+    assert set(d["summary"]["figures_reproduced"]) == agreeing and "fig6.4" in agreeing
+    assert d["summary"]["figures_reproduced_by_readings_only"] == ["fig6.4"]
+    page = render_html(rep)
+    table = page.split("id='readings-table'", 1)[1].split("</table>", 1)[0]
+    assert "thesis: clearance = no stop" in table and "retainer" not in table
+    assert "<a href='figures/fig6.4_thesis.png'>fig6.4</a>" in table and "base64" not in page
+
+
+@pytest.fixture(scope="module")
+def readings_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("readings")
+    import contextlib
+    import io
+
+    buf, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(err):
+        rc = main(["reproduce", "--out", str(out), "--only", "fig6.4", "--preset", "thesis", "--readings", "--json"])
+    assert rc == 0, err.getvalue()
+    return out, json.loads(buf.getvalue())
+
+
+@pytest.mark.slow
+def test_readings_run_vs_public_api(readings_report, report, sim):
+    """fig6.4 (thesis) with --readings: the row's own verdict is the run without readings'; the JSON
+    lists every reading with its verdict; three readings rebuilt through the public API (the
+    caption's u = 0.005 as kg m, a clearance of 1 m, a retainer of 1 mm inside the 2 mm gap) and
+    run with rotorjax.simulate give the same verdicts; figures_reproduced counts the agreeing
+    figures; the HTML has the readings table and links its figure."""
+    import rotorjax
+
+    out, summary = readings_report
+    d = json.loads((out / "verdicts.json").read_text())
+    plain = json.loads((report[0] / "verdicts.json").read_text())
+    row = d["scenarios"][0]
+    ref_row = next(r for r in plain["scenarios"] if (r["scenario"], r["preset"]) == ("fig6.4", "thesis"))
+    assert row["verdict"] == ref_row["verdict"] and row["max_displacement_mm"] == ref_row["max_displacement_mm"]
+    assert len(d["readings"]) == 11 and d["readings_note"]["jeffcott"]["combined"] == ["fig6.4 (thesis)"]
+    for e in d["readings"]:
+        assert set(e) >= {"scenario", "reading", "verdict", "agree"} and e["agree"] == (e["verdict"] == "stable")
+        assert set(e["reading"]) == {"imbalance_unit", "frequency", "clearance"}
+    s = scenarios.get("fig6.4")
+    base = s.build("thesis")
+    x0 = get_model("jeffcott").default_x0(base.plant)
+    cases = {("kg m", "Omega", "stop"): s.build("thesis", {"u": 0.005}),
+             ("eccentricity", "Omega", "no stop"): s.build("thesis", {"clearance": 1.0}),
+             ("eccentricity", "Omega", "retainer"): rotorjax.ClosedLoop(
+                 rotorjax.Retainer(base.plant, retainer_clearance=1e-3), base.controller)}
+    for key, loop in cases.items():
+        e = next(e for e in d["readings"] if tuple(e["reading"].values()) == key)
+        ref = sim(loop, x0, s.t_end, rotorjax.ETDRK4())
+        assert e["verdict"] == ref.metrics.verdict, key
+        np.testing.assert_allclose(e["max_displacement_mm"], float(ref.metrics.max_displacement) * 1e3, rtol=1e-6)
+    agreeing = {r["scenario"] for r in d["scenarios"] if r["agree"]} | {e["scenario"] for e in d["readings"]
+                                                                         if e["agree"]}
+    assert set(d["summary"]["figures_reproduced"]) == agreeing == set(summary["figures_reproduced"])
+    page = (out / "index.html").read_text()
+    assert "id='readings-table'" in page and "<a href='figures/fig6.4_thesis.png'>" in page
+    assert "base64" not in page and "<details>" in page
