@@ -9,12 +9,16 @@ a structural reading (a retainer bearing, a changed observer) makes a structure 
 a batch of its own. A row runs the full product of its applicable axes where that product has at
 most the model's ``max_product`` readings, else each axis' other values alone (the other axes at
 the preset's reading); ``readings_note`` says which, per model. The verdict rule is the study's
-(:func:`_claims._verdict`), the solver the study's (ETDRK4, diffrax where the step guard refuses).
+(:func:`_claims._verdict`), the solver the study's (ETDRK4, diffrax where the step guard refuses);
+a run that touched a retainer bearing reads ``touchdown`` (:attr:`rotorjax.Metrics.verdict`), which
+agrees with neither of the thesis' verdicts.
 """
 
 from __future__ import annotations
 
 import time
+
+import numpy as np
 
 from .. import scenarios
 from ..models import get_model
@@ -57,8 +61,9 @@ def run_readings(rows, settings, progress=None, t0=None) -> tuple[tuple, dict]:
     """Run the alternative readings of the disagreeing ``rows``; ``(readings, note)``.
 
     ``readings``: per run ``{scenario, model, preset, reading: {axis: value}, changed: [axis],
-    structural, thesis_verdict, verdict, agree, gap_time (s or None), max_displacement_mm, status,
-    solver}``; ``note``: ``{model: {axes: {axis: [values]}, note, max_product, combined: [rows],
+    structural, thesis_verdict, verdict (``stable``, ``unstable``, ``touchdown`` or ``undetermined``),
+    agree, touched (the rotor touched a retainer bearing), gap_time (s or None), max_displacement_mm,
+    status, solver}``; ``note``: ``{model: {axes: {axis: [values]}, note, max_product, combined: [rows],
     each_axis_alone: [rows]}}``.
     """
     t0 = time.perf_counter() if t0 is None else t0
@@ -70,8 +75,11 @@ def run_readings(rows, settings, progress=None, t0=None) -> tuple[tuple, dict]:
     for j, e in zip(jobs, entries):
         o = results[j.key]
         v = _verdict(o.values)
+        touched = bool(np.asarray(getattr(o.metrics, "touched", False)))
+        if touched and v != "undetermined":
+            v = "touchdown"  # the rotor touched the retainer: neither the thesis' stable nor unstable
         md = o.values["max_displacement"]
-        out.append({**e, "verdict": v, "agree": v == e["thesis_verdict"],
+        out.append({**e, "verdict": v, "agree": v == e["thesis_verdict"], "touched": touched,
                     "gap_time": round(o.values["t_final"], 6) if o.stopped else None,
                     "max_displacement_mm": md * 1e3 if md == md and abs(md) != float("inf") else None,
                     "status": o.values["status"], "solver": o.solver})
