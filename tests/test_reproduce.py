@@ -342,10 +342,10 @@ def test_reading_axes_per_model():
     loop, _ = reading_loop(s, "thesis_code", {"frequency": "Omega", "clearance": "no stop"})
     assert float(loop.plant.freq_factor) == 1.0 and float(loop.plant.clearance) >= 1.0
     hub = scenarios.get("fig6.16")
-    alts, combined = get_model("flexhub").readings.alternatives(hub, "thesis")
-    assert not combined and len(alts) == 7 and all(sum(a[k] != v for k, v in
-                                                       get_model("flexhub").readings.current(hub, "thesis").items()) == 1
-                                                   for a in alts)
+    hub_rs = get_model("flexhub").readings
+    alts, combined = hub_rs.alternatives(hub, "thesis")
+    base = hub_rs.current(hub, "thesis")
+    assert not combined and len(alts) == 7 and all(sum(a[k] != v for k, v in base.items()) == 1 for a in alts)
     with pytest.raises(ValueError, match="unknown value"):
         reading_loop(s, "thesis", {"clearance": "maybe"})
     with pytest.raises(ValueError, match="does not bear on"):

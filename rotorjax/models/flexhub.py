@@ -561,10 +561,10 @@ READINGS = ReadingSet(
     ),
     observer=_reading_observer,
     max_product=12,
-    note="flexhub: imbalance_unit, frequency, clearance, bearing_constants, observer_start, observer_feed; "
-         "the full product where a row has at most 12 readings (no row: 24 without ADR, 96 with an imbalance and "
-         "ADR), else each axis alone, the others at the preset's reading. Not combined: the hub's 2 u Omega^2 "
-         "(u_scale) and phase pi of flexhub10.m (the thesis_code preset's), the observer poles",
+    note="the full product of the axes where a row has at most 12 readings (rows with neither imbalance nor "
+         "ADR: clearance x bearing_constants), else each axis alone, the others at the preset's reading (24 "
+         "readings for ADR without imbalance, 96 with). Not run: flexhub10.m's 2 u Omega^2 (u_scale) and phase pi "
+         "(the thesis_code preset's), the observer poles",
 )
 """The hub's reading axes (``rotorjax reproduce --readings``)."""
 

@@ -457,7 +457,7 @@ READINGS = ReadingSet(
     axes=(_node_axis(), frequency_axis(lambda s, p: _preset_value(s, p, "freq_factor")), _amb_modes_axis(),
           clearance_axis()),
     max_product=12,
-    note="flexshaft: imbalance_node, frequency, amb_on_modes, clearance; the full product where a row has at "
+    note="the full product of imbalance_node, frequency, amb_on_modes, clearance where a row has at "
          "most 12 readings (rows without imbalance), else each axis alone. Not run: the imbalance as an "
          "eccentricity (Eq. 5.68 has no mass, and the shaft's mass at the node is not one number), the modal "
          "frequencies (the presets' fe / thesis_table), tau and CG (the presets')",

@@ -162,7 +162,7 @@ def _freq_factor(s, preset) -> float:
 READINGS = ReadingSet(
     axes=(_imbalance_unit_axis(), frequency_axis(_freq_factor), clearance_axis()),
     max_product=12,
-    note="jeffcott: imbalance_unit x frequency x clearance, the full product (at most 12 readings a row)",
+    note="imbalance_unit x frequency x clearance, the full product (at most 12 readings a row)",
 )
 """The Jeffcott rotor's reading axes (``rotorjax reproduce --readings``)."""
 

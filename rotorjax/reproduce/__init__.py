@@ -65,7 +65,8 @@ Outputs (:func:`write_report`)
 ------------------------------
 ``DIR/figures/<scenario>_<preset>.png`` (thesis style: mm over time, the
 thesis' legend signals, +- air gap as the axis limits), ``DIR/verdicts.json``,
-``DIR/index.md`` and ``DIR/index.html`` (the figures linked, not embedded). Figures of an earlier run into the same ``DIR`` that this run did not
+``DIR/index.md`` and ``DIR/index.html`` (the figures linked, not embedded). Figures of an
+earlier run into the same ``DIR`` that this run did not
 produce are removed (only files named ``<scenario>_<preset>.png``), so the folder
 always shows one run.
 

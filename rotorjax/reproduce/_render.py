@@ -252,7 +252,8 @@ def _summary_lines(report: Report) -> list[str]:
             f"Rerun under the source's other readings ({len(report.readings)} runs: imbalance unit, forcing "
             f"frequency, stop at the air gap and the others of the table 'Readings'), {len(rows_back)} of the "
             f"{len(bad)} differing runs give the thesis' verdict under at least one reading"
-            + (f"; that adds the figures {', '.join(added)}" if added else "; that adds no figure")
+            + (f"; that adds {'the figure' if len(added) == 1 else 'the figures'} {', '.join(added)}" if added
+               else "; that adds no figure")
             + f". {len(report.figures_reproduced())} of {len(figs)} figures are reproduced under some reading"
             + (f"; not under any: {', '.join(missing)}." if missing else "."))
     if not_seen:
@@ -275,8 +276,26 @@ def readings_table_md(report: Report) -> str:
              "verdict |", "|---|---|---|---|---|"]
     for f, thesis, presets, runs, good in _readings_by_figure(report):
         lines.append(f"| {f} | {thesis} | {', '.join(presets)} | {runs} | "
-                     + _md_escape("; ".join(_reading_text(e) for e in good) or "none") + " |")
+                     + _md_escape(_good_text(good, "; ")) + " |")
     return "\n".join(lines)
+
+
+def _minimal(good: list) -> tuple[list, int]:
+    """``(minimal, more)``: the agreeing readings whose changes contain no other agreeing reading's
+    changes of the same preset (the smallest changes that give the thesis' verdict), and how many
+    others there are (combinations that add changes to one of those)."""
+    def pairs(x):
+        return {(k, x["reading"][k]) for k in x["changed"]}
+
+    minimal = [x for x in good if not any(y is not x and y["preset"] == x["preset"] and pairs(y) < pairs(x)
+                                          for y in good)]
+    return minimal, len(good) - len(minimal)
+
+
+def _good_text(good: list, sep: str) -> str:
+    minimal, more = _minimal(good)
+    text = sep.join(_reading_text(x) for x in minimal) or "none"
+    return text + (f"{sep}(and {more} combinations that add changes to these)" if more else "")
 
 
 def _readings_by_figure(report: Report) -> list:
@@ -287,7 +306,8 @@ def _readings_by_figure(report: Report) -> list:
         if not bad:
             continue
         entries = [e for e in report.readings if e["scenario"] == f]
-        out.append((f, bad[0].thesis_verdict, [r.preset for r in bad], len(entries), [e for e in entries if e["agree"]]))
+        good = [e for e in entries if e["agree"]]
+        out.append((f, bad[0].thesis_verdict, [r.preset for r in bad], len(entries), good))
     return out
 
 
@@ -372,7 +392,8 @@ def _readings_html(report: Report) -> list[str]:
          "<th>readings run</th><th>readings that give the thesis' verdict</th></tr></thead><tbody>"]
     for f, thesis, presets, runs, good in _readings_by_figure(report):
         link = f"<a href='{e(figure_of[f])}'>{e(f)}</a>" if f in figure_of else e(f)
-        cell = "<br>".join(e(_reading_text(x)) for x in good) or "none"
+        cell = _good_text(good, "\n")
+        cell = "<br>".join(e(line) for line in cell.split("\n"))
         h.append(f"<tr class='{'yes' if good else 'no'}' data-figure='{e(f)}'><td>{link}</td><td>{e(thesis)}</td>"
                  f"<td>{e(', '.join(presets))}</td><td>{runs}</td><td>{cell}</td></tr>")
     h.append("</tbody></table>")
