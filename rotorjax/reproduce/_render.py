@@ -268,15 +268,15 @@ def _reading_text(e: dict) -> str:
 
 
 def readings_table_md(report: Report) -> str:
-    """The readings table (Markdown): per figure with a row that differs, the readings run and those
-    that give the thesis' verdict ('' without readings)."""
+    """The readings table (Markdown): per figure, the presets that give the thesis' verdict, those
+    that do not, and the other readings run for them that do ('' without readings)."""
     if report.readings is None:
         return ""
-    lines = ["| figure | thesis says | differing runs (presets) | readings run | readings that give the thesis' "
-             "verdict |", "|---|---|---|---|---|"]
-    for f, thesis, presets, runs, good in _readings_by_figure(report):
-        lines.append(f"| {f} | {thesis} | {', '.join(presets)} | {runs} | "
-                     + _md_escape(_good_text(good, "; ")) + " |")
+    lines = ["| figure | thesis says | presets that give it | presets that differ | other readings run | "
+             "other readings that give it |", "|---|---|---|---|---|---|"]
+    for f, thesis, agree, differ, runs, good in _readings_by_figure(report):
+        lines.append(f"| {f} | {thesis} | {', '.join(agree) or 'none'} | {', '.join(differ) or 'none'} | {runs} | "
+                     + (_md_escape(_good_text(good, "; ")) if differ else "-") + " |")
     return "\n".join(lines)
 
 
@@ -299,15 +299,17 @@ def _good_text(good: list, sep: str) -> str:
 
 
 def _readings_by_figure(report: Report) -> list:
-    """``[(figure, thesis verdict, differing presets, readings run, agreeing entries)]`` in report order."""
+    """Per scenario figure, in report order: ``(figure, thesis verdict, presets that agree, presets
+    that differ, alternative readings run, agreeing reading entries)``."""
     out = []
     for f in report.figures():
-        bad = [r for r in report.rows if r.scenario == f and not r.agree]
-        if not bad:
+        rows = [r for r in report.rows if r.scenario == f]
+        if not rows:
             continue
         entries = [e for e in report.readings if e["scenario"] == f]
         good = [e for e in entries if e["agree"]]
-        out.append((f, bad[0].thesis_verdict, [r.preset for r in bad], len(entries), good))
+        out.append((f, rows[0].thesis_verdict, [r.preset for r in rows if r.agree],
+                    [r.preset for r in rows if not r.agree], len(entries), good))
     return out
 
 
@@ -351,9 +353,10 @@ def render_markdown(report: Report, figures=True) -> str:
                        + (f" {'Explained' if not r.cause_fails else CAUSE_FAILS}: {_cause_text(r)}."
                           if r.cause_check is not None else ""))
     if report.readings is not None:
-        out += ["", "## Readings", "", "For each run that differs from the thesis, the same scenario and preset under "
-                "the source's other readings (the model's reading axes); the last column lists those that give the "
-                "thesis' verdict.", "", readings_table_md(report), ""]
+        out += ["", "## Readings", "", "Per figure: the presets that give the thesis' verdict, and, for the presets "
+                "that do not, the same scenario under the source's other readings (the model's reading axes); the "
+                "last column lists the smallest changes of reading that give the thesis' verdict.", "",
+                readings_table_md(report), ""]
         out += [f"- {line}" for line in _readings_note_lines(report)]
     out += ["", "## Presets used", "", "| model/preset | what it reads the thesis as |", "|---|---|"]
     out += [f"| {k} | {_md_escape(v)} |" for k, v in report.presets.items()]
@@ -379,23 +382,27 @@ img{max-width:700px;border:1px solid #ddd}
 
 
 def _readings_html(report: Report) -> list[str]:
-    """The readings table: per figure with a run that differs, the readings run and those that
-    give the thesis' verdict (figure links to the rows' figures)."""
+    """The readings table of :func:`readings_table_md` (each figure linked to its first row's figure)."""
     e = html.escape
-    figure_of = {r.scenario: r.figure for r in report.rows if r.figure}
+    figure_of = {}
+    for r in report.rows:
+        if r.figure:
+            figure_of.setdefault(r.scenario, r.figure)
     h = ["<h2 id='readings'>Readings</h2>",
-         "<p>For each run that differs from the thesis, the same scenario and preset under the source's other "
-         "readings (the model's reading axes: each axis a quantity the text and the listings read in more than "
-         "one way). The last column lists the readings that give the thesis' verdict.</p>",
+         "<p>Per figure: the presets (each one reading of the thesis) that give the thesis' verdict, and, for "
+         "the presets that do not, the same scenario under the source's other readings (the model's reading axes: "
+         "each axis a quantity the text and the listings read in more than one way). The last column lists the "
+         "smallest changes of reading that give the thesis' verdict.</p>",
          "<ul>" + "".join(f"<li>{e(line)}</li>" for line in _readings_note_lines(report)) + "</ul>",
-         "<table id='readings-table'><thead><tr><th>figure</th><th>thesis says</th><th>differing runs (presets)</th>"
-         "<th>readings run</th><th>readings that give the thesis' verdict</th></tr></thead><tbody>"]
-    for f, thesis, presets, runs, good in _readings_by_figure(report):
+         "<table id='readings-table'><thead><tr><th>figure</th><th>thesis says</th><th>presets that give it</th>"
+         "<th>presets that differ</th><th>other readings run</th><th>other readings that give it</th></tr></thead>"
+         "<tbody>"]
+    for f, thesis, agree, differ, runs, good in _readings_by_figure(report):
         link = f"<a href='{e(figure_of[f])}'>{e(f)}</a>" if f in figure_of else e(f)
-        cell = _good_text(good, "\n")
-        cell = "<br>".join(e(line) for line in cell.split("\n"))
-        h.append(f"<tr class='{'yes' if good else 'no'}' data-figure='{e(f)}'><td>{link}</td><td>{e(thesis)}</td>"
-                 f"<td>{e(', '.join(presets))}</td><td>{runs}</td><td>{cell}</td></tr>")
+        cell = "<br>".join(e(line) for line in _good_text(good, "\n").split("\n")) if differ else "-"
+        h.append(f"<tr class='{'yes' if agree or good else 'no'}' data-figure='{e(f)}'><td>{link}</td>"
+                 f"<td>{e(thesis)}</td><td>{e(', '.join(agree) or 'none')}</td><td>{e(', '.join(differ) or 'none')}"
+                 f"</td><td>{runs}</td><td>{cell}</td></tr>")
     h.append("</tbody></table>")
     return h
 
