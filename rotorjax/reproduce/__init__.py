@@ -96,8 +96,8 @@ report types, ``verdicts.json`` read back), ``_render`` (Markdown, HTML, figures
 from __future__ import annotations
 
 from ._claims import PERSISTENT_FRACTION
-from ._render import (CAUSE_FAILS, TABLE_COLUMNS, VERDICT_NOTE, render_html, render_markdown, verdict_table_md,
-                      write_report)
+from ._render import (CAUSE_FAILS, TABLE_COLUMNS, VERDICT_NOTE, headline_md, readings_note_md, readings_table_md,
+                      render_html, render_markdown, verdict_table_md, write_report)
 from ._report import OnsetRow, Report, Row, load_report, seed_discrepancies, versions
 from ._select import onset_scenarios, select
 from ._modes import compare_modes, render_modes_markdown, write_modes
@@ -107,4 +107,4 @@ from ._study import reproduce
 __all__ = ["CAUSE_FAILS", "OnsetRow", "Report", "Row", "load_report", "onset_scenarios", "reproduce", "select",
            "verdict_table_md", "render_markdown", "render_html", "write_report", "versions", "PERSISTENT_FRACTION",
            "seed_discrepancies", "TABLE_COLUMNS", "VERDICT_NOTE", "compare_modes", "render_modes_markdown", "write_modes",
-           "run_readings"]
+           "run_readings", "headline_md", "readings_table_md", "readings_note_md"]

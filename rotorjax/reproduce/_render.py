@@ -261,6 +261,18 @@ def _summary_lines(report: Report) -> list[str]:
     return lines
 
 
+def headline_md(report: Report) -> str:
+    """The report's headline (Markdown paragraphs): what the study found, in words
+    (figures reproduced, the interventions' outcome and, with readings, what they add)."""
+    return "\n\n".join(_summary_lines(report))
+
+
+def readings_note_md(report: Report) -> str:
+    """Per model, the reading axes run and how they were combined (Markdown list; '' without
+    readings)."""
+    return "\n".join(f"- {line}" for line in _readings_note_lines(report))
+
+
 def _reading_text(e: dict) -> str:
     """``preset: axis = value, ...`` of one reading entry (only the axes it changes)."""
     changed = ", ".join(f"{k} = {e['reading'][k]}" for k in e["changed"])
@@ -318,7 +330,8 @@ def _readings_note_lines(report: Report) -> list[str]:
     out = []
     for model, n in (report.readings_note or {}).items():
         axes = "; ".join(f"{a}: {' / '.join(v)}" for a, v in n["axes"].items())
-        out.append(f"{model}: axes {axes}. {n['note']}. Full product: {len(n['combined'])} rows; each axis alone: "
+        note = n["note"][len(model) + 2:] if n["note"].startswith(f"{model}: ") else n["note"]
+        out.append(f"{model}: axes {axes}. {note[:1].upper() + note[1:]}. Full product: {len(n['combined'])} rows; each axis alone: "
                    f"{len(n['each_axis_alone'])} rows.")
     return out
 
