@@ -59,6 +59,18 @@ class ClosedLoop(eqx.Module):
         dc = self.controller.rates(t, c, x, self.plant)
         return (dx, dc)
 
+    def control_current(self, t, x, c):
+        """The total control current per bearing axis of the plant's levitation loop at time ``t``
+        (s), plant state ``x`` (n_states,) and controller state ``c``, A, shape (m,): the
+        levitation current ``-K_P x`` (:meth:`rotorjax.HasLevitationLoop.levitation_loop`) plus
+        the controller's share ``plant.control_current(u)`` of its command ``u`` (for the Jeffcott
+        rotor ``Kp x + Kd x' + m u / Ki``, Eq. 5.7 and 5.11). The current the control law asks
+        for, before any coil limit. Traceable (``jax.vmap`` over saved states).
+        ``ValueError`` for a plant without a levitation loop (:class:`rotorjax.HasLevitationLoop`)."""
+        from .controllers._synchronous import total_control_current
+
+        return total_control_current(self.plant, x, self.controller.output(t, c, x, self.plant))
+
     def linear_matrix(self, t=0.0):
         """State matrix of the non-adaptive loop at time ``t`` (s), ``A(t) - B K`` (n_states, n_states).
 

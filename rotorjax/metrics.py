@@ -610,26 +610,115 @@ def synchronous_amplitude(ts, signals, valid, sync_freq, t_final):
     return float(np.max(np.hypot(coef[0], coef[1])))
 
 
-def sync_current(loop, solution):
-    """``sync_current`` of one adaptive run, A, or None: the amplitude
-    (:func:`synchronous_amplitude`) of the total control current per bearing axis, the levitation
-    current plus the controller's (:func:`rotorjax.controllers._synchronous.total_control_current`),
-    over the last whole revolutions.
+class ControlCurrents(eqx.Module):
+    """The control current of one run per bearing axis, evaluated on its saved states
+    (:func:`control_currents`); numpy arrays.
 
-    None where the run stopped early or is undetermined (status other than ``ok``), where the
-    solution has no saved states (a fixed-step run: use its ``outputs``), or where the plant has
-    no levitation loop (:class:`rotorjax.HasLevitationLoop`) to define its control current."""
-    from .controllers._synchronous import total_control_current
+    Attributes
+    ----------
+    ts : (N,) sample times, s. currents : (N, m) the total control current per axis, A
+        (:meth:`rotorjax.ClosedLoop.control_current`). valid : (N,) bool, samples inside the run.
+    labels : the m bearing axes (:meth:`rotorjax.HasLevitationLoop.levitation_loop`).
+    bias : the plant's bias current, A (:attr:`rotorjax.AbstractPlant.bias_current`).
+    limit : the largest control current the coils carry, A (:func:`control_current_limit`), or
+        None where the plant models no coils.
+    """
+
+    ts: np.ndarray
+    currents: np.ndarray
+    valid: np.ndarray
+    labels: tuple = eqx.field(static=True)
+    bias: float = eqx.field(static=True)
+    limit: float | None = eqx.field(static=True, default=None)
+
+
+def control_current_limit(plant) -> float | None:
+    """The largest control current per axis the plant's coils carry, A, or None where it models
+    no coils: for a plant with a coil model (:class:`rotorjax.HasCoils` whose ``coil_currents`` is
+    defined; a static option that leaves the coils out raises there) both coil currents
+    ``IB +- i`` stay in ``[0, i_max]``, so ``|i| <= min(IB, i_max - IB)``
+    (:func:`rotorjax.amb.limit_current`), with ``IB`` the bias current and ``i_max`` the plant's
+    parameter of that name (inf where it has none: then ``IB``)."""
+    from .plants._capabilities import HasCoils
+
+    if not isinstance(plant, HasCoils):
+        return None
+    x = jnp.zeros((plant.n_states,))
+    u = jnp.zeros((plant.n_inputs,))
+    try:
+        jax.eval_shape(plant.coil_currents, x, u)
+    except ValueError:  # the coils left out by a static option (a linear bearing)
+        return None
+    bias = float(np.asarray(plant.bias_current))
+    names = {p.name for p in plant.PARAMETERS}
+    i_max = float(np.asarray(plant.parameter_where("i_max")(plant))) if "i_max" in names else float("inf")
+    return float(min(bias, i_max - bias))
+
+
+def control_currents(loop, solution) -> ControlCurrents:
+    """The total control current per bearing axis of one run, A: the control law
+    (:meth:`rotorjax.ClosedLoop.control_current`) evaluated on the run's saved plant and
+    controller states (``jax.vmap`` over the samples), nothing stored during the run.
+
+    ``ValueError`` (one line, the reason) where the solution has no saved states (a fixed-step
+    or sampled-data run keeps none) or the plant has no levitation loop
+    (:class:`rotorjax.HasLevitationLoop`) to define its control current."""
     from .plants._capabilities import HasLevitationLoop
 
     plant = loop.plant
-    if (solution.states is None or solution.controller_states is None or not isinstance(plant, HasLevitationLoop)
-            or int(np.asarray(solution.metrics.status)) != OK):
+    if solution.states is None or solution.controller_states is None:
+        raise ValueError("the run saved no plant and controller states (a fixed-step or sampled-data run): "
+                         "its control current cannot be evaluated")
+    if not isinstance(plant, HasLevitationLoop):
+        raise ValueError(f"{type(plant).__name__} has no levitation loop (HasLevitationLoop): its control current "
+                         "is not defined")
+    currents = jax.vmap(loop.control_current)(jnp.asarray(solution.ts), jnp.asarray(solution.states),
+                                             solution.controller_states)
+    return ControlCurrents(ts=np.asarray(solution.ts), currents=np.asarray(currents),
+                           valid=np.asarray(solution.valid, dtype=bool),
+                           labels=tuple(plant.levitation_loop()[3]),
+                           bias=float(np.asarray(plant.bias_current)), limit=control_current_limit(plant))
+
+
+def synchronous_amplitude_traced(ts, signals, valid, sync_freq, t_final):
+    """:func:`synchronous_amplitude` in JAX (traceable, for a sweep's batched program): the same
+    window of whole revolutions and fit (solved by its normal equations), NaN where that function
+    gives None. Shapes: ``ts`` (N,), ``signals`` (N, k), ``valid`` (N,); units as there."""
+    ts = jnp.asarray(ts)
+    sig = jnp.asarray(signals).reshape(ts.shape[0], -1)
+    w = jnp.asarray(sync_freq, dtype=sig.dtype)
+    T = jnp.asarray(t_final, dtype=sig.dtype)
+    rotating = jnp.isfinite(w) & (w > 0) & jnp.isfinite(T)
+    period = 2.0 * jnp.pi / jnp.where(rotating, w, 1.0)
+    n = jnp.maximum(1.0, jnp.floor(2 * WINDOW / period * (1 + 1e-12)))
+    start = T - n * period
+    take = valid & (ts > start + 1e-9 * period) & (ts <= T + 1e-12 * jnp.maximum(T, 1.0))
+    enough = jnp.sum(take) >= SYNC_SAMPLES_PER_REVOLUTION * n
+    finite = jnp.all(jnp.where(take[:, None], jnp.isfinite(sig), True))
+    defined = rotating & (start >= -1e-12 * period) & enough & finite
+    t = jnp.where(take, ts, 0.0)
+    basis = jnp.stack([jnp.cos(w * t), jnp.sin(w * t), jnp.ones_like(t)], axis=1) * take[:, None]
+    y = jnp.where(take[:, None], sig, 0.0)
+    normal = basis.T @ basis
+    coef = jnp.linalg.solve(jnp.where(defined, normal, jnp.eye(3)), basis.T @ y)
+    return jnp.where(defined, jnp.max(jnp.hypot(coef[0], coef[1])), jnp.nan)
+
+
+def sync_current(loop, solution):
+    """``sync_current`` of one adaptive run, A, or None: the amplitude
+    (:func:`synchronous_amplitude`) of the total control current per bearing axis
+    (:func:`control_currents`: the levitation current plus the controller's), over the last whole
+    revolutions.
+
+    None where the run stopped early or is undetermined (status other than ``ok``), where the
+    solution has no saved states (a fixed-step run: :func:`rotorjax.sweep` with
+    ``sync_current=True`` computes it inside the run's program), or where the plant has
+    no levitation loop (:class:`rotorjax.HasLevitationLoop`) to define its control current."""
+    if int(np.asarray(solution.metrics.status)) != OK:
         return None
-
-    def current(t, x, c):
-        return total_control_current(plant, x, loop.controller.output(t, c, x, plant))
-
-    currents = jax.vmap(current)(solution.ts, solution.states, solution.controller_states)
-    return synchronous_amplitude(solution.ts, currents, solution.valid, plant.synchronous_frequency,
+    try:
+        cur = control_currents(loop, solution)
+    except ValueError:
+        return None
+    return synchronous_amplitude(cur.ts, cur.currents, cur.valid, loop.plant.synchronous_frequency,
                                  solution.metrics.t_final)

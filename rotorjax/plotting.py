@@ -83,9 +83,11 @@ def _limit(peak: float) -> float:
     return 1.08 * peak if peak > 0 else 1.0
 
 
-def plot_time_series(result, title: str, path: str, clearance: float | None = None, labels=None) -> None:
+def plot_time_series(result, title: str, path: str, clearance: float | None = None, labels=None,
+                     currents=None, currents_note: str | None = None) -> None:
     """Displacements over time (auto-scaled, air gap drawn as a line), their magnitude on a log
-    scale, the adaptive gains where the run holds them, and the orbits.
+    scale, the adaptive gains where the run holds them, the control currents where given, and the
+    orbits.
 
     ``result``: a single-run :class:`rotorjax.Solution` with its series; ``clearance`` in m;
     ``labels``: the displacement signals to draw (default all; the plants' ``plot_labels`` give
@@ -104,6 +106,13 @@ def plot_time_series(result, title: str, path: str, clearance: float | None = No
     orbit; the last fifth of the run is drawn dark (and the axes fit it where the start of the
     run reaches more than 3x further out). With orbits, panel (2) draws each station's radius
     ``sqrt(x^2 + y^2)`` instead of ``|x|``, ``|y|``.
+    (4) where ``currents`` (:class:`rotorjax.metrics.ControlCurrents`, the control law evaluated
+    on the run's saved states by :func:`rotorjax.metrics.control_currents`) is given: the control
+    current of each bearing axis, A, with the bias current ``+-IB`` as a dotted line and, where the
+    plant models its coils, the coils' limit on the control current as a dashed line (each named
+    "off scale" where it lies outside the axis, which is scaled to the currents as panel (1) is to
+    the displacements). ``currents_note``: where there are no currents to draw, the reason,
+    written under the figure (no panel, no invented numbers).
 
     A run stopped at the air gap is drawn up to the stop, the stop state last (the series holds
     it after the stop) and the time marked; when that is within the first half of the horizon
@@ -144,7 +153,7 @@ def plot_time_series(result, title: str, path: str, clearance: float | None = No
 
     Gp, Hp = _adaptive_gains(result.controller_states)
     gains = [(n, g) for n, g in (("Gp", Gp), ("Hp", Hp)) if g is not None and g.shape[:1] == ts.shape]
-    rows = 2 + (1 if gains else 0)
+    rows = 2 + (1 if gains else 0) + (1 if currents is not None else 0)
     fig = plt.figure(figsize=(12.5 if pairs else 8, 2.6 * rows + 0.8))
     grid = fig.add_gridspec(rows, 2 if pairs else 1, width_ratios=[1.75, 1] if pairs else None)
     ax = fig.add_subplot(grid[0, 0])
@@ -199,6 +208,8 @@ def plot_time_series(result, title: str, path: str, clearance: float | None = No
                 gx.plot(ts[valid] * tscale, np.linalg.norm(g[valid], axis=1), ls=ls, lw=1.0, label=f"||{n}||_F")
         gx.set_ylabel("adaptive gains\n[controller units]")
         gx.legend(loc="best", fontsize=7, ncol=2)
+    if currents is not None:
+        _current_panel(axes[-1], currents, tscale, colours)
     for a in axes:
         a.grid(alpha=0.3)
         if stopped:
@@ -249,9 +260,43 @@ def plot_time_series(result, title: str, path: str, clearance: float | None = No
         ox.legend(loc="upper right", fontsize=7)
         ox.grid(alpha=0.3)
     fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=9)
-    fig.tight_layout()
+    if currents is None and currents_note:
+        fig.text(0.01, 0.005, "\n".join(textwrap.wrap("control current not drawn: " + currents_note, 150)),
+                 fontsize=7, va="bottom", ha="left", color="0.25")
+        fig.tight_layout(rect=(0, 0.04, 1, 1))
+    else:
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _current_panel(ax, currents, tscale, colours) -> None:
+    """Panel (4) of :func:`plot_time_series`: each axis' control current (A) over its valid
+    samples, the bias current and the coils' limit as lines."""
+    valid = np.asarray(currents.valid, dtype=bool)
+    t = np.asarray(currents.ts)[valid]
+    cur = np.asarray(currents.currents).reshape(np.shape(currents.ts)[0], -1)[valid]
+    for j in range(cur.shape[1]):
+        name = currents.labels[j] if j < len(currents.labels) else str(j)
+        ax.plot(t * tscale, cur[:, j], color=colours[(j + 2) % len(colours)], lw=0.9,
+                marker="." if t.size < 20 else None, label=f"axis {name}")
+    finite = cur[np.isfinite(cur)]
+    peak = float(np.max(np.abs(finite))) if finite.size else 0.0
+    lim = _limit(peak)
+    bias, limit = float(currents.bias), currents.limit
+    for level in (bias, limit):
+        if level is not None and np.isfinite(level) and level <= 1.5 * peak:
+            lim = max(lim, 1.05 * level)
+    ax.set_ylim(-lim, lim)
+    lines = [(bias, ":", "0.3", f"bias current +-{bias:g} A")]
+    if limit is not None and np.isfinite(limit):
+        lines.append((limit, "--", "tab:red", f"coil limit +-{limit:g} A"))
+    for level, ls, colour, text in lines:
+        off = "" if level <= lim else " (off scale)"
+        for sign in (1, -1):
+            ax.axhline(sign * level, color=colour, ls=ls, lw=0.9, label=text + off if sign == 1 else None)
+    ax.set_ylabel("control current [A]")
+    ax.legend(loc="upper right", fontsize=7, ncol=2)
 
 
 def plot_stability(omegas, max_real, onsets, title: str, path: str,

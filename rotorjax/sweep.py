@@ -144,11 +144,43 @@ def _as_constants(loop, settings):
     return held
 
 
-def _batch_program(loop, flat, x0, t_end, settings, save_series, batch_size):
+def _run_with_sync_current(loop, x0, t_end, settings, save_series):
+    """One run with its ``sync_current`` (A, NaN where undefined; :func:`rotorjax.metrics.sync_current`)
+    computed in the run's program: the total control current per axis
+    (:meth:`rotorjax.ClosedLoop.control_current`) sampled at every step of a fixed-step integrator
+    (``outputs``; the integrators that batch take them) or evaluated on the saved states of an
+    adaptive one, its synchronous amplitude over the last whole revolutions
+    (:func:`rotorjax.metrics.synchronous_amplitude_traced`), NaN unless the status is ``ok``.
+    The samples are reduced here: the solution's ``outputs`` holds ``{"sync_current": value}``."""
+    from .metrics import OK, synchronous_amplitude_traced
+    from .plants._capabilities import HasLevitationLoop
+
+    if not isinstance(loop.plant, HasLevitationLoop):  # no control current defined: NaN at every point
+        sol = settings.run(loop, x0, t_end, save_series)
+        nan = jnp.full((), jnp.nan, dtype=jnp.result_type(float))
+        return eqx.tree_at(lambda s: s.outputs, sol, {"sync_current": nan}, is_leaf=lambda v: v is None)
+    if settings.batched:
+        prepared = loop.prepared()
+        sol = settings.run(loop, x0, t_end, save_series,
+                           outputs=lambda t, x, c: (jnp.asarray(t, float), prepared.control_current(t, x, c)))
+        ts, currents = sol.outputs
+        valid = jnp.arange(ts.shape[0]) <= sol.steps
+    else:
+        sol = settings.run(loop, x0, t_end, save_series)
+        ts, valid = sol.ts, sol.valid
+        currents = jax.vmap(loop.control_current)(sol.ts, sol.states, sol.controller_states)
+    amp = synchronous_amplitude_traced(ts, currents, valid, loop.plant.synchronous_frequency, sol.metrics.t_final)
+    amp = jnp.where(sol.metrics.status == OK, amp, jnp.nan)
+    return eqx.tree_at(lambda s: s.outputs, sol, {"sync_current": amp}, is_leaf=lambda v: v is None)
+
+
+def _batch_program(loop, flat, x0, t_end, settings, save_series, batch_size, sync_current=False):
     if isinstance(loop, _Constants):
         loop = loop.loop
 
     def one(values):
+        if sync_current:
+            return _run_with_sync_current(set_params(loop, values), x0, t_end, settings, save_series)
         return settings.run(set_params(loop, values), x0, t_end, save_series)
 
     return _over_devices(lambda pts: _map_points(one, pts, batch_size), flat)
@@ -237,7 +269,8 @@ def check_result_memory(need: int, what: str, advice: str) -> None:
 
 
 def run_points(
-    loop, flat: dict, x0, t_end: float, settings, save_series: bool = False, batch_size: int | None = None
+    loop, flat: dict, x0, t_end: float, settings, save_series: bool = False, batch_size: int | None = None,
+    sync_current: bool = False,
 ):
     """Run the flat grid ``{name: (P,) values}`` in one compiled, device-sharded program.
 
@@ -252,6 +285,8 @@ def run_points(
     Returns the per-point :class:`rotorjax.Solution` with a leading axis P (``settings``: any
     :class:`rotorjax.AbstractIntegrator`): jax arrays, or numpy arrays where the results were
     gathered from several processes or the grid was padded to fill several devices.
+    ``sync_current``: also each point's ``sync_current`` (A), computed in the program
+    (``_run_with_sync_current``), in ``outputs["sync_current"]`` (P,).
     """
     n = len(next(iter(flat.values())))
     if batch_size is not None and int(batch_size) < 1:
@@ -263,6 +298,8 @@ def run_points(
     arrays = _shard(flat, len(next(iter(flat.values()))))
     padded = len(next(iter(arrays.values())))
     args = (_as_constants(loop, settings), arrays, x0, float(t_end), settings, save, bs)
+    if sync_current:
+        args = args + (True,)
     program = _programs.stored(
         "sweep.batch", _batch_program, args, _HOISTED_OPTIONS if _hoisted() else None,
         check=lambda nbytes: _check_result_memory(loop, flat, x0, t_end, settings, save, n, nbytes // padded))
@@ -310,6 +347,7 @@ def sweep(
     settings=SolverSettings(),
     save_series: bool = False,
     batch_size: int | None = None,
+    sync_current: bool = False,
 ):
     """Simulate ``loop`` at every point of the outer-product ``grid``.
 
@@ -329,6 +367,12 @@ def sweep(
         for integrators that run as rows (ETDRK4), :data:`rotorjax._devices.BATCH_SIZE_ROWS`; all
         of a device's points on GPUs),
         in batches of equal size; speed only, the results do not depend on it.
+    sync_current : also compute each point's ``sync_current`` inside the batched program: the
+        synchronous amplitude (A) of the total control current per bearing axis over the last
+        whole revolutions (as :func:`rotorjax.metrics.sync_current` gives for one saved run;
+        NaN where the run's status is not ``ok`` or the plant has no levitation loop). It is
+        returned as ``outputs["sync_current"]`` (the grid's shape); the per-step currents are
+        reduced in the program, not kept.
 
     Returns
     -------
@@ -346,5 +390,5 @@ def sweep(
     _check_grid(loop, flat)
     if x0 is None:
         x0 = default_initial_state(loop.plant)
-    res = run_points(loop, flat, x0, t_end, settings, save_series, batch_size)
+    res = run_points(loop, flat, x0, t_end, settings, save_series, batch_size, sync_current)
     return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), res)

@@ -18,7 +18,8 @@ Layout for an output ``OUT.npz``:
   :class:`rotorjax.Metrics` (every field, so new metrics are saved too;
   ``verdict`` as ``unstable`` together with ``determined`` and ``status``), plus the
   run result's :data:`RESULT_KEYS` (``stopped``, ``steps``, ``dt_suggested``,
-  ``step_error``), each with the grid's shape.
+  ``step_error``), each with the grid's shape; with ``sync_current=True`` also
+  ``sync_current`` (A, NaN where undefined; :func:`rotorjax.sweep`).
 
 The grid hash is the sha256 of everything that determines the results: the
 grid (names and values), the caller's ``meta`` (model, preset, parameters,
@@ -115,7 +116,8 @@ def atomic_json(path: str, payload: dict) -> None:
 def chunk_arrays(res) -> dict:
     """Numpy arrays of a (batched) run result: every :class:`rotorjax.Metrics` field,
     plus :data:`RESULT_KEYS`; each with the result's batch shape (``dt_suggested`` and
-    ``step_error`` NaN for a result that lacks them)."""
+    ``step_error`` NaN for a result that lacks them); plus ``sync_current`` (A) where the
+    sweep computed it (``outputs["sync_current"]``, :func:`rotorjax.sweep`)."""
     m = res.metrics
     out = {f.name: np.asarray(getattr(m, f.name)) for f in dataclasses.fields(m)}
     for k in RESULT_KEYS:
@@ -123,6 +125,9 @@ def chunk_arrays(res) -> dict:
         if value is None and k in _GUARD_KEYS:
             value = np.full(np.shape(res.stopped), np.nan)
         out[k] = np.asarray(value)
+    outputs = getattr(res, "outputs", None)
+    if isinstance(outputs, dict) and "sync_current" in outputs:
+        out["sync_current"] = np.asarray(outputs["sync_current"], dtype=float)
     return out
 
 
@@ -357,6 +362,12 @@ def _chunk_name(i: int) -> str:
     return f"chunk_{i:05d}.npz"
 
 
+def _chunk_keys(job: dict) -> tuple[str, ...]:
+    """The arrays each chunk of ``job`` holds: :data:`METRIC_KEYS` + :data:`RESULT_KEYS`, and
+    ``sync_current`` where the job computes it."""
+    return METRIC_KEYS + RESULT_KEYS + (("sync_current",) if job.get("sync_current") else ())
+
+
 def _prepare(out: str, job: dict, digest: str, ranges: list, resume: bool, on_bad_chunk: str) -> np.ndarray:
     """Under the lock: check the sidecar, clear or verify the chunks, write the sidecar.
 
@@ -392,7 +403,7 @@ def _prepare(out: str, job: dict, digest: str, ranges: list, resume: bool, on_ba
                 continue
             if not os.path.isfile(path):
                 raise ValueError(f"--resume: chunk {path} is not a file")
-            arrays, why = read_chunk(path, grid_sha256=digest, index=i, lo=lo, hi=hi)
+            arrays, why = read_chunk(path, grid_sha256=digest, index=i, lo=lo, hi=hi, keys=_chunk_keys(job))
             if arrays is not None:
                 done[i] = True
                 continue
@@ -419,6 +430,7 @@ def run_sweep_to_disk(
     resume: bool = False,
     progress: Callable[[int, int, float], None] | None = None,
     on_bad_chunk: str = "recompute",
+    sync_current: bool = False,
 ) -> dict:
     """Run ``grid`` in chunks of ``chunk`` points, writing each to disk; return the arrays.
 
@@ -438,6 +450,8 @@ def run_sweep_to_disk(
     on_bad_chunk : ``"recompute"`` (default): a chunk that fails verification on
         ``resume`` is recomputed and named in a :class:`ChunkWarning`; ``"raise"``: a
         ValueError names it before anything is computed.
+    sync_current : also store each point's ``sync_current`` (A; :func:`rotorjax.sweep`), computed
+        in the sweep's program; part of the job (a sweep without it is another job).
 
     Returns
     -------
@@ -476,6 +490,8 @@ def run_sweep_to_disk(
         "loop_sha256": loop_fingerprint(loop),
         "chunk": int(chunk),
     }
+    if sync_current:
+        job["sync_current"] = True
     digest = grid_hash(job)
     parts = parts_path(out)
     paths = [os.path.join(parts, _chunk_name(i)) for i in range(n_chunks)]
@@ -507,7 +523,7 @@ def run_sweep_to_disk(
             sl = {k: v[lo:hi] for k, v in flat.items()}
             if hi - lo < chunk:  # pad the last chunk so every chunk reuses one compiled program
                 sl = {k: np.concatenate([v, np.repeat(v[-1:], chunk - (hi - lo))]) for k, v in sl.items()}
-            res = jax.block_until_ready(run_points(loop, sl, x0, t_end, settings))
+            res = jax.block_until_ready(run_points(loop, sl, x0, t_end, settings, sync_current=sync_current))
             if lead:
                 arrays = {k: v[: hi - lo] for k, v in chunk_arrays(res).items()}
                 write_chunk(paths[i], arrays, grid_sha256=digest, index=i, lo=lo, hi=hi)
@@ -518,7 +534,7 @@ def run_sweep_to_disk(
 
         pieces = []
         for i, (lo, hi) in enumerate(ranges):
-            arrays, why = read_chunk(paths[i], grid_sha256=digest, index=i, lo=lo, hi=hi)
+            arrays, why = read_chunk(paths[i], grid_sha256=digest, index=i, lo=lo, hi=hi, keys=_chunk_keys(job))
             if arrays is None:
                 raise ValueError(f"chunk {paths[i]} changed while the sweep ran: {why}")
             pieces.append(arrays)

@@ -102,10 +102,15 @@ def run(args) -> int:
     emit(args, payload, "\n".join(lines))
     save_system_of(args, system, t_end=float(t_end))
     if args.plot:
+        from ..metrics import control_currents
         from ..plotting import plot_time_series
 
+        try:  # the control law evaluated on the saved states; a run that saved none has no panel
+            currents, note = control_currents(loop, result), None
+        except ValueError as err:
+            currents, note = None, str(err)
         plot_time_series(result, plot_title(spec, scenario, loop, ctrl_info, payload["preset"]), args.plot,
-                         float(loop.plant.clearance), loop.plant.plot_labels)
+                         float(loop.plant.clearance), loop.plant.plot_labels, currents, note)
     return 0
 
 

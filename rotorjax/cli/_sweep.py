@@ -143,7 +143,7 @@ def _run_with_series(args, loop, grid, x0, t_end, settings, meta, quiet):
         holder = sweep_io.acquire_lock(args.out)
     try:
         with quiet:
-            res = sweep(loop, grid, x0, t_end, settings, save_series=True)
+            res = sweep(loop, grid, x0, t_end, settings, save_series=True, sync_current=True)
         arrays = chunk_arrays(res)
         arrays["series_displacements"] = np.asarray(res.displacements)
         for k, v in grid.items():
@@ -172,7 +172,7 @@ def _run_chunked(args, loop, grid, x0, t_end, settings, meta, quiet):
     try:
         with quiet, Progress("sweep", "points", lines=False) as progress:
             return run_sweep_to_disk(loop, grid, out, x0=x0, t_end=t_end, settings=settings, meta=meta,
-                                     chunk=_chunk_size(args.chunk, grid), resume=args.resume,
+                                     chunk=_chunk_size(args.chunk, grid), resume=args.resume, sync_current=True,
                                      progress=lambda done, total, _elapsed: progress(done, total))
     finally:
         if tmpdir is not None:
@@ -205,7 +205,7 @@ def _verdicts(arrays) -> np.ndarray:
     return verdict_names(arrays["unstable"], arrays["determined"], arrays.get("touched", False))
 
 
-def _point_text(verdict, status, short, t_final, dt_suggested, peak, final, settling) -> str:
+def _point_text(verdict, status, short, t_final, dt_suggested, peak, final, settling, current=np.nan) -> str:
     """One grid point as the text table shows it."""
     text = f"{verdict:<12}"
     if status != "ok":
@@ -215,7 +215,8 @@ def _point_text(verdict, status, short, t_final, dt_suggested, peak, final, sett
     elif short:
         text += " (short run: judged by the air gap alone)"
     return text + (f"  max {shown(peak, 1e3, 'mm', '.4g')}  final {shown(final, 1e3, 'mm', '.4g')}"
-                   f"  settling {shown(settling, 1.0, 's', '.3g')}")
+                   f"  settling {shown(settling, 1.0, 's', '.3g')}"
+                   + (f"  sync current {shown(current, 1.0, 'A', '.4g')}" if np.isfinite(current) else ""))
 
 
 def run(args) -> int:
@@ -283,6 +284,9 @@ def run(args) -> int:
         "allow_short": args.allow_short,
         "verdict": verdict.tolist(),
         **{k: np.asarray(arrays[k]).tolist() for k in METRIC_KEYS + RESULT_KEYS if k not in ("unstable",)},
+        # A per point, the synchronous control current over the last whole revolutions; null where undefined
+        "sync_current": np.asarray(arrays["sync_current"], dtype=float).tolist() if "sync_current" in arrays
+        else np.full(verdict.shape, np.nan).tolist(),
         "status": status.tolist(),  # names (STATUS_NAMES), not codes
         "out": args.out,
     }
@@ -297,6 +301,7 @@ def run(args) -> int:
         flatgrid, _ = grid_points(grid_cli)
         flat = {k: np.asarray(arrays[k]).reshape(-1)
                 for k in ("short", "t_final", "dt_suggested", "max_displacement", "final_amplitude", "settling_time")}
+        flat["sync_current"] = np.asarray(payload["sync_current"], dtype=float).reshape(-1)
         for i, (v, st) in enumerate(zip(verdict.reshape(-1), status.reshape(-1))):
             pt = ", ".join(f"{k}={flatgrid[k][i]:g}" for k in grid_cli)
             lines.append(f"  {pt:<40} " + _point_text(v, st, *(flat[k][i] for k in flat)))
