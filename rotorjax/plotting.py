@@ -110,8 +110,8 @@ def plot_time_series(result, title: str, path: str, clearance: float | None = No
     on the run's saved states by :func:`rotorjax.metrics.control_currents`) is given: the control
     current of each bearing axis, A, with the bias current ``+-IB`` as a dotted line and, where the
     plant models its coils, the coils' limit on the control current as a dashed line (each named
-    "off scale" where it lies outside the axis, which is scaled to the currents as panel (1) is to
-    the displacements). ``currents_note``: where there are no currents to draw, the reason,
+    "off scale" where it lies outside the axis, which is scaled to the currents and takes in a
+    line within 3x of their largest value). ``currents_note``: where there are no currents to draw, the reason,
     written under the figure (no panel, no invented numbers).
 
     A run stopped at the air gap is drawn up to the stop, the stop state last (the series holds
@@ -285,7 +285,7 @@ def _current_panel(ax, currents, tscale, colours) -> None:
     lim = _limit(peak)
     bias, limit = float(currents.bias), currents.limit
     for level in (bias, limit):
-        if level is not None and np.isfinite(level) and level <= 1.5 * peak:
+        if level is not None and np.isfinite(level) and level <= 3 * peak:  # near: in range
             lim = max(lim, 1.05 * level)
     ax.set_ylim(-lim, lim)
     lines = [(bias, ":", "0.3", f"bias current +-{bias:g} A")]

@@ -20,6 +20,10 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_current.py::test_current_series_equals_the_control_law_written_out",
+    "tests/test_current.py::test_no_saved_states_no_current",
+    "tests/test_current.py::test_sweep_sync_current_equals_simulate_and_the_closed_form",
+    "tests/test_current.py::test_cli_sweep_json_and_sampled_plot",
     "tests/test_baselines.py::test_steady_state_vs_closed_form[ufrc]",
     "tests/test_baselines.py::test_steady_state_vs_closed_form[notch]",
     "tests/test_baselines.py::test_steady_state_vs_closed_form[compensate]",
