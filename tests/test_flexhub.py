@@ -386,21 +386,29 @@ def _independent_cause(s, preset, r):
     m = r.metrics
     if kind == "Subcritical":  # the loop without ADR is stable at Omega: numpy eigenvalues
         re = float(np.max(np.linalg.eigvals(_hub_A(preset, w)).real))
-        assert re < 0 and s.controller == "none" and float(m.growth_rate) == pytest.approx(re, rel=0.1)
-        return {"measured": re, "onset_rad_s": _onsets(lambda v: _hub_A(preset, v))[0]}
+        assert s.controller == "none" and u == 0.0 and float(m.growth_rate) == pytest.approx(re, rel=0.1)
+        # an unforced linear loop whose eigenvalues all lie left of the axis decays: stable
+        return {"verdict": "stable" if re < 0 else "unstable", "measured": re,
+                "onset_rad_s": _onsets(lambda v: _hub_A(preset, v))[0]}
     if kind == "GapBeforeControl":  # the exact trajectory without adaptation reaches the gap when our run does
         t_lin = _hub_gap_time(preset, w, u)
         t_act = min([t for t, g in ((s.t_on_G, s.dG), (s.t_on_H, s.dH)) if g] or [math.inf])
-        assert bool(r.stopped) and abs(float(m.t_final) - t_lin) <= 5e-4 + 0.05 * t_lin and t_lin < t_act
-        return {"measured": t_lin, "forced_amplitude_mm": float(np.abs(_hub_forced(preset, w, u)[2][:4]).max()) * 1e3}
+        assert bool(r.stopped) and abs(float(m.t_final) - t_lin) <= 5e-4 + 0.05 * t_lin
+        # the loop is the linear one until the adaptation starts: a crossing before then is a touchdown
+        return {"verdict": "unstable" if t_lin < min(t_act, s.t_end) else None, "measured": t_lin,
+                "forced_amplitude_mm": float(np.abs(_hub_forced(preset, w, u)[2][:4]).max()) * 1e3}
     if kind == "IllConditionedObserver":  # the printed observer (F = diag(-1000..-4000), L = I, z(0) = 0)
         T = scipy.linalg.solve_sylvester(-np.diag([-1000.0, -2000.0, -3000.0, -4000.0]), _hub_A(preset, w), C_MEAS)
         M = np.vstack([C_MEAS, T])
         x0 = np.array([1.5e-3, -1.0e-3, 0, 0, 0, 0, 0, 0])
         x_hat = np.linalg.solve(M, np.concatenate([C_MEAS @ x0, np.zeros(4)]))
         cond = float(np.linalg.cond(M))
+        error = float(np.abs(x_hat[:4] - x0[:4]).max())
         assert cond > 1e8 and bool(r.stopped) and float(m.t_final) <= 1e-3
-        return {"measured": cond, "first_estimate_error_m": float(np.abs(x_hat[:4] - x0[:4]).max())}
+        # not an independent verdict: a first estimate a thousand gaps off, fed to Gp' = -dG e e^T,
+        # is read as the touchdown the run shows (no scipy run of the printed observer here)
+        return {"verdict": "unstable" if error > 1e3 * 2e-3 else None, "measured": cond,
+                "first_estimate_error_m": error}
     raise AssertionError(f"{s.name} {preset}: no independent check of a {kind} cause in this file")
 
 
@@ -408,9 +416,10 @@ def _independent_cause(s, preset, r):
 @pytest.mark.parametrize("name", HUB)
 def test_verdict(sim, name, preset):
     """Reference: the thesis' verdict (Chapter 6), except where a disagreement is documented: there
-    the verdict is the opposite and its cause is computed here independently (_independent_cause:
-    numpy eigenvalues and brentq onset, the exact linear trajectory with scipy expm, cond[C; T] with
-    scipy's Sylvester solver), holds on this run, and reproduces the numbers the cause prints."""
+    the verdict comes from the cause computed here (_independent_cause: numpy eigenvalues and brentq
+    onset, the exact linear trajectory with scipy expm, cond[C; T] with scipy's Sylvester solver),
+    never from the disagreement's record; the cause holds on this run and reproduces the numbers
+    its text prints. The linear rows under every preset: tests/test_row_references.py."""
     s = scenarios.get(name)
     r = _run(sim, s, preset)
     assert bool(r.success)
@@ -418,8 +427,8 @@ def test_verdict(sim, name, preset):
     if d is None:
         assert r.metrics.verdict == s.thesis_verdict, (name, preset, r.metrics.as_dict())
         return
-    assert r.metrics.verdict == d.verdict != s.thesis_verdict, (name, preset, r.metrics.as_dict())
     computed = _independent_cause(s, preset, r)
+    assert r.metrics.verdict == computed["verdict"] != s.thesis_verdict, (name, preset, r.metrics.as_dict())
     for key, number in d.stated.items():
         tol = _printed_tolerance(number) + 1e-9 * abs(float(number))
         assert abs(computed[key] - float(number)) <= tol, (name, preset, key, number, computed[key])

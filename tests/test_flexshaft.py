@@ -407,9 +407,11 @@ def _independent_cause(s, preset, loop, r):
     t_act = min([t for t, g in ((s.t_on_G, s.dG), (s.t_on_H, s.dH)) if g] or [math.inf])
     if kind == "GapBeforeControl":  # the exact trajectory without ADR reaches the gap when our run does
         t_lin = _exact_hit_time(loop, SPEC.default_x0(p))
-        assert bool(r.stopped) and abs(float(m.t_final) - t_lin) <= 5e-4 + 0.05 * t_lin and t_lin < t_act
+        assert bool(r.stopped) and abs(float(m.t_final) - t_lin) <= 5e-4 + 0.05 * t_lin
         _, X = _linear_states(p, np.array([0.0, 1e-5]))
-        return {"measured": t_lin, "forced_amplitude_mm": float(np.abs(C @ X).max()) * 1e3}
+        # the loop is the linear one until ADR starts: a crossing before then is a touchdown
+        return {"verdict": "unstable" if t_lin < min(t_act, s.t_end) else None, "measured": t_lin,
+                "forced_amplitude_mm": float(np.abs(C @ X).max()) * 1e3}
     if kind == "AdaptationTooSlow":  # the run grows at the rate of the loop without ADR; Gp stays small
         re = float(np.max(np.linalg.eigvals(_loop_matrix(p)).real))
         g = float(m.growth_rate)
@@ -424,7 +426,9 @@ def _independent_cause(s, preset, loop, r):
         gain = float(np.abs(G).max())
         gp = float(np.max(np.abs(np.asarray(r.controller_states.Gp[-1]))))
         np.testing.assert_allclose(gp, gain, rtol=0.15)
-        return {"measured": g, "reference": re, "gain_linear": gain}
+        # the run grows at the rate of the loop without ADR (above): unstable where that rate is
+        # above the verdict's 0.1 1/s
+        return {"verdict": "unstable" if re > 0.1 else None, "measured": g, "reference": re, "gain_linear": gain}
     raise AssertionError(f"{s.name} {preset}: no independent check of a {kind} cause in this file")
 
 
@@ -432,11 +436,12 @@ def _independent_cause(s, preset, loop, r):
 @pytest.mark.parametrize("name", scenarios.names("flexshaft"))
 def test_verdict(runs, name, preset):
     """Reference: the thesis' verdict (Chapter 6), except where a disagreement is documented: there
-    the verdict is the opposite and its cause is computed here independently (_independent_cause:
-    the exact linear trajectory's gap time, or the run's growth rate against numpy eigenvalues and
-    the final Gp against its closed-form value along that trajectory, 15 %), holds on this run, and
-    reproduces the numbers the cause prints. Without ADR and imbalance the verdict also follows the
-    sign of the linear loop's largest real part (numpy)."""
+    the verdict comes from the cause computed here (_independent_cause: the exact linear
+    trajectory's gap time before ADR starts, or the run's growth rate against numpy eigenvalues and
+    the final Gp against its closed-form value along that trajectory, 15 %), never from the
+    disagreement's record; the cause holds on this run and reproduces the numbers it prints.
+    Without ADR and imbalance the verdict also follows the sign of the linear loop's largest real
+    part (numpy). The linear rows under every preset: tests/test_row_references.py."""
     s, loop, r = runs(name, preset)
     m = r.metrics
     assert bool(r.success)
@@ -444,8 +449,8 @@ def test_verdict(runs, name, preset):
     if d is None:
         assert m.verdict == s.thesis_verdict, (name, preset, m.as_dict())
     else:
-        assert m.verdict == d.verdict != s.thesis_verdict, (name, preset, m.as_dict())
         computed = _independent_cause(s, preset, loop, r)
+        assert m.verdict == computed["verdict"] != s.thesis_verdict, (name, preset, m.as_dict())
         for key, number in d.stated.items():
             tol = _printed_tolerance(number) + 1e-9 * abs(float(number))
             assert abs(computed[key] - float(number)) <= tol, (name, preset, key, number, computed[key])
