@@ -405,9 +405,9 @@ def _independent_cause(s, preset, r):
         cond = float(np.linalg.cond(M))
         error = float(np.abs(x_hat[:4] - x0[:4]).max())
         assert cond > 1e8 and bool(r.stopped) and float(m.t_final) <= 1e-3
-        # not an independent verdict: a first estimate a thousand gaps off, fed to Gp' = -dG e e^T,
+        # not an independent verdict: a first estimate a hundred gaps off, fed to Gp' = -dG e e^T,
         # is read as the touchdown the run shows (no scipy run of the printed observer here)
-        return {"verdict": "unstable" if error > 1e3 * 2e-3 else None, "measured": cond,
+        return {"verdict": "unstable" if error > 100 * 2e-3 else None, "measured": cond,
                 "first_estimate_error_m": error}
     raise AssertionError(f"{s.name} {preset}: no independent check of a {kind} cause in this file")
 

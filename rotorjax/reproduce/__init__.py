@@ -19,11 +19,25 @@ sampling). Runs whose loops share a pytree structure (same plant class,
 controller kinds, observer options, array shapes) are stacked and run as ONE
 vmapped, compiled program, 13 programs for all 118 runs of the full study;
 ``settings=SolverSettings()`` runs the adaptive diffrax reference instead
-(one jitted run at a time, compiled once per structure). The tests check that
-both give the verdicts the per-scenario tests assert (all 118 runs compared once:
-identical verdicts and claims). A run stopped at the air gap is dated to the first
-0.5 ms sample at or after the crossing with ETDRK4; diffrax's ``Event`` fires at the
-end of the adaptive step that crosses (no root finding), up to 24 ms later (measured).
+(one jitted run at a time, compiled once per structure). A run stopped at the air gap
+is dated to the first 0.5 ms sample at or after the crossing with ETDRK4, and to the
+root-found crossing with diffrax.
+
+The long test tier compares the two solvers on these rows, not on all of them
+(``CROSS_CHECKED`` in tests/test_row_references.py; tests/test_reproduce.py adds
+Figures 5.5, 6.1 and 6.4): every Jeffcott row (6.1-6.7) under both presets; every
+hub and shaft row without adaptation (no added control or the fixed gain: 6.8, 6.9,
+6.12, 6.13, 6.18-6.23, 6.26, 6.27, 6.29, 6.31-6.33) under every preset; the hub's
+adaptive rows 6.10, 6.11, 6.14, 6.15 under the conditioned presets; the shaft's
+adaptive rows 6.24 and 6.28 under every preset; with the interventions of those
+rows. Compared: the verdict, the status, the claim and the verdict after each
+intervention (identical); for a run to t_end the growth rate (within 0.005 1/s +
+1 %), the max displacement (0.1 %), the final and synchronous amplitudes (2 % +
+1e-6 mm); for a run stopped at the gap only the stop time (within 0.5 ms + 1 %:
+its other metrics read windows that end at the stop). Not compared: the hub's
+adaptive rows under the printed observer (``thesis``, ``thesis_code``: the step guard
+refuses ETDRK4 there and the study reruns them with diffrax), the hub's 6.16 and 6.17
+under the conditioned presets, and the shaft's 6.25 and 6.30.
 
 Claims (``Scenario.claim``)
 ---------------------------
