@@ -11,6 +11,13 @@ comes from a record the code keeps (``Scenario.disagreements``).
   is read with the verdict's rule written out in numpy (tests/_numpy_reference.py: a gap stop, or
   an envelope growth ln(E2/E1)/0.5 s above 0.1 1/s over the last second) and its metrics are
   compared with the row's.
+- The hub's adaptive rows under the conditioned presets: scipy ``solve_ivp`` of the loop with the
+  reduced-order observer and the ADR laws written out in numpy (:func:`hub_adr_reference`), read
+  the same way.
+- The two solvers of the study: the batched ETDRK4 rows against the adaptive diffrax rows of the
+  same selection (:data:`CROSS_CHECKED`, the subset docs/reproduce.md names).
+
+All of them run the study and are in the long tier (tests/conftest.py LONG_CHECKS).
 """
 
 import math
@@ -310,3 +317,4 @@ def test_etdrk4_rows_equal_the_diffrax_rows(key):
     assert len(a.rows) == len(b.rows) > 0
     for x, y in zip(a.rows, b.rows):
         _same_run(x, y)
+
