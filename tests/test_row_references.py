@@ -290,7 +290,10 @@ def _same_run(a, b):
     on both, at the same time within one 0.5 ms sample and 1 % (ETDRK4 dates the stop to the
     crossing, diffrax to its event; the other metrics of a stopped run read windows that end at the
     stop and are not compared); a run to t_end: growth rate within 0.005 1/s + 1 %, max
-    displacement within 0.1 %, final and synchronous amplitudes within 2 % + 1e-6 mm."""
+    displacement within 0.1 %, final amplitude within 2 % + 1e-6 mm, and, for a row with imbalance
+    (u > 0), the synchronous amplitude within 2 % + 1e-6 mm (without imbalance the fit at Omega
+    reads a free vibration of tens of nanometres, where diffrax's interpolation differs by up to
+    8 % from ETDRK4 and the exact trajectory)."""
     what = (a.scenario, a.preset, a.verdict, b.verdict, a.gap_time, b.gap_time)
     assert (a.scenario, a.preset) == (b.scenario, b.preset)
     assert a.verdict == b.verdict and a.status == b.status and a.claim_holds == b.claim_holds, what
@@ -300,8 +303,10 @@ def _same_run(a, b):
     else:
         assert abs(a.growth_rate - b.growth_rate) <= 0.005 + 0.01 * abs(b.growth_rate), what
         np.testing.assert_allclose(a.max_displacement_mm, b.max_displacement_mm, rtol=1e-3, err_msg=str(what))
-        for key in ("final_amplitude_mm", "sync_amplitude_mm"):
-            np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=0.02, atol=1e-6, err_msg=str(what))
+        np.testing.assert_allclose(a.final_amplitude_mm, b.final_amplitude_mm, rtol=0.02, atol=1e-6, err_msg=str(what))
+        if b.parameters["u"] > 0:  # without imbalance the fit at Omega reads free vibration, not a response
+            np.testing.assert_allclose(a.sync_amplitude_mm, b.sync_amplitude_mm, rtol=0.02, atol=1e-6,
+                                       err_msg=str(what))
     assert (a.cause_check is None) == (b.cause_check is None), what
     if a.cause_check is not None:
         ca, cb = a.cause_check, b.cause_check
