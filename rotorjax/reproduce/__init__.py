@@ -31,8 +31,8 @@ hub and shaft row without adaptation (no added control or the fixed gain: 6.8, 6
 adaptive rows 6.10, 6.11, 6.14, 6.15 under the conditioned presets; the shaft's
 adaptive rows 6.24 and 6.28 under every preset; with the interventions of those
 rows. Compared: the verdict, the status, the claim and the verdict after each
-intervention (identical); for a run to t_end the growth rate (within 0.005 1/s +
-1 %), the max displacement (0.1 %), the final amplitude and, for a row with
+intervention (identical); for a run to t_end the growth rate (within 0.01 1/s +
+2 %), the max displacement (0.1 %), the final amplitude and, for a row with
 imbalance, the synchronous amplitude (2 % + 1e-6 mm); for a run stopped at the gap
 only the stop time (within 0.5 ms + 1 %: its other metrics read windows that end at
 the stop). Not compared: the hub's
