@@ -182,10 +182,10 @@ class FlexHubPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, H
     phaseR: Float[Array, ""] = _DEFAULTS["phaseR"]
     clearance: Float[Array, ""] = _DEFAULTS["clearance"]
     i_max: Float[Array, ""] = _DEFAULTS["i_max"]
-    form: str = eqx.field(static=True, default="isotropic")
-    bearing: str = eqx.field(static=True, default="linear")
-    aniso_frame: str = eqx.field(static=True, default="thesis")
-    internal_damping: str = eqx.field(static=True, default="viscous")
+    form: str = eqx.field(static=True, default=_OPTIONS["form"][0])
+    bearing: str = eqx.field(static=True, default=_OPTIONS["bearing"][0])
+    aniso_frame: str = eqx.field(static=True, default=_OPTIONS["aniso_frame"][0])
+    internal_damping: str = eqx.field(static=True, default=_OPTIONS["internal_damping"][0])
     maxwell_elements: int = eqx.field(static=True, default=MAXWELL_ELEMENTS)
     band: tuple[float, float] = eqx.field(static=True, default=MAXWELL_BAND)
 

@@ -211,9 +211,9 @@ class FlexShaftPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils,
     i_max: Float[Array, ""] = _DEFAULTS["i_max"]
     slew: Float[Array, ""] = _DEFAULTS["slew"]
     n_rigid: int = eqx.field(static=True, default=2)
-    bearing: str = eqx.field(static=True, default="linear")
+    bearing: str = eqx.field(static=True, default=_OPTIONS["bearing"][0])
     eta: Float[Array, ""] = _DEFAULTS["eta"]
-    internal_damping: str = eqx.field(static=True, default="viscous")
+    internal_damping: str = eqx.field(static=True, default=_OPTIONS["internal_damping"][0])
     maxwell_elements: int = eqx.field(static=True, default=MAXWELL_ELEMENTS)
     band: tuple[float, float] = eqx.field(static=True, default=MAXWELL_BAND)
 

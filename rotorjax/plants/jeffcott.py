@@ -155,8 +155,8 @@ class JeffcottPlant(AbstractPlant, HasImbalance, HasRetainerStations, HasCoils, 
     eta: Float[Array, ""] = _DEFAULTS["eta"]
     kr: Float[Array, ""] = _DEFAULTS["kr"]
     i_max: Float[Array, ""] = _DEFAULTS["i_max"]
-    bearing: str = eqx.field(static=True, default="linear")
-    internal_damping: str = eqx.field(static=True, default="viscous")
+    bearing: str = eqx.field(static=True, default=_OPTIONS["bearing"][0])
+    internal_damping: str = eqx.field(static=True, default=_OPTIONS["internal_damping"][0])
     maxwell_elements: int = eqx.field(static=True, default=MAXWELL_ELEMENTS)
     band: tuple[float, float] = eqx.field(static=True, default=MAXWELL_BAND)
 
