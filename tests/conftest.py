@@ -20,6 +20,10 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_robust_tuning.py::test_sampled_losses_equal_a_loop_of_single_runs",
+    "tests/test_robust_tuning.py::test_robust_gradient_vs_central_differences",
+    "tests/test_robust_tuning.py::test_worst_case_tuning_over_internal_damping",
+    "tests/test_robust_tuning.py::test_cli_robust_json_and_plot",
     "tests/test_baselines.py::test_steady_state_vs_closed_form[ufrc]",
     "tests/test_baselines.py::test_steady_state_vs_closed_form[notch]",
     "tests/test_baselines.py::test_steady_state_vs_closed_form[compensate]",

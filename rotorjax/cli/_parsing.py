@@ -254,3 +254,24 @@ def add_common(sp, model: bool = True) -> None:
     sp.add_argument("--preset", help="named parameter set (see `rotorjax params MODEL`)")
     sp.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a plant parameter (SI units) or choose a plant option (e.g. form=anisotropic)")
     sp.add_argument("--json", action="store_true", help="print JSON")
+
+
+def parse_uncertain(items) -> dict:
+    """``["ci=U(40,80)", "phase=U(0,6.283)"]`` (``--uncertain``) -> ``{"ci": Distribution, ...}``
+    (:func:`rotorjax.tuning.parse_distribution`: U(a,b), N(mu,sigma), LogU(a,b)); a name given
+    twice is refused. Whether a name is a parameter of the model is checked where the loop is built."""
+    from ..tuning._distributions import parse_distribution
+
+    out = {}
+    for item in items or []:
+        name, eq, spec = item.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise ValueError(f"--uncertain expects NAME=U(a,b), NAME=N(mu,sigma) or NAME=LogU(a,b), got {item!r}")
+        if name in out:
+            raise ValueError(f"--uncertain {name} given more than once")
+        try:
+            out[name] = parse_distribution(spec)
+        except ValueError as exc:
+            raise ValueError(f"--uncertain {name}: {exc}") from None
+    return out

@@ -14,7 +14,7 @@ from ._common import (add_allow_short, add_mode, check_t_end, initial_state, loa
                       sampled_settings, save_system_of, shown, status_notes)
 from ._output import emit
 from ._parsing import (OBSERVER_HELP, X0_HELP, add_common, finite_float, parse_list, parse_names, parse_scan, parse_sets,
-                       parse_values)
+                       parse_uncertain, parse_values)
 
 
 OBJECTIVE_TEXT = ("mean over operating points of: mean |displacement|^2/(1 mm)^2 + effort_weight * "
@@ -56,8 +56,26 @@ def add_parser(sub) -> None:
     sp.add_argument("--x0", help=X0_HELP)
     add_allow_short(sp)
     add_mode(sp)
-    sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve")
+    g = sp.add_argument_group("robust tuning (rotorjax.tuning.tune_robust; docs/tuning.md, Robust tuning)")
+    g.add_argument("--robust", action="store_true",
+                   help="tune over Monte Carlo samples of --uncertain parameters, reduced by --risk; compare with "
+                        "gains tuned at the distributions' centres on --holdout new samples")
+    g.add_argument("--uncertain", action="append", metavar="NAME=DIST",
+                   help="an uncertain plant parameter and its distribution (its units): U(a,b), N(mu,sigma) or "
+                        "LogU(a,b), e.g. ci=U(40,80); repeat for several")
+    g.add_argument("--risk", default="mean", metavar="mean|worst|cvar[:ALPHA]",
+                   help="reduction of the per-sample losses: mean, worst (max) or cvar:ALPHA (mean of the worst "
+                        "1-ALPHA fraction; cvar = cvar:0.9); default mean")
+    g.add_argument("--samples", type=int, default=16, help="training samples (default 16)")
+    g.add_argument("--holdout", type=int, default=64, help="held-out samples of the report (default 64)")
+    g.add_argument("--sample-seed", dest="sample_seed", type=int, default=0, metavar="S",
+                   help="seed of the training samples; the held-out samples use S + 1 (default 0)")
+    sp.add_argument("--plot", metavar="FILE", help="PNG of the loss curve (with --robust: held-out amplitudes)")
     sp.set_defaults(func=run)
+
+
+ROBUST_OPTIONS = (("--uncertain", "uncertain", None), ("--risk", "risk", "mean"), ("--samples", "samples", 16),
+                  ("--holdout", "holdout", 64), ("--sample-seed", "sample_seed", 0))
 
 
 def _current_max(text):
@@ -78,6 +96,25 @@ def run(args) -> int:
     from ..plotting import plot_loss_history
     from ..tuning import OBSERVER_POLES, Objective, bias_current, grid_start, set_tunable, summarize, tunable_names, tune
 
+    if not args.robust:
+        given = [opt for opt, dest, default in ROBUST_OPTIONS if getattr(args, dest) != default]
+        if given:
+            raise ValueError(f"{', '.join(given)} need --robust")
+    else:
+        from ..tuning._distributions import parse_risk
+
+        uncertain = parse_uncertain(args.uncertain)
+        try:
+            risk = parse_risk(args.risk)
+        except ValueError as exc:
+            raise ValueError(f"--risk: {exc}") from None
+        if not uncertain:
+            raise ValueError("--robust needs at least one --uncertain NAME=DIST")
+        for opt, v in (("--samples", args.samples), ("--holdout", args.holdout)):
+            if v < 1:
+                raise ValueError(f"{opt} must be >= 1, got {v}")
+        if args.scan:
+            raise ValueError("--robust does not take --scan")
     system = load_system_of(args)
     if system is None:
         spec = get_model(args.model)
@@ -124,6 +161,16 @@ def run(args) -> int:
                           growth_weight=args.growth_weight, touchdown_weight=args.touchdown_weight)
     sampled = sampled_settings(args, True, False)
     settings = ETDRK4() if sampled is None else sampled
+    if args.robust:
+        if len(horizons) > 1:
+            raise ValueError("--robust takes one --t-end horizon, not a continuation")
+        for name in uncertain:
+            if name not in tunable:
+                raise ValueError(f"--uncertain: unknown parameter {name!r} for {spec.name}; known: {', '.join(tunable)}")
+            if name in ("omega", "u") or name in parse_sets(args.set):
+                raise ValueError(f"--uncertain {name}: also given by --omega/--imbalance/--set; give it once")
+        return _run_robust(args, spec, loops, names, x0, t_end, settings, objective, uncertain, risk,
+                           omegas, imbalances, start)
     scan = None
     if args.scan:
         name, grid = parse_scan(args.scan)
@@ -237,3 +284,109 @@ def _bias_notes(points, checks, bias: float) -> list[str]:
             notes.append(f"{where}: peak control current ({peaks}) exceeds the bias current {bias:.3g} A; "
                          "a coil current IB - i changes sign there and the linearised bearing (Kx, Ki) no longer holds")
     return notes
+
+
+ROBUST_TEXT = ("risk (mean, max or CVaR) over training samples of the uncertain parameters of the objective J "
+               "(mean over operating points; rotorjax.tuning), one vmapped ETDRK4 run per sample")
+
+
+def _run_robust(args, spec, loops, names, x0, t_end, settings, objective, uncertain, risk, omegas, imbalances,
+                start) -> int:
+    """``tune --robust``: gains tuned at the distributions' centres (nominal) and over the training
+    samples (robust), both compared with the starting gains on ``--holdout`` new samples."""
+    from ..tuning import OBSERVER_POLES, bias_current, draw_samples, holdout_report, tune_nominal, tune_robust
+
+    common = dict(x0=x0, t_end=t_end, steps=args.steps, learning_rate=args.learning_rate, settings=settings,
+                  objective=objective)
+    nominal = tune_nominal(loops, uncertain, names, **common)
+    robust = tune_robust(loops, uncertain, names, risk=risk, samples=args.samples, seed=args.sample_seed, **common)
+    held = draw_samples(uncertain, args.holdout, args.sample_seed + 1)
+    check = dataclasses.replace(settings, allow_short=bool(args.allow_short))  # the held-out runs' verdicts
+    gains = {"initial": robust.initial, "nominal": nominal.tuned, "robust": robust.tuned}
+    reports = {k: holdout_report(loops, v, uncertain, held, x0, t_end, check, objective) for k, v in gains.items()}
+
+    def cli_units(values):
+        return {n: (v if n == OBSERVER_POLES else v / spec.adr_scale(n)) for n, v in values.items()}
+
+    shown_gains = {k: cli_units(v) for k, v in gains.items()}
+    payload = {"model": spec.name, "preset": args.preset or spec.default_preset, "scenario": None if args.system else start,
+               "system": args.system, "omega": omegas, "imbalance": [u for u in imbalances if u is not None], "t_end": t_end,
+               "objective": ROBUST_TEXT, "risk": str(risk),
+               "uncertain": {n: str(d) for n, d in uncertain.items()},
+               "samples": args.samples, "holdout": args.holdout, "sample_seed": args.sample_seed,
+               "holdout_seed": args.sample_seed + 1,
+               "effort_weight": objective.effort_weight,
+               "current_max": float(bias_current(loops[0].plant)) if objective.current_max is None
+               else (None if math.isinf(objective.current_max) else objective.current_max),
+               "current_penalty": objective.current_penalty, "growth_weight": objective.growth_weight,
+               "touchdown_weight": objective.touchdown_weight,
+               "gains": shown_gains,
+               "training": {"risk_initial": robust.loss_initial, "risk_robust": robust.loss_tuned,
+                            "risk_robust_half_dt": robust.loss_check,
+                            "risk_nominal": float(risk.reduce(_training_losses(loops, nominal.tuned, uncertain,
+                                                                               robust.samples, common))),
+                            "loss_nominal_at_centre": nominal.loss_tuned,
+                            "history": robust.history.tolist(), "nominal_history": nominal.history.tolist()},
+               "holdout_report": reports, "solver": check.describe()}
+    lines = [f"{spec.name} ({payload['preset']}), from {start}, {len(loops)} operating points, {t_end:g} s; "
+             f"uncertain {', '.join(f'{n} ~ {d}' for n, d in uncertain.items())}; risk {risk}, "
+             f"{args.samples} training samples (seed {args.sample_seed}):"]
+    lines.append(f"  {'':<16} {'initial':>12} {'nominal':>12} {'robust':>12}")
+    for n in names:
+        if n == OBSERVER_POLES:
+            for k in range(len(shown_gains["initial"][n])):
+                lines.append(f"  {f'pole {k + 1} [1/s]':<16}" + "".join(f" {shown_gains[g][n][k]:12.6g}" for g in gains))
+        else:
+            lines.append(f"  {n:<16}" + "".join(f" {shown_gains[g][n]:12.6g}" for g in gains))
+    tr = payload["training"]
+    lines.append(f"  {'training risk':<16} {tr['risk_initial']:12.6g} {tr['risk_nominal']:12.6g} {tr['risk_robust']:12.6g}")
+    lines.append(f"held out: {args.holdout} samples (seed {args.sample_seed + 1}) x {len(loops)} operating points, "
+                 f"{check.describe()}, {t_end:g} s; 5/50/95 % and max:")
+
+    def q(stat, scale, fmt):
+        if stat["defined"] == 0:
+            return "undefined"
+        text = "/".join(format(stat[k] * scale, fmt) for k in ("q5", "q50", "q95")) + f", max {stat['max'] * scale:{fmt}}"
+        return text + ("" if stat["defined"] == reports["initial"]["runs"] else f" ({stat['defined']} runs define it)")
+
+    for g in gains:
+        r = reports[g]
+        lines.append(f"  {g}: amplitude [mm] {q(r['amplitude'], 1e3, '.4g')}; peak current [A] "
+                     f"{q(r['peak_current'], 1.0, '.4g')}; growth [1/s] {q(r['growth_rate'], 1.0, '.3g')}; "
+                     f"unstable {r['unstable']:.0%}, touchdown {r['touchdown']:.0%}"
+                     + (f", undetermined {r['undetermined']:.0%}" if r["undetermined"] else ""))
+    emit(args, payload, "\n".join(lines))
+    if args.plot:
+        _plot_holdout(reports, f"rotorjax tune {spec.name} --robust: held-out amplitudes, "
+                               f"{', '.join(f'{n} ~ {d}' for n, d in uncertain.items())}, risk {risk}", args.plot)
+    return 0
+
+
+def _training_losses(loops, values, uncertain, samples, common):
+    """Per-sample J of the gains ``values`` on the training samples (the nominal design's training risk)."""
+    import jax.numpy as jnp
+
+    from ..tuning import sample_terms
+    from ..tuning._parameters import _log_layout
+
+    layout, theta = _log_layout(values)
+    return sample_terms(theta, loops, layout, jnp.asarray(common["x0"], float), float(common["t_end"]),
+                        common["settings"], common["objective"], tuple(uncertain), jnp.asarray(samples))["total"]
+
+
+def _plot_holdout(reports, title, path) -> None:
+    """PNG at ``path``: box plots of the held-out amplitudes (mm) of each gain set."""
+    from ..plotting import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    labels = list(reports)
+    data = [[a * 1e3 for a in reports[k]["amplitude_runs"] if a is not None] for k in labels]
+    ax.boxplot(data, whis=(5, 95))
+    ax.set_xticks(range(1, len(labels) + 1), labels)
+    ax.set_ylabel("amplitude over the last 0.5 s [mm]")
+    ax.set_xlabel("gains (box: quartiles; whiskers: 5 and 95 %)")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

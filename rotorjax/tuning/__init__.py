@@ -107,7 +107,8 @@ Modules
 ``_parameters`` (tunable names, get/set, observer poles, log parametrisation),
 ``_currents`` (command to coil current, bias current), ``_trajectory`` (the
 differentiable ETDRK4 run), ``_objective`` (:class:`Objective`, J's terms, the
-loss), ``_optimise`` (:func:`tune`, :func:`evaluate`), ``_grid``
+loss), ``_optimise`` (:func:`tune`, :func:`evaluate`), ``_robust`` (:func:`tune_robust` over
+distributions of uncertain parameters, :func:`holdout_report`), ``_grid``
 (:func:`grid_start`), ``_summary`` (:func:`summarize`), ``_sensitivity``
 (:func:`sensitivity`, :data:`METRICS`); every public name is importable from
 ``rotorjax.tuning``.
@@ -122,6 +123,9 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     "_objective": ("Objective", "displacement_cost", "objective_terms", "terms_from_series",
                    "_loss", "_mean_terms"),  # the private two: tests and benchmarks import them
     "_optimise": ("TuneResult", "evaluate", "tune"),
+    "_distributions": ("Distribution", "KINDS", "Risk", "draw_samples", "parse_distribution", "parse_risk"),
+    "_robust": ("QUANTILES", "RobustResult", "holdout_report", "robust_loss", "robust_value_and_grad",
+                "sample_terms", "tune_nominal", "tune_robust"),
     "_parameters": ("OBSERVER_POLES", "get_tunable", "set_tunable", "tunable_names"),
     "_sensitivity": ("METRICS", "P_SMOOTH", "SensitivityResult", "metric_value", "metric_values", "sensitivity"),
     "_summary": ("RunSummary", "summarize"),
