@@ -353,12 +353,12 @@ def _run_robust(args, spec, loops, names, x0, t_end, settings, objective, uncert
         r = reports[g]
         lines.append(f"  {g}: amplitude [mm] {q(r['amplitude'], 1e3, '.4g')}; peak current [A] "
                      f"{q(r['peak_current'], 1.0, '.4g')}; growth [1/s] {q(r['growth_rate'], 1.0, '.3g')}; "
-                     f"unstable {r['unstable']:.0%}, touchdown {r['touchdown']:.0%}"
+                     f"J {q(r['loss'], 1.0, '.4g')}; unstable {r['unstable']:.0%}, touchdown {r['touchdown']:.0%}"
                      + (f", undetermined {r['undetermined']:.0%}" if r["undetermined"] else ""))
     emit(args, payload, "\n".join(lines))
     if args.plot:
-        _plot_holdout(reports, f"rotorjax tune {spec.name} --robust: held-out amplitudes, "
-                               f"{', '.join(f'{n} ~ {d}' for n, d in uncertain.items())}, risk {risk}", args.plot)
+        _plot_holdout(reports, f"rotorjax tune {spec.name} --robust, risk {risk}: {args.holdout} held-out samples of "
+                               f"{', '.join(f'{n} ~ {d}' for n, d in uncertain.items())}", args.plot)
     return 0
 
 
@@ -375,18 +375,19 @@ def _training_losses(loops, values, uncertain, samples, common):
 
 
 def _plot_holdout(reports, title, path) -> None:
-    """PNG at ``path``: box plots of the held-out amplitudes (mm) of each gain set."""
+    """PNG at ``path``: box plots of the held-out amplitudes (mm) and peak control currents (A) of each gain set."""
     from ..plotting import _pyplot
 
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
     labels = list(reports)
-    data = [[a * 1e3 for a in reports[k]["amplitude_runs"] if a is not None] for k in labels]
-    ax.boxplot(data, whis=(5, 95))
-    ax.set_xticks(range(1, len(labels) + 1), labels)
-    ax.set_ylabel("amplitude over the last 0.5 s [mm]")
-    ax.set_xlabel("gains (box: quartiles; whiskers: 5 and 95 %)")
-    ax.set_title(title, fontsize=9)
+    for ax, key, scale, label in ((axes[0], "amplitude_runs", 1e3, "amplitude over the last 0.5 s [mm]"),
+                                  (axes[1], "peak_current_runs", 1.0, "peak control current [A]")):
+        ax.boxplot([[a * scale for a in reports[k][key] if a is not None] for k in labels], whis=(5, 95))
+        ax.set_xticks(range(1, len(labels) + 1), labels)
+        ax.set_ylabel(label)
+        ax.set_xlabel("gains (box: quartiles; whiskers: 5 and 95 %)")
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

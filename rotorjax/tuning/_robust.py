@@ -283,7 +283,8 @@ def holdout_report(loops, values: dict, uncertain: dict, samples, x0=None, t_end
     ``unstable`` (fraction of runs whose verdict is unstable, of the determined runs),
     ``touchdown`` (fraction that reached the air gap or touched a retainer), ``undetermined``
     (fraction whose verdict is undetermined: a numerical failure, not physics), ``amplitude_runs``
-    (the amplitude of every run, sample-major, m; None where undefined).
+    and ``peak_current_runs`` (every run's amplitude, m, and peak current, A, sample-major; None
+    where undefined).
     """
     from ..metrics import REACHED_GAP
 
@@ -317,4 +318,5 @@ def holdout_report(loops, values: dict, uncertain: dict, samples, x0=None, t_end
             "unstable": float(np.mean(unstable.astype(bool) & determined)),
             "touchdown": float(np.mean(determined & ((status == REACHED_GAP) | touched.astype(bool)))),
             "undetermined": float(np.mean(~determined)),
-            "amplitude_runs": [float(a) if np.isfinite(a) else None for a in amp]}
+            "amplitude_runs": [float(a) if np.isfinite(a) else None for a in amp],
+            "peak_current_runs": [float(a) if np.isfinite(a) else None for a in peak]}
