@@ -79,7 +79,7 @@ def jeffcott():
     return loop, default_initial_state(loop.plant)
 
 
-T = 0.5  # s: short runs; ADR is on from t = 0, so J depends on dG and dH
+T = 0.5  # s: short runs (fig6.4 switches Gp on at t = 0 and Hp at 1 s: here J depends on dG, not on dH)
 UNC = {"ci": Distribution("U", 40.0, 80.0), "phase": Distribution("U", 0.0, 6.283)}
 
 
@@ -102,18 +102,19 @@ def test_sampled_losses_equal_a_loop_of_single_runs(jeffcott):
 
 @pytest.mark.parametrize("risk", [Risk("mean"), Risk("worst"), Risk("cvar", 0.5)])
 def test_robust_gradient_vs_central_differences(jeffcott, risk):
-    """d(risk)/d(log dG, log dH) against central differences of the vmapped forward loss (1e-5 relative)."""
+    """d(risk)/d(log dG, log dH) against central differences of the vmapped forward loss (1e-5 relative),
+    over 1.5 s, so that Hp (on at 1 s) and with it dH act."""
     loop, x0 = jeffcott
     samples = jnp.asarray(draw_samples(UNC, 4, 1))
     layout, theta = _log_layout({"dG": 7000.0, "dH": 300.0})
-    args = ([loop], layout, jnp.asarray(x0), T, ETDRK4(), Objective(), tuple(UNC), samples, risk)
+    args = ([loop], layout, jnp.asarray(x0), 1.5, ETDRK4(), Objective(), tuple(UNC), samples, risk)
     (value, _), grad = robust_value_and_grad(theta, *args)
     assert float(value) == pytest.approx(float(robust_loss(theta, *args)[0]), rel=1e-12)
     h = 1e-5
     for i in range(theta.size):
         e = jnp.zeros_like(theta).at[i].set(h)
         fd = (float(robust_loss(theta + e, *args)[0]) - float(robust_loss(theta - e, *args)[0])) / (2 * h)
-        assert float(grad[i]) == pytest.approx(fd, rel=1e-5, abs=1e-9), (str(risk), i)
+        assert abs(fd) > 1e-6 and float(grad[i]) == pytest.approx(fd, rel=1e-5), (str(risk), i)
 
 
 # ---- (4) physics: the worst case of uncertain internal damping --------------------------------------------

@@ -294,7 +294,8 @@ def _run_robust(args, spec, loops, names, x0, t_end, settings, objective, uncert
                 start) -> int:
     """``tune --robust``: gains tuned at the distributions' centres (nominal) and over the training
     samples (robust), both compared with the starting gains on ``--holdout`` new samples."""
-    from ..tuning import OBSERVER_POLES, bias_current, draw_samples, holdout_report, tune_nominal, tune_robust
+    from ..tuning import (OBSERVER_POLES, bias_current, draw_samples, holdout_report, training_risk, tune_nominal,
+                          tune_robust)
 
     common = dict(x0=x0, t_end=t_end, steps=args.steps, learning_rate=args.learning_rate, settings=settings,
                   objective=objective)
@@ -323,8 +324,7 @@ def _run_robust(args, spec, loops, names, x0, t_end, settings, objective, uncert
                "gains": shown_gains,
                "training": {"risk_initial": robust.loss_initial, "risk_robust": robust.loss_tuned,
                             "risk_robust_half_dt": robust.loss_check,
-                            "risk_nominal": float(risk.reduce(_training_losses(loops, nominal.tuned, uncertain,
-                                                                               robust.samples, common))),
+                            "risk_nominal": training_risk(loops, nominal.tuned, robust, x0, t_end, settings),
                             "loss_nominal_at_centre": nominal.loss_tuned,
                             "history": robust.history.tolist(), "nominal_history": nominal.history.tolist()},
                "holdout_report": reports, "solver": check.describe()}
@@ -360,18 +360,6 @@ def _run_robust(args, spec, loops, names, x0, t_end, settings, objective, uncert
         _plot_holdout(reports, f"rotorjax tune {spec.name} --robust, risk {risk}: {args.holdout} held-out samples of "
                                f"{', '.join(f'{n} ~ {d}' for n, d in uncertain.items())}", args.plot)
     return 0
-
-
-def _training_losses(loops, values, uncertain, samples, common):
-    """Per-sample J of the gains ``values`` on the training samples (the nominal design's training risk)."""
-    import jax.numpy as jnp
-
-    from ..tuning import sample_terms
-    from ..tuning._parameters import _log_layout
-
-    layout, theta = _log_layout(values)
-    return sample_terms(theta, loops, layout, jnp.asarray(common["x0"], float), float(common["t_end"]),
-                        common["settings"], common["objective"], tuple(uncertain), jnp.asarray(samples))["total"]
 
 
 def _plot_holdout(reports, title, path) -> None:

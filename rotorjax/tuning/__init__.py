@@ -125,7 +125,7 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     "_optimise": ("TuneResult", "evaluate", "tune"),
     "_distributions": ("Distribution", "KINDS", "Risk", "draw_samples", "parse_distribution", "parse_risk"),
     "_robust": ("QUANTILES", "RobustResult", "holdout_report", "robust_loss", "robust_value_and_grad",
-                "sample_terms", "tune_nominal", "tune_robust"),
+                "sample_terms", "training_risk", "tune_nominal", "tune_robust"),
     "_parameters": ("OBSERVER_POLES", "get_tunable", "set_tunable", "tunable_names"),
     "_sensitivity": ("METRICS", "P_SMOOTH", "SensitivityResult", "metric_value", "metric_values", "sensitivity"),
     "_summary": ("RunSummary", "summarize"),

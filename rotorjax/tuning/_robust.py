@@ -228,6 +228,22 @@ def tune_robust(
                         np.asarray(terms0["total"]), best[2], check)
 
 
+def training_risk(loops, values: dict, result: RobustResult, x0=None, t_end: float = 2.0,
+                  settings: etd.ETDRK4 = etd.ETDRK4()) -> float:
+    """The risk R of other gains ``values`` ({name: value}, stored units; e.g. the nominal design's) on
+    ``result``'s training samples, with its risk and objective: the number ``result.loss_tuned`` is
+    compared with (same horizon ``t_end``, s, and ``settings``)."""
+    loops = _check_loops(loops)
+    start = _start(set_tunable(loops[0], values), tuple(values))
+    if x0 is None:
+        from ..simulate import default_initial_state
+
+        x0 = default_initial_state(loops[0].plant)
+    layout, theta = _log_layout(start)
+    return float(_ROBUST_VALUE(theta, loops, layout, jnp.asarray(x0, float), float(t_end), settings, result.objective,
+                               result.names, jnp.asarray(result.samples), result.risk)[0])
+
+
 def tune_nominal(loops, uncertain: dict, names=("dG", "dH"), x0=None, t_end: float = 2.0, steps: int = 30,
                  learning_rate: float = 0.2, settings: etd.ETDRK4 = etd.ETDRK4(), *,
                  objective: Objective = Objective(), start: dict | None = None):
