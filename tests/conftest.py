@@ -20,6 +20,7 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_lqg.py::test_run_above_onset_decays_at_the_linear_rate",
     "tests/test_current.py::test_current_series_equals_the_control_law_written_out",
     "tests/test_current.py::test_no_saved_states_no_current",
     "tests/test_current.py::test_sweep_sync_current_equals_simulate_and_the_closed_form",

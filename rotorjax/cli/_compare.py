@@ -1,6 +1,6 @@
 """``rotorjax compare MODEL --controllers adr,ufrc,...``: controllers side by side over a grid of speeds
 and imbalances (amplitude, current, growth, margin); and the baselines' options of ``simulate`` and
-``sweep`` (``--controller ufrc|notch|compensate``)."""
+``sweep`` (``--controller ufrc|notch|compensate``, and ``lqg`` on ``simulate``)."""
 
 from __future__ import annotations
 
@@ -12,12 +12,14 @@ from ._parsing import add_common, finite_float, parse_list
 BASELINE_NAMES = ("ufrc", "notch", "compensate")
 """The synchronous baselines (:mod:`rotorjax.controllers._synchronous`): force-free rotation (unbalance
 force rejection), a notch on the control current, unbalance compensation."""
-CONTROLLERS = ("adr", "fixed", "none") + BASELINE_NAMES
+LQG_NAME = "lqg"
+"""LQG (:mod:`rotorjax.controllers._lqg`): LQR on a Kalman-filter estimate, designed at the run's speed."""
+CONTROLLERS = ("adr", "fixed", "none") + BASELINE_NAMES + (LQG_NAME,)
 """Every ``--controller`` choice."""
 CONTROLLER_HELP = ("controller (default: the scenario's, or adr): adr, fixed (fixed gain + ADR), none, or a synchronous "
                    "baseline: ufrc (unbalance force rejection: zero synchronous bearing force), notch (zero synchronous "
                    "current; the negative stiffness still acts), compensate (zero synchronous displacement); "
-                   "docs/baselines.md")
+                   "or lqg (LQR + Kalman filter designed at the run's speed, needs python-control); docs/baselines.md")
 
 
 def add_baseline_options(sp) -> None:
@@ -36,6 +38,8 @@ def build_any_loop(args, build_loop, prepare: bool):
     controller (``prepare``: its learning direction computed once for the loop's plant, for a single
     run; a sweep leaves it to each point). Returns what ``build_loop`` returns."""
     kind = getattr(args, "controller", None)
+    if kind == LQG_NAME:
+        return build_lqg_loop(args, build_loop, prepare)
     if kind not in BASELINE_NAMES:
         for opt in ("sync_gain", "learning"):
             if getattr(args, opt, None) is not None:
@@ -61,6 +65,40 @@ def build_any_loop(args, build_loop, prepare: bool):
     return spec, scenario, ClosedLoop(loop.plant, ctrl), info, system
 
 
+def _refuse_options(args, kind: str) -> None:
+    """ValueError for an ADR, baseline or ``--save-system`` option given with ``--controller kind``."""
+    for opt in ("dG", "dH", "t_on_G", "t_on_H"):
+        if getattr(args, opt, None) is not None:
+            raise ValueError(f"--{opt.replace('_', '-')} is an ADR setting; --controller {kind} has none")
+    for opt in ("sync_gain", "learning"):
+        if getattr(args, opt, None) is not None:
+            raise ValueError(f"--{opt.replace('_', '-')} applies to --controller ufrc, notch or compensate only")
+    if getattr(args, "save_system", None) is not None:
+        raise ValueError(f"--save-system does not record --controller {kind}; run it without --save-system")
+
+
+def build_lqg_loop(args, build_loop, prepare: bool):
+    """``--controller lqg``: the loop of controller ``none`` with :func:`rotorjax.controllers.lqg`'s
+    default design for its plant at its speed as the controller. ``prepare`` False (a sweep, whose
+    points change the plant) is refused: the design would stay that of the base speed."""
+    import numpy as np
+
+    from ..controllers import lqg
+    from ..loop import ClosedLoop
+
+    if not prepare:
+        raise ValueError("--controller lqg is designed at one speed and is not redesigned per point; "
+                         "use simulate or compare (one design per run)")
+    _refuse_options(args, LQG_NAME)
+    spec, scenario, loop, _info, system = build_loop(argparse.Namespace(**{**vars(args), "controller": "none"}))
+    ctrl = lqg(loop.plant)
+    ctrl.init_state(loop.plant)
+    info = {"controller": LQG_NAME, "weights": "default",
+            "regulator_max_re": float(np.max(ctrl.regulator_poles().real)),
+            "observer_max_re": float(np.max(ctrl.observer_poles().real))}
+    return spec, scenario, ClosedLoop(loop.plant, ctrl), info, system
+
+
 def check_controller_names(text: str) -> list[str]:
     """``--controllers A,B,...`` as names of :data:`CONTROLLERS`; ValueError with the closest name
     for an unknown one."""
@@ -82,11 +120,12 @@ def check_controller_names(text: str) -> list[str]:
 def linear_margin(kind: str, loop):
     """``-max Re(eig)`` (1/s) of the loop's linear form where it has one at constant speed: the
     plant's own loop (``none``) and the synchronous baselines
-    (:meth:`rotorjax.controllers.AbstractSynchronousRejection.augmented_matrix`); None for the adaptive
+    (:meth:`rotorjax.controllers.AbstractSynchronousRejection.augmented_matrix`) and LQG
+    (:meth:`rotorjax.controllers.LQG.augmented_matrix`); None for the adaptive
     ADR (``adr``, ``fixed``), whose loop is not linear. Positive: every mode decays."""
     import numpy as np
 
-    if kind in BASELINE_NAMES:
+    if kind in BASELINE_NAMES + (LQG_NAME,):
         A = loop.controller.augmented_matrix(loop.plant)
     elif kind == "none":
         A = loop.linear_matrix()

@@ -1,10 +1,11 @@
-"""Controllers acting on a plant: ADR, fixed-gain state feedback, synchronous baselines, combinators."""
+"""Controllers acting on a plant: ADR, fixed-gain state feedback, synchronous baselines, LQG, combinators."""
 
 from ._base import AbstractController, NoControl, Parallel
 from .adr import ADR, AbstractGuard, ADRState, Projection, SigmaModification, phi_d
 from .observer import ObservedADR, ObservedADRState, ReducedOrderObserver, printed_observer
 from ._synchronous import (AbstractSynchronousRejection, CurrentNotch, SynchronousState, UnbalanceCompensation,
                            UnbalanceForceRejection, make_baseline)
+from ._lqg import LQG, lqg
 from .fixed_gain import StateFeedback, min_energy_mirror_design, mirror_design, mirror_unstable_poles, place_poles
 
 __all__ = [
@@ -15,6 +16,8 @@ __all__ = [
     "UnbalanceCompensation",
     "UnbalanceForceRejection",
     "make_baseline",
+    "LQG",
+    "lqg",
     "AbstractGuard",
     "ObservedADR",
     "ObservedADRState",
