@@ -114,3 +114,21 @@ def test_cli_refusals(capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "control", None)
     code, _, err = _cli(capsys, ["simulate", "jeffcott", "--controller", "lqg", "--omega", "60"])
     assert code == 2 and len(err.strip().splitlines()) == 1 and "python-control" in err, err
+
+
+def test_sampled_step_is_the_held_input_solution():
+    """``LQG.step`` over h = 1 ms with ``y`` and ``u = -K xhat(t)`` held equals scipy's solve_ivp of
+    ``dxhat/dt = A xhat + B u + L (y - C xhat)`` with those held values (1e-9 relative)."""
+    from scipy.integrate import solve_ivp
+
+    plant = _plant()
+    A, B, C = _matrices(plant)
+    ctrl = lqg(plant)
+    K, L = np.asarray(ctrl.K), np.asarray(ctrl.L)
+    x = np.array([0.5e-3, -1.2e-3, 0.01, 0.02])
+    xhat = np.array([0.4e-3, -1.0e-3, 0.0, 0.03])
+    h = 1e-3
+    u, y = -K @ xhat, C @ x
+    ref = solve_ivp(lambda t, z: A @ z + B @ u + L @ (y - C @ z), (0.0, h), xhat, rtol=1e-12, atol=1e-16).y[:, -1]
+    got = np.asarray(ctrl.step(0.0, xhat, x, plant, h))
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
