@@ -20,6 +20,18 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.3-thesis-grid0]",
+    "tests/test_touchdown.py::test_cli_simulate_reports_touchdown",
+    "tests/test_programs.py::test_stored_simulate_equals_jax_jit_of_simulate",
+    "tests/test_sweep.py::test_batched_sweep_of_a_loop_without_controller_states[none]",
+    "tests/test_etd.py::test_cli_sweep_json_and_errors",
+    "tests/test_flexhub.py::test_verdict[fig6.14-thesis_code]",
+    "tests/test_flexshaft.py::test_verdict[fig6.25-listing]",
+    "tests/test_flexshaft.py::test_verdict[fig6.32-listing]",
+    "tests/test_flexhub.py::test_verdict[fig6.15-thesis_code]",
+    "tests/test_flexhub.py::test_verdict[fig6.14-thesis]",
+    "tests/test_touchdown.py::test_energy_is_conserved_through_impacts_without_friction[linear]",
+    "tests/test_rows.py::test_large_step_keeps_the_vmap_loop",
     "tests/test_lqg.py::test_run_above_onset_decays_at_the_linear_rate",
     "tests/test_current.py::test_current_series_equals_the_control_law_written_out",
     "tests/test_current.py::test_no_saved_states_no_current",
