@@ -22,7 +22,7 @@ _EXPORTS = {
                     "Projection", "ReducedOrderObserver", "SigmaModification", "StateFeedback",
                     "min_energy_mirror_design", "mirror_design", "mirror_unstable_poles", "phi_d", "place_poles",
                     "AbstractSynchronousRejection", "CurrentNotch", "UnbalanceCompensation", "UnbalanceForceRejection",
-                    "LQG", "lqg"),
+                    "LQG", "lqg", "HInf", "hinf", "AbstractLinearController"),
     "loop": ("ClosedLoop",),
     "metrics": ("AMPLITUDE_FLOOR", "GROWTH_TOL", "Metrics", "SteadySettling", "compute_metrics", "smooth_growth_rate",
                 "steady_state_settling", "synchronous_amplitude"),

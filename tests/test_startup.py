@@ -39,7 +39,7 @@ EXPORTED = (
     "reproduce tuning sensitivity tune __version__ UnbalanceResponse critical_speeds unbalance_response "
     "SensitivityMargins sensitivity_margins CAPABILITIES HasCoils HasImbalance HasLevitationCommand HasLevitationLoop "
     "HasNegativeStiffness HasRetainerStations HasSpeedProfile HasStateGuess HasTouchdownBearing capabilities "
-    "AbstractSynchronousRejection CurrentNotch UnbalanceCompensation UnbalanceForceRejection LQG lqg synchronous_amplitude "
+    "AbstractSynchronousRejection CurrentNotch UnbalanceCompensation UnbalanceForceRejection LQG lqg HInf hinf AbstractLinearController synchronous_amplitude "
     "CAMPBELL_CASES closed_loop_campbell frozen_gain_feedback IdentificationResult Records identify load_records"
 ).split()
 

@@ -1,6 +1,6 @@
 """``rotorjax compare MODEL --controllers adr,ufrc,...``: controllers side by side over a grid of speeds
 and imbalances (amplitude, current, growth, margin); and the baselines' options of ``simulate`` and
-``sweep`` (``--controller ufrc|notch|compensate``, and ``lqg`` on ``simulate``)."""
+``sweep`` (``--controller ufrc|notch|compensate``, and ``lqg`` and ``hinf`` on ``simulate``)."""
 
 from __future__ import annotations
 
@@ -14,12 +14,18 @@ BASELINE_NAMES = ("ufrc", "notch", "compensate")
 force rejection), a notch on the control current, unbalance compensation."""
 LQG_NAME = "lqg"
 """LQG (:mod:`rotorjax.controllers._lqg`): LQR on a Kalman-filter estimate, designed at the run's speed."""
-CONTROLLERS = ("adr", "fixed", "none") + BASELINE_NAMES + (LQG_NAME,)
+HINF_NAME = "hinf"
+"""H-infinity (:mod:`rotorjax.controllers._hinf`): mixed sensitivity with the synchronous frequency weighted,
+designed at the run's speed."""
+DESIGNED_NAMES = (LQG_NAME, HINF_NAME)
+"""The linear output feedbacks designed once for the run's plant at its speed."""
+CONTROLLERS = ("adr", "fixed", "none") + BASELINE_NAMES + DESIGNED_NAMES
 """Every ``--controller`` choice."""
 CONTROLLER_HELP = ("controller (default: the scenario's, or adr): adr, fixed (fixed gain + ADR), none, or a synchronous "
                    "baseline: ufrc (unbalance force rejection: zero synchronous bearing force), notch (zero synchronous "
                    "current; the negative stiffness still acts), compensate (zero synchronous displacement); "
-                   "or lqg (LQR + Kalman filter designed at the run's speed, needs python-control); docs/baselines.md")
+                   "or lqg (LQR + Kalman filter) or hinf (mixed-sensitivity H-infinity rejecting the synchronous "
+                   "frequency), designed at the run's speed, needs python-control (hinf: and slycot); docs/baselines.md")
 
 
 def add_baseline_options(sp) -> None:
@@ -38,8 +44,8 @@ def build_any_loop(args, build_loop, prepare: bool):
     controller (``prepare``: its learning direction computed once for the loop's plant, for a single
     run; a sweep leaves it to each point). Returns what ``build_loop`` returns."""
     kind = getattr(args, "controller", None)
-    if kind == LQG_NAME:
-        return build_lqg_loop(args, build_loop, prepare)
+    if kind in DESIGNED_NAMES:
+        return build_designed_loop(args, build_loop, prepare)
     if kind not in BASELINE_NAMES:
         for opt in ("sync_gain", "learning"):
             if getattr(args, opt, None) is not None:
@@ -77,25 +83,33 @@ def _refuse_options(args, kind: str) -> None:
         raise ValueError(f"--save-system does not record --controller {kind}; run it without --save-system")
 
 
-def build_lqg_loop(args, build_loop, prepare: bool):
-    """``--controller lqg``: the loop of controller ``none`` with :func:`rotorjax.controllers.lqg`'s
-    default design for its plant at its speed as the controller. ``prepare`` False (a sweep, whose
-    points change the plant) is refused: the design would stay that of the base speed."""
+def build_designed_loop(args, build_loop, prepare: bool):
+    """``--controller lqg|hinf``: the loop of controller ``none`` with the default design of
+    :func:`rotorjax.controllers.lqg` or :func:`rotorjax.controllers.hinf` for its plant at its speed
+    as the controller. ``prepare`` False (a sweep, whose points change the plant) is refused: the
+    design would stay that of the base speed."""
     import numpy as np
 
-    from ..controllers import lqg
+    from ..controllers import hinf, lqg
     from ..loop import ClosedLoop
 
+    kind = args.controller
     if not prepare:
-        raise ValueError("--controller lqg is designed at one speed and is not redesigned per point; "
+        raise ValueError(f"--controller {kind} is designed at one speed and is not redesigned per point; "
                          "use simulate or compare (one design per run)")
-    _refuse_options(args, LQG_NAME)
+    _refuse_options(args, kind)
     spec, scenario, loop, _info, system = build_loop(argparse.Namespace(**{**vars(args), "controller": "none"}))
-    ctrl = lqg(loop.plant)
-    ctrl.init_state(loop.plant)
-    info = {"controller": LQG_NAME, "weights": "default",
-            "regulator_max_re": float(np.max(ctrl.regulator_poles().real)),
-            "observer_max_re": float(np.max(ctrl.observer_poles().real))}
+    if kind == LQG_NAME:
+        ctrl = lqg(loop.plant)
+        ctrl.init_state(loop.plant)
+        info = {"controller": kind, "weights": "default",
+                "regulator_max_re": float(np.max(ctrl.regulator_poles().real)),
+                "observer_max_re": float(np.max(ctrl.observer_poles().real))}
+    else:
+        ctrl = hinf(loop.plant)
+        ctrl.init_state(loop.plant)
+        info = {"controller": kind, "weights": "default", "gamma": float(ctrl.gamma),
+                "loop_max_re": float(np.max(np.linalg.eigvals(np.asarray(ctrl.augmented_matrix(loop.plant))).real))}
     return spec, scenario, ClosedLoop(loop.plant, ctrl), info, system
 
 
@@ -120,12 +134,12 @@ def check_controller_names(text: str) -> list[str]:
 def linear_margin(kind: str, loop):
     """``-max Re(eig)`` (1/s) of the loop's linear form where it has one at constant speed: the
     plant's own loop (``none``) and the synchronous baselines
-    (:meth:`rotorjax.controllers.AbstractSynchronousRejection.augmented_matrix`) and LQG
-    (:meth:`rotorjax.controllers.LQG.augmented_matrix`); None for the adaptive
+    (:meth:`rotorjax.controllers.AbstractSynchronousRejection.augmented_matrix`), LQG and H-infinity
+    (:meth:`rotorjax.controllers.AbstractLinearController.augmented_matrix`); None for the adaptive
     ADR (``adr``, ``fixed``), whose loop is not linear. Positive: every mode decays."""
     import numpy as np
 
-    if kind in BASELINE_NAMES + (LQG_NAME,):
+    if kind in BASELINE_NAMES + DESIGNED_NAMES:
         A = loop.controller.augmented_matrix(loop.plant)
     elif kind == "none":
         A = loop.linear_matrix()

@@ -85,6 +85,8 @@ def run(args) -> int:
     elif "regulator_max_re" in ctrl_info:
         gains = (f"max Re eig(A - B K) = {ctrl_info['regulator_max_re']:.4g} 1/s, "
                  f"max Re eig(A - L C) = {ctrl_info['observer_max_re']:.4g} 1/s")
+    elif "gamma" in ctrl_info:
+        gains = f"gamma = {ctrl_info['gamma']:.4g}, loop max Re eig = {ctrl_info['loop_max_re']:.4g} 1/s"
     else:
         gains = f"dG = {ctrl_info['dG']:g}, dH = {ctrl_info['dH']:g}"
     lines.append(f"  {speed_text(loop.plant)}, u = {plant_values.get('u', 0):g} {u_unit}, "
@@ -145,7 +147,7 @@ def plot_title(spec, scenario, loop, ctrl_info, preset) -> str:
     units = {p.name: p.unit for p in loop.plant.PARAMETERS}
     u = float(loop.plant.parameter_where("u")(loop.plant)) if "u" in units else 0.0
     weights = (f"g = {ctrl_info['sync_gain']:g} 1/s" if "sync_gain" in ctrl_info else
-               "default weights" if "regulator_max_re" in ctrl_info else
+               "default weights" if ctrl_info.get("weights") == "default" else
                ", ".join(f"{n} = {ctrl_info[n]:g}" + ("" if spec.adr_scale(n) == 1 else f" x {spec.adr_scale(n):g}")
                          for n in ("dG", "dH")))
     return ((f"{scenario.name}: " if scenario else "")

@@ -1,10 +1,12 @@
-"""Controllers acting on a plant: ADR, fixed-gain state feedback, synchronous baselines, LQG, combinators."""
+"""Controllers acting on a plant: ADR, fixed-gain state feedback, synchronous baselines, LQG, H-infinity, combinators."""
 
 from ._base import AbstractController, NoControl, Parallel
 from .adr import ADR, AbstractGuard, ADRState, Projection, SigmaModification, phi_d
 from .observer import ObservedADR, ObservedADRState, ReducedOrderObserver, printed_observer
 from ._synchronous import (AbstractSynchronousRejection, CurrentNotch, SynchronousState, UnbalanceCompensation,
                            UnbalanceForceRejection, make_baseline)
+from ._hinf import HInf, hinf
+from ._linear import AbstractLinearController
 from ._lqg import LQG, lqg
 from .fixed_gain import StateFeedback, min_energy_mirror_design, mirror_design, mirror_unstable_poles, place_poles
 
@@ -18,6 +20,9 @@ __all__ = [
     "make_baseline",
     "LQG",
     "lqg",
+    "HInf",
+    "hinf",
+    "AbstractLinearController",
     "AbstractGuard",
     "ObservedADR",
     "ObservedADRState",

@@ -32,17 +32,16 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.core import Tracer
 from jaxtyping import Array, Float
 
 from .._linalg import mv
-from ._base import AbstractController
+from ._linear import AbstractLinearController, design_model
 
 NOISE_FRACTION = 0.01
 """Default measurement noise standard deviation as a fraction of the clearance (``V = (0.01 c)^2 I``)."""
 
 
-class LQG(AbstractController):
+class LQG(AbstractLinearController):
     """LQG controller (module docstring): Kalman-filter estimate ``xhat`` (n_states,) and
     ``u = -K xhat``. Build it with :meth:`design` (or :func:`lqg`).
 
@@ -72,23 +71,19 @@ class LQG(AbstractController):
                              f"signals; this plant has {plant.n_states}, {plant.n_inputs} and "
                              f"{plant.displacement_matrix().shape[0]}")
 
-    def init_state(self, plant):
-        """``xhat(0) = 0`` (n_states,): the estimate starts at the equilibrium."""
-        self._check_plant(plant)
-        return jnp.zeros(self.A.shape[0])
-
-    def output(self, t, state, x, plant):
-        """``u = -K xhat``, shape (n_inputs,)."""
-        return -mv(self.K, state)
-
-    def rates(self, t, state, x, plant):
-        """``A xhat + B u + L (y - C xhat)`` with ``y = plant.displacements(x)``, shape (n_states,)."""
-        y = plant.displacements(x)
-        u = -mv(self.K, state)
-        return mv(self.A, state) + mv(self.B, u) + mv(self.L, y - mv(self.C, state))
+    def realisation(self):
+        """``(A - B K - L C, L, -K, 0)``: the estimator driven by ``y`` and ``u = -K xhat``, in the
+        form of :class:`rotorjax.controllers._linear.AbstractLinearController`. The loop's state
+        matrix (:meth:`augmented_matrix`) is then ``[[Ap, -Bp K], [L Cp, A - B K - L C]]``; at the
+        design point its eigenvalues (1/s) are those of ``A - B K`` and ``A - L C`` (separation
+        principle)."""
+        return (self.A - self.B @ self.K - self.L @ self.C, self.L, -self.K,
+                jnp.zeros((self.K.shape[0], self.C.shape[0]), dtype=self.K.dtype))
 
     def step(self, t, state, x, plant, h):
-        """``xhat`` after ``h`` s with ``y`` and ``u = -K xhat(t)`` held (zero-order hold): the
+        """``xhat`` after ``h`` s with ``y`` and ``u = -K xhat(t)`` held (zero-order hold: the estimator
+        predicts with the command the plant receives, held over the sample, not with the
+        continuous-time ``-K xhat`` of :meth:`realisation`): the
         exact solution of ``dxhat/dt = (A - L C) xhat + B u + L y`` over the sample, from the matrix
         exponential of ``[[A - L C, B u + L y], [0, 0]] h``."""
         y = plant.displacements(x)
@@ -101,20 +96,6 @@ class LQG(AbstractController):
         E = jax.scipy.linalg.expm(M)
         return E[:n, :n] @ state + E[:n, n]
 
-    def feedback_matrix(self, plant):
-        """None: the law is dynamic (:meth:`augmented_matrix` is its linear form)."""
-        return None
-
-    def augmented_matrix(self, plant):
-        """State matrix (2 n, 2 n) of plant and controller, state ``(x, xhat)``, with the plant's
-        linear part ``(Ap, Bp) = plant.linearise()`` and ``Cp = plant.displacement_matrix()``:
-        ``[[Ap, -Bp K], [L Cp, A - B K - L C]]``. At the design point its eigenvalues (1/s) are
-        those of ``A - B K`` and ``A - L C`` (separation principle)."""
-        Ap, Bp = plant.linearise()
-        Cp = plant.displacement_matrix()
-        top = jnp.concatenate([Ap, -Bp @ self.K], axis=1)
-        bot = jnp.concatenate([self.L @ Cp, self.A - self.B @ self.K - self.L @ self.C], axis=1)
-        return jnp.concatenate([top, bot], axis=0)
 
     def regulator_poles(self):
         """``eig(A - B K)`` (n,), complex, 1/s."""
@@ -165,14 +146,8 @@ def lqg(plant, q=None, r=None, w=None, v=None) -> LQG:
         import control
     except ImportError:
         raise ValueError("LQG design needs python-control (pip install rotorjax[control])") from None
-    if any(isinstance(leaf, Tracer) for leaf in jax.tree.leaves(plant)):
-        raise ValueError("LQG design needs a concrete plant (not inside jit or vmap)")
-    A, B = (np.asarray(M, dtype=float) for M in plant.linearise())
-    C = np.asarray(plant.displacement_matrix(), dtype=float)
+    A, B, C, c = design_model(plant, "LQG")
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-        raise ValueError("LQG design: the plant's linear part is not finite")
-    c = float(np.asarray(plant.clearance))
     Q = _weight("q", q, C.T @ C / c**2, n)
     R = _weight("r", r, np.eye(m), m)
     W = _weight("w", w, np.eye(m), m)
@@ -181,8 +156,9 @@ def lqg(plant, q=None, r=None, w=None, v=None) -> LQG:
         if np.min(np.linalg.eigvalsh(M)) <= 0:
             raise ValueError(f"LQG weight {name} must be positive definite")
     try:
-        K, _, _ = control.lqr(A, B, Q, R)
-        L, _, _ = control.lqe(A, B, C, W, V)
+        # scipy's Riccati solver whether or not slycot is installed (the same gains either way)
+        K, _, _ = control.lqr(A, B, Q, R, method="scipy")
+        L, _, _ = control.lqe(A, B, C, W, V, method="scipy")
     except Exception as err:  # python-control raises its own types (ControlArgument, slycot/scipy errors)
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise ValueError(f"LQG design failed: {first}") from None
