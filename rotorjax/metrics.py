@@ -12,6 +12,8 @@ and ``W = 0.5 s``.
 - ``final_amplitude``: max of r over ``(T - W, T]``, m.
 - ``growth_rate``: ``ln(E2/E1)/W`` with E1, E2 the max of r over
   ``(T - 2W, T - W]`` and ``(T - W, T]``, 1/s (envelope growth over the final second).
+  Undefined (NaN) where ``E2 <= AMPLITUDE_FLOOR``: a rotor at rest has no envelope, and the
+  ratio of two sub-nanometre maxima is one of roundoff (e.g. 0.5 1/s at 4e-15 m).
 - ``sync_amplitude``: for each displacement signal, least-squares fit of
   ``a sin(w t) + b cos(w t) + c`` over ``(T - 2W, T]`` (the last second),
   w the synchronous frequency; the largest ``hypot(a, b)``, m.
@@ -164,7 +166,7 @@ class Metrics(eqx.Module):
     Attributes
     ----------
     max_displacement, final_amplitude, sync_amplitude : m (NaN where the run cannot define them).
-    growth_rate : 1/s (NaN where undefined).
+    growth_rate : 1/s (NaN where undefined: a short run, a final amplitude at rest).
     unstable : bool, the physics is unstable (reached the gap, or the envelope grows); False when undetermined.
     t_final : s, where the run ended (``t_end``, the gap stop, or the last resolved / finite step).
     settling_time : s (NaN unless ``settled``).
@@ -297,7 +299,7 @@ def _assemble(max_disp, e1, e2, normal, rhs, sync_freq, clearance, T, settling_t
         max_displacement=jnp.where(numbers, max_disp, nan),
         final_amplitude=jnp.where(numbers & window, e2, nan),
         sync_amplitude=jnp.where(numbers & window & rotating, sync, nan),
-        growth_rate=jnp.where(numbers & window, growth, nan),
+        growth_rate=jnp.where(numbers & window & (e2 > AMPLITUDE_FLOOR), growth, nan),
         unstable=unstable,
         t_final=T,
         settling_time=jnp.where(settled, settling_time, nan),

@@ -20,6 +20,7 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_hinf.py::test_synchronous_steady_state_equals_the_phasor_solution",
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.3-thesis-grid0]",
     "tests/test_touchdown.py::test_cli_simulate_reports_touchdown",
     "tests/test_programs.py::test_stored_simulate_equals_jax_jit_of_simulate",

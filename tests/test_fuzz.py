@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 import rotorjax
 from rotorjax.cli import main
 from rotorjax.models import model_names
+from rotorjax.metrics import AMPLITUDE_FLOOR
 
 MODELS = tuple(model_names())
 PARAMS = {m: tuple(rotorjax.get_model(m).parameter_names()) for m in MODELS}
@@ -178,7 +179,8 @@ def _finite(v):
 def check_run_record(rec, sync_freq):
     """One run's verdict against its status and metrics (rotorjax.metrics, "verdict"): "stable" only
     with status ok and finite metrics, except those a run cannot define (a run under 1 s accepted
-    with --allow-short has no final second; no synchronous fit without rotation)."""
+    with --allow-short has no final second; no synchronous fit without rotation; no growth rate of a
+    rotor at rest, final amplitude at most AMPLITUDE_FLOOR)."""
     v, status = rec["verdict"], rec["status"]
     assert v in ("stable", "unstable", "undetermined"), rec
     assert (v != "undetermined") == (status in ("ok", "reached_gap")) == bool(rec["determined"]), rec
@@ -187,7 +189,8 @@ def check_run_record(rec, sync_freq):
     if v == "stable":
         assert status == "ok" and _finite(rec["max_displacement"]), rec
         if not rec["short"]:
-            assert _finite(rec["final_amplitude"]) and _finite(rec["growth_rate"]), rec
+            assert _finite(rec["final_amplitude"]), rec
+            assert _finite(rec["growth_rate"]) == (rec["final_amplitude"] > AMPLITUDE_FLOOR), rec
             if sync_freq >= np.finfo(float).tiny:  # XLA flushes subnormals to zero: no rotation there
                 assert _finite(rec["sync_amplitude"]), rec
     if status == "step_unstable" and "dt_suggested" in rec:

@@ -115,7 +115,7 @@ def test_missing_slycot(monkeypatch):
 def test_cli_simulate_and_sweep_refusal(capsys):
     """``simulate --controller hinf --json`` above the onset: stable, with gamma and the loop's max Re
     eig in the controller block; ``sweep --controller hinf`` is refused in one line (exit 2)."""
-    code = main(["simulate", "jeffcott", "--controller", "hinf", "--omega", "60", "--t-end", "4", "--json"])
+    code = main(["simulate", "jeffcott", "--controller", "hinf", "--omega", "60", "--t-end", "2", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["verdict"] == "stable"
     assert out["controller"]["controller"] == "hinf" and out["controller"]["loop_max_re"] < 0

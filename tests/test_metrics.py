@@ -218,3 +218,25 @@ def test_accumulator_flags_and_grid_dicts():
     gd = grid.as_dict()
     assert gd["status"] == ["ok", "step_unstable"] and gd["max_displacement"][1] is None
     json.dumps(gd, allow_nan=False)
+
+
+def test_rest_has_no_growth_rate():
+    """A series whose final second stays below AMPLITUDE_FLOOR (1e-9 m: rest) with roundoff-sized
+    wiggles that would give a positive ``ln(E2/E1)/W`` (here ln(4)/W): stable, final amplitude
+    reported, growth rate absent (null in JSON). The same series scaled above the floor keeps it."""
+    from rotorjax.metrics import AMPLITUDE_FLOOR
+
+    rng = np.random.default_rng(0)
+    noise = rng.standard_normal((TS.size, 1))
+    noise[TS > 5.0 - WINDOW] *= 4.0
+    noise /= np.abs(noise).max()
+    rest = 4e-15 * noise
+    d = compute_metrics(TS, rest, np.ones_like(TS, bool), 40.0, 2e-3).as_dict()
+    assert d["status"] == "ok" and d["verdict"] == "stable"
+    assert d["final_amplitude"] == pytest.approx(4e-15, rel=1e-12)
+    assert d["growth_rate"] is None
+    json.dumps(d, allow_nan=False)
+    above = compute_metrics(TS, rest * (10 * AMPLITUDE_FLOOR / 4e-15), np.ones_like(TS, bool), 40.0, 2e-3).as_dict()
+    r = np.abs(rest[:, 0])
+    e2, e1 = r[TS > 5.0 - WINDOW].max(), r[(TS > 5.0 - 2 * WINDOW) & (TS <= 5.0 - WINDOW)].max()
+    assert above["growth_rate"] == pytest.approx(np.log(e2 / e1) / WINDOW, rel=1e-9)
