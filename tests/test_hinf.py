@@ -141,3 +141,22 @@ def test_sampled_step_is_the_zero_order_hold_discretisation():
     got = np.asarray(ctrl.step(0.0, jnp.asarray(xk), jnp.asarray(x), plant, h))
     ref = Ad @ xk + Bd @ x[:2]
     np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+
+
+def test_stability_margin_on_the_flexible_shaft(capsys):
+    """The flexible shaft at 300 rad/s has modes on the imaginary axis (numpy: max |Re eig(A)| < 1e-9 of
+    them): without a margin the design is refused with a hint; with ``margin = 0.5`` every pole of
+    the loop (numpy eigenvalues of the block matrix) lies left of -0.5 1/s. The CLI refuses
+    ``--stability-margin`` with a controller other than hinf."""
+    plant = get_model("flexshaft").make_plant(None, {"omega": 300.0})
+    A = np.asarray(plant.linearise()[0])
+    assert np.min(np.abs(np.linalg.eigvals(A).real)) < 1e-9 * np.max(np.abs(np.linalg.eigvals(A)))
+    with pytest.raises(ValueError, match="stability margin"):
+        hinf(plant)
+    ctrl = hinf(plant, margin=0.5)
+    *_, loop = _numpy_loop(plant, ctrl)
+    assert np.max(np.linalg.eigvals(loop).real) < -0.5
+    with pytest.raises(ValueError, match="margin"):
+        hinf(plant, margin=-1.0)
+    assert main(["simulate", "jeffcott", "--controller", "lqg", "--stability-margin", "1", "--t-end", "1"]) == 2
+    assert "--stability-margin applies to --controller hinf only" in capsys.readouterr().err

@@ -36,6 +36,9 @@ def add_baseline_options(sp) -> None:
                     help="learning direction of ufrc/notch/compensate: sensitivity (the inverse synchronous sensitivity "
                     "of the linear loop, default; stable at every speed for small g) or plain (none: the classic law, "
                     "unstable below the critical speed for ufrc/notch, above it for compensate)")
+    sp.add_argument("--stability-margin", dest="stability_margin", type=finite_float,
+                    help="hinf only: design with every loop pole left of Re s = -A, 1/s (default 0); needed where the "
+                    "plant has undamped modes, e.g. flexshaft")
 
 
 def build_any_loop(args, build_loop, prepare: bool):
@@ -44,6 +47,8 @@ def build_any_loop(args, build_loop, prepare: bool):
     controller (``prepare``: its learning direction computed once for the loop's plant, for a single
     run; a sweep leaves it to each point). Returns what ``build_loop`` returns."""
     kind = getattr(args, "controller", None)
+    if kind != HINF_NAME and getattr(args, "stability_margin", None) is not None:
+        raise ValueError("--stability-margin applies to --controller hinf only")
     if kind in DESIGNED_NAMES:
         return build_designed_loop(args, build_loop, prepare)
     if kind not in BASELINE_NAMES:
@@ -106,9 +111,10 @@ def build_designed_loop(args, build_loop, prepare: bool):
                 "regulator_max_re": float(np.max(ctrl.regulator_poles().real)),
                 "observer_max_re": float(np.max(ctrl.observer_poles().real))}
     else:
-        ctrl = hinf(loop.plant)
+        margin = 0.0 if getattr(args, "stability_margin", None) is None else float(args.stability_margin)
+        ctrl = hinf(loop.plant, margin=margin)
         ctrl.init_state(loop.plant)
-        info = {"controller": kind, "weights": "default", "gamma": float(ctrl.gamma),
+        info = {"controller": kind, "weights": "default", "stability_margin": margin, "gamma": float(ctrl.gamma),
                 "loop_max_re": float(np.max(np.linalg.eigvals(np.asarray(ctrl.augmented_matrix(loop.plant))).real))}
     return spec, scenario, ClosedLoop(loop.plant, ctrl), info, system
 
@@ -186,7 +192,8 @@ def run(args) -> int:
                     dG=args.dG if kind in ("adr", "fixed") else None, dH=args.dH if kind in ("adr", "fixed") else None,
                     t_on_G=None, t_on_H=None, runup=None, retainer=None, x0=None,
                     sync_gain=args.sync_gain if kind in BASELINE_NAMES else None,
-                    learning=args.learning if kind in BASELINE_NAMES else None)
+                    learning=args.learning if kind in BASELINE_NAMES else None,
+                    stability_margin=args.stability_margin if kind == HINF_NAME else None)
                 spec, _, loop, info, _ = build_any_loop(a, build_loop, prepare=True)
                 model, preset = spec.name, args.preset or spec.default_preset
                 x0 = initial_state(a, loop.plant, spec)

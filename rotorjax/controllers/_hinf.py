@@ -78,9 +78,9 @@ class HInf(AbstractLinearController):
     omega: Float[Array, ""]
 
     @classmethod
-    def design(cls, plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, tol=0.01) -> "HInf":
+    def design(cls, plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, margin=0.0, tol=0.01) -> "HInf":
         """:func:`hinf`."""
-        return hinf(plant, peak=peak, rejection=rejection, effort=effort, tol=tol)
+        return hinf(plant, peak=peak, rejection=rejection, effort=effort, margin=margin, tol=tol)
 
     def realisation(self):
         """``(Ak, Bk, Ck, Dk)``."""
@@ -105,7 +105,7 @@ def _positive(name, value):
     return value
 
 
-def hinf(plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, tol=0.01) -> HInf:
+def hinf(plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, margin=0.0, tol=0.01) -> HInf:
     """Design the mixed-sensitivity H-infinity controller of the module docstring for ``plant`` at
     its speed.
 
@@ -118,6 +118,11 @@ def hinf(plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, tol=0.01) -> HInf
     rejection : ``r``, the synchronous sensitivity target at the speed (0 < r < peak).
     effort : ``e``, the weight on the scaled command ``u / u_ref`` (> 0): larger keeps the command
         smaller at the cost of a larger ``gamma``.
+    margin : stability margin ``a`` >= 0, 1/s: the design is made on the generalized plant shifted
+        to ``A + a I`` and the controller shifted back (``Ak - a I``), so every pole of the loop has
+        ``Re < -a`` and the norm is that along ``Re s = -a``. Needed where the plant has modes on
+        the imaginary axis (undamped modes, which SB10AD's rank conditions exclude: the flexible
+        shaft's); 0 (the default) designs on the imaginary axis itself.
     tol : relative accuracy of the bisection on ``gamma`` (0 < tol < 0.5).
 
     Returns an :class:`HInf`; its ``gamma`` says how far the specification was met (``<= 1``: both
@@ -131,6 +136,9 @@ def hinf(plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, tol=0.01) -> HInf
         raise ValueError("H-infinity design needs python-control and slycot (pip install rotorjax[control])") from None
     peak, rejection, effort, tol = (_positive(n, v) for n, v in
                                     (("peak", peak), ("rejection", rejection), ("effort", effort), ("tol", tol)))
+    margin = float(margin)
+    if not (np.isfinite(margin) and margin >= 0):
+        raise ValueError(f"H-infinity margin must be a number >= 0 (1/s), got {margin:g}")
     if not rejection < peak:
         raise ValueError(f"H-infinity rejection ({rejection:g}) must be smaller than peak ({peak:g})")
     if not tol < 0.5:
@@ -158,17 +166,20 @@ def hinf(plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, tol=0.01) -> HInf
         P = control.augw(G, W1, W2, None)
     n, nw, nz = P.A.shape[0], P.B.shape[1], P.C.shape[0]
 
+    PA = P.A + margin * np.eye(n)
+
     def attempt(g):
         try:
-            out = sb10ad(n, nw, nz, m, p, g, P.A, P.B, P.C, P.D, job=4)
+            out = sb10ad(n, nw, nz, m, p, g, PA, P.B, P.C, P.D, job=4)
         except Exception:  # slycot raises when no stabilising controller exists at this gamma
             return None
         Ak, Bk, Ck, Dk = (np.asarray(M, dtype=float) for M in out[1:5])
+        Ak = Ak - margin * np.eye(Ak.shape[0])
         # SB10AD's controller acts on augw's error v = -y (reference zero): u = K v = -K y; here
         # in positive-feedback form and the plant's units, u = Ck xk + Dk y
         Ck, Dk, Bk = -u_ref * Ck, -u_ref * Dk / c, Bk / c
         loop = np.block([[A + B @ Dk @ C, B @ Ck], [Bk @ C, Ak]])
-        if not (np.all(np.isfinite(loop)) and np.max(np.linalg.eigvals(loop).real) < 0):
+        if not (np.all(np.isfinite(loop)) and np.max(np.linalg.eigvals(loop).real) < -margin * (1 - 1e-6)):
             return None
         return Ak, Bk, Ck, Dk
 
@@ -178,7 +189,8 @@ def hinf(plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, tol=0.01) -> HInf
         hi *= 4.0
         found = attempt(hi)
     if found is None:
-        raise ValueError("H-infinity design failed: no stabilising controller for gamma up to 1e6")
+        hint = "" if margin > 0 else " (modes on the imaginary axis? design with a stability margin, margin > 0)"
+        raise ValueError(f"H-infinity design failed: no stabilising controller for gamma up to 1e6{hint}")
     lo = 0.0
     while hi - lo > tol * hi:
         mid = 0.5 * (lo + hi)
