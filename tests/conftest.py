@@ -20,6 +20,15 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_sampled.py::test_cli_sampled_mode",
+    "tests/test_sampled.py::test_sampled_onset_vs_bisection_of_numpy_radius",
+    "tests/test_sweep.py::test_results_too_large_for_memory_are_refused_before_running",
+    "tests/test_fuzz.py::test_sweep_records_are_checked",
+    "tests/test_flexhub.py::test_verdict[fig6.15-thesis]",
+    "tests/test_hinf.py::test_stability_margin_on_the_flexible_shaft",
+    "tests/test_touchdown.py::test_impact_against_scipy_event_reference",
+    "tests/test_harmonic_force.py::test_steady_state_equals_the_frequency_response[2.0]",
+    "tests/test_etd.py::test_etd_matches_scipy[fig6.3-thesis]",
     "tests/test_hinf.py::test_synchronous_steady_state_equals_the_phasor_solution",
     "tests/test_rows.py::test_sweep_as_rows_equals_vmap_sweep[fig6.3-thesis-grid0]",
     "tests/test_touchdown.py::test_cli_simulate_reports_touchdown",

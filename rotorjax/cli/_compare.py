@@ -38,7 +38,7 @@ def add_baseline_options(sp) -> None:
                     "unstable below the critical speed for ufrc/notch, above it for compensate)")
     sp.add_argument("--stability-margin", dest="stability_margin", type=finite_float,
                     help="hinf only: design with every loop pole left of Re s = -A, 1/s (default 0); needed where the "
-                    "plant has undamped modes, e.g. flexshaft")
+                    "plant has undamped modes (docs/baselines.md)")
 
 
 def build_any_loop(args, build_loop, prepare: bool):
