@@ -20,6 +20,12 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_capabilities.py::test_every_plant_and_wrapper_reports_its_capabilities",
+    "tests/test_startup.py::test_one_table_gives_defaults_params_and_docs",
+    "tests/test_fuzz.py::test_simulate",
+    "tests/test_docs.py::test_mkdocs_build_strict",
+    "tests/test_programs.py::test_diffrax_programs_hold_host_callbacks_unless_checks_give_nan",
+    "tests/test_amb_limits.py::test_bad_limits_and_options",
     "tests/test_sampled.py::test_cli_sampled_mode",
     "tests/test_sampled.py::test_sampled_onset_vs_bisection_of_numpy_radius",
     "tests/test_sweep.py::test_results_too_large_for_memory_are_refused_before_running",

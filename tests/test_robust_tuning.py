@@ -144,15 +144,22 @@ def test_worst_case_tuning_over_internal_damping(jeffcott):
 
 
 # ---- (5) the command line -----------------------------------------------------------------------------------
-def test_cli_robust_json_and_plot(capsys, tmp_path):
-    from rotorjax.cli import main
+def test_cli_robust_json_and_plot(tmp_path):
+    """The command in its own process (``python -m rotorjax``): inside a long-tier worker that has run
+    other tests, XLA's CPU compiler has crashed (segmentation fault) compiling this program, while the
+    same command passes in a fresh process; the test checks the command, not that worker's state."""
+    import os
+    import subprocess
+    import sys
 
     png = tmp_path / "robust.png"
-    rc = main(["tune", "jeffcott", "--preset", "thesis_code", "--omega", "50", "--t-end", "0.5", "--steps", "2",
-               "--robust", "--uncertain", "ci=U(40,80)", "--risk", "cvar:0.5", "--samples", "3", "--holdout", "4",
-               "--sample-seed", "2", "--allow-short", "--json", "--plot", str(png)])
-    assert rc == 0
-    out = json.loads(capsys.readouterr().out)
+    argv = ["tune", "jeffcott", "--preset", "thesis_code", "--omega", "50", "--t-end", "0.5", "--steps", "2",
+            "--robust", "--uncertain", "ci=U(40,80)", "--risk", "cvar:0.5", "--samples", "3", "--holdout", "4",
+            "--sample-seed", "2", "--allow-short", "--json", "--plot", str(png)]
+    proc = subprocess.run([sys.executable, "-m", "rotorjax", *argv], capture_output=True, text=True,
+                          env={**os.environ, "ROTORJAX_NO_CACHE": "1"}, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
     assert set(out["gains"]) == {"initial", "nominal", "robust"}
     assert out["gains"]["initial"] == {"dG": 5000.0, "dH": 500.0}
     assert out["risk"] == "cvar:0.5" and out["uncertain"] == {"ci": "U(40,80)"} and out["holdout_seed"] == 3
