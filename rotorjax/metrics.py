@@ -657,6 +657,14 @@ def control_current_limit(plant) -> float | None:
     return float(min(bias, i_max - bias))
 
 
+@eqx.filter_jit
+def _control_currents_program(loop, ts, states, controller_states):
+    """``loop.control_current`` over the samples (``jax.vmap``) as one compiled program: evaluated
+    eagerly, its operations compiled one by one (about 90 small programs, 2.7 s of a warm
+    ``simulate``)."""
+    return jax.vmap(loop.control_current)(ts, states, controller_states)
+
+
 def control_currents(loop, solution) -> ControlCurrents:
     """The total control current per bearing axis of one run, A: the control law
     (:meth:`rotorjax.ClosedLoop.control_current`) evaluated on the run's saved plant and
@@ -674,11 +682,12 @@ def control_currents(loop, solution) -> ControlCurrents:
     if not isinstance(plant, HasLevitationLoop):
         raise ValueError(f"{type(plant).__name__} has no levitation loop (HasLevitationLoop): its control current "
                          "is not defined")
-    currents = jax.vmap(loop.control_current)(jnp.asarray(solution.ts), jnp.asarray(solution.states),
-                                             solution.controller_states)
+    currents = _control_currents_program(loop, jnp.asarray(solution.ts), jnp.asarray(solution.states),
+                                         solution.controller_states)
     return ControlCurrents(ts=np.asarray(solution.ts), currents=np.asarray(currents),
                            valid=np.asarray(solution.valid, dtype=bool),
-                           labels=tuple(plant.levitation_loop()[3]),
+                           # the labels only: the loop's matrices traced abstractly, not computed op by op
+                           labels=tuple(eqx.filter_eval_shape(lambda p: p.levitation_loop()[3], plant)),
                            bias=float(np.asarray(plant.bias_current)), limit=control_current_limit(plant))
 
 
