@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._validate import check_positive
 from ._linear import AbstractLinearController, design_model
 
 PEAK = 2.0
@@ -98,13 +99,6 @@ def performance_weight(omega: float, peak: float, rejection: float):
     return [1.0 / peak, 2 * zn * omega / peak, omega**2 / peak], [1.0, 2 * zd * omega, omega**2]
 
 
-def _positive(name, value):
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"H-infinity {name} must be a positive number, got {value:g}")
-    return value
-
-
 def hinf(plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, margin=0.0, tol=0.01) -> HInf:
     """Design the mixed-sensitivity H-infinity controller of the module docstring for ``plant`` at
     its speed.
@@ -134,11 +128,10 @@ def hinf(plant, peak=PEAK, rejection=REJECTION, effort=EFFORT, margin=0.0, tol=0
         from slycot import sb10ad
     except ImportError:
         raise ValueError("H-infinity design needs python-control and slycot (pip install rotorjax[control])") from None
-    peak, rejection, effort, tol = (_positive(n, v) for n, v in
-                                    (("peak", peak), ("rejection", rejection), ("effort", effort), ("tol", tol)))
-    margin = float(margin)
-    if not (np.isfinite(margin) and margin >= 0):
-        raise ValueError(f"H-infinity margin must be a number >= 0 (1/s), got {margin:g}")
+    for name, value in (("peak", peak), ("rejection", rejection), ("effort", effort), ("tol", tol)):
+        check_positive(f"H-infinity {name}", value)
+    check_positive("H-infinity margin (1/s)", margin, allow_zero=True)
+    peak, rejection, effort, tol, margin = (float(v) for v in (peak, rejection, effort, tol, margin))
     if not rejection < peak:
         raise ValueError(f"H-infinity rejection ({rejection:g}) must be smaller than peak ({peak:g})")
     if not tol < 0.5:
