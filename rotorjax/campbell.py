@@ -41,7 +41,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .fem._campbell import CampbellDiagram, CriticalSpeed, _check_harmonics
+from .fem._campbell import CampbellDiagram, CriticalSpeed, _check_harmonics, harmonic_brackets
 from .fem._modal import whirl_ratio
 
 __all__ = ["CAMPBELL_CASES", "closed_loop_campbell", "frozen_gain_feedback"]
@@ -310,40 +310,35 @@ def _critical_speeds(loop, w, freq, wh, states, harmonics, whirl, Dx, Dy, max_ze
     from scipy.optimize import brentq
 
     out = []
-    for h in harmonics:
-        for t in range(freq.shape[1]):
-            g = freq[:, t] - h * w
-            for i in range(w.size - 1):
-                if not (np.isfinite(g[i]) and np.isfinite(g[i + 1])) or g[i] * g[i + 1] > 0 or g[i] == 0:
-                    continue
-                if whirl is not None and not (wh[i, t] == whirl and wh[i + 1, t] == whirl):
-                    continue
-                wa, wb = w[i], w[i + 1]
-                va = states[i][t][1]
+    for h, t, i, g in harmonic_brackets(w, freq, harmonics):
+        if whirl is not None and not (wh[i, t] == whirl and wh[i + 1, t] == whirl):
+            continue
+        wa, wb = w[i], w[i + 1]
+        va = states[i][t][1]
 
-                def follow(om):
-                    s, V, r = _modes(_loop_matrices(loop, om)[0], Dx, Dy, max_zeta)
-                    j = int(np.argmax(_mac(va[:, None], V)[0]))
-                    return s[j], V[:, j], r[j]
+        def follow(om):
+            s, V, r = _modes(_loop_matrices(loop, om)[0], Dx, Dy, max_zeta)
+            j = int(np.argmax(_mac(va[:, None], V)[0]))
+            return s[j], V[:, j], r[j]
 
-                def gap(om):
-                    if om == wa:
-                        return g[i]
-                    if om == wb:
-                        return g[i + 1]
-                    return follow(om)[0].imag - h * om
+        def gap(om):
+            if om == wa:
+                return g[i]
+            if om == wb:
+                return g[i + 1]
+            return follow(om)[0].imag - h * om
 
-                guess = wa + (wb - wa) * g[i] / (g[i] - g[i + 1])  # the linear interpolation
-                try:
-                    wc = brentq(gap, wa, wb, xtol=1e-12 * max(abs(wb), 1.0), rtol=1e-14, maxiter=100)
-                except ValueError:
-                    wc = guess
-                sc, vc, rc = follow(wc)
-                if _mac(va[:, None], vc[:, None])[0, 0] < 0.5:
-                    continue  # the mode was not followed into the bracket: refine the speed grid
-                name = _whirl_name(rc)
-                if whirl is not None and name != whirl:
-                    continue
-                out.append(CriticalSpeed(speed=float(wc), frequency=float(sc.imag), harmonic=h, mode=t, whirl=name,
-                                         damping_ratio=float(-sc.real / abs(sc))))
+        guess = wa + (wb - wa) * g[i] / (g[i] - g[i + 1])  # the linear interpolation
+        try:
+            wc = brentq(gap, wa, wb, xtol=1e-12 * max(abs(wb), 1.0), rtol=1e-14, maxiter=100)
+        except ValueError:
+            wc = guess
+        sc, vc, rc = follow(wc)
+        if _mac(va[:, None], vc[:, None])[0, 0] < 0.5:
+            continue  # the mode was not followed into the bracket: refine the speed grid
+        name = _whirl_name(rc)
+        if whirl is not None and name != whirl:
+            continue
+        out.append(CriticalSpeed(speed=float(wc), frequency=float(sc.imag), harmonic=h, mode=t, whirl=name,
+                                 damping_ratio=float(-sc.real / abs(sc))))
     return tuple(sorted(out, key=lambda c: (c.speed, c.mode)))

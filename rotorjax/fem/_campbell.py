@@ -355,38 +355,48 @@ class _PerSpeed:
         return self._cache[key]
 
 
-def _critical_speeds(problem_at, w, freq, states, harmonics):
-    from scipy.optimize import brentq
-
-    out = []
+def harmonic_brackets(w, freq, harmonics):
+    """The speed intervals where a mode's frequency crosses a harmonic line: yields ``(h, t, i, g)`` for
+    each harmonic ``h``, mode (column) ``t`` of ``freq`` (n_speeds, n_modes), rad/s, and grid index ``i``
+    with ``g = freq[:, t] - h * w`` (rad/s) finite at ``w[i]`` and ``w[i + 1]`` and changing sign
+    between them (``g[i] == 0`` excluded: the previous interval's end). Shared by the FE and the
+    closed-loop Campbell diagrams, which follow the mode into the bracket each in its own way."""
     for h in harmonics:
         for t in range(freq.shape[1]):
             g = freq[:, t] - h * w
             for i in range(w.size - 1):
                 if not (np.isfinite(g[i]) and np.isfinite(g[i + 1])) or g[i] * g[i + 1] > 0 or g[i] == 0:
                     continue
-                (sa, xa), (sb, _) = states[i][t], states[i + 1][t]
-                wa, wb = w[i], w[i + 1]
-                _, _, _, Va = problem_at(wa).orbits(np.array([sa]), xa[:, None])
+                yield h, t, i, g
 
-                def follow(om):
-                    s0 = sa + (sb - sa) * (om - wa) / (wb - wa)
-                    s1, x1 = problem_at(om).polish(om, s0, xa)
-                    return s1, x1
 
-                def gap(om):
-                    if om == wa:
-                        return g[i]
-                    if om == wb:
-                        return g[i + 1]
-                    return abs(follow(om)[0].imag) - h * om
+def _critical_speeds(problem_at, w, freq, states, harmonics):
+    from scipy.optimize import brentq
 
-                wc = brentq(gap, wa, wb, xtol=1e-12 * max(abs(wb), 1.0), rtol=1e-15, maxiter=100)
-                s1, x1 = follow(wc)
-                s2, X2, Y2, V2 = problem_at(wc).orbits(np.array([s1]), x1[:, None])
-                if s2.size == 0 or _mac(Va, V2)[0, 0] < 0.5:
-                    continue  # could not follow the mode into the bracket; the grid is too coarse
-                one, _ = _sorted_modes(wc, s2, X2, Y2, np.zeros(1, bool))
-                out.append(CriticalSpeed(speed=float(wc), frequency=float(one.frequencies[0]), harmonic=h,
-                                         mode=t, whirl=one.whirl[0], damping_ratio=float(one.damping_ratios[0])))
+    out = []
+    for h, t, i, g in harmonic_brackets(w, freq, harmonics):
+        (sa, xa), (sb, _) = states[i][t], states[i + 1][t]
+        wa, wb = w[i], w[i + 1]
+        _, _, _, Va = problem_at(wa).orbits(np.array([sa]), xa[:, None])
+
+        def follow(om):
+            s0 = sa + (sb - sa) * (om - wa) / (wb - wa)
+            s1, x1 = problem_at(om).polish(om, s0, xa)
+            return s1, x1
+
+        def gap(om):
+            if om == wa:
+                return g[i]
+            if om == wb:
+                return g[i + 1]
+            return abs(follow(om)[0].imag) - h * om
+
+        wc = brentq(gap, wa, wb, xtol=1e-12 * max(abs(wb), 1.0), rtol=1e-15, maxiter=100)
+        s1, x1 = follow(wc)
+        s2, X2, Y2, V2 = problem_at(wc).orbits(np.array([s1]), x1[:, None])
+        if s2.size == 0 or _mac(Va, V2)[0, 0] < 0.5:
+            continue  # could not follow the mode into the bracket; the grid is too coarse
+        one, _ = _sorted_modes(wc, s2, X2, Y2, np.zeros(1, bool))
+        out.append(CriticalSpeed(speed=float(wc), frequency=float(one.frequencies[0]), harmonic=h,
+                                 mode=t, whirl=one.whirl[0], damping_ratio=float(one.damping_ratios[0])))
     return tuple(sorted(out, key=lambda c: (c.speed, c.mode)))
