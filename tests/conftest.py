@@ -20,6 +20,15 @@ jax.devices()
 import equinox  # noqa: E402, F401
 
 LONG_CHECKS = (
+    "tests/test_sweep.py::test_sweep_points_vs_scipy",
+    "tests/test_fuzz.py::test_cheap_commands",
+    "tests/test_etd.py::test_prepared_observer_gives_the_same_vector_field[thesis_code_conditioned]",
+    "tests/test_aniso_frames.py::test_isotropic_limit_of_every_frame",
+    "tests/test_imbalances.py::test_hub_shaft_and_rim_imbalances_steady_state",
+    "tests/test_lqg.py::test_cli_simulate_lqg_stable",
+    "tests/test_sampled.py::test_gradient_vs_central_difference",
+    "tests/test_stability_maps.py::test_onset_map_vs_numpy_brentq",
+    "tests/test_shaft_hysteretic.py::test_viscous_limit_equals_the_viscous_plant",
     "tests/test_capabilities.py::test_every_plant_and_wrapper_reports_its_capabilities",
     "tests/test_startup.py::test_one_table_gives_defaults_params_and_docs",
     "tests/test_fuzz.py::test_simulate",
